@@ -1,0 +1,109 @@
+"""``nvae``: collect, train, eval, control and demo from the command line.
+
+Every command takes ``--seed``; commands that produce numbers take ``--json PATH``.
+User errors print one line (``nvae: error: ...``) and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import UserError
+
+
+def _add_seed(p: argparse.ArgumentParser, default: int = 0) -> None:
+    p.add_argument("--seed", type=int, default=default, help="random seed (default: %(default)s)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    from .envs import names
+
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    p = argparse.ArgumentParser(prog="nvae", description=__doc__.splitlines()[0], formatter_class=fmt)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    c = sub.add_parser("collect", help="record random-action rollouts", formatter_class=fmt)
+    c.add_argument("env", help=f"environment: {', '.join(names())}")
+    c.add_argument("--episodes", type=int, default=200, help="number of episodes")
+    c.add_argument("--steps", type=int, default=100, help="actions per episode (frames = steps + 1)")
+    c.add_argument("--out", required=True, type=Path, help="output directory (episodes.npz is written in it)")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_seed(c)
+
+    t = sub.add_parser("train", help="train (or resume) a model on collected episodes", formatter_class=fmt)
+    t.add_argument("data", type=Path, help="episodes.npz, or a directory holding one")
+    t.add_argument("--out", required=True, type=Path, help="run directory; an existing run is resumed")
+    _add_train_args(t)
+
+    e = sub.add_parser("eval", help="latent-space figures and correlations on held-out rollouts", formatter_class=fmt)
+    e.add_argument("run", type=Path, help="run directory")
+    e.add_argument("--episodes", type=int, default=20, help="held-out episodes to collect")
+    e.add_argument("--steps", type=int, default=100, help="steps per held-out episode")
+    e.add_argument("--json", type=Path, help="write the results here")
+    e.add_argument("--device", default="cpu", help="cpu or cuda")
+    _add_seed(e, 12345)
+
+    k = sub.add_parser("control", help="PID control from pixels to random goal images", formatter_class=fmt)
+    k.add_argument("run", type=Path, help="run directory")
+    k.add_argument("--episodes", type=int, default=50, help="episodes")
+    k.add_argument("--steps", type=int, default=50, help="control steps per episode")
+    k.add_argument(
+        "--gains", action="append", default=None,
+        help="K_p[,K_i,K_d]; repeat to compare controllers (default: 8,2,0.5 and 8 for P-only)",
+    )  # fmt: skip
+    k.add_argument("--no-anti-windup", action="store_true", help="integrate the error even while saturated (paper)")
+    k.add_argument("--json", type=Path, help="write the results here")
+    k.add_argument("--device", default="cpu", help="cpu or cuda")
+    _add_seed(k, 777)
+
+    d = sub.add_parser("demo", help="collect -> train -> eval -> control on a CPU budget", formatter_class=fmt)
+    d.add_argument("env", help=f"environment: {', '.join(names())}")
+    d.add_argument("--out", type=Path, default=None, help="demo directory (default: runs/demo_ENV)")
+    d.add_argument("--preset", default="default", help="default or tiny (seconds-long, for tests)")
+    d.add_argument("--json", type=Path, help="write the summary here")
+    d.add_argument("--device", default="cpu", help="cpu or cuda")
+    _add_seed(d)
+    return p
+
+
+def _add_train_args(t: argparse.ArgumentParser) -> None:
+    from .models.newtonian import NewtonianConfig
+    from .train.trainer import TrainConfig
+
+    tc, nc = TrainConfig(), NewtonianConfig()
+    t.add_argument("--epochs", type=int, default=tc.epochs, help="passes over the data")
+    t.add_argument("--minutes", type=float, default=None, help="wall-clock cap, checked after each epoch")
+    t.add_argument("--batch-size", type=int, default=tc.batch_size, help="windows per batch")
+    t.add_argument("--window", type=int, default=tc.window, help="frames per window")
+    t.add_argument("--lr", type=float, default=tc.lr, help="Adam learning rate")
+    t.add_argument("--kl-start", type=float, default=tc.kl_start, help="epoch where KL annealing starts")
+    t.add_argument("--kl-end", type=float, default=tc.kl_end, help="epoch where the KL weight reaches 1")
+    t.add_argument("--decoder", default=nc.decoder, choices=["broadcast", "deconv"], help="decoder network")
+    t.add_argument("--decoder-std", type=float, default=nc.decoder_std, help="std of p(I | x)")
+    t.add_argument("--transition-std", type=float, default=nc.transition_std, help="std of the transition prior")
+    t.add_argument("--horizon", type=int, default=nc.horizon, choices=[1, 2], help="prediction steps in the ELBO")
+    t.add_argument("--standard-normal-kl", type=float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))")
+    t.add_argument("--device", default=tc.device, help="cpu or cuda")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_seed(t)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    from . import commands
+
+    try:
+        return getattr(commands, args.command)(args) or 0
+    except UserError as e:
+        print(f"nvae {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"nvae {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,267 @@
+"""The CLI's commands: each composes environments, data, models, control and evaluation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from . import envs
+from .data.collect import random_rollouts
+from .data.episodes import Episodes, load
+from .errors import UserError
+from .io import write_json
+
+
+def _make_env(name: str) -> envs.Env:
+    try:
+        return envs.make(name)
+    except envs.UnknownEnvironment as e:
+        raise UserError(str(e)) from None
+
+
+def _check_positive(**values) -> None:
+    for name, v in values.items():
+        if v is not None and v < 1:
+            raise UserError(f"--{name.replace('_', '-')} must be at least 1, got {v}")
+
+
+def _device(name: str) -> str:
+    if name not in ("cpu", "cuda") and not name.startswith("cuda:"):
+        raise UserError(f"--device must be cpu or cuda, got {name!r}")
+    if name.startswith("cuda") and not torch.cuda.is_available():
+        raise UserError("--device cuda: no CUDA device is available")
+    return name
+
+
+# ---------------------------------------------------------------- collect
+def collect(args: argparse.Namespace) -> int:
+    _check_positive(episodes=args.episodes, steps=args.steps)
+    out = Path(args.out)
+    target = out / "episodes.npz"
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    if target.exists() and not args.overwrite:
+        raise UserError(f"--out {out}: already holds episodes.npz (pass --overwrite to replace it)")
+    env = _make_env(args.env)
+    try:
+        t0 = time.time()
+        episodes = random_rollouts(env, args.episodes, args.steps, args.seed, progress=not args.no_progress)
+        seconds = time.time() - t0
+    finally:
+        env.close()
+    episodes.save(target)
+    n = args.episodes * args.steps
+    print(f"wrote {target}: {args.episodes} episodes x {args.steps} steps ({n / seconds:.0f} steps+renders/s)")
+    return 0
+
+
+# ---------------------------------------------------------------- train
+def _train_config_from_args(args, episodes: Episodes):
+    from .models.newtonian import NewtonianConfig
+    from .train.trainer import RunConfig, TrainConfig
+
+    try:
+        newtonian = NewtonianConfig(
+            decoder=args.decoder, decoder_std=args.decoder_std, transition_std=args.transition_std,
+            horizon=args.horizon, standard_normal_kl=args.standard_normal_kl, dt=episodes.dt,
+        )  # fmt: skip
+    except ValueError as e:
+        raise UserError(str(e).replace("model.", "--").replace("_", "-")) from None
+    train_cfg = TrainConfig(
+        epochs=args.epochs, minutes=args.minutes, batch_size=args.batch_size, window=args.window, lr=args.lr,
+        kl_start=args.kl_start, kl_end=args.kl_end, seed=args.seed, device=_device(args.device),
+    )  # fmt: skip
+    return RunConfig(
+        data=str(Path(args.data).resolve()), env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim,
+        image_size=episodes.image_size, newtonian=newtonian, train=train_cfg,
+    )  # fmt: skip
+
+
+def prepare_run(out: Path, episodes: Episodes, fresh_cfg) -> tuple[object, bool]:
+    """Resolve the config of run ``out``: a new run takes ``fresh_cfg``; an existing run keeps
+    its own settings except the budget (``epochs``, ``minutes``). Returns (config, is_new)."""
+    from .train.trainer import is_run, load_run_config
+
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()) and not is_run(out):
+        raise UserError(f"--out {out}: exists, is not empty and is not a run directory")
+    if not is_run(out):
+        return fresh_cfg, True
+    cfg = load_run_config(out)
+    if cfg.env != episodes.env or cfg.action_dim != episodes.action_dim or cfg.image_size != episodes.image_size:
+        raise UserError(f"--out {out}: this run was trained on {cfg.env} data, not on this {episodes.env} data")
+    cfg.train.epochs, cfg.train.minutes = fresh_cfg.train.epochs, fresh_cfg.train.minutes
+    return cfg, False
+
+
+def run_training(out: Path, episodes: Episodes, fresh_cfg, progress: bool = True) -> tuple[object, dict]:
+    """Train or resume ``out``; a new run that fails before its first checkpoint leaves nothing."""
+    from .train.trainer import train
+
+    cfg, is_new = prepare_run(out, episodes, fresh_cfg)
+    existed = out.exists()
+    try:
+        return train(out, episodes, cfg, progress=progress)
+    except BaseException:
+        if is_new and not (out / "checkpoint.pt").exists():
+            if existed:
+                for child in out.iterdir():
+                    shutil.rmtree(child) if child.is_dir() else child.unlink()
+            else:
+                shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def train(args: argparse.Namespace) -> int:
+    episodes = load(args.data)
+    fresh = _train_config_from_args(args, episodes)
+    out = Path(args.out)
+    model, summary = run_training(out, episodes, fresh, progress=not args.no_progress)
+    print(model.describe())
+    fps = summary["frames_per_s"]
+    print(
+        f"trained {out} to epoch {summary['epochs']} in {summary['seconds']:.0f} s"
+        + (f" ({fps:.0f} frames/s)" if fps else "")
+    )
+    for w in summary["warnings"]:
+        print(f"warning: {w}")
+    return 0
+
+
+# ---------------------------------------------------------------- eval
+def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
+    from .eval import plots
+    from .eval.latent import latent_summary
+    from .train.trainer import load_model
+
+    model, cfg, _ = load_model(run, device)
+    env = _make_env(cfg.env)
+    try:
+        held_out = random_rollouts(env, episodes, steps, seed, progress=False)
+        low, high = env.position_range
+        names = env.position_names
+    finally:
+        env.close()
+    frames = torch.from_numpy(held_out.frames.reshape(-1, *held_out.frames.shape[2:])).to(device)
+    x = model.encode_mean(frames).cpu().numpy()
+    positions = held_out.states[..., : len(names)].reshape(-1, len(names))
+    summary = latent_summary(x, positions, names)
+    out = run / "eval"
+    colors = plots.red_green(positions, low, high)
+    plots.latent_scatter(x, colors, out / "latent_space.png", f"{cfg.model} latent, coloured by true (x, y)")
+    # Reconstructions and one-step predictions of held-out episode 0.
+    ep_frames = frames.view(*held_out.frames.shape)[0]
+    with torch.no_grad():
+        xs = model.encode_mean(ep_frames)
+        recon = model.decode(xs)
+        u = torch.from_numpy(held_out.actions[0]).to(device)
+        pred = model.decode(model.predict(xs[:-2], xs[1:-1], u[1:]))
+    t = np.arange(2, min(12, len(ep_frames)))
+    to_u8 = lambda im: (im.clamp(0, 1).movedim(-3, -1) * 255).round().byte().cpu().numpy()  # noqa: E731
+    plots.frame_rows(
+        [("real I_t", ep_frames[t].cpu().numpy()), ("reconstruction", to_u8(recon[t])),
+         ("one-step prediction", to_u8(pred[t - 2]))],
+        out / "reconstructions.png",
+    )  # fmt: skip
+    summary.update(
+        run=str(run), env=cfg.env, model=cfg.model, held_out={"episodes": episodes, "steps": steps, "seed": seed},
+        figures=[str(out / "latent_space.png"), str(out / "reconstructions.png")],
+    )  # fmt: skip
+    if hasattr(model, "transition"):
+        summary["transition"] = _transition_summary(model, xs, u)
+    return summary
+
+
+def _transition_summary(model, xs: torch.Tensor, u: torch.Tensor) -> dict:
+    with torch.no_grad():
+        v = (xs[1:] - xs[:-1]) / model.config.dt
+        a, b, c = model.transition.matrices(xs[1:], v, u)
+    return {"A": a.mean(0).tolist(), "B": b.mean(0).tolist(), "C": c.mean(0).tolist()}
+
+
+def eval(args: argparse.Namespace) -> int:  # noqa: A001
+    _check_positive(episodes=args.episodes, steps=args.steps)
+    result = evaluate_run(Path(args.run), args.episodes, args.steps, args.seed, _device(args.device))
+    for m in result["axes"]:
+        print(f"latent axis {m['axis']} <-> true {m['coordinate']}: correlation {m['correlation']:+.4f}")
+    print(f"best linear map from latent to position: RMS error {result['linear_fit_rmse']:.4f}")
+    print("figures: " + ", ".join(result["figures"]))
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+# ---------------------------------------------------------------- control
+def control_run(run: Path, gains_list, episodes: int, steps: int, seed: int, anti_windup: bool, device="cpu") -> dict:
+    from .control.evaluate import ControlConfig, run_control
+    from .eval import plots
+    from .train.trainer import load_model
+
+    model, cfg, _ = load_model(run, device)
+    env = _make_env(cfg.env)
+    results = {}
+    try:
+        for gains in gains_list:
+            ccfg = ControlConfig(episodes=episodes, steps=steps, gains=gains, anti_windup=anti_windup, seed=seed)
+            label = gains.label()
+            if label in results:
+                label = f"{label} K_p={gains.K_p:g},K_i={gains.K_i:g},K_d={gains.K_d:g}"
+            results[label] = run_control(model, env, ccfg)
+        threshold = env.success_threshold
+    finally:
+        env.close()
+    out = run / "control"
+    plots.convergence(results, threshold, out / "convergence.png", "true distance to goal")
+    figures = [str(out / "convergence.png")]
+    for label, res in results.items():
+        path = out / f"trajectories_{label.split()[0]}.png"
+        plots.latent_trajectories(res, path)
+        figures.append(str(path))
+    return {"run": str(run), "env": cfg.env, "threshold": threshold, "controllers": results, "figures": figures}
+
+
+def _parse_gains(values):
+    from .control.pid import PIDGains
+
+    try:
+        return [PIDGains.parse(v) for v in (values or ["8,2,0.5", "8"])]
+    except ValueError as e:
+        raise UserError(str(e)) from None
+
+
+def control(args: argparse.Namespace) -> int:
+    _check_positive(episodes=args.episodes, steps=args.steps)
+    gains = _parse_gains(args.gains)
+    result = control_run(
+        Path(args.run), gains, args.episodes, args.steps, args.seed, not args.no_anti_windup, _device(args.device)
+    )
+    for label, res in result["controllers"].items():
+        print(
+            f"{label}: success {100 * res['success_rate']:.0f}% of {len(res['episodes'])} episodes "
+            f"(final distance < {res['threshold']:g}), mean final distance {res['mean_final_distance']:.4f}"
+        )
+    print("figures: " + ", ".join(result["figures"]))
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+# ---------------------------------------------------------------- demo
+def demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    summary = run_demo(args.env, args.out, args.preset, args.seed, _device(args.device))
+    if args.json:
+        write_json(args.json, summary)
+    return 0
+
+
+def _dump(obj) -> str:
+    return json.dumps(obj, indent=2)

@@ -1,0 +1,79 @@
+"""Closed-loop control from pixels, scored in the true state."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..envs import Env
+from ..models.base import LatentModel
+from .pid import PID, PIDGains
+
+
+@dataclass
+class ControlConfig:
+    """Settings of ``nvae control``."""
+
+    episodes: int = 50
+    #: Control steps per episode.
+    steps: int = 50
+    gains: PIDGains = PIDGains()
+    anti_windup: bool = True
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.episodes < 1:
+            raise ValueError(f"--episodes must be at least 1, got {self.episodes}")
+        if self.steps < 1:
+            raise ValueError(f"--steps must be at least 1, got {self.steps}")
+
+
+def encode_frame(model: LatentModel, frame: np.ndarray) -> np.ndarray:
+    """Posterior mean ``x (D,)`` of one uint8 frame ``(H, W, 3)``."""
+    device = next(model.parameters()).device
+    return model.encode_mean(torch.from_numpy(frame[None]).to(device))[0].cpu().numpy().astype(np.float64)
+
+
+def run_control(model: LatentModel, env: Env, cfg: ControlConfig, log_every: int = 0) -> dict:
+    """PID episodes from random starts to random goal images.
+
+    Returns per-episode true start, goal, per-step true distance to the goal and latent
+    trajectory, plus the success rate at ``env.success_threshold`` (final distance).
+    """
+    rng = np.random.default_rng(cfg.seed)
+    pid = PID(cfg.gains, env.dt, env.action_low, env.action_high, cfg.anti_windup)
+    d = len(env.position_names)
+    episodes = []
+    for n in range(cfg.episodes):
+        start, goal = env.sample_position(rng), env.sample_position(rng)
+        x_goal = encode_frame(model, env.render_position(goal))
+        frame = env.set_state(np.concatenate([start, np.zeros(len(env.state()) - d)]))
+        pid.reset()
+        distances, latents, positions = [float(env.goal_distance(env.position(), goal))], [], [env.position()]
+        for _ in range(cfg.steps):
+            x = encode_frame(model, frame)
+            latents.append(x)
+            frame = env.step(pid(x, x_goal))
+            positions.append(env.position())
+            distances.append(float(env.goal_distance(env.position(), goal)))
+        latents.append(encode_frame(model, frame))
+        episodes.append(
+            {"start": start.tolist(), "goal": goal.tolist(), "x_goal": x_goal.tolist(),
+             "initial_distance": distances[0], "final_distance": distances[-1], "distances": distances,
+             "latents": np.asarray(latents).tolist(), "positions": np.asarray(positions).tolist()}
+        )  # fmt: skip
+    final = np.array([e["final_distance"] for e in episodes])
+    return {
+        "controller": cfg.gains.label(),
+        "gains": {"K_p": cfg.gains.K_p, "K_i": cfg.gains.K_i, "K_d": cfg.gains.K_d},
+        "anti_windup": cfg.anti_windup,
+        "steps": cfg.steps,
+        "seed": cfg.seed,
+        "threshold": env.success_threshold,
+        "success_rate": float((final < env.success_threshold).mean()),
+        "mean_final_distance": float(final.mean()),
+        "median_final_distance": float(np.median(final)),
+        "episodes": episodes,
+    }

@@ -1,0 +1,73 @@
+"""PID control in the latent space (paper, eq. 1).
+
+    u_t = K_p e_t + K_i sum_{t' <= t} e_{t'} + K_d (e_t - e_{t-1}) / dt,   e = x_goal - x
+
+The paper writes the D term as ``K_d (x_t - x_{t-1}) / dt``. For a fixed goal
+``(e_t - e_{t-1}) / dt = -(x_t - x_{t-1}) / dt = -v_t``, so the damping form used here is
+``-K_d v_t``: with the paper's literal sign a positive ``K_d`` pushes *with* the velocity
+and undamps the system.
+
+Anti-windup (on by default): the integral is not accumulated on a step whose command is
+saturated by the action bounds and whose error has the sign of the command (conditional
+integration). ``anti_windup=False`` gives the paper's plain sum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class PIDGains:
+    """Gains; the defaults are the paper's (Fig. 4). ``K_i = K_d = 0`` is P-control."""
+
+    K_p: float = 8.0
+    K_i: float = 2.0
+    K_d: float = 0.5
+
+    @classmethod
+    def parse(cls, text: str) -> "PIDGains":
+        """``"8,2,0.5"`` -> PID; ``"8"`` -> P-only."""
+        try:
+            values = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise ValueError(f"--gains must be K_p[,K_i,K_d] numbers, got {text!r}") from None
+        if not 1 <= len(values) <= 3 or not all(np.isfinite(values)):
+            raise ValueError(f"--gains must be K_p[,K_i,K_d] numbers, got {text!r}")
+        return cls(*(values + [0.0] * (3 - len(values))))
+
+    def label(self) -> str:
+        return "P" if self.K_i == 0 and self.K_d == 0 else "PID"
+
+
+class PID:
+    """A PID controller over ``D`` latent coordinates with actions clipped to ``[low, high]``."""
+
+    def __init__(self, gains: PIDGains, dt: float, low: np.ndarray, high: np.ndarray, anti_windup: bool = True):
+        self.gains, self.dt = gains, dt
+        self.low, self.high = np.asarray(low, float), np.asarray(high, float)
+        self.anti_windup = anti_windup
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = None
+        self.prev_error = None
+
+    def __call__(self, x: np.ndarray, x_goal: np.ndarray) -> np.ndarray:
+        """The action for latent ``x (D,)`` and goal ``x_goal (D,)``."""
+        g = self.gains
+        e = np.asarray(x_goal, float) - np.asarray(x, float)
+        if self.integral is None:
+            self.integral, self.prev_error = np.zeros_like(e), e
+        derivative = (e - self.prev_error) / self.dt
+        integral = self.integral + e
+        u = g.K_p * e + g.K_i * integral + g.K_d * derivative
+        u_clipped = np.clip(u, self.low, self.high)
+        if self.anti_windup:
+            saturated = (u != u_clipped) & (np.sign(e) == np.sign(u))
+            integral = np.where(saturated, self.integral, integral)
+            u_clipped = np.clip(g.K_p * e + g.K_i * integral + g.K_d * derivative, self.low, self.high)
+        self.integral, self.prev_error = integral, e
+        return u_clipped

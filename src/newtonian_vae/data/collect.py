@@ -1,0 +1,31 @@
+"""Random-action rollouts recorded as :class:`Episodes`."""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..envs import Env
+from .episodes import Episodes
+
+
+def random_rollouts(env: Env, episodes: int, steps: int, seed: int, progress: bool = True) -> Episodes:
+    """``episodes`` rollouts of ``steps`` uniform random actions in the action bounds.
+
+    Each episode starts at a random state; frame ``t + 1`` is rendered after action ``t``.
+    """
+    rng = np.random.default_rng(seed)
+    s = env.image_size
+    frames = np.empty((episodes, steps + 1, s, s, 3), np.uint8)
+    actions = rng.uniform(env.action_low, env.action_high, size=(episodes, steps, env.action_dim)).astype(np.float32)
+    state0 = env.state()
+    states = np.empty((episodes, steps + 1, len(state0)), np.float64)
+    with tqdm(total=episodes * steps, desc=f"collect {env.name}", unit="step", disable=not progress) as bar:
+        for n in range(episodes):
+            frames[n, 0] = env.reset(rng)
+            states[n, 0] = env.state()
+            for t in range(steps):
+                frames[n, t + 1] = env.step(actions[n, t])
+                states[n, t + 1] = env.state()
+            bar.update(steps)
+    return Episodes(frames, actions, states, env.dt, env.name, seed)

@@ -1,0 +1,29 @@
+"""Environment registry: ``make(name)`` builds any registered environment."""
+
+from __future__ import annotations
+
+from .base import Env
+
+_REGISTRY = {
+    "point_mass": ("newtonian_vae.envs.point_mass", "PointMass"),
+}
+
+
+class UnknownEnvironment(ValueError):
+    pass
+
+
+def names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def make(name: str) -> Env:
+    if name not in _REGISTRY:
+        raise UnknownEnvironment(f"unknown environment {name!r}; choose one of: {', '.join(names())}")
+    import importlib
+
+    module, cls = _REGISTRY[name]
+    return getattr(importlib.import_module(module), cls)()
+
+
+__all__ = ["Env", "make", "names", "UnknownEnvironment"]

@@ -1,0 +1,39 @@
+"""One reused offscreen renderer per environment, with the 64x64 settings fixed.
+
+Shadows, reflections, skybox and multisampling are off: they cost most of the render time
+and carry no information at 64x64. These settings change the pixels, so they are fixed
+here for every environment and never exposed as options.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+
+def configure_fast_rendering(model: mujoco.MjModel) -> None:
+    """Turn off multisampling; must run before the first render of ``model``."""
+    model.vis.quality.offsamples = 0
+
+
+class FrameRenderer:
+    """Renders ``size x size`` RGB uint8 frames from one named camera."""
+
+    def __init__(self, model: mujoco.MjModel, camera: str, size: int = 64):
+        self._renderer = mujoco.Renderer(model, height=size, width=size)
+        self._camera = camera
+        self._option = mujoco.MjvOption()
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        self._renderer.update_scene(data, camera=self._camera, scene_option=self._option)
+        # update_scene resets the scene flags from the model's defaults in some versions.
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+        return self._renderer.render().copy()
+
+    def close(self) -> None:
+        self._renderer.close()

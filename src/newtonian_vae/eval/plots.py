@@ -1,0 +1,83 @@
+"""Figures: latent scatter (Fig. 2), reconstructions, convergence (Fig. 4), trajectories."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..io import atomic_path  # noqa: E402
+
+
+def _save(fig, path: Path) -> None:
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
+    plt.close(fig)
+
+
+def red_green(positions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Colour by true position: red = first coordinate, green = second (paper, Fig. 2)."""
+    p = np.clip((positions[:, :2] - low[:2]) / (high[:2] - low[:2]), 0, 1)
+    return np.stack([p[:, 0], p[:, 1], np.zeros(len(p))], 1)
+
+
+def latent_scatter(x: np.ndarray, colors: np.ndarray, path: Path, title: str, axes=(0, 1)) -> None:
+    fig, ax = plt.subplots(figsize=(4.2, 4))
+    if x.shape[1] == 1:
+        ax.scatter(x[:, 0], np.zeros(len(x)), c=colors, s=4)
+    else:
+        ax.scatter(x[:, axes[0]], x[:, axes[1]], c=colors, s=4)
+        ax.set_ylabel(f"x[{axes[1]}]")
+    ax.set_xlabel(f"x[{axes[0]}]")
+    ax.set_title(title, fontsize=9)
+    _save(fig, path)
+
+
+def frame_rows(rows: list[tuple[str, np.ndarray]], path: Path) -> None:
+    """Rows of uint8 frames ``(K, H, W, 3)`` with a label per row."""
+    k = max(len(r[1]) for r in rows)
+    fig, axes = plt.subplots(len(rows), k, figsize=(1.1 * k, 1.2 * len(rows)), squeeze=False)
+    for i, (label, frames) in enumerate(rows):
+        for j in range(k):
+            ax = axes[i, j]
+            ax.axis("off")
+            if j < len(frames):
+                ax.imshow(frames[j])
+        axes[i, 0].set_title(label, fontsize=8, loc="left")
+    _save(fig, path)
+
+
+def convergence(results: dict[str, dict], threshold: float, path: Path, ylabel: str) -> None:
+    """Mean and interquartile range of the true distance to the goal per step, per controller."""
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    for label, res in results.items():
+        d = np.array([e["distances"] for e in res["episodes"]])
+        steps = np.arange(d.shape[1])
+        ax.plot(steps, d.mean(0), label=f"{label} ({100 * res['success_rate']:.0f}% < {threshold:g})")
+        ax.fill_between(steps, np.percentile(d, 25, 0), np.percentile(d, 75, 0), alpha=0.2)
+    ax.axhline(threshold, color="k", ls=":", lw=1)
+    ax.set_xlabel("control step")
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=8)
+    ax.set_title(f"convergence over {d.shape[0]} episodes", fontsize=9)
+    _save(fig, path)
+
+
+def latent_trajectories(result: dict, path: Path, n: int = 6) -> None:
+    """A few controlled episodes drawn in the latent plane: start (o), goal (*)."""
+    fig, ax = plt.subplots(figsize=(4.2, 4))
+    for i, ep in enumerate(result["episodes"][:n]):
+        x = np.asarray(ep["latents"])
+        color = f"C{i}"
+        ax.plot(x[:, 0], x[:, 1] if x.shape[1] > 1 else np.zeros(len(x)), "-", color=color, lw=1)
+        ax.plot(x[0, 0], x[0, 1] if x.shape[1] > 1 else 0, "o", color=color)
+        g = ep["x_goal"]
+        ax.plot(g[0], g[1] if len(g) > 1 else 0, "*", color=color, ms=12)
+    ax.set_xlabel("x[0]")
+    ax.set_ylabel("x[1]")
+    ax.set_title(f"{result['controller']} trajectories in latent space", fontsize=9)
+    _save(fig, path)

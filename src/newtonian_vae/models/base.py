@@ -1,0 +1,68 @@
+"""The latent-model interface that controllers, training and evaluation depend on.
+
+Every model maps frames to a configuration latent ``x`` (one coordinate per action
+dimension for the NewtonianVAE) and back, and scores a batch of windows with its loss.
+Controllers and evaluation only call :meth:`LatentModel.encode` and, for plots,
+:meth:`LatentModel.decode`; training only calls :meth:`LatentModel.loss`.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+
+@dataclass
+class Batch:
+    """A batch of aligned windows.
+
+    ``frames[:, t]`` is ``I_t``; ``actions[:, t]`` is ``u_t``, applied between ``I_t`` and
+    ``I_{t+1}``. Shapes: frames ``(B, L, H, W, 3)`` uint8, actions ``(B, L-1, du)`` float32.
+    """
+
+    frames: torch.Tensor
+    actions: torch.Tensor
+
+    def to(self, device: torch.device | str) -> "Batch":
+        return Batch(self.frames.to(device, non_blocking=True), self.actions.to(device, non_blocking=True))
+
+
+def to_float_images(frames: torch.Tensor) -> torch.Tensor:
+    """uint8 ``(..., H, W, 3)`` -> float ``(..., 3, H, W)`` in [0, 1]."""
+    return frames.movedim(-1, -3).float().div_(255.0)
+
+
+class LatentModel(nn.Module, abc.ABC):
+    """Contract: ``encode(frames) -> (mean, std)`` of ``q(x | I)``, each ``(N, latent_dim)``;
+    ``decode(x) -> image`` ``(N, 3, H, W)`` in [0, 1]; ``loss(batch, kl_weight) -> (loss,
+    metrics)`` with ``loss`` a scalar to minimise and ``metrics`` a dict of floats."""
+
+    latent_dim: int
+
+    @abc.abstractmethod
+    def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]: ...
+
+    @abc.abstractmethod
+    def decode(self, x: torch.Tensor) -> torch.Tensor: ...
+
+    @abc.abstractmethod
+    def loss(self, batch: Batch, kl_weight: float) -> tuple[torch.Tensor, dict[str, float]]: ...
+
+    @torch.no_grad()
+    def encode_mean(self, frames: torch.Tensor, chunk: int = 1024) -> torch.Tensor:
+        """Posterior means of uint8 frames ``(N, H, W, 3)``, in chunks, without gradients."""
+        was_training = self.training
+        self.eval()
+        out = [self.encode(frames[i : i + chunk])[0] for i in range(0, len(frames), chunk)]
+        self.train(was_training)
+        return torch.cat(out) if out else torch.zeros(0, self.latent_dim)
+
+    def describe(self) -> str:
+        """One line per part with its parameter count."""
+        lines = [f"{type(self).__name__}:"]
+        for name, child in self.named_children():
+            lines.append(f"  {name:<12} {sum(p.numel() for p in child.parameters()):>9,d} params")
+        return "\n".join(lines)

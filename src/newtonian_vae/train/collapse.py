@@ -1,0 +1,51 @@
+"""Collapse detection: a dead latent should be seen in minutes, not after training.
+
+Two failures are watched (``../shared/FINDINGS.md``): the latent's spread across a batch
+shrinking towards a constant, and two latent axes becoming the same coordinate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def collapse_warnings(x: np.ndarray, min_spread: float = 1e-2, max_corr: float = 0.95) -> list[str]:
+    """Warnings for posterior means ``x (N, D)`` of a batch of frames; empty when healthy.
+
+    ``min_spread`` is relative to the posterior-mean scale of a healthy run at unit prior
+    (std across frames); ``max_corr`` bounds |correlation| between two latent axes.
+    """
+    out = []
+    spread = x.std(0)
+    for i, s in enumerate(spread):
+        if s < min_spread:
+            out.append(f"latent axis {i} has collapsed (spread {s:.2g} across frames)")
+    d = x.shape[1]
+    if d > 1 and (spread > 0).all():
+        corr = np.corrcoef(x.T)
+        for i in range(d):
+            for j in range(i + 1, d):
+                if abs(corr[i, j]) > max_corr:
+                    out.append(f"latent axes {i} and {j} track the same coordinate (|corr| {abs(corr[i, j]):.3f})")
+    return out
+
+
+class CollapseMonitor:
+    """Keeps the warnings raised per epoch from the logged spreads."""
+
+    def __init__(self, latent_dim: int, min_spread: float = 1e-2):
+        self.latent_dim = latent_dim
+        self.min_spread = min_spread
+        self.warnings: list[str] = []
+
+    def update(self, row: dict) -> list[str]:
+        new = []
+        for i in range(self.latent_dim):
+            s = row.get(f"spread_{i}")
+            if s is not None and s < self.min_spread:
+                new.append(f"epoch {row['epoch']}: latent axis {i} is collapsing (spread {s:.2g} across a batch)")
+        c = row.get("axis_corr")
+        if c is not None and abs(c) > 0.95:
+            new.append(f"epoch {row['epoch']}: latent axes track the same coordinate (|corr| {abs(c):.3f})")
+        self.warnings += new
+        return new

@@ -1,0 +1,252 @@
+"""Training loop with atomic checkpoints and exact resumption.
+
+A run directory holds::
+
+    RUN/config.json       resolved run config (data, environment, dt, model and training settings)
+    RUN/checkpoint.pt     model + optimizer + epoch + config, written atomically after every epoch
+    RUN/metrics.jsonl     one JSON line per epoch (means over its batches)
+    RUN/tensorboard/      the same metrics for TensorBoard
+
+Every epoch re-seeds its random numbers from ``(seed, epoch)``, so a run stopped after any
+epoch and started again reaches the same state as one that never stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from ..data.episodes import Episodes
+from ..errors import UserError
+from ..io import atomic_path, write_json
+from ..models import build_model
+from ..models.base import LatentModel
+from ..models.newtonian import NewtonianConfig
+from .collapse import CollapseMonitor
+from .schedule import kl_weight
+from .windows import WindowSampler
+
+RUN_MARKER = "newtonian_vae.run"
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation settings."""
+
+    #: Passes over the data set (an epoch cuts every episode into windows once).
+    epochs: int = 30
+    #: Wall-clock cap in minutes, checked after each epoch (``None``: no cap).
+    minutes: float | None = None
+    #: Sequences (windows) per batch. The paper's batch of 1 is far slower on CPU.
+    batch_size: int = 32
+    #: Frames per window: 2 conditioning frames plus the prediction horizon, plus extra steps.
+    window: int = 6
+    #: Adam learning rate (paper: 3e-4).
+    lr: float = 3e-4
+    #: KL weight held at ``kl_low`` until this epoch, then raised linearly ...
+    kl_start: float = 6.0
+    #: ... to ``kl_high`` by this epoch (paper: epochs 30 and 60 of 300).
+    kl_end: float = 12.0
+    kl_low: float = 0.001
+    kl_high: float = 1.0
+    #: Gradient-norm clip (``0``: none).
+    grad_clip: float = 100.0
+    seed: int = 0
+    device: str = "cpu"
+
+    def __post_init__(self):
+        if self.epochs < 1:
+            raise UserError(f"--epochs must be at least 1, got {self.epochs}")
+        if self.minutes is not None and not self.minutes > 0:
+            raise UserError(f"--minutes must be positive, got {self.minutes}")
+        if self.batch_size < 1:
+            raise UserError(f"--batch-size must be at least 1, got {self.batch_size}")
+        if self.window < 4:
+            raise UserError(f"--window must be at least 4 frames, got {self.window}")
+        if not self.lr > 0:
+            raise UserError(f"--lr must be positive, got {self.lr}")
+        if self.kl_end < self.kl_start:
+            raise UserError(f"--kl-end ({self.kl_end}) must not be before --kl-start ({self.kl_start})")
+        if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
+            raise UserError(f"--device must be cpu or cuda, got {self.device!r}")
+        if self.device.startswith("cuda") and not torch.cuda.is_available():
+            raise UserError("--device cuda: no CUDA device is available")
+
+
+@dataclass
+class RunConfig:
+    """Everything needed to rebuild a run: data, environment, model and training."""
+
+    data: str
+    env: str
+    dt: float
+    action_dim: int
+    image_size: int
+    model: str = "newtonian"
+    newtonian: NewtonianConfig = field(default_factory=NewtonianConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    kind: str = RUN_MARKER
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "RunConfig":
+        d = dict(d)
+        d["newtonian"] = NewtonianConfig(**d["newtonian"])
+        d["train"] = TrainConfig(**d["train"])
+        return cls(**d)
+
+
+def is_run(path: Path) -> bool:
+    cfg = path / "config.json"
+    if not cfg.exists():
+        return False
+    try:
+        return json.loads(cfg.read_text()).get("kind") == RUN_MARKER
+    except (json.JSONDecodeError, AttributeError):
+        return False
+
+
+def load_run_config(run: Path) -> RunConfig:
+    run = Path(run)
+    if not run.is_dir():
+        raise UserError(f"{run}: no such run directory")
+    if not is_run(run):
+        raise UserError(f"{run}: not a run directory (no valid config.json)")
+    try:
+        return RunConfig.from_dict(json.loads((run / "config.json").read_text()))
+    except (TypeError, KeyError, ValueError) as e:
+        raise UserError(f"{run}/config.json: invalid run config ({e})") from None
+
+
+def load_model(run: Path, device: str = "cpu") -> tuple[LatentModel, RunConfig, dict]:
+    """The model of the last checkpoint of ``run``, in eval mode, with its config and state."""
+    cfg = load_run_config(run)
+    path = Path(run) / "checkpoint.pt"
+    if not path.exists():
+        raise UserError(f"{path}: no checkpoint (train this run first)")
+    try:
+        state = torch.load(path, map_location=device, weights_only=False)
+        model = build_model(cfg).to(device)
+        model.load_state_dict(state["model"])
+    except (RuntimeError, KeyError, EOFError, OSError) as e:
+        raise UserError(f"{path}: unreadable checkpoint ({type(e).__name__})") from None
+    model.eval()
+    return model, cfg, state
+
+
+def _seed_epoch(seed: int, epoch: int) -> np.random.Generator:
+    torch.manual_seed(seed * 100_003 + epoch)
+    return np.random.default_rng([seed, epoch])
+
+
+def _save_checkpoint(run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor) -> None:
+    with atomic_path(run / "checkpoint.pt") as tmp:
+        torch.save(
+            {"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
+             "config": cfg.to_dict(), "warnings": monitor.warnings},
+            tmp,
+        )  # fmt: skip
+
+
+def train(
+    run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, log=print
+) -> tuple[LatentModel, dict]:
+    """Train (or resume) the run in ``run``; return the model and a summary dict.
+
+    ``cfg`` must already be the resolved config (see :func:`prepare_run`).
+    """
+    t_cfg = cfg.train
+    device = torch.device(t_cfg.device)
+    torch.manual_seed(t_cfg.seed)
+    model = build_model(cfg).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=t_cfg.lr)
+    monitor = CollapseMonitor(model.latent_dim)
+    start_epoch = 0
+    ckpt = run / "checkpoint.pt"
+    if ckpt.exists():
+        state = torch.load(ckpt, map_location=device, weights_only=False)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        start_epoch = state["epoch"]
+        monitor.warnings = list(state.get("warnings", []))
+        log(f"resuming {run} from epoch {start_epoch}")
+    elif hasattr(model, "fit_normalizer"):
+        model.fit_normalizer(torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device))
+    write_json(run / "config.json", cfg.to_dict())
+
+    sampler = WindowSampler(episodes, t_cfg.window, t_cfg.batch_size, device)
+    writer = _tensorboard(run)
+    t0 = time.time()
+    summary = {"epochs": start_epoch, "frames_per_s": None}
+    for epoch in range(start_epoch, t_cfg.epochs):
+        rng = _seed_epoch(t_cfg.seed, epoch)
+        sums: dict[str, float] = {}
+        n_batches = sampler.batches_per_epoch()
+        frames, t_epoch = 0, time.time()
+        bar = tqdm(total=n_batches, desc=f"epoch {epoch + 1}/{t_cfg.epochs}", disable=not progress, leave=False)
+        model.train()
+        for i, batch in enumerate(sampler.epoch(rng)):
+            beta = kl_weight(epoch + i / n_batches, t_cfg.kl_start, t_cfg.kl_end, t_cfg.kl_low, t_cfg.kl_high)
+            loss, metrics = model.loss(batch, beta)
+            if not torch.isfinite(loss):
+                raise RuntimeError(f"non-finite loss at epoch {epoch + 1}, batch {i + 1}")
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            if t_cfg.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), t_cfg.grad_clip)
+            opt.step()
+            for k, v in metrics.items():
+                sums[k] = sums.get(k, 0.0) + v
+            frames += batch.frames.shape[0] * batch.frames.shape[1]
+            fps = frames / max(time.time() - t_epoch, 1e-9)
+            bar.set_postfix(loss=f"{metrics['loss']:.1f}", kl=f"{metrics['kl']:.2f}", fps=f"{fps:.0f}")
+            bar.update()
+        bar.close()
+        row = {k: v / n_batches for k, v in sums.items()}
+        row.update(epoch=epoch + 1, frames_per_s=fps, seconds=time.time() - t_epoch)
+        for w in monitor.update(row):
+            log(f"warning: {w}")
+        row["warnings"] = len(monitor.warnings)
+        _append_jsonl(run / "metrics.jsonl", row)
+        if writer is not None:
+            for k, v in row.items():
+                writer.add_scalar(f"train/{k}", v, epoch + 1)
+            writer.flush()
+        _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor)
+        summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
+        if progress:
+            log(
+                f"epoch {epoch + 1}/{t_cfg.epochs}  loss {row['loss']:.1f}  recon {row['recon']:.1f}  "
+                f"kl {row['kl']:.3f} (w {row['kl_weight']:.3f})  spread "
+                + " ".join(f"{row[f'spread_{j}']:.3f}" for j in range(model.latent_dim))
+                + f"  {fps:.0f} frames/s"
+            )
+        if t_cfg.minutes is not None and time.time() - t0 > 60 * t_cfg.minutes:
+            log(f"stopping after epoch {epoch + 1}: the {t_cfg.minutes} minute budget is spent")
+            break
+    if writer is not None:
+        writer.close()
+    summary.update(seconds=time.time() - t0, warnings=list(monitor.warnings))
+    model.eval()
+    return model, summary
+
+
+def _append_jsonl(path: Path, row: dict) -> None:
+    with open(path, "a") as f:
+        f.write(json.dumps(row) + "\n")
+
+
+def _tensorboard(run: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    return SummaryWriter(str(run / "tensorboard"))
