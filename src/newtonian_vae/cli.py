@@ -55,6 +55,10 @@ def _parser() -> argparse.ArgumentParser:
         help="K_p[,K_i,K_d]; repeat to compare controllers (default: 8,2,0.5 and 8 for P-only)",
     )  # fmt: skip
     k.add_argument("--no-anti-windup", action="store_true", help="integrate the error even while saturated (paper)")
+    k.add_argument(
+        "--units", default="range", choices=["range", "raw"],
+        help="error in units of the latent's training range, or in raw latent units (paper)",
+    )  # fmt: skip
     k.add_argument("--json", type=Path, help="write the results here")
     k.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(k, 777)

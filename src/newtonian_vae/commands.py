@@ -199,21 +199,24 @@ def eval(args: argparse.Namespace) -> int:  # noqa: A001
 
 
 # ---------------------------------------------------------------- control
-def control_run(run: Path, gains_list, episodes: int, steps: int, seed: int, anti_windup: bool, device="cpu") -> dict:
+def control_run(
+    run: Path, gains_list, episodes: int, steps: int, seed: int, anti_windup: bool = True, units: str = "range",
+    device: str = "cpu",
+) -> dict:  # fmt: skip
     from .control.evaluate import ControlConfig, run_control
     from .eval import plots
     from .train.trainer import load_model
 
-    model, cfg, _ = load_model(run, device)
+    model, cfg, state = load_model(run, device)
     env = _make_env(cfg.env)
     results = {}
     try:
         for gains in gains_list:
-            ccfg = ControlConfig(episodes=episodes, steps=steps, gains=gains, anti_windup=anti_windup, seed=seed)
+            ccfg = ControlConfig(episodes, steps, gains, anti_windup, units, seed)
             label = gains.label()
             if label in results:
                 label = f"{label} K_p={gains.K_p:g},K_i={gains.K_i:g},K_d={gains.K_d:g}"
-            results[label] = run_control(model, env, ccfg)
+            results[label] = run_control(model, env, ccfg, state.get("latent_stats"))
         threshold = env.success_threshold
     finally:
         env.close()
@@ -240,8 +243,9 @@ def control(args: argparse.Namespace) -> int:
     _check_positive(episodes=args.episodes, steps=args.steps)
     gains = _parse_gains(args.gains)
     result = control_run(
-        Path(args.run), gains, args.episodes, args.steps, args.seed, not args.no_anti_windup, _device(args.device)
-    )
+        Path(args.run), gains, args.episodes, args.steps, args.seed, not args.no_anti_windup, args.units,
+        _device(args.device),
+    )  # fmt: skip
     for label, res in result["controllers"].items():
         print(
             f"{label}: success {100 * res['success_rate']:.0f}% of {len(res['episodes'])} episodes "

@@ -78,7 +78,7 @@ def run_demo(env: str, out: Path | None, preset: str, seed: int, device: str = "
     ev = commands.evaluate_run(run, p.eval_episodes, p.steps, seed + 12345, device)
     log(f"[4/4] P and PID control, {p.control_episodes} episodes")
     ctl = commands.control_run(
-        run, [PIDGains(8.0, 0.0, 0.0), PIDGains()], p.control_episodes, p.control_steps, seed + 777, True, device
+        run, [PIDGains(8.0, 0.0, 0.0), PIDGains()], p.control_episodes, p.control_steps, seed + 777, device=device
     )
     wall = time.time() - t0
     summary = {

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -19,8 +19,10 @@ class ControlConfig:
     episodes: int = 50
     #: Control steps per episode.
     steps: int = 50
-    gains: PIDGains = PIDGains()
+    gains: PIDGains = field(default_factory=PIDGains)
     anti_windup: bool = True
+    #: ``range``: error in units of the latent's training range (default); ``raw``: as the paper.
+    units: str = "range"
     seed: int = 0
 
     def __post_init__(self):
@@ -28,6 +30,13 @@ class ControlConfig:
             raise ValueError(f"--episodes must be at least 1, got {self.episodes}")
         if self.steps < 1:
             raise ValueError(f"--steps must be at least 1, got {self.steps}")
+        if self.units not in ("range", "raw"):
+            raise ValueError(f"--units must be range or raw, got {self.units!r}")
+
+
+def latent_half_range(stats: dict) -> np.ndarray:
+    """Half the 1st-99th percentile range of the training posterior means, per axis."""
+    return np.maximum((np.asarray(stats["high"]) - np.asarray(stats["low"])) / 2, 1e-8)
 
 
 def encode_frame(model: LatentModel, frame: np.ndarray) -> np.ndarray:
@@ -36,14 +45,17 @@ def encode_frame(model: LatentModel, frame: np.ndarray) -> np.ndarray:
     return model.encode_mean(torch.from_numpy(frame[None]).to(device))[0].cpu().numpy().astype(np.float64)
 
 
-def run_control(model: LatentModel, env: Env, cfg: ControlConfig, log_every: int = 0) -> dict:
+def run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats: dict | None = None) -> dict:
     """PID episodes from random starts to random goal images.
 
     Returns per-episode true start, goal, per-step true distance to the goal and latent
     trajectory, plus the success rate at ``env.success_threshold`` (final distance).
     """
     rng = np.random.default_rng(cfg.seed)
-    pid = PID(cfg.gains, env.dt, env.action_low, env.action_high, cfg.anti_windup)
+    if cfg.units == "range" and latent_stats is None:
+        raise ValueError("units='range' needs the latent statistics of the run's checkpoint")
+    scale = latent_half_range(latent_stats) if cfg.units == "range" else None
+    pid = PID(cfg.gains, env.dt, env.action_low, env.action_high, cfg.anti_windup, scale)
     d = len(env.position_names)
     episodes = []
     for n in range(cfg.episodes):
@@ -69,6 +81,8 @@ def run_control(model: LatentModel, env: Env, cfg: ControlConfig, log_every: int
         "controller": cfg.gains.label(),
         "gains": {"K_p": cfg.gains.K_p, "K_i": cfg.gains.K_i, "K_d": cfg.gains.K_d},
         "anti_windup": cfg.anti_windup,
+        "units": cfg.units,
+        "latent_scale": None if scale is None else scale.tolist(),
         "steps": cfg.steps,
         "seed": cfg.seed,
         "threshold": env.success_threshold,

@@ -7,6 +7,15 @@ The paper writes the D term as ``K_d (x_t - x_{t-1}) / dt``. For a fixed goal
 ``-K_d v_t``: with the paper's literal sign a positive ``K_d`` pushes *with* the velocity
 and undamps the system.
 
+Units of ``x``. The ELBO fixes no scale for the latent: a run may end with ``x`` spanning
++-1 or +-10 for the same workspace, and the same ``K_p`` then acts ten times harder. By
+default the error is expressed in units of the latent's own range, ``e = (x_goal - x) / h``
+with ``h`` half the 1st-99th percentile range of the posterior means over the training
+frames (recorded in the checkpoint; no ground truth is used). Like the actions, the latent
+then spans about [-1, 1], and ``K_p = 8`` gives a full-scale action at an error of 1/8 of the
+workspace half-width. This is a positive diagonal rescaling of the gains, so it does not
+change what P-controllability means; ``scale=None`` uses the raw latent as the paper does.
+
 Anti-windup (on by default): the integral is not accumulated on a step whose command is
 saturated by the action bounds and whose error has the sign of the command (conditional
 integration). ``anti_windup=False`` gives the paper's plain sum.
@@ -45,8 +54,12 @@ class PIDGains:
 class PID:
     """A PID controller over ``D`` latent coordinates with actions clipped to ``[low, high]``."""
 
-    def __init__(self, gains: PIDGains, dt: float, low: np.ndarray, high: np.ndarray, anti_windup: bool = True):
+    def __init__(
+        self, gains: PIDGains, dt: float, low: np.ndarray, high: np.ndarray, anti_windup: bool = True,
+        scale: np.ndarray | None = None,
+    ):  # fmt: skip
         self.gains, self.dt = gains, dt
+        self.scale = None if scale is None else np.asarray(scale, float)
         self.low, self.high = np.asarray(low, float), np.asarray(high, float)
         self.anti_windup = anti_windup
         self.reset()
@@ -59,6 +72,8 @@ class PID:
         """The action for latent ``x (D,)`` and goal ``x_goal (D,)``."""
         g = self.gains
         e = np.asarray(x_goal, float) - np.asarray(x, float)
+        if self.scale is not None:
+            e = e / self.scale
         if self.integral is None:
             self.integral, self.prev_error = np.zeros_like(e), e
         derivative = (e - self.prev_error) / self.dt

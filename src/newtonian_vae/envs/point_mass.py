@@ -75,6 +75,9 @@ class PointMass(Env):
     def step(self, u: np.ndarray) -> np.ndarray:
         self.data.ctrl[:] = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
         mujoco.mj_step(self.model, self.data, nstep=self._n_substeps)
+        # mj_step leaves body poses at the start of its last substep: recompute them so the
+        # frame shows the state after the action (I_{t+1} after u_t), not 0.02 s before it.
+        mujoco.mj_forward(self.model, self.data)
         return self._renderer.render(self.data)
 
     def state(self) -> np.ndarray:

@@ -51,6 +51,10 @@ class LatentModel(nn.Module, abc.ABC):
     @abc.abstractmethod
     def loss(self, batch: Batch, kl_weight: float) -> tuple[torch.Tensor, dict[str, float]]: ...
 
+    def prepare(self, frames: torch.Tensor) -> None:
+        """Fit data-derived preprocessing on uint8 training frames ``(N, H, W, 3)`` before
+        training starts (e.g. input normalisation). The default does nothing."""
+
     @torch.no_grad()
     def encode_mean(self, frames: torch.Tensor, chunk: int = 1024) -> torch.Tensor:
         """Posterior means of uint8 frames ``(N, H, W, 3)``, in chunks, without gradients."""

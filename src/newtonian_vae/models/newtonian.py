@@ -68,9 +68,13 @@ class Transition(nn.Module):
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 3 * dim)
         )  # fmt: skip
 
+    #: Bound on log(-B) and log(C), so the signs stay strict in floating point.
+    LOG_LIMIT = 8.0
+
     def matrices(self, x, v, u) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         a, log_neg_b, log_c = self.f(torch.cat([x, v, u], -1)).chunk(3, dim=-1)
-        return a, -log_neg_b.exp(), log_c.exp()
+        lim = self.LOG_LIMIT
+        return a, -log_neg_b.clamp(-lim, lim).exp(), log_c.clamp(-lim, lim).exp()
 
     def forward(self, x, v, u, dt: float) -> tuple[torch.Tensor, torch.Tensor]:
         """One step of eq. (nvae_trans): returns the prior mean of ``x_{t+1}`` and ``v_{t+1}``."""
@@ -96,12 +100,12 @@ class NewtonianVAE(LatentModel):
         else:
             self.decoder = DeconvDecoder(action_dim, c.channels, image_size)
         self.transition = Transition(action_dim, c.transition_hidden)
-        # Input normalisation from the training data (see :meth:`fit_normalizer`).
+        # Input normalisation from the training data (see :meth:`prepare`).
         self.register_buffer("mean_image", torch.full((3, image_size, image_size), 0.5))
         self.register_buffer("input_scale", torch.ones(()))
 
     @torch.no_grad()
-    def fit_normalizer(self, frames: torch.Tensor, max_frames: int = 4096) -> None:
+    def prepare(self, frames: torch.Tensor, max_frames: int = 4096) -> None:
         """Set the mean image and input scale from uint8 training frames ``(N, H, W, 3)``.
 
         The encoder sees ``(I - mean) / scale``: the static background cancels and what moves

@@ -31,21 +31,33 @@ def collapse_warnings(x: np.ndarray, min_spread: float = 1e-2, max_corr: float =
 
 
 class CollapseMonitor:
-    """Keeps the warnings raised per epoch from the logged spreads."""
+    """Raises warnings from the per-epoch metrics ``spread_i`` and ``axis_corr``.
 
-    def __init__(self, latent_dim: int, min_spread: float = 1e-2):
+    An axis is collapsing when its spread across a batch is below ``min_spread`` after the
+    first ``grace_epochs`` (the latent starts near zero and grows while the KL weight is
+    low) or has fallen below ``drop`` times its peak so far.
+    """
+
+    def __init__(self, latent_dim: int, min_spread: float = 1e-2, drop: float = 0.1, grace_epochs: int = 2):
         self.latent_dim = latent_dim
-        self.min_spread = min_spread
+        self.min_spread, self.drop, self.grace_epochs = min_spread, drop, grace_epochs
+        self.peak = [0.0] * latent_dim
         self.warnings: list[str] = []
 
     def update(self, row: dict) -> list[str]:
         new = []
         for i in range(self.latent_dim):
             s = row.get(f"spread_{i}")
-            if s is not None and s < self.min_spread:
-                new.append(f"epoch {row['epoch']}: latent axis {i} is collapsing (spread {s:.2g} across a batch)")
+            if s is None:
+                continue
+            self.peak[i] = max(self.peak[i], s)
+            if (row["epoch"] > self.grace_epochs and s < self.min_spread) or s < self.drop * self.peak[i]:
+                new.append(
+                    f"epoch {row['epoch']}: latent axis {i} is collapsing "
+                    f"(spread {s:.2g} across a batch, peak {self.peak[i]:.2g})"
+                )
         c = row.get("axis_corr")
-        if c is not None and abs(c) > 0.95:
-            new.append(f"epoch {row['epoch']}: latent axes track the same coordinate (|corr| {abs(c):.3f})")
+        if c is not None and row["epoch"] > self.grace_epochs and abs(c) > 0.95:
+            new.append(f"epoch {row['epoch']}: two latent axes track the same coordinate (|corr| {abs(c):.3f})")
         self.warnings += new
         return new

@@ -147,11 +147,23 @@ def _seed_epoch(seed: int, epoch: int) -> np.random.Generator:
     return np.random.default_rng([seed, epoch])
 
 
-def _save_checkpoint(run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor) -> None:
+def latent_stats(model: LatentModel, frames: torch.Tensor, max_frames: int = 4096) -> dict:
+    """Range of the posterior means over (a fixed subsample of) the training frames.
+
+    ``low``/``high`` are the 1st and 99th percentiles per axis; controllers use them to
+    express ``x`` in units of the latent's own range (see :mod:`newtonian_vae.control.pid`).
+    """
+    idx = torch.linspace(0, len(frames) - 1, min(max_frames, len(frames))).long()
+    x = model.encode_mean(frames[idx]).cpu()
+    q = torch.quantile(x, torch.tensor([0.01, 0.99]), dim=0)
+    return {"low": q[0].tolist(), "high": q[1].tolist(), "mean": x.mean(0).tolist(), "std": x.std(0).tolist()}
+
+
+def _save_checkpoint(run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor, stats) -> None:
     with atomic_path(run / "checkpoint.pt") as tmp:
         torch.save(
             {"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
-             "config": cfg.to_dict(), "warnings": monitor.warnings},
+             "config": cfg.to_dict(), "warnings": monitor.warnings, "latent_stats": stats},
             tmp,
         )  # fmt: skip
 
@@ -178,8 +190,9 @@ def train(
         start_epoch = state["epoch"]
         monitor.warnings = list(state.get("warnings", []))
         log(f"resuming {run} from epoch {start_epoch}")
-    elif hasattr(model, "fit_normalizer"):
-        model.fit_normalizer(torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device))
+    all_frames = torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device)
+    if start_epoch == 0:
+        model.prepare(all_frames)
     write_json(run / "config.json", cfg.to_dict())
 
     sampler = WindowSampler(episodes, t_cfg.window, t_cfg.batch_size, device)
@@ -220,7 +233,7 @@ def train(
             for k, v in row.items():
                 writer.add_scalar(f"train/{k}", v, epoch + 1)
             writer.flush()
-        _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor)
+        _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor, latent_stats(model, all_frames))
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
         if progress:
             log(

@@ -1,0 +1,101 @@
+import numpy as np
+import pytest
+
+from newtonian_vae.data.collect import random_rollouts
+from newtonian_vae.data.episodes import Episodes, load
+from newtonian_vae.errors import UserError
+
+
+def test_round_trip(tmp_path, tiny_episodes):
+    path = tmp_path / "ep.npz"
+    tiny_episodes.save(path)
+    back = load(path)
+    assert np.array_equal(back.frames, tiny_episodes.frames)
+    assert np.array_equal(back.actions, tiny_episodes.actions)
+    assert np.array_equal(back.states, tiny_episodes.states)
+    assert (back.dt, back.env, back.seed, back.version) == (0.5, "point_mass", 3, 1)
+    assert back.frames.dtype == np.uint8 and back.actions.dtype == np.float32
+
+
+def test_shapes_follow_the_alignment(tiny_episodes):
+    n, t = 6, 12
+    assert tiny_episodes.frames.shape == (n, t + 1, 64, 64, 3)
+    assert tiny_episodes.actions.shape == (n, t, 2)
+    assert tiny_episodes.states.shape == (n, t + 1, 4)
+
+
+def test_recorded_action_t_moves_state_t_to_state_t_plus_1(point_mass, tiny_episodes):
+    """actions[:, t] is u_t: replaying it from states[:, t] reproduces states[:, t+1] and frames[:, t+1]."""
+    ep = tiny_episodes
+    for t in (0, 5, 11):
+        point_mass.set_state(ep.states[1, t])
+        frame = point_mass.step(ep.actions[1, t])
+        assert np.allclose(point_mass.state(), ep.states[1, t + 1], atol=1e-9)
+        assert np.array_equal(frame, ep.frames[1, t + 1])
+    # frames[:, 0] is the frame before any action
+    assert np.array_equal(point_mass.set_state(ep.states[1, 0]), ep.frames[1, 0])
+
+
+def test_collection_is_deterministic(point_mass):
+    a = random_rollouts(point_mass, 2, 4, seed=11, progress=False)
+    b = random_rollouts(point_mass, 2, 4, seed=11, progress=False)
+    assert np.array_equal(a.frames, b.frames) and np.array_equal(a.actions, b.actions)
+
+
+def _write(path, **fields):
+    np.savez(path, **fields)
+    return path
+
+
+def _fields(ep: Episodes) -> dict:
+    return dict(
+        frames=ep.frames, actions=ep.actions, states=ep.states, dt=np.float64(ep.dt), env=np.str_(ep.env),
+        seed=np.int64(ep.seed), version=np.int64(1), demonstration=ep.demonstration,
+    )
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda f: f.pop("actions"), "missing field 'actions'"),
+        (lambda f: f.update(frames=f["frames"][:, :, :, :, :2]), "field 'frames'"),
+        (lambda f: f.update(frames=f["frames"].astype(np.float32)), "field 'frames' should be uint8"),
+        (lambda f: f.update(actions=f["actions"][:, :-2]), "field 'actions' should be"),
+        (lambda f: f.update(states=f["states"][:, :-1]), "field 'states' should be"),
+        (lambda f: f.update(actions=np.where(np.ones_like(f["actions"], bool), np.nan, f["actions"])),
+         "field 'actions' has non-finite values"),
+        (lambda f: f.update(dt=np.float64(-1)), "field 'dt'"),
+        (lambda f: f.update(version=np.int64(99)), "field 'version' is 99"),
+        (lambda f: f.update(actions=f["actions"][0]), "field 'actions' should have 3 dimensions"),
+    ],
+)  # fmt: skip
+def test_validation_errors_name_the_field(tmp_path, tiny_episodes, change, message):
+    fields = _fields(tiny_episodes)
+    change(fields)
+    path = _write(tmp_path / "bad.npz", **fields)
+    before = path.read_bytes()
+    with pytest.raises(UserError, match=message) as info:
+        load(path)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+    assert path.read_bytes() == before
+
+
+def test_corrupt_and_missing_files(tmp_path):
+    bad = tmp_path / "corrupt.npz"
+    bad.write_bytes(b"not a zip file at all")
+    with pytest.raises(UserError, match="not a readable episodes file"):
+        load(bad)
+    with pytest.raises(UserError, match="no such data file"):
+        load(tmp_path / "absent.npz")
+
+
+def test_failed_save_leaves_existing_file(tmp_path, tiny_episodes):
+    path = tmp_path / "ep.npz"
+    tiny_episodes.save(path)
+    before = path.read_bytes()
+    broken = tiny_episodes.subset(slice(None))
+    broken.actions = broken.actions[:, :3]
+    with pytest.raises(UserError):
+        broken.save(path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["ep.npz"]

@@ -1,0 +1,40 @@
+import numpy as np
+
+from newtonian_vae.train.collapse import CollapseMonitor, collapse_warnings
+
+
+def test_detector_fires_on_a_collapsed_latent():
+    rng = np.random.default_rng(0)
+    collapsed = 1e-4 * rng.normal(size=(256, 2)) + 3.0
+    assert len(collapse_warnings(collapsed)) == 2
+    pos = rng.uniform(-1, 1, size=256)
+    same = np.stack([pos, 2 * pos + 0.01 * rng.normal(size=256)], 1)
+    assert any("same coordinate" in w for w in collapse_warnings(same))
+
+
+def test_detector_is_quiet_on_a_healthy_latent():
+    rng = np.random.default_rng(0)
+    assert collapse_warnings(rng.uniform(-2, 2, size=(256, 2))) == []
+
+
+def _row(epoch, s0, s1, corr=0.1):
+    return {"epoch": epoch, "spread_0": s0, "spread_1": s1, "axis_corr": corr}
+
+
+def test_monitor_quiet_on_a_healthy_run_that_starts_small():
+    mon = CollapseMonitor(2)
+    for epoch, s in enumerate([0.004, 0.9, 2.0, 2.5, 3.0], start=1):
+        assert mon.update(_row(epoch, s, s)) == []
+    assert mon.warnings == []
+
+
+def test_monitor_fires_when_the_spread_falls_or_axes_merge():
+    mon = CollapseMonitor(2)
+    mon.update(_row(1, 0.004, 0.004))
+    mon.update(_row(2, 1.5, 1.2))
+    assert mon.update(_row(3, 0.05, 1.2)) and "axis 0" in mon.warnings[-1]
+    assert any("same coordinate" in w for w in mon.update(_row(4, 1.0, 1.2, corr=0.99)))
+    dead = CollapseMonitor(2)
+    for epoch in (1, 2, 3):
+        dead.update(_row(epoch, 1e-3, 1e-3))
+    assert len(dead.warnings) == 2 and all("epoch 3" in w for w in dead.warnings)

@@ -1,0 +1,80 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from newtonian_vae.models.newtonian import NewtonianConfig
+from newtonian_vae.train.schedule import kl_weight
+from newtonian_vae.train.trainer import RunConfig, TrainConfig, load_model, train
+from newtonian_vae.train.windows import WindowSampler
+
+
+def _cfg(episodes, epochs, seed=0):
+    return RunConfig(
+        data="tiny", env=episodes.env, dt=episodes.dt, action_dim=2, image_size=64,
+        newtonian=NewtonianConfig(channels=8, dt=episodes.dt),
+        train=TrainConfig(epochs=epochs, batch_size=4, window=5, kl_start=0.5, kl_end=1.5, seed=seed),
+    )  # fmt: skip
+
+
+def test_kl_schedule_holds_then_ramps():
+    assert kl_weight(0, 30, 60) == 0.001 and kl_weight(30, 30, 60) == 0.001
+    assert kl_weight(45, 30, 60) == pytest.approx(0.5005)
+    assert kl_weight(61, 30, 60) == 1.0
+
+
+def test_windows_are_aligned_slices(tiny_episodes):
+    sampler = WindowSampler(tiny_episodes, 5, 4)
+    frames = torch.from_numpy(tiny_episodes.frames)
+    actions = torch.from_numpy(tiny_episodes.actions)
+    batches = list(sampler.epoch(np.random.default_rng(0)))
+    assert len(batches) == sampler.batches_per_epoch()
+    for b in batches:
+        assert b.frames.shape == (4, 5, 64, 64, 3) and b.actions.shape == (4, 4, 2)
+        for w in range(4):
+            hits = [
+                (n, t) for n in range(frames.shape[0]) for t in range(frames.shape[1] - 4)
+                if torch.equal(frames[n, t : t + 5], b.frames[w])
+            ]  # fmt: skip
+            (n, t), *_ = hits
+            assert torch.equal(actions[n, t : t + 4], b.actions[w])
+
+
+def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes):
+    straight, split = tmp_path / "straight", tmp_path / "split"
+    straight.mkdir(), split.mkdir()
+    train(straight, tiny_episodes, _cfg(tiny_episodes, 3), progress=False)
+    train(split, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
+    train(split, tiny_episodes, _cfg(tiny_episodes, 3), progress=False)
+    a = torch.load(straight / "checkpoint.pt", weights_only=False)
+    b = torch.load(split / "checkpoint.pt", weights_only=False)
+    assert a["epoch"] == b["epoch"] == 3
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], b["model"][k]), k
+    rows = [json.loads(line) for line in (split / "metrics.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in rows] == [1, 2, 3]
+
+
+def test_checkpoint_holds_model_optimizer_config_and_latent_range(tmp_path, tiny_episodes):
+    run = tmp_path / "run"
+    run.mkdir()
+    train(run, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
+    model, cfg, state = load_model(run)
+    assert set(state) >= {"model", "optimizer", "epoch", "config", "latent_stats"}
+    assert cfg.train.epochs == 1 and cfg.dt == 0.5
+    stats = state["latent_stats"]
+    assert all(lo < hi for lo, hi in zip(stats["low"], stats["high"], strict=True))
+    assert json.loads((run / "config.json").read_text())["kind"] == "newtonian_vae.run"
+    assert (run / "tensorboard").is_dir()
+
+
+def test_train_config_rejects_bad_values():
+    from newtonian_vae.errors import UserError
+
+    with pytest.raises(UserError, match="--epochs"):
+        TrainConfig(epochs=0)
+    with pytest.raises(UserError, match="--kl-end"):
+        TrainConfig(kl_start=5, kl_end=1)
+    with pytest.raises(UserError, match="--device"):
+        TrainConfig(device="tpu")
