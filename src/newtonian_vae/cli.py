@@ -70,6 +70,19 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--json", type=Path, help="write the summary here")
     d.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(d)
+
+    w = sub.add_parser("sweep", help="train K seeds on the same data; table of quality per seed", formatter_class=fmt)
+    w.add_argument("env", help=f"environment: {', '.join(names())}")
+    w.add_argument("--seeds", type=int, default=5, help="number of training seeds")
+    w.add_argument("--first-seed", type=int, default=0, help="first training seed")
+    w.add_argument("--out", type=Path, default=None, help="sweep directory (default: runs/sweep_ENV)")
+    w.add_argument("--preset", default="default", help="default or tiny")
+    w.add_argument(
+        "--set", action="append", default=[], metavar="SECTION.NAME=VALUE",
+        help="override a setting for every seed, e.g. newtonian.decoder=deconv or train.kl_start=0",
+    )  # fmt: skip
+    w.add_argument("--json", type=Path, help="also write the table's data here")
+    w.add_argument("--device", default="cpu", help="cpu or cuda")
     return p
 
 

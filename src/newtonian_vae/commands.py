@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import time
 from pathlib import Path
@@ -267,5 +266,20 @@ def demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _dump(obj) -> str:
-    return json.dumps(obj, indent=2)
+# ---------------------------------------------------------------- sweep
+def sweep(args: argparse.Namespace) -> int:
+    from .sweep import run_sweep
+
+    _check_positive(seeds=args.seeds)
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise UserError(f"--set {item}: expected SECTION.NAME=VALUE")
+        overrides[key] = value
+    out = Path(args.out or f"runs/sweep_{args.env}")
+    result = run_sweep(args.env, args.seeds, out, args.preset, overrides, _device(args.device), args.first_seed)
+    print((out / "sweep.md").read_text())
+    if args.json:
+        write_json(args.json, result)
+    return 0

@@ -49,8 +49,14 @@ def _write(path, **fields):
 
 def _fields(ep: Episodes) -> dict:
     return dict(
-        frames=ep.frames, actions=ep.actions, states=ep.states, dt=np.float64(ep.dt), env=np.str_(ep.env),
-        seed=np.int64(ep.seed), version=np.int64(1), demonstration=ep.demonstration,
+        frames=ep.frames,
+        actions=ep.actions,
+        states=ep.states,
+        dt=np.float64(ep.dt),
+        env=np.str_(ep.env),
+        seed=np.int64(ep.seed),
+        version=np.int64(1),
+        demonstration=ep.demonstration,
     )
 
 

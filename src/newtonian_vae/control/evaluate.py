@@ -58,7 +58,7 @@ def run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats: 
     pid = PID(cfg.gains, env.dt, env.action_low, env.action_high, cfg.anti_windup, scale)
     d = len(env.position_names)
     episodes = []
-    for n in range(cfg.episodes):
+    for _ in range(cfg.episodes):
         start, goal = env.sample_position(rng), env.sample_position(rng)
         x_goal = encode_frame(model, env.render_position(goal))
         frame = env.set_state(np.concatenate([start, np.zeros(len(env.state()) - d)]))

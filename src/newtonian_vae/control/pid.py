@@ -37,7 +37,7 @@ class PIDGains:
     K_d: float = 0.5
 
     @classmethod
-    def parse(cls, text: str) -> "PIDGains":
+    def parse(cls, text: str) -> PIDGains:
         """``"8,2,0.5"`` -> PID; ``"8"`` -> P-only."""
         try:
             values = [float(v) for v in text.split(",")]

@@ -77,7 +77,7 @@ class Episodes:
     def image_size(self) -> int:
         return self.frames.shape[2]
 
-    def subset(self, index) -> "Episodes":
+    def subset(self, index) -> Episodes:
         return Episodes(
             self.frames[index], self.actions[index], self.states[index], self.dt, self.env, self.seed,
             self.demonstration[index], self.version,
@@ -113,7 +113,9 @@ def validate(ep: Episodes, source: str) -> None:
             f"has shape {ep.actions.shape}"
         )
     if ep.states.shape[:2] != (n, t1):
-        raise UserError(f"{source}: field 'states' should be ({n}, {t1}, ds) to match frames, has shape {ep.states.shape}")
+        raise UserError(
+            f"{source}: field 'states' should be ({n}, {t1}, ds) to match frames, has shape {ep.states.shape}"
+        )
     if np.asarray(ep.demonstration).shape != (n,):
         raise UserError(f"{source}: field 'demonstration' should have shape ({n},)")
     for name in ("actions", "states"):

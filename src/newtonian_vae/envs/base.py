@@ -78,5 +78,6 @@ class Env(abc.ABC):
         """True distance between configurations (Euclidean over the last axis)."""
         return np.linalg.norm(np.asarray(position) - np.asarray(goal), axis=-1)
 
+    @abc.abstractmethod
     def close(self) -> None:
         """Release the renderer."""

@@ -26,7 +26,7 @@ class Batch:
     frames: torch.Tensor
     actions: torch.Tensor
 
-    def to(self, device: torch.device | str) -> "Batch":
+    def to(self, device: torch.device | str) -> Batch:
         return Batch(self.frames.to(device, non_blocking=True), self.actions.to(device, non_blocking=True))
 
 

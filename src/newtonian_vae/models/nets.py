@@ -55,7 +55,12 @@ class SpatialBroadcastDecoder(nn.Module):
         c = channels
         self.register_buffer("coords", _coords(grid, grid), persistent=False)
         self.grid = grid
-        layers: list[nn.Module] = [nn.Conv2d(latent_dim + 2, c, 3, 1, 1), nn.ReLU(), nn.Conv2d(c, c, 3, 1, 1), nn.ReLU()]
+        layers: list[nn.Module] = [
+            nn.Conv2d(latent_dim + 2, c, 3, 1, 1),
+            nn.ReLU(),
+            nn.Conv2d(c, c, 3, 1, 1),
+            nn.ReLU(),
+        ]
         size = grid
         while size < image_size:
             size *= 2

@@ -159,7 +159,7 @@ class NewtonianVAE(LatentModel):
         sp = torch.full_like(mean[:, 0], c.transition_std)
 
         recon, kl = [], []
-        x_prev, x_cur = x[:, :-2 - (c.horizon - 1)], x[:, 1 : length - 1 - (c.horizon - 1)]
+        x_prev, x_cur = x[:, : -2 - (c.horizon - 1)], x[:, 1 : length - 1 - (c.horizon - 1)]
         for k in range(c.horizon):
             t_next = slice(2 + k, length - (c.horizon - 1) + k)  # indices of x_{t+1+k}
             mp, _ = self.transition(x_cur, (x_cur - x_prev) / c.dt, u[:, 1 + k : length - c.horizon + k], c.dt)

@@ -97,7 +97,7 @@ class RunConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "RunConfig":
+    def from_dict(cls, d: dict) -> RunConfig:
         d = dict(d)
         d["newtonian"] = NewtonianConfig(**d["newtonian"])
         d["train"] = TrainConfig(**d["train"])
@@ -168,9 +168,7 @@ def _save_checkpoint(run: Path, model, opt, epoch: int, cfg: RunConfig, monitor:
         )  # fmt: skip
 
 
-def train(
-    run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, log=print
-) -> tuple[LatentModel, dict]:
+def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, log=print) -> tuple[LatentModel, dict]:
     """Train (or resume) the run in ``run``; return the model and a summary dict.
 
     ``cfg`` must already be the resolved config (see :func:`prepare_run`).

@@ -1,0 +1,123 @@
+"""collect -> train -> eval -> control, shared by ``nvae demo`` and ``nvae sweep``."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from .errors import UserError
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Budget of one pipeline run."""
+
+    #: Random-action episodes and actions per episode for training.
+    episodes: int
+    steps: int
+    epochs: int
+    #: KL annealing window, in epochs (see :class:`TrainConfig`).
+    kl_start: float
+    kl_end: float
+    #: Held-out episodes for ``eval`` (same length as training episodes).
+    eval_episodes: int
+    control_episodes: int
+    control_steps: int
+
+
+#: ``default`` fits the 15-minute CPU budget of a 2-core machine; ``tiny`` is for tests.
+#: 200 x 100 steps (not the paper's 1000 x 100): 20,000 frames collect in ~15 s and an
+#: epoch over them takes ~22 s here, so 16 epochs leave room for eval and control.
+PRESETS = {
+    "point_mass": {
+        "default": Preset(200, 100, 16, 3.0, 6.0, 20, 50, 50),
+        "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
+    },
+}
+
+
+def get_preset(env: str, name: str) -> Preset:
+    from .commands import _make_env
+
+    if env not in PRESETS:
+        _make_env(env)  # an unknown name gets the registry's message
+        raise UserError(f"no preset for environment {env!r} yet; presets exist for: {', '.join(sorted(PRESETS))}")
+    if name not in PRESETS[env]:
+        raise UserError(f"--preset must be one of {', '.join(PRESETS[env])}, got {name!r}")
+    return PRESETS[env][name]
+
+
+def collect_or_reuse(env: str, path: Path, preset: Preset, seed: int, log=print):
+    from .commands import _make_env
+    from .data.collect import random_rollouts
+    from .data.episodes import load
+
+    if path.exists():
+        log(f"reusing {path}")
+        return load(path)
+    e = _make_env(env)
+    try:
+        log(f"collecting {preset.episodes} random episodes x {preset.steps} steps")
+        episodes = random_rollouts(e, preset.episodes, preset.steps, seed)
+    finally:
+        e.close()
+    episodes.save(path)
+    return episodes
+
+
+def run_config(episodes, data_path: Path, preset: Preset, seed: int, device: str, overrides: dict | None = None):
+    """The run config of a pipeline run; ``overrides`` maps ``newtonian.X`` / ``train.X`` to values."""
+    from .models.newtonian import NewtonianConfig
+    from .train.trainer import RunConfig, TrainConfig
+
+    model, train = NewtonianConfig(dt=episodes.dt), TrainConfig(
+        epochs=preset.epochs, kl_start=preset.kl_start, kl_end=preset.kl_end, seed=seed, device=device
+    )
+    for key, value in (overrides or {}).items():
+        section, _, name = key.partition(".")
+        target = {"newtonian": model, "train": train}.get(section)
+        if target is None or not hasattr(target, name):
+            raise UserError(f"--set {key}: unknown setting (use newtonian.NAME or train.NAME)")
+        try:
+            value = type(getattr(target, name))(value) if getattr(target, name) is not None else float(value)
+        except ValueError:
+            raise UserError(f"--set {key}={value}: not a valid {type(getattr(target, name)).__name__}") from None
+        try:
+            if section == "newtonian":
+                model = replace(model, **{name: value})
+            else:
+                train = replace(train, **{name: value})
+        except ValueError as e:
+            raise UserError(f"--set {key}={value}: {e}") from None
+    return RunConfig(
+        data=str(data_path.resolve()), env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim,
+        image_size=episodes.image_size, newtonian=model, train=train,
+    )  # fmt: skip
+
+
+def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int, control_seed: int, log=print):
+    """Train ``run`` (or resume it), evaluate it and run P and PID control; return a summary."""
+    from . import commands
+    from .control.pid import PIDGains
+
+    t0 = time.time()
+    _, train_summary = commands.run_training(run, episodes, cfg)
+    t_train = time.time() - t0
+    log("evaluating the latent space on held-out rollouts")
+    ev = commands.evaluate_run(run, preset.eval_episodes, preset.steps, eval_seed, cfg.train.device)
+    log(f"P and PID control, {preset.control_episodes} episodes")
+    gains = [PIDGains(8.0, 0.0, 0.0), PIDGains()]
+    ctl = commands.control_run(
+        run, gains, preset.control_episodes, preset.control_steps, control_seed, device=cfg.train.device
+    )
+    return {
+        "run": str(run), "seed": cfg.train.seed, "train_seconds": t_train, "epochs": train_summary["epochs"],
+        "train_frames_per_s": train_summary["frames_per_s"], "correlations": ev["axes"],
+        "min_abs_correlation": ev["min_abs_correlation"], "latent_std": ev["latent_std"],
+        "linear_fit_rmse": ev["linear_fit_rmse"], "transition": ev.get("transition"),
+        "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
+        "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
+        "threshold": ctl["threshold"], "warnings": train_summary["warnings"],
+        "figures": ev["figures"] + ctl["figures"],
+    }  # fmt: skip

@@ -1,0 +1,88 @@
+"""``nvae sweep ENV --seeds K``: K training runs that differ only in the training seed.
+
+All runs share one data set, one held-out evaluation set and one set of control episodes,
+so the spread of the table is the spread due to training alone.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .io import write_json, write_text
+from .pipeline import collect_or_reuse, get_preset, run_config, train_eval_control
+
+DATA_SEED, EVAL_SEED, CONTROL_SEED = 0, 12345, 777
+
+
+def run_sweep(
+    env: str, seeds: int, out: Path, preset: str = "default", overrides: dict | None = None, device: str = "cpu",
+    first_seed: int = 0, log=print,
+) -> dict:  # fmt: skip
+    p = get_preset(env, preset)
+    out = Path(out)
+    data_path = out / "data" / "episodes.npz"
+    episodes = collect_or_reuse(env, data_path, p, DATA_SEED, log)
+    rows = []
+    t0 = time.time()
+    for seed in range(first_seed, first_seed + seeds):
+        log(f"seed {seed}: training")
+        cfg = run_config(episodes, data_path, p, seed, device, overrides)
+        rows.append(train_eval_control(out / f"seed_{seed}", episodes, cfg, p, EVAL_SEED, CONTROL_SEED, log))
+    result = {
+        "env": env, "preset": preset, "seeds": seeds, "overrides": overrides or {},
+        "threshold": rows[0]["threshold"], "wall_seconds": time.time() - t0, "runs": rows, "spread": spread(rows),
+    }  # fmt: skip
+    write_json(out / "sweep.json", result)
+    write_text(out / "sweep.md", markdown_table(result))
+    return result
+
+
+def spread(rows: list[dict]) -> dict:
+    def stats(values):
+        v = np.asarray(values, float)
+        return {"mean": float(v.mean()), "std": float(v.std()), "min": float(v.min()), "max": float(v.max())}
+
+    return {
+        "min_abs_correlation": stats([r["min_abs_correlation"] for r in rows]),
+        "P_success": stats([r["success"]["P"] for r in rows]),
+        "PID_success": stats([r["success"]["PID"] for r in rows]),
+        "PID_mean_final_distance": stats([r["mean_final_distance"]["PID"] for r in rows]),
+        "train_seconds": stats([r["train_seconds"] for r in rows]),
+    }
+
+
+def _fmt(values) -> str:
+    return ", ".join(f"{v:.2f}" for v in values)
+
+
+def markdown_table(result: dict) -> str:
+    lines = [
+        f"Sweep on `{result['env']}` ({result['preset']} preset), {result['seeds']} training seeds"
+        + (f", settings {result['overrides']}" if result["overrides"] else ", default settings"),
+        "",
+        "| seed | correlation (axis: coordinate) | latent std | A | B | C | P success | PID success "
+        "| PID mean final distance | train s | warnings |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["runs"]:
+        corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.4f}" for m in r["correlations"])
+        tr = r["transition"] or {"A": [], "B": [], "C": []}
+        lines.append(
+            f"| {r['seed']} | {corr} | {_fmt(r['latent_std'])} | {_fmt(tr['A'])} | {_fmt(tr['B'])} | {_fmt(tr['C'])} "
+            f"| {100 * r['success']['P']:.0f}% | {100 * r['success']['PID']:.0f}% "
+            f"| {r['mean_final_distance']['PID']:.4f} | {r['train_seconds']:.0f} | {len(r['warnings'])} |"
+        )
+    s = result["spread"]
+    lines += [
+        "",
+        f"min |correlation| over axes: mean {s['min_abs_correlation']['mean']:.4f}, "
+        f"worst seed {s['min_abs_correlation']['min']:.4f}; "
+        f"PID success: mean {100 * s['PID_success']['mean']:.0f}%, worst seed {100 * s['PID_success']['min']:.0f}%; "
+        f"P success: mean {100 * s['P_success']['mean']:.0f}%, worst seed {100 * s['P_success']['min']:.0f}% "
+        f"(success: final true distance < {result['threshold']:g}).",
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,121 @@
+"""End-to-end runs of the ``nvae`` commands with tiny budgets, and their error handling."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from newtonian_vae.cli import main
+
+
+def nvae(*args) -> int:
+    return main([str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli")
+    assert nvae("collect", "point_mass", "--episodes", 4, "--steps", 10, "--out", root / "data", "--no-progress") == 0
+    run = root / "run"
+    assert (
+        nvae("train", root / "data", "--out", run, "--epochs", 1, "--batch-size", 4, "--window", 5,
+             "--no-progress", "--seed", 1)
+        == 0
+    )  # fmt: skip
+    return root, run
+
+
+def test_collect_train_eval_control_end_to_end(trained, tmp_path):
+    root, run = trained
+    assert {p.name for p in run.iterdir()} >= {"config.json", "checkpoint.pt", "metrics.jsonl", "tensorboard"}
+    assert nvae("eval", run, "--episodes", 2, "--steps", 6, "--json", tmp_path / "eval.json") == 0
+    ev = json.loads((tmp_path / "eval.json").read_text())
+    assert {a["coordinate"] for a in ev["axes"]} == {"x", "y"}
+    assert (run / "eval" / "latent_space.png").stat().st_size > 1000
+    assert (run / "eval" / "reconstructions.png").exists()
+    out = tmp_path / "control.json"
+    assert nvae("control", run, "--episodes", 2, "--steps", 3, "--gains", "8", "--gains", "8,2,0.5", "--json", out) == 0
+    res = json.loads(out.read_text())
+    assert set(res["controllers"]) == {"P", "PID"}
+    ep = res["controllers"]["PID"]["episodes"][0]
+    assert len(ep["distances"]) == 4 and ep["initial_distance"] == ep["distances"][0]
+    assert 0.0 <= res["controllers"]["P"]["success_rate"] <= 1.0 and res["threshold"] == 0.03
+    assert (run / "control" / "convergence.png").exists()
+
+
+def test_control_is_reproducible_under_a_seed(trained, tmp_path):
+    _, run = trained
+    for name in ("a", "b"):
+        assert (
+            nvae("control", run, "--episodes", 2, "--steps", 3, "--seed", 5, "--json", tmp_path / f"{name}.json") == 0
+        )
+    a, b = (json.loads((tmp_path / f"{n}.json").read_text())["controllers"] for n in "ab")
+    assert a == b
+
+
+def test_demo_tiny_preset(tmp_path, capsys):
+    assert (
+        nvae("demo", "point_mass", "--preset", "tiny", "--out", tmp_path / "demo", "--json", tmp_path / "s.json") == 0
+    )
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert set(summary["success"]) == {"P", "PID"} and len(summary["correlations"]) == 2
+    assert "PID control" in capsys.readouterr().out
+
+
+def _error(capsys, *args) -> str:
+    assert nvae(*args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    return err
+
+
+def test_bad_input_gives_one_line_errors(tmp_path, capsys, trained):
+    root, run = trained
+    assert "unknown environment 'nope'" in _error(capsys, "collect", "nope", "--out", tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+    assert "no such data file" in _error(capsys, "train", tmp_path / "missing.npz", "--out", tmp_path / "r")
+    corrupt = tmp_path / "corrupt.npz"
+    corrupt.write_bytes(b"garbage")
+    assert "not a readable episodes file" in _error(capsys, "train", corrupt, "--out", tmp_path / "r")
+    assert not (tmp_path / "r").exists() and corrupt.read_bytes() == b"garbage"
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    assert "not a run directory" in _error(capsys, "train", root / "data", "--out", other)
+    assert [p.name for p in other.iterdir()] == ["notes.txt"]
+    assert "not a run directory" in _error(capsys, "eval", other)
+    assert "no such run directory" in _error(capsys, "control", tmp_path / "none")
+    assert "--gains" in _error(capsys, "control", run, "--gains", "fast")
+    assert "--episodes" in _error(capsys, "collect", "point_mass", "--episodes", 0, "--out", tmp_path / "y")
+    assert "--epochs" in _error(capsys, "train", root / "data", "--out", tmp_path / "r2", "--epochs", 0)
+    assert not (tmp_path / "r2").exists()
+    assert "already holds episodes.npz" in _error(capsys, "collect", "point_mass", "--out", root / "data")
+
+
+def test_non_finite_data_is_rejected_without_touching_it(tmp_path, capsys, tiny_episodes):
+    path = tmp_path / "nan.npz"
+    ep = tiny_episodes.subset(slice(None))
+    fields = dict(
+        frames=ep.frames, actions=ep.actions.copy(), states=ep.states, dt=np.float64(0.5), env=np.str_("point_mass"),
+        seed=np.int64(0), version=np.int64(1), demonstration=ep.demonstration,
+    )  # fmt: skip
+    fields["actions"][0, 0, 0] = np.inf
+    np.savez(path, **fields)
+    before = path.read_bytes()
+    assert "non-finite" in _error(capsys, "train", path, "--out", tmp_path / "run")
+    assert path.read_bytes() == before and not (tmp_path / "run").exists()
+
+
+def test_training_resumes_an_existing_run(trained, capsys):
+    root, run = trained
+    before = len((run / "metrics.jsonl").read_text().splitlines())
+    assert nvae("train", root / "data", "--out", run, "--epochs", 2, "--no-progress", "--seed", 1) == 0
+    assert "resuming" in capsys.readouterr().out
+    assert len((run / "metrics.jsonl").read_text().splitlines()) == before + 1
+
+
+def test_console_script_help():
+    out = subprocess.run([sys.executable, "-m", "newtonian_vae.cli", "train", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "--kl-start" in out.stdout and "default" in out.stdout
