@@ -28,6 +28,10 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("env", help=f"environment: {', '.join(names())}")
     c.add_argument("--episodes", type=int, default=200, help="number of episodes")
     c.add_argument("--steps", type=int, default=100, help="actions per episode (frames = steps + 1)")
+    c.add_argument(
+        "--demos", type=int, default=None, metavar="N",
+        help="record N scripted demonstrations instead of random rollouts (reacher)",
+    )  # fmt: skip
     c.add_argument("--out", required=True, type=Path, help="output directory (episodes.npz is written in it)")
     c.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")

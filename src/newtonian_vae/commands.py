@@ -40,7 +40,7 @@ def _device(name: str) -> str:
 
 # ---------------------------------------------------------------- collect
 def collect(args: argparse.Namespace) -> int:
-    _check_positive(episodes=args.episodes, steps=args.steps)
+    _check_positive(episodes=args.episodes, steps=args.steps, demos=args.demos)
     out = Path(args.out)
     target = out / "episodes.npz"
     if out.exists() and not out.is_dir():
@@ -50,13 +50,25 @@ def collect(args: argparse.Namespace) -> int:
     env = _make_env(args.env)
     try:
         t0 = time.time()
-        episodes = random_rollouts(env, args.episodes, args.steps, args.seed, progress=not args.no_progress)
+        if args.demos:
+            try:
+                episodes = env.demonstrations(args.demos, args.steps, args.seed, progress=not args.no_progress)
+            except NotImplementedError as e:
+                raise UserError(f"--demos: {e}") from None
+        else:
+            episodes = random_rollouts(env, args.episodes, args.steps, args.seed, progress=not args.no_progress)
         seconds = time.time() - t0
     finally:
         env.close()
     episodes.save(target)
-    n = args.episodes * args.steps
-    print(f"wrote {target}: {args.episodes} episodes x {args.steps} steps ({n / seconds:.0f} steps+renders/s)")
+    n = episodes.num_episodes * args.steps
+    kind = "demonstrations" if args.demos else "episodes"
+    print(f"wrote {target}: {episodes.num_episodes} {kind} x {args.steps} steps ({n / seconds:.0f} steps+renders/s)")
+    if args.demos:
+        from .eval.plots import frame_grid
+
+        frame_grid(episodes.frames[0], out / "demonstration_0.png")
+        print(f"first demonstration as a frame grid: {out / 'demonstration_0.png'}")
     return 0
 
 

@@ -71,8 +71,9 @@ def run_config(episodes, data_path: Path, preset: Preset, seed: int, device: str
     from .models.newtonian import NewtonianConfig
     from .train.trainer import RunConfig, TrainConfig
 
-    model, train = NewtonianConfig(dt=episodes.dt), TrainConfig(
-        epochs=preset.epochs, kl_start=preset.kl_start, kl_end=preset.kl_end, seed=seed, device=device
+    model, train = (
+        NewtonianConfig(dt=episodes.dt),
+        TrainConfig(epochs=preset.epochs, kl_start=preset.kl_start, kl_end=preset.kl_end, seed=seed, device=device),
     )
     for key, value in (overrides or {}).items():
         section, _, name = key.partition(".")

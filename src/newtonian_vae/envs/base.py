@@ -74,6 +74,11 @@ class Env(abc.ABC):
         self.set_state(saved)
         return frame
 
+    def demonstrations(self, episodes: int, steps: int, seed: int, progress: bool = True):
+        """Scripted demonstrations as :class:`~newtonian_vae.data.episodes.Episodes` with
+        ``demonstration`` set; environments without a scripted task raise ``NotImplementedError``."""
+        raise NotImplementedError(f"{self.name} has no scripted demonstrations")
+
     def goal_distance(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """True distance between configurations (Euclidean over the last axis)."""
         return np.linalg.norm(np.asarray(position) - np.asarray(goal), axis=-1)

@@ -51,6 +51,20 @@ def frame_rows(rows: list[tuple[str, np.ndarray]], path: Path) -> None:
     _save(fig, path)
 
 
+def frame_grid(frames: np.ndarray, path: Path, cols: int = 10) -> None:
+    """One episode's frames ``(T, H, W, 3)``, left to right, top to bottom (Appendix B figure)."""
+    t, h, w, _ = frames.shape
+    rows = -(-t // cols)
+    canvas = np.full((rows * (h + 2), cols * (w + 2), 3), 255, np.uint8)
+    for i, f in enumerate(frames):
+        r, c = divmod(i, cols)
+        canvas[r * (h + 2) : r * (h + 2) + h, c * (w + 2) : c * (w + 2) + w] = f
+    fig, ax = plt.subplots(figsize=(cols * 0.9, rows * 0.9))
+    ax.imshow(canvas)
+    ax.axis("off")
+    _save(fig, path)
+
+
 def convergence(results: dict[str, dict], threshold: float, path: Path, ylabel: str) -> None:
     """Mean and interquartile range of the true distance to the goal per step, per controller."""
     fig, ax = plt.subplots(figsize=(5, 3.4))

@@ -40,6 +40,9 @@ class NewtonianConfig:
     transition_std: float = 0.1
     #: Steps of prediction in the ELBO: 1 is eq. (nvae_elbo), 2 is Appendix B.
     horizon: int = 2
+    #: ``mean``: encoder input is ``(I - mean image) / scale`` of the training frames and the
+    #: decoder draws ``mean + decoder(x)``; ``none``: pixels in [0, 1] minus 0.5 (the paper).
+    input_norm: str = "mean"
     #: Weight of ``KL(q(x | I) || N(0, 1))``; 0 in the paper's simulated experiments.
     standard_normal_kl: float = 0.0
     #: Hidden units of the MLP ``f`` giving A, B, C.
@@ -50,6 +53,8 @@ class NewtonianConfig:
     def __post_init__(self):
         if self.decoder not in ("broadcast", "deconv"):
             raise ValueError(f"model.decoder must be 'broadcast' or 'deconv', got {self.decoder!r}")
+        if self.input_norm not in ("mean", "none"):
+            raise ValueError(f"model.input_norm must be 'mean' or 'none', got {self.input_norm!r}")
         if self.horizon not in (1, 2):
             raise ValueError(f"model.horizon must be 1 or 2, got {self.horizon}")
         for name in ("decoder_std", "transition_std", "dt"):
@@ -111,7 +116,10 @@ class NewtonianVAE(LatentModel):
         The encoder sees ``(I - mean) / scale``: the static background cancels and what moves
         (a few pixels for the point mass) becomes the input's signal; the decoder draws
         ``mean + decoder(x)``, so it starts at the mean image and learns what moves.
+        With ``input_norm="none"`` the input is left as pixels in [0, 1] minus 0.5.
         """
+        if self.config.input_norm == "none":
+            return
         idx = torch.linspace(0, len(frames) - 1, min(max_frames, len(frames))).long()
         images = to_float_images(frames[idx])
         self.mean_image.copy_(images.mean(0))

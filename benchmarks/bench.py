@@ -1,0 +1,165 @@
+"""Speed and memory of the point-mass pipeline on this machine.
+
+    python benchmarks/bench.py                 # collection, training, memory, encoder latency
+    python benchmarks/bench.py --controllable  # also: minutes until the latent is PID-controllable
+
+Writes ``benchmarks/results.json`` and prints a Markdown table to paste into
+``docs/benchmarks.md`` with the machine it ran on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from newtonian_vae.control.evaluate import ControlConfig, run_control  # noqa: E402
+from newtonian_vae.control.pid import PIDGains  # noqa: E402
+from newtonian_vae.data.collect import random_rollouts  # noqa: E402
+from newtonian_vae.envs import make  # noqa: E402
+from newtonian_vae.eval.latent import latent_summary  # noqa: E402
+from newtonian_vae.models import build_model  # noqa: E402
+from newtonian_vae.pipeline import PRESETS, run_config  # noqa: E402
+from newtonian_vae.train.trainer import latent_stats  # noqa: E402
+from newtonian_vae.train.windows import WindowSampler  # noqa: E402
+
+
+def machine() -> dict:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    return {
+        "cpu": cpu, "cores": os.cpu_count(), "ram_gib": round(mem, 1), "python": platform.python_version(),
+        "torch": torch.__version__, "torch_threads": torch.get_num_threads(), "date": time.strftime("%Y-%m-%d"),
+    }  # fmt: skip
+
+
+def bench_collect(episodes: int = 20, steps: int = 100) -> float:
+    env = make("point_mass")
+    t = time.perf_counter()
+    random_rollouts(env, episodes, steps, seed=0, progress=False)
+    rate = episodes * steps / (time.perf_counter() - t)
+    env.close()
+    return rate
+
+
+def bench_train(data, batches: int = 30) -> tuple[float, float]:
+    """Training frames/s over ``batches`` batches, and peak RSS (GiB) of a child process that
+    holds the full 20,000-frame data set and trains on it."""
+    preset = PRESETS["point_mass"]["default"]
+    cfg = run_config(data, Path("bench"), preset, 0, "cpu")
+    model = build_model(cfg)
+    frames = torch.from_numpy(data.frames.reshape(-1, 64, 64, 3))
+    model.prepare(frames)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-4)
+    sampler = WindowSampler(data, cfg.train.window, cfg.train.batch_size)
+    it = sampler.epoch(np.random.default_rng(0))
+    n = 0
+    for i, batch in enumerate(it):
+        if i == 3:
+            t, n = time.perf_counter(), 0
+        loss, _ = model.loss(batch, 0.5)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        n += batch.frames.shape[0] * batch.frames.shape[1]
+        if i == 3 + batches:
+            break
+    return n / (time.perf_counter() - t), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+
+
+def bench_encoder(data) -> tuple[float, float]:
+    cfg = run_config(data, Path("bench"), PRESETS["point_mass"]["default"], 0, "cpu")
+    model = build_model(cfg).eval()
+    one = torch.from_numpy(data.frames[0, :1])
+    batch = torch.from_numpy(data.frames[:3].reshape(-1, 64, 64, 3)[:256])
+    for _ in range(20):
+        model.encode_mean(one)
+    t = time.perf_counter()
+    for _ in range(300):
+        model.encode_mean(one)
+    single = (time.perf_counter() - t) / 300 * 1e3
+    model.encode_mean(batch)
+    t = time.perf_counter()
+    for _ in range(10):
+        model.encode_mean(batch)
+    return single, (time.perf_counter() - t) / 10 * 1e3
+
+
+def bench_controllable(data, seed: int = 0) -> dict:
+    """Train the default demo config; after every epoch score the latent (held-out
+    correlation, PID success on 20 episodes); report the first epoch meeting the targets."""
+    from newtonian_vae.train.trainer import train
+
+    preset = PRESETS["point_mass"]["default"]
+    env = make("point_mass")
+    held = random_rollouts(env, 10, 100, seed=12345, progress=False)
+    hf = torch.from_numpy(held.frames.reshape(-1, 64, 64, 3))
+    hp = held.states[..., :2].reshape(-1, 2)
+    history, reached = [], None
+    t0 = time.perf_counter()
+    eval_seconds = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for epoch in range(1, preset.epochs + 1):
+            cfg = run_config(data, Path("bench"), preset, seed, "cpu")
+            cfg.train.epochs = epoch
+            model, _ = train(Path(tmp), data, cfg, progress=False, log=lambda *_: None)
+            te = time.perf_counter()
+            corr = latent_summary(model.encode_mean(hf).numpy(), hp, ("x", "y"))["min_abs_correlation"]
+            stats = latent_stats(model, torch.from_numpy(data.frames.reshape(-1, 64, 64, 3)))
+            pid = run_control(model, env, ControlConfig(20, 50, PIDGains(), seed=777), stats)["success_rate"]
+            eval_seconds += time.perf_counter() - te
+            minutes = (time.perf_counter() - t0 - eval_seconds) / 60
+            history.append({"epoch": epoch, "train_minutes": minutes, "min_abs_corr": corr, "pid_success": pid})
+            print(json.dumps(history[-1]), flush=True)
+            if reached is None and corr >= 0.99 and pid >= 0.95:
+                reached = history[-1]
+    env.close()
+    return {"first_controllable": reached, "history": history}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--controllable", action="store_true", help="also measure time to a controllable latent")
+    ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results.json"))
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    torch.manual_seed(args.seed)
+    results = {"machine": machine()}
+    results["collect_steps_renders_per_s"] = bench_collect()
+    print(f"collection: {results['collect_steps_renders_per_s']:.0f} steps+renders/s", flush=True)
+    env = make("point_mass")
+    data = random_rollouts(env, 200, 100, seed=0, progress=False)
+    env.close()
+    single, batch = bench_encoder(data)
+    results.update(encoder_ms_one_frame=single, encoder_ms_batch_256=batch)
+    print(f"encoder: {single:.2f} ms for one frame, {batch:.1f} ms for 256", flush=True)
+    # Peak RSS of this process: the 20,000-frame data set as collected plus training on it,
+    # i.e. what ``nvae train`` holds.
+    fps, rss = bench_train(data)
+    results.update(train_frames_per_s=fps, peak_rss_gib_20k_frames=rss)
+    print(f"training: {fps:.0f} frames/s; peak RSS {rss:.2f} GiB with 20,000 frames", flush=True)
+    if args.controllable:
+        results["controllable"] = bench_controllable(data, args.seed)
+    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    print(json.dumps(results["machine"]))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,153 @@
+"""Reacher-2D adapted from dm_control's ``reacher`` (paper, section 6 and Appendix B).
+
+Changes to the stock task:
+
+* the shoulder is limited to [-160, 160] degrees and the wrist to [0, 160] degrees, so the arm
+  bends one way only and every end-effector position has one configuration, described by
+  the two angles without a wrap-around;
+* one control step is ``dt = 0.1`` s (20 physics steps of 0.005 s), torques ``u`` in [-1, 1]^2;
+  the finer physics step and a stiffer limit (``solreflimit`` 0.01 s) keep the soft joint
+  limits within 1 degree under full torque (0.02 s steps overshot them by 10 degrees);
+* joint damping is raised from 0.01 to ``JOINT_DAMPING`` so that the arm settles under
+  random torques instead of spinning against its limits;
+* three coloured balls (red, green, blue) stand at fixed places in reach of the arm: the
+  targets of the imitation task. The stock task's random target is removed;
+* no time limit.
+
+State is ``(theta1, theta2, dtheta1, dtheta2)`` in radians; the end-effector position is
+:meth:`Reacher.end_effector`.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
+
+from .base import Env
+from .mujoco_render import FrameRenderer, configure_fast_rendering
+
+SHOULDER_RANGE = np.deg2rad([-160.0, 160.0])
+WRIST_RANGE = np.deg2rad([0.0, 160.0])
+JOINT_DAMPING = 0.05
+CONTROL_TIMESTEP = 0.1
+#: Arm lengths: shoulder to wrist, wrist to finger (dm_control's reacher).
+LINKS = (0.12, 0.12)
+#: Joint configurations at which the three balls sit (their positions follow by kinematics).
+BALL_ANGLES = np.array([[-1.6, 1.4], [0.1, 0.9], [1.7, 1.6]])
+BALL_COLORS = ("0.9 0.15 0.15 1", "0.15 0.8 0.15 1", "0.2 0.3 0.95 1")
+BALL_RADIUS = 0.02
+
+
+def forward_kinematics(theta: np.ndarray) -> np.ndarray:
+    """End-effector ``(x, y)`` for joint angles ``theta (..., 2)``."""
+    theta = np.asarray(theta, float)
+    t1, t12 = theta[..., 0], theta[..., 0] + theta[..., 1]
+    return np.stack(
+        [LINKS[0] * np.cos(t1) + LINKS[1] * np.cos(t12), LINKS[0] * np.sin(t1) + LINKS[1] * np.sin(t12)], -1
+    )
+
+
+def inverse_kinematics(xy: np.ndarray) -> np.ndarray:
+    """The one configuration with wrist angle in [0, pi] that puts the end effector at ``xy``."""
+    x, y = np.asarray(xy, float)
+    l1, l2 = LINKS
+    c2 = np.clip((x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
+    t2 = np.arccos(c2)
+    t1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(t2), l1 + l2 * np.cos(t2))
+    t1 = (t1 + np.pi) % (2 * np.pi) - np.pi
+    return np.array([t1, t2])
+
+
+BALL_POSITIONS = forward_kinematics(BALL_ANGLES)
+
+
+def _model_xml() -> tuple[str, dict]:
+    from dm_control.suite import reacher
+
+    xml, assets = reacher.get_model_and_assets()
+    root = ET.fromstring(xml)
+    for joint in root.iter("joint"):
+        name = joint.get("name")
+        if name in ("shoulder", "wrist"):
+            lo, hi = np.rad2deg(SHOULDER_RANGE if name == "shoulder" else WRIST_RANGE)
+            joint.set("limited", "true")
+            joint.set("range", f"{lo:g} {hi:g}")
+            joint.set("damping", f"{JOINT_DAMPING}")
+            joint.set("solreflimit", "0.01 1")
+    root.find("option").set("timestep", "0.005")
+    world = root.find("worldbody")
+    for geom in list(world.findall("geom")):
+        if geom.get("name") == "target":
+            world.remove(geom)
+    for i, ((x, y), rgba) in enumerate(zip(BALL_POSITIONS, BALL_COLORS, strict=True)):
+        ET.SubElement(
+            world, "geom", name=f"ball{i}", type="sphere", size=f"{BALL_RADIUS}", pos=f"{x:.5f} {y:.5f} 0.005",
+            rgba=rgba, contype="0", conaffinity="0",
+        )  # fmt: skip
+    return ET.tostring(root, encoding="unicode"), assets
+
+
+class Reacher(Env):
+    name = "reacher"
+    dt = CONTROL_TIMESTEP
+    action_dim = 2
+    position_names = ("theta1", "theta2")
+    #: Success: every joint within 5% of its range of the goal angle (see :meth:`goal_distance`).
+    success_threshold = 0.05
+
+    def __init__(self, image_size: int = 64):
+        xml, assets = _model_xml()
+        self.model = mujoco.MjModel.from_xml_string(xml, assets)
+        configure_fast_rendering(self.model)
+        self.data = mujoco.MjData(self.model)
+        self.image_size = image_size
+        self._n_substeps = int(round(self.dt / self.model.opt.timestep))
+        self._renderer = FrameRenderer(self.model, camera="fixed", size=image_size)
+        self._finger = self.model.geom("finger").id
+
+    @property
+    def position_range(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([SHOULDER_RANGE[0], WRIST_RANGE[0]]), np.array([SHOULDER_RANGE[1], WRIST_RANGE[1]])
+
+    def sample_position(self, rng: np.random.Generator) -> np.ndarray:
+        low, high = self.position_range
+        return rng.uniform(low, high)
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        return self.set_state(np.concatenate([self.sample_position(rng), np.zeros(2)]))
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        self.data.ctrl[:] = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
+        mujoco.mj_step(self.model, self.data, nstep=self._n_substeps)
+        mujoco.mj_forward(self.model, self.data)  # poses after the last substep (see point_mass)
+        return self._renderer.render(self.data)
+
+    def state(self) -> np.ndarray:
+        return np.concatenate([self.data.qpos, self.data.qvel]).astype(np.float64)
+
+    def set_state(self, state: np.ndarray) -> np.ndarray:
+        state = np.asarray(state, dtype=np.float64)
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = state[:2]
+        self.data.qvel[:] = state[2:4]
+        mujoco.mj_forward(self.model, self.data)
+        return self._renderer.render(self.data)
+
+    def end_effector(self) -> np.ndarray:
+        """``(x, y)`` of the finger in metres."""
+        return self.data.geom_xpos[self._finger, :2].copy()
+
+    def demonstrations(self, episodes: int, steps: int, seed: int, progress: bool = True):
+        from .reacher_task import demonstrations
+
+        return demonstrations(self, episodes, steps, seed, progress=progress)
+
+    def goal_distance(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Largest joint error as a fraction of that joint's range."""
+        low, high = self.position_range
+        return np.max(np.abs(np.asarray(position) - np.asarray(goal)) / (high - low), axis=-1)
+
+    def close(self) -> None:
+        self._renderer.close()

@@ -1,0 +1,90 @@
+import numpy as np
+import pytest
+
+from newtonian_vae.envs import make
+from newtonian_vae.envs.reacher import (
+    BALL_POSITIONS,
+    SHOULDER_RANGE,
+    WRIST_RANGE,
+    forward_kinematics,
+    inverse_kinematics,
+)  # fmt: skip
+from newtonian_vae.envs.reacher_task import (
+    NOISE_STD,
+    REACH_TOLERANCE,
+    SPEED_TOLERANCE,
+    demo_start,
+    demonstrations,
+    sequential_reward,
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def reacher():
+    env = make("reacher")
+    yield env
+    env.close()
+
+
+def test_limits_and_dt(reacher):
+    low, high = reacher.position_range
+    assert np.allclose(low, [-np.deg2rad(160), 0]) and np.allclose(high, [np.deg2rad(160), np.deg2rad(160)])
+    assert reacher.dt == 0.1
+
+
+def test_kinematics_round_trip_and_match_the_simulator(reacher):
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        theta = np.array([rng.uniform(*SHOULDER_RANGE), rng.uniform(0.05, WRIST_RANGE[1])])
+        reacher.set_state(np.concatenate([theta, np.zeros(2)]))
+        assert np.allclose(reacher.end_effector(), forward_kinematics(theta), atol=1e-9)
+        assert np.allclose(inverse_kinematics(forward_kinematics(theta)), theta, atol=1e-6)
+
+
+def test_balls_are_reachable_within_the_limits():
+    for ball in BALL_POSITIONS:
+        theta = inverse_kinematics(ball)
+        assert SHOULDER_RANGE[0] <= theta[0] <= SHOULDER_RANGE[1] and WRIST_RANGE[0] <= theta[1] <= WRIST_RANGE[1]
+
+
+def _at(ball: int, speed: float = 0.0) -> np.ndarray:
+    return np.concatenate([inverse_kinematics(BALL_POSITIONS[ball]), [speed, 0.0]])
+
+
+def test_reward_counts_targets_in_order_only():
+    assert sequential_reward(np.stack([_at(0), _at(1), _at(2)])) == 3
+    assert sequential_reward(np.stack([_at(1), _at(2)])) == 0
+    assert sequential_reward(np.stack([_at(0), _at(2), _at(1)])) == 2
+    assert sequential_reward(np.stack([_at(0), _at(0), _at(0)])) == 1
+
+
+def test_reward_thresholds():
+    assert sequential_reward(np.stack([_at(0, speed=SPEED_TOLERANCE * 1.1)])) == 0
+    assert sequential_reward(np.stack([_at(0, speed=SPEED_TOLERANCE * 0.9)])) == 1
+    theta = inverse_kinematics(BALL_POSITIONS[0])
+    for offset, expected in ((REACH_TOLERANCE * 0.9, 1), (REACH_TOLERANCE * 1.1, 0)):
+        target = BALL_POSITIONS[0] + np.array([offset, 0.0])
+        state = np.concatenate([inverse_kinematics(target), [0.0, 0.0]])
+        assert np.isclose(np.linalg.norm(forward_kinematics(state[:2]) - BALL_POSITIONS[0]), offset)
+        assert sequential_reward(state[None]) == expected, offset
+    assert theta.shape == (2,)
+
+
+def test_demo_start_respects_the_wrist_limit():
+    rng = np.random.default_rng(0)
+    starts = np.array([demo_start(rng) for _ in range(500)])
+    assert starts[:, 0].min() >= 0 and starts[:, 0].max() <= 1
+    assert starts[:, 1].max() <= WRIST_RANGE[1] + 1e-12 and starts[:, 1].min() >= np.pi - 0.8 - 1e-12
+
+
+def test_demonstrations_score_three(reacher):
+    ep = demonstrations(reacher, 5, 120, seed=4, progress=False)
+    assert ep.demonstration.all() and ep.frames.shape == (5, 121, 64, 64, 3)
+    assert [sequential_reward(s) for s in ep.states] == [3] * 5
+
+
+def test_noisy_demonstrations_add_the_stated_noise(reacher):
+    clean = demonstrations(reacher, 1, 30, seed=5, progress=False)
+    noisy = demonstrations(reacher, 1, 30, seed=5, noise_std=NOISE_STD, progress=False)
+    assert not np.array_equal(clean.actions, noisy.actions)
+    assert np.abs(noisy.actions).max() <= 1.0
