@@ -19,7 +19,8 @@ def configure_fast_rendering(model: mujoco.MjModel) -> None:
 class FrameRenderer:
     """Renders ``size x size`` RGB uint8 frames from one named camera."""
 
-    def __init__(self, model: mujoco.MjModel, camera: str, size: int = 64):
+    def __init__(self, model: mujoco.MjModel, camera: str | mujoco.MjvCamera, size: int = 64):
+        """``camera``: a camera name of the model, or a free ``MjvCamera``."""
         self._renderer = mujoco.Renderer(model, height=size, width=size)
         self._camera = camera
         self._option = mujoco.MjvOption()
@@ -36,4 +37,6 @@ class FrameRenderer:
         return self._renderer.render().copy()
 
     def close(self) -> None:
-        self._renderer.close()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

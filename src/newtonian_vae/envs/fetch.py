@@ -1,0 +1,145 @@
+"""Fetch-3D from gymnasium-robotics' ``FetchReach-v4`` (paper, section 6).
+
+The configuration is 4-D: the gripper position ``(x, y, z)`` and its opening ``w`` (the sum of
+the two finger joints); actions are 4-D in [-1, 1].
+
+**Acceleration-like actions.** The stock action is a displacement of the mocap target of up
+to 5 cm per 0.04 s step: a *velocity* command, for which the NewtonianVAE's ``C u`` term (a
+force, eq. nvae_trans) is the wrong model. Here the action drives a damped double integrator
+on the target instead, ``s' = s + dt * (ACCEL * u - DAMPING * s)``, ``target' = target + dt * s'``,
+so ``u`` acts as a force on the target and the gripper follows through the stock mocap weld.
+The target is clipped to the workspace box (the stock goal range, +-15 cm around the start),
+which bounds the motion like the frame edges bound the point mass. FetchReach blocks the
+gripper (no actuator); its opening here follows the same integrator and is set on the two
+finger joints directly, as the stock environment does when it holds them closed.
+
+Frames come from a fixed free camera looking at the workspace; the goal marker site is
+hidden. One control step is ``dt = 0.1`` s (50 physics steps of 0.002 s).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from .base import Env
+from .mujoco_render import FrameRenderer, configure_fast_rendering
+
+CONTROL_TIMESTEP = 0.1
+WORKSPACE = 0.15
+OPENING_RANGE = (0.0, 0.1)
+ACCEL = 2.0
+DAMPING = 4.0
+MAX_SPEED = 0.5
+
+
+def _make_stock_env():
+    import gymnasium as gym
+    import gymnasium_robotics
+
+    gym.register_envs(gymnasium_robotics)
+    return gym.make("FetchReach-v4").unwrapped
+
+
+class Fetch(Env):
+    name = "fetch"
+    dt = CONTROL_TIMESTEP
+    action_dim = 4
+    position_names = ("x", "y", "z", "opening")
+    #: Success: gripper within 2 cm of the goal position (opening not counted).
+    success_threshold = 0.02
+
+    def __init__(self, image_size: int = 64):
+        self._stock = _make_stock_env()
+        self._stock.reset(seed=0)
+        self.model, self.data = self._stock.model, self._stock.data
+        configure_fast_rendering(self.model)
+        self.model.site_rgba[:, 3] = 0.0  # the goal marker and the grip site
+        self.image_size = image_size
+        self._n_substeps = int(round(self.dt / self.model.opt.timestep))
+        self._grip = self.model.site("robot0:grip").id
+        self._fingers = [
+            self.model.joint(n).qposadr[0] for n in ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
+        ]
+        self._finger_dofs = [
+            self.model.joint(n).dofadr[0] for n in ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
+        ]
+        self._home_qpos, self._home_qvel = self.data.qpos.copy(), self.data.qvel.copy()
+        self.center = self.data.site_xpos[self._grip].copy()
+        # The mocap body is welded to the gripper body (as the stock env re-syncs it each step):
+        # the mocap target sits at that body's pose, a fixed offset from the grip site.
+        body = self.model.body("robot0:gripper_link").id
+        self._home_mocap_quat = self.data.xquat[body].copy()
+        self._mocap_offset = self.data.xpos[body] - self.center
+        camera = mujoco.MjvCamera()
+        camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        camera.lookat[:] = self.center + np.array([0.0, 0.0, 0.03])
+        camera.distance, camera.azimuth, camera.elevation = 1.1, 160.0, -25.0
+        self._renderer = FrameRenderer(self.model, camera, size=image_size)
+        self._target = np.zeros(4)  # mocap target (x, y, z) and opening
+        self._speed = np.zeros(4)
+
+    @property
+    def position_range(self) -> tuple[np.ndarray, np.ndarray]:
+        low = np.concatenate([self.center - WORKSPACE, [OPENING_RANGE[0]]])
+        high = np.concatenate([self.center + WORKSPACE, [OPENING_RANGE[1]]])
+        return low, high
+
+    def sample_position(self, rng: np.random.Generator) -> np.ndarray:
+        low, high = self.position_range
+        return rng.uniform(low, high)
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        return self.set_state(np.concatenate([self.sample_position(rng), np.zeros(4)]))
+
+    def _apply_target(self) -> None:
+        self.data.mocap_pos[0] = self._target[:3] + self._mocap_offset
+        for adr in self._fingers:
+            self.data.qpos[adr] = self._target[3] / 2
+        for dof in self._finger_dofs:
+            self.data.qvel[dof] = self._speed[3] / 2
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        u = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
+        self._speed = np.clip(self._speed + self.dt * (ACCEL * u - DAMPING * self._speed), -MAX_SPEED, MAX_SPEED)
+        low, high = self.position_range
+        new = np.clip(self._target + self.dt * self._speed, low, high)
+        self._speed = np.where((new == low) | (new == high), 0.0, self._speed)
+        self._target = new
+        self._apply_target()
+        mujoco.mj_step(self.model, self.data, nstep=self._n_substeps)
+        mujoco.mj_forward(self.model, self.data)
+        return self._renderer.render(self.data)
+
+    def state(self) -> np.ndarray:
+        """``(x, y, z, opening)`` of the gripper and the velocity of its target."""
+        grip = self.data.site_xpos[self._grip]
+        opening = sum(self.data.qpos[a] for a in self._fingers)
+        return np.concatenate([grip, [opening], self._speed]).astype(np.float64)
+
+    def set_state(self, state: np.ndarray) -> np.ndarray:
+        """Move the gripper to ``state[:4]`` (arm settled there), with target velocity ``state[4:]``."""
+        state = np.asarray(state, dtype=np.float64)
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:], self.data.qvel[:] = self._home_qpos, self._home_qvel
+        self.data.mocap_quat[0] = self._home_mocap_quat
+        low, high = self.position_range
+        self._target = np.clip(state[:4], low, high)
+        self._speed = np.zeros(4)
+        self._apply_target()
+        # Let the weld pull the arm to the target (2 s), then set the requested velocity.
+        for _ in range(20):
+            mujoco.mj_step(self.model, self.data, nstep=self._n_substeps)
+            self._apply_target()
+        self.data.qvel[:] = 0.0
+        self._speed = np.asarray(state[4:8], float).copy() if len(state) >= 8 else np.zeros(4)
+        mujoco.mj_forward(self.model, self.data)
+        return self._renderer.render(self.data)
+
+    def goal_distance(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Euclidean distance of the gripper positions (the opening is not counted)."""
+        return np.linalg.norm(np.asarray(position)[..., :3] - np.asarray(goal)[..., :3], axis=-1)
+
+    def close(self) -> None:
+        self._renderer.close()
+        self._stock.close()

@@ -1,0 +1,44 @@
+import numpy as np
+import pytest
+
+from newtonian_vae.envs import make
+from newtonian_vae.envs.fetch import ACCEL, WORKSPACE
+
+
+@pytest.fixture(scope="module")
+def fetch():
+    env = make("fetch")
+    yield env
+    env.close()
+
+
+def test_configuration_is_gripper_position_and_opening(fetch):
+    c = fetch.center
+    goal = np.concatenate([c + np.array([0.1, -0.05, 0.08]), [0.06]])
+    fetch.set_state(np.concatenate([goal, np.zeros(4)]))
+    assert np.allclose(fetch.position(), goal, atol=2e-3)
+    assert fetch.goal_distance(fetch.position(), goal) < 2e-3
+
+
+def test_actions_accelerate_the_gripper(fetch):
+    """From rest, a constant action moves the gripper slowly at first, faster later (u is a force)."""
+    fetch.set_state(np.concatenate([fetch.center, [0.05], np.zeros(4)]))
+    xs = [fetch.position()[0]]
+    for _ in range(4):
+        fetch.step(np.array([1.0, 0.0, 0.0, 0.0]))
+        xs.append(fetch.position()[0])
+    steps = np.diff(xs)
+    assert steps[0] > 0 and steps[2] > 1.5 * steps[0]
+    assert 0 < fetch.state()[4] <= ACCEL * 0.4  # target speed, integrated from the action
+
+
+def test_workspace_bounds_the_motion(fetch):
+    fetch.set_state(np.concatenate([fetch.center, [0.05], np.zeros(4)]))
+    for _ in range(40):
+        fetch.step(np.array([0.0, 0.0, 1.0, 1.0]))
+    pos = fetch.position()
+    assert pos[2] <= fetch.center[2] + WORKSPACE + 0.01 and pos[3] <= 0.1 + 1e-9
+
+
+def test_goal_marker_is_hidden(fetch):
+    assert (fetch.model.site_rgba[:, 3] == 0).all()
