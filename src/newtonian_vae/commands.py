@@ -166,7 +166,10 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     summary = latent_summary(x, positions, names)
     out = run / "eval"
     colors = plots.red_green(positions, low, high)
-    plots.latent_scatter(x, colors, out / "latent_space.png", f"{cfg.model} latent, coloured by true (x, y)")
+    plots.latent_scatter(
+        x, colors, out / "latent_space.png", f"{cfg.model} latent, coloured by true ({names[0]}, {names[1]})"
+    )
+    plots.latent_vs_true(x, positions, summary["axes"], names, out / "latent_vs_true.png")
     # Reconstructions and one-step predictions of held-out episode 0.
     ep_frames = frames.view(*held_out.frames.shape)[0]
     with torch.no_grad():
@@ -183,18 +186,10 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     )  # fmt: skip
     summary.update(
         run=str(run), env=cfg.env, model=cfg.model, held_out={"episodes": episodes, "steps": steps, "seed": seed},
-        figures=[str(out / "latent_space.png"), str(out / "reconstructions.png")],
+        figures=[str(out / f) for f in ("latent_space.png", "latent_vs_true.png", "reconstructions.png")],
     )  # fmt: skip
-    if hasattr(model, "transition"):
-        summary["transition"] = _transition_summary(model, xs, u)
+    summary["transition"] = model.dynamics_summary(xs, u)
     return summary
-
-
-def _transition_summary(model, xs: torch.Tensor, u: torch.Tensor) -> dict:
-    with torch.no_grad():
-        v = (xs[1:] - xs[:-1]) / model.config.dt
-        a, b, c = model.transition.matrices(xs[1:], v, u)
-    return {"A": a.mean(0).tolist(), "B": b.mean(0).tolist(), "C": c.mean(0).tolist()}
 
 
 def eval(args: argparse.Namespace) -> int:  # noqa: A001

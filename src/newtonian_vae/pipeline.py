@@ -29,9 +29,19 @@ class Preset:
 #: ``default`` fits the 15-minute CPU budget of a 2-core machine; ``tiny`` is for tests.
 #: 200 x 100 steps (not the paper's 1000 x 100): 20,000 frames collect in ~15 s and an
 #: epoch over them takes ~22 s here, so 16 epochs leave room for eval and control.
+#: Reacher: 100-step episodes at dt = 0.1 s, 100 control steps (the arm turns at most ~1 rad/s).
+#: Fetch: 30-step episodes as in the paper, 60 control steps.
 PRESETS = {
     "point_mass": {
         "default": Preset(200, 100, 16, 3.0, 6.0, 20, 50, 50),
+        "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
+    },
+    "reacher": {
+        "default": Preset(200, 100, 16, 3.0, 6.0, 20, 50, 100),
+        "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
+    },
+    "fetch": {
+        "default": Preset(660, 30, 16, 3.0, 6.0, 60, 50, 60),
         "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
     },
 }

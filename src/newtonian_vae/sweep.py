@@ -69,7 +69,7 @@ def markdown_table(result: dict) -> str:
     ]
     for r in result["runs"]:
         corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.4f}" for m in r["correlations"])
-        tr = r["transition"] or {"A": [], "B": [], "C": []}
+        tr = {"A": [], "B": [], "C": [], **(r["transition"] or {})}
         lines.append(
             f"| {r['seed']} | {corr} | {_fmt(r['latent_std'])} | {_fmt(tr['A'])} | {_fmt(tr['B'])} | {_fmt(tr['C'])} "
             f"| {100 * r['success']['P']:.0f}% | {100 * r['success']['PID']:.0f}% "

@@ -5,7 +5,8 @@ import pytest
 import torch
 
 from newtonian_vae.models.base import Batch
-from newtonian_vae.models.newtonian import NewtonianConfig, NewtonianVAE, Transition, gaussian_kl
+from newtonian_vae.models.codec import gaussian_kl
+from newtonian_vae.models.newtonian import NewtonianConfig, NewtonianVAE, Transition
 
 
 def _set_constant_transition(tr: Transition, a: float, b: float, c: float) -> None:

@@ -37,6 +37,19 @@ def latent_scatter(x: np.ndarray, colors: np.ndarray, path: Path, title: str, ax
     _save(fig, path)
 
 
+def latent_vs_true(x: np.ndarray, positions: np.ndarray, matches: list[dict], names, path: Path) -> None:
+    """Each latent axis against the true coordinate it was matched to."""
+    fig, axes = plt.subplots(1, len(matches), figsize=(3.2 * len(matches), 3), squeeze=False)
+    for ax, m in zip(axes[0], matches, strict=True):
+        j = list(names).index(m["coordinate"])
+        ax.scatter(positions[:, j], x[:, m["axis"]], s=2, alpha=0.5)
+        ax.set_xlabel(f"true {m['coordinate']}")
+        ax.set_ylabel(f"x[{m['axis']}]")
+        ax.set_title(f"r = {m['correlation']:+.3f}", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+
+
 def frame_rows(rows: list[tuple[str, np.ndarray]], path: Path) -> None:
     """Rows of uint8 frames ``(K, H, W, 3)`` with a label per row."""
     k = max(len(r[1]) for r in rows)

@@ -64,6 +64,11 @@ class LatentModel(nn.Module, abc.ABC):
         self.train(was_training)
         return torch.cat(out) if out else torch.zeros(0, self.latent_dim)
 
+    def dynamics_summary(self, x: torch.Tensor, u: torch.Tensor) -> dict:
+        """Learned dynamics along one episode's posterior means ``x (T+1, D)`` and actions
+        ``u (T, du)``, for reports (e.g. the mean A, B, C of the NewtonianVAE). Default: none."""
+        return {}
+
     def describe(self) -> str:
         """One line per part with its parameter count."""
         lines = [f"{type(self).__name__}:"]
