@@ -52,6 +52,8 @@ def test_control_is_reproducible_under_a_seed(trained, tmp_path):
             nvae("control", run, "--episodes", 2, "--steps", 3, "--seed", 5, "--json", tmp_path / f"{name}.json") == 0
         )
     a, b = (json.loads((tmp_path / f"{n}.json").read_text())["controllers"] for n in "ab")
+    for res in (*a.values(), *b.values()):
+        res.pop("seconds_per_step")  # wall time, not a result
     assert a == b
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -9,6 +10,7 @@ import torch
 
 from ..envs import Env
 from ..models.base import LatentModel
+from .cem import MPC, CEMConfig
 from .pid import PID, PIDGains
 
 
@@ -24,12 +26,17 @@ class ControlConfig:
     #: ``range``: error in units of the latent's training range (default); ``raw``: as the paper.
     units: str = "range"
     seed: int = 0
+    #: ``pid`` (``gains`` apply) or ``mpc`` (CEM planning with ``cem``).
+    controller: str = "pid"
+    cem: CEMConfig = field(default_factory=CEMConfig)
 
     def __post_init__(self):
         if self.episodes < 1:
             raise ValueError(f"--episodes must be at least 1, got {self.episodes}")
         if self.steps < 1:
             raise ValueError(f"--steps must be at least 1, got {self.steps}")
+        if self.controller not in ("pid", "mpc"):
+            raise ValueError(f"controller must be pid or mpc, got {self.controller!r}")
         if self.units not in ("range", "raw"):
             raise ValueError(f"--units must be range or raw, got {self.units!r}")
 
@@ -37,6 +44,19 @@ class ControlConfig:
 def latent_half_range(stats: dict) -> np.ndarray:
     """Half the 1st-99th percentile range of the training posterior means, per axis."""
     return np.maximum((np.asarray(stats["high"]) - np.asarray(stats["low"])) / 2, 1e-8)
+
+
+class OnAxes:
+    """A controller acting on the coordinates ``signs * x[axes]`` of the latent."""
+
+    def __init__(self, controller, axes, signs):
+        self.controller, self.axes, self.signs = controller, list(axes), np.asarray(signs, float)
+
+    def reset(self) -> None:
+        self.controller.reset()
+
+    def __call__(self, x: np.ndarray, x_goal: np.ndarray) -> np.ndarray:
+        return self.controller(self.signs * x[self.axes], self.signs * x_goal[self.axes])
 
 
 def encode_frame(model: LatentModel, frame: np.ndarray) -> np.ndarray:
@@ -52,22 +72,33 @@ def run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats: 
     trajectory, plus the success rate at ``env.success_threshold`` (final distance).
     """
     rng = np.random.default_rng(cfg.seed)
-    if cfg.units == "range" and latent_stats is None:
-        raise ValueError("units='range' needs the latent statistics of the run's checkpoint")
-    scale = latent_half_range(latent_stats) if cfg.units == "range" else None
-    pid = PID(cfg.gains, env.dt, env.action_low, env.action_high, cfg.anti_windup, scale)
+    if latent_stats is None:
+        raise ValueError("control needs the latent statistics of the run's checkpoint")
+    axes = latent_stats.get("axes", list(range(model.latent_dim)))
+    signs = np.asarray(latent_stats.get("signs", [1] * len(axes)), float)
+    half = latent_half_range(latent_stats)[axes]
+    scale = half if cfg.units == "range" else np.ones(len(axes))
+    if cfg.controller == "pid":
+        pid = PID(cfg.gains, env.dt, env.action_low, env.action_high, cfg.anti_windup, scale)
+        policy, label = OnAxes(pid, axes, signs), cfg.gains.label()
+    else:
+        policy = MPC(model, env.action_low, env.action_high, cfg.cem, axes, scale, seed=cfg.seed)
+        label = "MPC"
     d = len(env.position_names)
-    episodes = []
+    episodes, policy_seconds = [], 0.0
     for _ in range(cfg.episodes):
         start, goal = env.sample_position(rng), env.sample_position(rng)
         x_goal = encode_frame(model, env.render_position(goal))
         frame = env.set_state(np.concatenate([start, np.zeros(len(env.state()) - d)]))
-        pid.reset()
+        policy.reset()
         distances, latents, positions = [float(env.goal_distance(env.position(), goal))], [], [env.position()]
         for _ in range(cfg.steps):
             x = encode_frame(model, frame)
             latents.append(x)
-            frame = env.step(pid(x, x_goal))
+            t0 = time.perf_counter()
+            u = policy(x, x_goal)
+            policy_seconds += time.perf_counter() - t0
+            frame = env.step(u)
             positions.append(env.position())
             distances.append(float(env.goal_distance(env.position(), goal)))
         latents.append(encode_frame(model, frame))
@@ -77,12 +108,17 @@ def run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats: 
              "latents": np.asarray(latents).tolist(), "positions": np.asarray(positions).tolist()}
         )  # fmt: skip
     final = np.array([e["final_distance"] for e in episodes])
+    gains = {"K_p": cfg.gains.K_p, "K_i": cfg.gains.K_i, "K_d": cfg.gains.K_d} if cfg.controller == "pid" else None
     return {
-        "controller": cfg.gains.label(),
-        "gains": {"K_p": cfg.gains.K_p, "K_i": cfg.gains.K_i, "K_d": cfg.gains.K_d},
+        "controller": label,
+        "gains": gains,
+        "cem": cfg.cem.__dict__ if cfg.controller == "mpc" else None,
+        "axes": list(axes),
+        "signs": signs.astype(int).tolist(),
         "anti_windup": cfg.anti_windup,
         "units": cfg.units,
-        "latent_scale": None if scale is None else scale.tolist(),
+        "latent_scale": scale.tolist(),
+        "seconds_per_step": policy_seconds / (cfg.episodes * cfg.steps),
         "steps": cfg.steps,
         "seed": cfg.seed,
         "threshold": env.success_threshold,

@@ -2,18 +2,31 @@
 
 from __future__ import annotations
 
-from .base import Batch, LatentModel
-from .newtonian import NewtonianConfig, NewtonianVAE
+from dataclasses import replace
 
-MODELS = ("newtonian",)
+from .base import Batch, LatentModel
+from .e2c import E2C, E2CConfig
+from .newtonian import NewtonianConfig, NewtonianVAE
+from .vae import VAE, VAEConfig
+
+#: ``--model`` names: the NewtonianVAE and the baselines of section 6.
+MODELS = ("newtonian", "full-newtonian", "e2c", "vae")
 
 
 def build_model(cfg) -> LatentModel:
     """The model named by a :class:`RunConfig`, with ``dt`` and sizes from the data."""
-    if cfg.model == "newtonian":
-        nc = NewtonianConfig(**{**cfg.newtonian.__dict__, "dt": cfg.dt})
+    if cfg.model in ("newtonian", "full-newtonian"):
+        transition = "diagonal" if cfg.model == "newtonian" else "full"
+        nc = replace(cfg.newtonian, dt=cfg.dt, transition=transition)
         return NewtonianVAE(cfg.action_dim, nc, cfg.image_size)
+    if cfg.model == "e2c":
+        return E2C(cfg.action_dim, cfg.e2c, cfg.image_size)
+    if cfg.model == "vae":
+        return VAE(cfg.action_dim, cfg.vae, cfg.image_size)
     raise ValueError(f"unknown model {cfg.model!r}; choose one of: {', '.join(MODELS)}")
 
 
-__all__ = ["Batch", "LatentModel", "NewtonianConfig", "NewtonianVAE", "build_model", "MODELS"]
+__all__ = [
+    "Batch", "LatentModel", "NewtonianConfig", "NewtonianVAE", "E2C", "E2CConfig", "VAE", "VAEConfig",
+    "build_model", "MODELS",
+]  # fmt: skip

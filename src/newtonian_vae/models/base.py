@@ -41,6 +41,10 @@ class LatentModel(nn.Module, abc.ABC):
     metrics)`` with ``loss`` a scalar to minimise and ``metrics`` a dict of floats."""
 
     latent_dim: int
+    #: ``True`` when ``x`` *is* the configuration (one coordinate per action, in order), as in
+    #: the NewtonianVAE; otherwise controllers use the coordinates that correlate best with
+    #: the true configuration (``control.axes``), as the paper did for its baselines.
+    designated_position: bool = True
 
     @abc.abstractmethod
     def encode(self, frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]: ...
@@ -63,6 +67,11 @@ class LatentModel(nn.Module, abc.ABC):
         out = [self.encode(frames[i : i + chunk])[0] for i in range(0, len(frames), chunk)]
         self.train(was_training)
         return torch.cat(out) if out else torch.zeros(0, self.latent_dim)
+
+    def imagine(self, x_prev: torch.Tensor, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Predicted latents ``(N, H, D)`` for action sequences ``(N, H, du)`` from the latents
+        of the last two frames ``(N, D)`` (used by MPC). Models without dynamics raise."""
+        raise NotImplementedError(f"{type(self).__name__} has no latent dynamics to plan with")
 
     def dynamics_summary(self, x: torch.Tensor, u: torch.Tensor) -> dict:
         """Learned dynamics along one episode's posterior means ``x (T+1, D)`` and actions

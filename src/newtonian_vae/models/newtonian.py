@@ -119,6 +119,13 @@ class NewtonianVAE(PixelCodec):
         dt = self.config.dt
         return self.transition(x, (x - x_prev) / dt, u, dt)[0]
 
+    def imagine(self, x_prev: torch.Tensor, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        out, v = [], (x - x_prev) / self.config.dt
+        for k in range(actions.shape[1]):
+            x, v = self.transition(x, v, actions[:, k], self.config.dt)
+            out.append(x)
+        return torch.stack(out, 1)
+
     @torch.no_grad()
     def dynamics_summary(self, x: torch.Tensor, u: torch.Tensor) -> dict:
         v = (x[1:] - x[:-1]) / self.config.dt

@@ -22,10 +22,11 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from ..control.axes import select_axes
 from ..data.episodes import Episodes
 from ..errors import UserError
 from ..io import atomic_path, write_json
-from ..models import build_model
+from ..models import E2CConfig, VAEConfig, build_model
 from ..models.base import LatentModel
 from ..models.newtonian import NewtonianConfig
 from .collapse import CollapseMonitor
@@ -88,8 +89,11 @@ class RunConfig:
     dt: float
     action_dim: int
     image_size: int
+    #: ``newtonian``, ``full-newtonian`` (both use ``newtonian``), ``e2c`` or ``vae``.
     model: str = "newtonian"
     newtonian: NewtonianConfig = field(default_factory=NewtonianConfig)
+    e2c: E2CConfig = field(default_factory=E2CConfig)
+    vae: VAEConfig = field(default_factory=VAEConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     kind: str = RUN_MARKER
 
@@ -100,6 +104,8 @@ class RunConfig:
     def from_dict(cls, d: dict) -> RunConfig:
         d = dict(d)
         d["newtonian"] = NewtonianConfig(**d["newtonian"])
+        d["e2c"] = E2CConfig(**d.get("e2c", {}))
+        d["vae"] = VAEConfig(**d.get("vae", {}))
         d["train"] = TrainConfig(**d["train"])
         return cls(**d)
 
@@ -147,16 +153,25 @@ def _seed_epoch(seed: int, epoch: int) -> np.random.Generator:
     return np.random.default_rng([seed, epoch])
 
 
-def latent_stats(model: LatentModel, frames: torch.Tensor, max_frames: int = 4096) -> dict:
+def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray, max_frames: int = 4096) -> dict:
     """Range of the posterior means over (a fixed subsample of) the training frames.
 
     ``low``/``high`` are the 1st and 99th percentiles per axis; controllers use them to
     express ``x`` in units of the latent's own range (see :mod:`newtonian_vae.control.pid`).
+    ``axes``/``signs`` say which coordinates a controller acts on: all of ``x`` for a model
+    with designated positions, else those matched to the true ``positions (N, K)``.
     """
     idx = torch.linspace(0, len(frames) - 1, min(max_frames, len(frames))).long()
     x = model.encode_mean(frames[idx]).cpu()
     q = torch.quantile(x, torch.tensor([0.01, 0.99]), dim=0)
-    return {"low": q[0].tolist(), "high": q[1].tolist(), "mean": x.mean(0).tolist(), "std": x.std(0).tolist()}
+    if model.designated_position:
+        axes, signs = list(range(model.latent_dim)), [1] * model.latent_dim
+    else:
+        axes, signs = select_axes(x.numpy(), positions[idx.numpy()])
+    return {
+        "low": q[0].tolist(), "high": q[1].tolist(), "mean": x.mean(0).tolist(), "std": x.std(0).tolist(),
+        "axes": axes, "signs": signs,
+    }  # fmt: skip
 
 
 def _save_checkpoint(run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor, stats) -> None:
@@ -189,6 +204,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         monitor.warnings = list(state.get("warnings", []))
         log(f"resuming {run} from epoch {start_epoch}")
     all_frames = torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device)
+    positions = episodes.states[..., : episodes.action_dim].reshape(-1, episodes.action_dim)
     if start_epoch == 0:
         model.prepare(all_frames)
     write_json(run / "config.json", cfg.to_dict())
@@ -231,7 +247,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             for k, v in row.items():
                 writer.add_scalar(f"train/{k}", v, epoch + 1)
             writer.flush()
-        _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor, latent_stats(model, all_frames))
+        _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor, latent_stats(model, all_frames, positions))
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
         if progress:
             log(

@@ -1,0 +1,46 @@
+"""Static VAE baseline: every frame encoded alone, no dynamics in training (paper, section 6)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from .base import Batch
+from .codec import CodecConfig, PixelCodec, batch_health, gaussian_kl
+
+
+@dataclass
+class VAEConfig(CodecConfig):
+    """A latent of ``latent_per_action`` coordinates per action dimension (2: like E2C's 4-D
+    point-mass latent of position and velocity, section 4)."""
+
+    latent_per_action: int = 2
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.latent_per_action < 1:
+            raise ValueError(f"model.latent_per_action must be at least 1, got {self.latent_per_action}")
+
+
+class VAE(PixelCodec):
+    """``-ELBO = -E_q log p(I | z) + beta KL(q(z | I) || N(0, I))`` per frame."""
+
+    #: Its coordinates are not designated positions: controllers pick them (see ``control``).
+    designated_position = False
+
+    def __init__(self, action_dim: int, config: VAEConfig | None = None, image_size: int = 64):
+        self.config = config or VAEConfig()
+        super().__init__(action_dim * self.config.latent_per_action, self.config, image_size)
+
+    def loss(self, batch: Batch, kl_weight: float) -> tuple[torch.Tensor, dict[str, float]]:
+        mean, std, images = self.encode_windows(batch.frames)
+        z = mean + std * torch.randn_like(mean)
+        recon = self.log_likelihood(z.flatten(0, 1), images.flatten(0, 1)).mean()
+        kl = gaussian_kl(mean, std, torch.zeros_like(mean), torch.ones_like(std)).mean()
+        loss = -recon + kl_weight * kl
+        metrics = {
+            "loss": loss.item(), "recon": recon.item(), "kl": kl.item(), "kl_weight": kl_weight,
+            "posterior_std": std.mean().item(), **batch_health(mean),
+        }  # fmt: skip
+        return loss, metrics
