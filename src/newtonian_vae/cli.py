@@ -59,6 +59,11 @@ def _parser() -> argparse.ArgumentParser:
         help="K_p[,K_i,K_d]; repeat to compare controllers (default: 8,2,0.5 and 8 for P-only)",
     )  # fmt: skip
     k.add_argument("--no-anti-windup", action="store_true", help="integrate the error even while saturated (paper)")
+    k.add_argument("--mpc", action="store_true", help="also run MPC with CEM planning in the latent space")
+    k.add_argument("--cem-horizon", type=int, default=10, help="MPC planning horizon (steps)")
+    k.add_argument("--cem-population", type=int, default=500, help="CEM samples per iteration")
+    k.add_argument("--cem-elites", type=int, default=50, help="CEM elites refitted per iteration")
+    k.add_argument("--cem-iterations", type=int, default=5, help="CEM iterations per control step")
     k.add_argument(
         "--units", default="range", choices=["range", "raw"],
         help="error in units of the latent's training range, or in raw latent units (paper)",
@@ -74,6 +79,19 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--json", type=Path, help="write the summary here")
     d.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(d)
+
+    from .models import MODELS
+
+    m = sub.add_parser(
+        "compare", help="every model on the same data: the controllability contrast", formatter_class=fmt
+    )
+    m.add_argument("env", help=f"environment: {', '.join(names())}")
+    m.add_argument("--out", type=Path, default=None, help="report directory (default: runs/compare_ENV)")
+    m.add_argument("--preset", default="default", help="default or tiny")
+    m.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS, help="models to compare")
+    m.add_argument("--json", type=Path, help="also write the report's data here")
+    m.add_argument("--device", default="cpu", help="cpu or cuda")
+    _add_seed(m)
 
     w = sub.add_parser("sweep", help="train K seeds on the same data; table of quality per seed", formatter_class=fmt)
     w.add_argument("env", help=f"environment: {', '.join(names())}")
@@ -95,6 +113,9 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     from .train.trainer import TrainConfig
 
     tc, nc = TrainConfig(), NewtonianConfig()
+    from .models import MODELS
+
+    t.add_argument("--model", default="newtonian", choices=MODELS, help="latent model")
     t.add_argument("--epochs", type=int, default=tc.epochs, help="passes over the data")
     t.add_argument("--minutes", type=float, default=None, help="wall-clock cap, checked after each epoch")
     t.add_argument("--batch-size", type=int, default=tc.batch_size, help="windows per batch")

@@ -74,14 +74,17 @@ def collect(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------- train
 def _train_config_from_args(args, episodes: Episodes):
+    from .models import E2CConfig, VAEConfig
     from .models.newtonian import NewtonianConfig
     from .train.trainer import RunConfig, TrainConfig
 
+    codec = {"decoder": args.decoder, "decoder_std": args.decoder_std}
     try:
         newtonian = NewtonianConfig(
-            decoder=args.decoder, decoder_std=args.decoder_std, transition_std=args.transition_std,
-            horizon=args.horizon, standard_normal_kl=args.standard_normal_kl, dt=episodes.dt,
+            **codec, transition_std=args.transition_std, horizon=args.horizon,
+            standard_normal_kl=args.standard_normal_kl, dt=episodes.dt,
         )  # fmt: skip
+        e2c, vae = E2CConfig(**codec), VAEConfig(**codec)
     except ValueError as e:
         raise UserError(str(e).replace("model.", "--").replace("_", "-")) from None
     train_cfg = TrainConfig(
@@ -90,7 +93,8 @@ def _train_config_from_args(args, episodes: Episodes):
     )  # fmt: skip
     return RunConfig(
         data=str(Path(args.data).resolve()), env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim,
-        image_size=episodes.image_size, newtonian=newtonian, train=train_cfg,
+        image_size=episodes.image_size, model=args.model, newtonian=newtonian, e2c=e2c, vae=vae,
+        train=train_cfg,
     )  # fmt: skip
 
 
@@ -166,8 +170,9 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     summary = latent_summary(x, positions, names)
     out = run / "eval"
     colors = plots.red_green(positions, low, high)
+    shown = tuple(m["axis"] for m in summary["axes"][:2])
     plots.latent_scatter(
-        x, colors, out / "latent_space.png", f"{cfg.model} latent, coloured by true ({names[0]}, {names[1]})"
+        x, colors, out / "latent_space.png", f"{cfg.model} latent, coloured by true ({names[0]}, {names[1]})", shown
     )
     plots.latent_vs_true(x, positions, summary["axes"], names, out / "latent_vs_true.png")
     # Reconstructions and one-step predictions of held-out episode 0.
@@ -176,14 +181,16 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
         xs = model.encode_mean(ep_frames)
         recon = model.decode(xs)
         u = torch.from_numpy(held_out.actions[0]).to(device)
-        pred = model.decode(model.predict(xs[:-2], xs[1:-1], u[1:]))
+        try:  # x_{t+1} predicted from x_{t-1}, x_t and u_t, for t >= 1
+            pred = model.decode(model.imagine(xs[:-2], xs[1:-1], u[1:, None])[:, 0])
+        except NotImplementedError:
+            pred = None
     t = np.arange(2, min(12, len(ep_frames)))
     to_u8 = lambda im: (im.clamp(0, 1).movedim(-3, -1) * 255).round().byte().cpu().numpy()  # noqa: E731
-    plots.frame_rows(
-        [("real I_t", ep_frames[t].cpu().numpy()), ("reconstruction", to_u8(recon[t])),
-         ("one-step prediction", to_u8(pred[t - 2]))],
-        out / "reconstructions.png",
-    )  # fmt: skip
+    rows = [("real I_t", ep_frames[t].cpu().numpy()), ("reconstruction", to_u8(recon[t]))]
+    if pred is not None:
+        rows.append(("one-step prediction", to_u8(pred[t - 2])))
+    plots.frame_rows(rows, out / "reconstructions.png")
     summary.update(
         run=str(run), env=cfg.env, model=cfg.model, held_out={"episodes": episodes, "steps": steps, "seed": seed},
         figures=[str(out / f) for f in ("latent_space.png", "latent_vs_true.png", "reconstructions.png")],
@@ -207,8 +214,10 @@ def eval(args: argparse.Namespace) -> int:  # noqa: A001
 # ---------------------------------------------------------------- control
 def control_run(
     run: Path, gains_list, episodes: int, steps: int, seed: int, anti_windup: bool = True, units: str = "range",
-    device: str = "cpu",
+    device: str = "cpu", mpc=None,
 ) -> dict:  # fmt: skip
+    """PID/P control for every gains in ``gains_list``, plus MPC when ``mpc`` (a
+    :class:`CEMConfig`) is given and the model has latent dynamics."""
     from .control.evaluate import ControlConfig, run_control
     from .eval import plots
     from .train.trainer import load_model
@@ -223,6 +232,13 @@ def control_run(
             if label in results:
                 label = f"{label} K_p={gains.K_p:g},K_i={gains.K_i:g},K_d={gains.K_d:g}"
             results[label] = run_control(model, env, ccfg, state.get("latent_stats"))
+        if mpc is not None:
+            ccfg = ControlConfig(episodes, steps, units=units, seed=seed, controller="mpc", cem=mpc)
+            try:
+                results["MPC"] = run_control(model, env, ccfg, state.get("latent_stats"))
+            except NotImplementedError as e:
+                if len(gains_list) == 0:
+                    raise UserError(f"--mpc: {e}") from None
         threshold = env.success_threshold
     finally:
         env.close()
@@ -240,7 +256,7 @@ def _parse_gains(values):
     from .control.pid import PIDGains
 
     try:
-        return [PIDGains.parse(v) for v in (values or ["8,2,0.5", "8"])]
+        return [PIDGains.parse(v) for v in (["8,2,0.5", "8"] if values is None else values)]
     except ValueError as e:
         raise UserError(str(e)) from None
 
@@ -248,14 +264,23 @@ def _parse_gains(values):
 def control(args: argparse.Namespace) -> int:
     _check_positive(episodes=args.episodes, steps=args.steps)
     gains = _parse_gains(args.gains)
+    mpc = None
+    if args.mpc:
+        from .control.cem import CEMConfig
+
+        try:
+            mpc = CEMConfig(args.cem_horizon, args.cem_population, args.cem_elites, args.cem_iterations)
+        except ValueError as e:
+            raise UserError(str(e).replace("cem.", "--cem-")) from None
     result = control_run(
         Path(args.run), gains, args.episodes, args.steps, args.seed, not args.no_anti_windup, args.units,
-        _device(args.device),
+        _device(args.device), mpc,
     )  # fmt: skip
     for label, res in result["controllers"].items():
         print(
             f"{label}: success {100 * res['success_rate']:.0f}% of {len(res['episodes'])} episodes "
-            f"(final distance < {res['threshold']:g}), mean final distance {res['mean_final_distance']:.4f}"
+            f"(final distance < {res['threshold']:g}), mean final distance {res['mean_final_distance']:.4f}, "
+            f"{1e3 * res['seconds_per_step']:.1f} ms per step"
         )
     print("figures: " + ", ".join(result["figures"]))
     if args.json:
@@ -270,6 +295,18 @@ def demo(args: argparse.Namespace) -> int:
     summary = run_demo(args.env, args.out, args.preset, args.seed, _device(args.device))
     if args.json:
         write_json(args.json, summary)
+    return 0
+
+
+# ---------------------------------------------------------------- compare
+def compare(args: argparse.Namespace) -> int:
+    from .compare import run_compare
+
+    out = Path(args.out or f"runs/compare_{args.env}")
+    result = run_compare(args.env, out, args.preset, args.seed, args.models, _device(args.device))
+    print((out / "report.md").read_text())
+    if args.json:
+        write_json(args.json, result)
     return 0
 
 

@@ -76,34 +76,39 @@ def collect_or_reuse(env: str, path: Path, preset: Preset, seed: int, log=print)
     return episodes
 
 
-def run_config(episodes, data_path: Path, preset: Preset, seed: int, device: str, overrides: dict | None = None):
-    """The run config of a pipeline run; ``overrides`` maps ``newtonian.X`` / ``train.X`` to values."""
+def run_config(
+    episodes, data_path: Path, preset: Preset, seed: int, device: str, overrides: dict | None = None,
+    model: str = "newtonian",
+):  # fmt: skip
+    """The run config of a pipeline run; ``overrides`` maps ``SECTION.NAME`` (sections
+    ``newtonian``, ``e2c``, ``vae``, ``train``) to values given as text."""
+    from .models import E2CConfig, VAEConfig
     from .models.newtonian import NewtonianConfig
     from .train.trainer import RunConfig, TrainConfig
 
-    model, train = (
-        NewtonianConfig(dt=episodes.dt),
-        TrainConfig(epochs=preset.epochs, kl_start=preset.kl_start, kl_end=preset.kl_end, seed=seed, device=device),
-    )
+    sections = {
+        "newtonian": NewtonianConfig(dt=episodes.dt), "e2c": E2CConfig(), "vae": VAEConfig(),
+        "train": TrainConfig(
+            epochs=preset.epochs, kl_start=preset.kl_start, kl_end=preset.kl_end, seed=seed, device=device
+        ),
+    }  # fmt: skip
     for key, value in (overrides or {}).items():
         section, _, name = key.partition(".")
-        target = {"newtonian": model, "train": train}.get(section)
+        target = sections.get(section)
         if target is None or not hasattr(target, name):
-            raise UserError(f"--set {key}: unknown setting (use newtonian.NAME or train.NAME)")
+            raise UserError(f"--set {key}: unknown setting (use {'|'.join(sections)}.NAME)")
+        current = getattr(target, name)
         try:
-            value = type(getattr(target, name))(value) if getattr(target, name) is not None else float(value)
+            value = type(current)(value) if current is not None else float(value)
         except ValueError:
-            raise UserError(f"--set {key}={value}: not a valid {type(getattr(target, name)).__name__}") from None
+            raise UserError(f"--set {key}={value}: not a valid {type(current).__name__}") from None
         try:
-            if section == "newtonian":
-                model = replace(model, **{name: value})
-            else:
-                train = replace(train, **{name: value})
-        except ValueError as e:
+            sections[section] = replace(target, **{name: value})
+        except (ValueError, UserError) as e:
             raise UserError(f"--set {key}={value}: {e}") from None
     return RunConfig(
         data=str(data_path.resolve()), env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim,
-        image_size=episodes.image_size, newtonian=model, train=train,
+        image_size=episodes.image_size, model=model, **sections,
     )  # fmt: skip
 
 

@@ -19,3 +19,11 @@ def test_linear_fit_error_is_zero_for_affine_latents():
     x = pos @ np.array([[2.0, 1.0], [-1.0, 3.0]]) + 5
     assert linear_fit_error(x, pos) < 1e-9
     assert latent_summary(x, pos, ("x", "y"))["linear_fit_rmse"] < 1e-9
+
+
+def test_match_axes_with_more_latent_axes_than_coordinates():
+    rng = np.random.default_rng(1)
+    pos = rng.uniform(-1, 1, (300, 2))
+    x = np.stack([rng.normal(size=300), pos[:, 1], rng.normal(size=300), -pos[:, 0]], 1)
+    m = match_axes(x, pos, ("x", "y"))
+    assert [(e["axis"], e["coordinate"], e["sign"]) for e in m] == [(1, "y", 1), (3, "x", -1)]

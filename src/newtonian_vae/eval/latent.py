@@ -8,18 +8,23 @@ import numpy as np
 
 
 def match_axes(x: np.ndarray, positions: np.ndarray, names: tuple[str, ...]) -> list[dict]:
-    """Match every latent axis to the true coordinate it correlates with best.
+    """Match latent axes and true coordinates one to one, maximising the summed |correlation|.
 
-    ``x (N, D)``, ``positions (N, K)`` with ``K >= D``. The assignment maximises the summed
-    |correlation| over one-to-one matchings; each entry gives the axis, the coordinate, the
-    signed correlation and its sign.
+    ``x (N, D)``, ``positions (N, K)``: with ``D <= K`` every latent axis gets a coordinate,
+    with ``D > K`` (E2C, VAE) every coordinate gets an axis. Each entry gives the axis, the
+    coordinate, the signed correlation and its sign, in axis order.
     """
     d, k = x.shape[1], positions.shape[1]
     corr = np.nan_to_num(np.corrcoef(np.concatenate([x, positions], 1).T)[:d, d:])
-    best = max(itertools.permutations(range(k), d), key=lambda p: sum(abs(corr[i, j]) for i, j in enumerate(p)))
+    if d <= k:
+        best = max(itertools.permutations(range(k), d), key=lambda p: sum(abs(corr[i, j]) for i, j in enumerate(p)))
+        pairs = list(enumerate(best))
+    else:
+        best = max(itertools.permutations(range(d), k), key=lambda p: sum(abs(corr[a, j]) for j, a in enumerate(p)))
+        pairs = sorted((a, j) for j, a in enumerate(best))
     return [
         {"axis": i, "coordinate": names[j], "correlation": float(corr[i, j]), "sign": int(np.sign(corr[i, j]) or 1)}
-        for i, j in enumerate(best)
+        for i, j in pairs
     ]
 
 

@@ -97,14 +97,16 @@ def convergence(results: dict[str, dict], threshold: float, path: Path, ylabel: 
 def latent_trajectories(result: dict, path: Path, n: int = 6) -> None:
     """A few controlled episodes drawn in the latent plane: start (o), goal (*)."""
     fig, ax = plt.subplots(figsize=(4.2, 4))
+    axes = (result.get("axes") or [0, 1])[:2]
+    i0, i1 = axes[0], axes[1] if len(axes) > 1 else None
     for i, ep in enumerate(result["episodes"][:n]):
-        x = np.asarray(ep["latents"])
+        x, g = np.asarray(ep["latents"]), np.asarray(ep["x_goal"])
+        y, gy = (x[:, i1], g[i1]) if i1 is not None else (np.zeros(len(x)), 0.0)
         color = f"C{i}"
-        ax.plot(x[:, 0], x[:, 1] if x.shape[1] > 1 else np.zeros(len(x)), "-", color=color, lw=1)
-        ax.plot(x[0, 0], x[0, 1] if x.shape[1] > 1 else 0, "o", color=color)
-        g = ep["x_goal"]
-        ax.plot(g[0], g[1] if len(g) > 1 else 0, "*", color=color, ms=12)
-    ax.set_xlabel("x[0]")
-    ax.set_ylabel("x[1]")
+        ax.plot(x[:, i0], y, "-", color=color, lw=1)
+        ax.plot(x[0, i0], y[0], "o", color=color)
+        ax.plot(g[i0], gy, "*", color=color, ms=12)
+    ax.set_xlabel(f"x[{i0}]")
+    ax.set_ylabel(f"x[{i1}]")
     ax.set_title(f"{result['controller']} trajectories in latent space", fontsize=9)
     _save(fig, path)
