@@ -66,6 +66,18 @@ def encode_frame(model: LatentModel, frame: np.ndarray) -> np.ndarray:
 
 
 def run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats: dict | None = None) -> dict:
+    """See :func:`_run_control`. Runs on one thread: one frame and tiny MLPs per step gain
+    nothing from more, and an MPC step measured 841 ms on 2 threads beside a training run
+    against 16 ms on one thread."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _run_control(model, env, cfg, latent_stats)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats: dict | None) -> dict:
     """PID episodes from random starts to random goal images.
 
     Returns per-episode true start, goal, per-step true distance to the goal and latent
