@@ -1,10 +1,10 @@
-"""Speed and memory of the point-mass pipeline on this machine.
+"""Speed and memory of the pipeline on this machine.
 
-    python benchmarks/bench.py                 # collection, training, memory, encoder latency
-    python benchmarks/bench.py --controllable  # also: minutes until the latent is PID-controllable
+    python benchmarks/bench.py                 # collection and training per env, memory, encoder latency
+    python benchmarks/bench.py --controllable  # also: minutes until the point-mass latent is PID-controllable
 
-Writes ``benchmarks/results.json`` and prints a Markdown table to paste into
-``docs/benchmarks.md`` with the machine it ran on.
+Writes ``benchmarks/results.json`` and ``docs/benchmarks.md`` (with the machine it ran on).
+Run it on an otherwise idle machine: the figures are wall-clock rates.
 """
 
 from __future__ import annotations
@@ -50,8 +50,8 @@ def machine() -> dict:
     }  # fmt: skip
 
 
-def bench_collect(episodes: int = 20, steps: int = 100) -> float:
-    env = make("point_mass")
+def bench_collect(name: str, episodes: int = 20, steps: int = 100) -> float:
+    env = make(name)
     t = time.perf_counter()
     random_rollouts(env, episodes, steps, seed=0, progress=False)
     rate = episodes * steps / (time.perf_counter() - t)
@@ -60,9 +60,9 @@ def bench_collect(episodes: int = 20, steps: int = 100) -> float:
 
 
 def bench_train(data, batches: int = 30) -> tuple[float, float]:
-    """Training frames/s over ``batches`` batches, and peak RSS (GiB) of a child process that
-    holds the full 20,000-frame data set and trains on it."""
-    preset = PRESETS["point_mass"]["default"]
+    """Training frames/s over ``batches`` batches of the default config, and this process's
+    peak RSS (GiB) so far."""
+    preset = PRESETS[data.env]["default"]
     cfg = run_config(data, Path("bench"), preset, 0, "cpu")
     model = build_model(cfg)
     frames = torch.from_numpy(data.frames.reshape(-1, 64, 64, 3))
@@ -134,16 +134,70 @@ def bench_controllable(data, seed: int = 0) -> dict:
     return {"first_controllable": reached, "history": history}
 
 
+def markdown(r: dict) -> str:
+    m = r["machine"]
+    lines = [
+        "# Benchmarks",
+        "",
+        "Regenerate with `python benchmarks/bench.py --controllable` on an idle machine.",
+        f"Machine: {m['cpu']}, {m['cores']} cores, {m['ram_gib']} GiB RAM; Python {m['python']}, "
+        f"torch {m['torch']} ({m['torch_threads']} threads); measured {m['date']}.",
+        "",
+        "| measure | value |",
+        "|---|---|",
+    ]
+    for env, rate in r["collect_steps_renders_per_s"].items():
+        lines.append(f"| {env}: collection, steps + renders per second (64x64) | {rate:.0f} |")
+    for env, rate in r["train_frames_per_s"].items():
+        lines.append(f"| {env}: training frames per second (batch 32 x 6 frames, default model) | {rate:.0f} |")
+    lines += [
+        f"| peak RSS with 20,000 point-mass frames, training (GiB) | {r['peak_rss_gib_20k_frames']:.2f} |",
+        f"| encoder latency, one frame (ms) | {r['encoder_ms_one_frame']:.2f} |",
+        f"| encoder latency, batch of 256 frames (ms) | {r['encoder_ms_batch_256']:.1f} |",
+    ]
+    c = r.get("controllable")
+    if c:
+        first = c["first_controllable"]
+        value = (
+            f"{first['train_minutes']:.1f} min (epoch {first['epoch']}: min abs corr {first['min_abs_corr']:.3f}, "
+            f"PID {100 * first['pid_success']:.0f}% of 20)"
+            if first
+            else "not reached in the default budget"
+        )
+        lines.append(f"| point mass: training time to a controllable latent (corr >= 0.99, PID >= 95%) | {value} |")
+        lines += ["", "Per epoch (point mass, seed 0):", "", "| epoch | train min | min abs corr | PID success |"]
+        lines.append("|---|---|---|---|")
+        for h in c["history"]:
+            lines.append(
+                f"| {h['epoch']} | {h['train_minutes']:.1f} | {h['min_abs_corr']:.3f} | {100 * h['pid_success']:.0f}% |"
+            )
+    lines += [
+        "",
+        "For scale, the largest public implementation, run on this kind of machine with its point-mass",
+        "config (reported in `../shared/FINDINGS.md` and the issue): 18 frames/s collection, 115 frames/s",
+        "training with 8.7 GiB RSS, and after 20 minutes a latent correlating 0.66 with position.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controllable", action="store_true", help="also measure time to a controllable latent")
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results.json"))
+    ap.add_argument("--doc", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "benchmarks.md")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     torch.manual_seed(args.seed)
-    results = {"machine": machine()}
-    results["collect_steps_renders_per_s"] = bench_collect()
-    print(f"collection: {results['collect_steps_renders_per_s']:.0f} steps+renders/s", flush=True)
+    results = {"machine": machine(), "collect_steps_renders_per_s": {}, "train_frames_per_s": {}}
+    for name in ("point_mass", "reacher", "fetch"):
+        results["collect_steps_renders_per_s"][name] = bench_collect(name)
+        print(f"{name}: {results['collect_steps_renders_per_s'][name]:.0f} steps+renders/s", flush=True)
+    for name in ("reacher", "fetch"):
+        env = make(name)
+        small = random_rollouts(env, 40, 30, seed=0, progress=False)
+        env.close()
+        results["train_frames_per_s"][name] = bench_train(small)[0]
     env = make("point_mass")
     data = random_rollouts(env, 200, 100, seed=0, progress=False)
     env.close()
@@ -153,12 +207,14 @@ def main() -> None:
     # Peak RSS of this process: the 20,000-frame data set as collected plus training on it,
     # i.e. what ``nvae train`` holds.
     fps, rss = bench_train(data)
-    results.update(train_frames_per_s=fps, peak_rss_gib_20k_frames=rss)
+    results["train_frames_per_s"]["point_mass"] = fps
+    results["peak_rss_gib_20k_frames"] = rss
     print(f"training: {fps:.0f} frames/s; peak RSS {rss:.2f} GiB with 20,000 frames", flush=True)
     if args.controllable:
         results["controllable"] = bench_controllable(data, args.seed)
     args.out.write_text(json.dumps(results, indent=2) + "\n")
-    print(json.dumps(results["machine"]))
+    args.doc.write_text(markdown(results))
+    print(args.doc.read_text())
 
 
 if __name__ == "__main__":
