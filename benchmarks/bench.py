@@ -69,7 +69,8 @@ def bench_train(data, batches: int = 30) -> tuple[float, float]:
     model.prepare(frames)
     opt = torch.optim.Adam(model.parameters(), lr=3e-4)
     sampler = WindowSampler(data, cfg.train.window, cfg.train.batch_size)
-    it = sampler.epoch(np.random.default_rng(0))
+    rng = np.random.default_rng(0)
+    it = (b for _ in range(1000) for b in sampler.epoch(rng))
     n = 0
     for i, batch in enumerate(it):
         if i == 3:
