@@ -85,6 +85,33 @@ def bench_train(data, batches: int = 30) -> tuple[float, float]:
     return n / (time.perf_counter() - t), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
 
 
+def bench_world_models_nets(batches: int = 4, batch: int = 192) -> float:
+    """Training frames/s of World-Models-sized nets (Ha & Schmidhuber 2018: conv 32-64-128-256,
+    4x4 stride 2; dense 1024; deconv 128-64-32-3 with 5, 5, 6, 6 kernels) on one batch of
+    ``batch`` frames, encoder and decoder, for comparison with the default nets."""
+    from torch import nn
+
+    enc = nn.Sequential(
+        nn.Conv2d(3, 32, 4, 2), nn.ReLU(), nn.Conv2d(32, 64, 4, 2), nn.ReLU(),
+        nn.Conv2d(64, 128, 4, 2), nn.ReLU(), nn.Conv2d(128, 256, 4, 2), nn.ReLU(), nn.Flatten(), nn.Linear(1024, 4),
+    )  # fmt: skip
+    dec = nn.Sequential(
+        nn.Linear(2, 1024), nn.Unflatten(1, (1024, 1, 1)), nn.ConvTranspose2d(1024, 128, 5, 2), nn.ReLU(),
+        nn.ConvTranspose2d(128, 64, 5, 2), nn.ReLU(), nn.ConvTranspose2d(64, 32, 6, 2), nn.ReLU(),
+        nn.ConvTranspose2d(32, 3, 6, 2),
+    )  # fmt: skip
+    opt = torch.optim.Adam([*enc.parameters(), *dec.parameters()])
+    x = torch.rand(batch, 3, 64, 64)
+    for i in range(batches + 1):
+        if i == 1:
+            t = time.perf_counter()
+        loss = ((dec(enc(x)[:, :2]) - x) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return batch * batches / (time.perf_counter() - t)
+
+
 def bench_encoder(data) -> tuple[float, float]:
     cfg = run_config(data, Path("bench"), PRESETS["point_mass"]["default"], 0, "cpu")
     model = build_model(cfg).eval()
@@ -153,6 +180,8 @@ def markdown(r: dict) -> str:
         lines.append(f"| {env}: training frames per second (batch 32 x 6 frames, default model) | {rate:.0f} |")
     lines += [
         f"| peak RSS with 20,000 point-mass frames, training (GiB) | {r['peak_rss_gib_20k_frames']:.2f} |",
+        f"| World-Models-sized encoder + decoder, training frames per second (one reconstruction per frame) "
+        f"| {r['world_models_nets_frames_per_s']:.0f} |",
         f"| encoder latency, one frame (ms) | {r['encoder_ms_one_frame']:.2f} |",
         f"| encoder latency, batch of 256 frames (ms) | {r['encoder_ms_batch_256']:.1f} |",
     ]
@@ -211,6 +240,8 @@ def main() -> None:
     results["train_frames_per_s"]["point_mass"] = fps
     results["peak_rss_gib_20k_frames"] = rss
     print(f"training: {fps:.0f} frames/s; peak RSS {rss:.2f} GiB with 20,000 frames", flush=True)
+    results["world_models_nets_frames_per_s"] = bench_world_models_nets()
+    print(f"World-Models-sized nets: {results['world_models_nets_frames_per_s']:.0f} frames/s", flush=True)
     if args.controllable:
         results["controllable"] = bench_controllable(data, args.seed)
     args.out.write_text(json.dumps(results, indent=2) + "\n")
