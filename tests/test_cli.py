@@ -121,3 +121,36 @@ def test_training_resumes_an_existing_run(trained, capsys):
 def test_console_script_help():
     out = subprocess.run([sys.executable, "-m", "newtonian_vae.cli", "train", "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "--kl-start" in out.stdout and "default" in out.stdout
+
+
+def test_sweep_tiny_preset_end_to_end(tmp_path):
+    out = tmp_path / "sweep"
+    assert nvae("sweep", "point_mass", "--seeds", 2, "--preset", "tiny", "--out", out) == 0
+    result = json.loads((out / "sweep.json").read_text())
+    assert [r["seed"] for r in result["runs"]] == [0, 1]
+    assert {"min_abs_correlation", "PID_success", "P_success"} <= set(result["spread"])
+    table = (out / "sweep.md").read_text()
+    assert table.count("\n| ") >= 3 and "worst seed" in table
+    # the two seeds differ only in the training seed: same data, different weights
+    a, b = (json.loads((out / f"seed_{s}" / "config.json").read_text()) for s in (0, 1))
+    assert a["data"] == b["data"] and a["train"]["seed"] != b["train"]["seed"]
+
+
+def test_compare_tiny_preset_end_to_end(tmp_path):
+    out = tmp_path / "cmp"
+    assert nvae("compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "newtonian", "e2c", "vae") == 0
+    report = json.loads((out / "report.json").read_text())
+    assert set(report["models"]) == {"newtonian", "e2c", "vae"}
+    assert "MPC" in report["models"]["e2c"]["success"] and "MPC" not in report["models"]["vae"]["success"]
+    assert report["models"]["newtonian"]["control_axes"] == [0, 1]
+    assert (out / "latent_spaces.png").exists() and (out / "convergence_PID.png").exists()
+    assert "| e2c |" in (out / "report.md").read_text()
+
+
+def test_pipeline_commands_reject_unknown_envs_and_settings(tmp_path, capsys):
+    assert "unknown environment 'moon'" in _error(capsys, "demo", "moon", "--out", tmp_path / "d")
+    assert "unknown environment 'moon'" in _error(capsys, "sweep", "moon", "--out", tmp_path / "s")
+    assert "unknown setting" in _error(
+        capsys, "sweep", "point_mass", "--preset", "tiny", "--out", tmp_path / "s", "--set", "newtonian.nope=1"
+    )
+    assert "--preset" in _error(capsys, "demo", "point_mass", "--preset", "huge", "--out", tmp_path / "d")

@@ -76,22 +76,22 @@ def collect_or_reuse(env: str, path: Path, preset: Preset, seed: int, log=print)
     return episodes
 
 
-def run_config(
-    episodes, data_path: Path, preset: Preset, seed: int, device: str, overrides: dict | None = None,
-    model: str = "newtonian",
-):  # fmt: skip
-    """The run config of a pipeline run; ``overrides`` maps ``SECTION.NAME`` (sections
-    ``newtonian``, ``e2c``, ``vae``, ``train``) to values given as text."""
+def _sections(dt: float, preset: Preset, seed: int, device: str) -> dict:
     from .models import E2CConfig, VAEConfig
     from .models.newtonian import NewtonianConfig
-    from .train.trainer import RunConfig, TrainConfig
+    from .train.trainer import TrainConfig
 
-    sections = {
-        "newtonian": NewtonianConfig(dt=episodes.dt), "e2c": E2CConfig(), "vae": VAEConfig(),
+    return {
+        "newtonian": NewtonianConfig(dt=dt), "e2c": E2CConfig(), "vae": VAEConfig(),
         "train": TrainConfig(
             epochs=preset.epochs, kl_start=preset.kl_start, kl_end=preset.kl_end, seed=seed, device=device
         ),
     }  # fmt: skip
+
+
+def apply_overrides(sections: dict, overrides: dict | None) -> dict:
+    """``overrides`` maps ``SECTION.NAME`` to values given as text; bad ones raise :class:`UserError`."""
+    sections = dict(sections)
     for key, value in (overrides or {}).items():
         section, _, name = key.partition(".")
         target = sections.get(section)
@@ -106,6 +106,22 @@ def run_config(
             sections[section] = replace(target, **{name: value})
         except (ValueError, UserError) as e:
             raise UserError(f"--set {key}={value}: {e}") from None
+    return sections
+
+
+def check_overrides(preset: Preset, overrides: dict | None, device: str = "cpu") -> None:
+    """Fail on a bad ``--set`` before any data is collected or trained."""
+    apply_overrides(_sections(0.5, preset, 0, device), overrides)
+
+
+def run_config(
+    episodes, data_path: Path, preset: Preset, seed: int, device: str, overrides: dict | None = None,
+    model: str = "newtonian",
+):  # fmt: skip
+    """The run config of a pipeline run (sections ``newtonian``, ``e2c``, ``vae``, ``train``)."""
+    from .train.trainer import RunConfig
+
+    sections = apply_overrides(_sections(episodes.dt, preset, seed, device), overrides)
     return RunConfig(
         data=str(data_path.resolve()), env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim,
         image_size=episodes.image_size, model=model, **sections,

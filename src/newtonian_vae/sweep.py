@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .io import write_json, write_text
-from .pipeline import collect_or_reuse, get_preset, run_config, train_eval_control
+from .pipeline import check_overrides, collect_or_reuse, get_preset, run_config, train_eval_control
 
 DATA_SEED, EVAL_SEED, CONTROL_SEED = 0, 12345, 777
 
@@ -22,6 +22,7 @@ def run_sweep(
     first_seed: int = 0, log=print,
 ) -> dict:  # fmt: skip
     p = get_preset(env, preset)
+    check_overrides(p, overrides, device)
     out = Path(out)
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, DATA_SEED, log)
