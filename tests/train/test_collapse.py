@@ -38,3 +38,18 @@ def test_monitor_fires_when_the_spread_falls_or_axes_merge():
     for epoch in (1, 2, 3):
         dead.update(_row(epoch, 1e-3, 1e-3))
     assert len(dead.warnings) == 2 and all("epoch 3" in w for w in dead.warnings)
+
+
+def test_monitor_fires_once_when_c_decays():
+    mon = CollapseMonitor(2)
+    c0 = [0.88, 0.71, 0.57, 0.49, 0.42, 0.36, 0.28, 0.2]  # seed 4 of the default sweep, axis 0
+    c1 = [1.33, 1.15, 1.02, 0.95, 0.86, 0.77, 0.76, 0.92]
+    for epoch, (a, b) in enumerate(zip(c0, c1, strict=True), start=1):
+        mon.update({"epoch": epoch, "spread_0": 3.0, "spread_1": 2.5, "C_0": a, "C_1": b})
+    assert len(mon.warnings) == 1 and "axis 0" in mon.warnings[0] and "epoch 7" in mon.warnings[0]
+
+
+def test_monitor_quiet_when_c_grows():
+    mon = CollapseMonitor(2)
+    for epoch, c in enumerate([0.92, 0.9, 0.97, 1.19, 1.46, 1.8, 2.33, 2.84], start=1):
+        assert mon.update({"epoch": epoch, "spread_0": 3.0, "spread_1": 2.5, "C_0": c, "C_1": c}) == []

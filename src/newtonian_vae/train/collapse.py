@@ -1,7 +1,11 @@
 """Collapse detection: a dead latent should be seen in minutes, not after training.
 
-Two failures are watched (``../shared/FINDINGS.md``): the latent's spread across a batch
-shrinking towards a constant, and two latent axes becoming the same coordinate.
+Three failures are watched: the latent's spread across a batch shrinking towards a constant
+and two latent axes becoming the same coordinate (both seen in ``../shared/FINDINGS.md``),
+and the action's gain ``C`` of one axis decaying while training goes on. The last was the
+signature of every failed seed of the 5-seed point-mass sweep (``docs/reliability.md``):
+an axis whose orientation the action cannot explain (a flipped or mixed coordinate) has its
+``C`` driven towards 0, from about 1 to 0.1-0.2, while in the good seeds ``C`` only grew.
 """
 
 from __future__ import annotations
@@ -38,10 +42,15 @@ class CollapseMonitor:
     low) or has fallen below ``drop`` times its peak so far.
     """
 
-    def __init__(self, latent_dim: int, min_spread: float = 1e-2, drop: float = 0.1, grace_epochs: int = 2):
+    def __init__(
+        self, latent_dim: int, min_spread: float = 1e-2, drop: float = 0.1, grace_epochs: int = 2,
+        c_drop: float = 0.35,
+    ):  # fmt: skip
         self.latent_dim = latent_dim
-        self.min_spread, self.drop, self.grace_epochs = min_spread, drop, grace_epochs
+        self.min_spread, self.drop, self.grace_epochs, self.c_drop = min_spread, drop, grace_epochs, c_drop
         self.peak = [0.0] * latent_dim
+        self.c_peak = [0.0] * latent_dim
+        self.c_warned = [False] * latent_dim
         self.warnings: list[str] = []
 
     def update(self, row: dict) -> list[str]:
@@ -56,6 +65,15 @@ class CollapseMonitor:
                     f"epoch {row['epoch']}: latent axis {i} is collapsing "
                     f"(spread {s:.2g} across a batch, peak {self.peak[i]:.2g})"
                 )
+            c_i = row.get(f"C_{i}")
+            if c_i is not None:
+                self.c_peak[i] = max(self.c_peak[i], c_i)
+                if not self.c_warned[i] and c_i < self.c_drop * self.c_peak[i]:
+                    self.c_warned[i] = True
+                    new.append(
+                        f"epoch {row['epoch']}: the action no longer moves latent axis {i} "
+                        f"(C fell to {c_i:.2g} from {self.c_peak[i]:.2g}); the axis is likely flipped or mixed"
+                    )
         c = row.get("axis_corr")
         if c is not None and row["epoch"] > self.grace_epochs and abs(c) > 0.95:
             new.append(f"epoch {row['epoch']}: two latent axes track the same coordinate (|corr| {abs(c):.3f})")
