@@ -14,6 +14,7 @@ as in Appendix B it is extended to 2-step-ahead prediction.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -38,6 +39,12 @@ class NewtonianConfig(CodecConfig):
     #: ``diagonal``: the NewtonianVAE (diagonal A, B < 0 < C); ``full``: the Full-NewtonianVAE
     #: ablation of section 6, with A, B, C unbounded full matrices.
     transition: str = "diagonal"
+    #: Initial ``dt^2 C``: the latent displacement per unit action in one step at the start of
+    #: training (set through the bias of ``log C``). With PyTorch's default init (``0`` here,
+    #: C about 1) 2 of 5 point-mass seeds learned a flipped or mixed axis whose C then decayed
+    #: to ~0.15; starting the action's effect at 1 latent unit per step orients the latent by
+    #: the action before reconstruction fixes it (``docs/reliability.md``).
+    action_gain_init: float = 1.0
     #: Known time step ``dt`` (set from the data, not by the user).
     dt: float = 0.5
 
@@ -47,6 +54,8 @@ class NewtonianConfig(CodecConfig):
             raise ValueError(f"model.transition must be 'diagonal' or 'full', got {self.transition!r}")
         if self.horizon not in (1, 2):
             raise ValueError(f"model.horizon must be 1 or 2, got {self.horizon}")
+        if self.action_gain_init < 0:
+            raise ValueError(f"model.action_gain_init must not be negative, got {self.action_gain_init}")
         for name in ("transition_std", "dt"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"model.{name} must be positive, got {getattr(self, name)}")
@@ -55,11 +64,14 @@ class NewtonianConfig(CodecConfig):
 class Transition(nn.Module):
     """``f(x, v, u) -> (A, B, C)``, each ``(N, D)`` (the diagonals), with B < 0 < C."""
 
-    def __init__(self, dim: int, hidden: int = 16):
+    def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0):
         super().__init__()
         self.f = nn.Sequential(
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 3 * dim)
         )  # fmt: skip
+        if c_init > 0:  # start with C close to c_init on every axis
+            with torch.no_grad():
+                self.f[-1].bias[2 * dim :] = math.log(c_init)
 
     #: Bound on log(-B) and log(C), so the signs stay strict in floating point.
     LOG_LIMIT = 8.0
@@ -111,8 +123,11 @@ class NewtonianVAE(PixelCodec):
     def __init__(self, action_dim: int, config: NewtonianConfig | None = None, image_size: int = 64):
         self.config = config or NewtonianConfig()
         super().__init__(action_dim, self.config, image_size)
-        transition = Transition if self.config.transition == "diagonal" else FullTransition
-        self.transition = transition(action_dim, self.config.transition_hidden)
+        if self.config.transition == "diagonal":
+            c_init = self.config.action_gain_init / self.config.dt**2
+            self.transition = Transition(action_dim, self.config.transition_hidden, c_init)
+        else:
+            self.transition = FullTransition(action_dim, self.config.transition_hidden)
 
     def predict(self, x_prev: torch.Tensor, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """Prior mean of ``x_{t+1}`` from ``x_{t-1}, x_t, u_t`` (``v_t`` by finite difference)."""
