@@ -21,10 +21,17 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: name -> (overrides, what it tests). ``default`` is the shipped configuration.
 SETTINGS = {
-    "default": ({}, "shipped defaults: mean-image input, broadcast decoder, KL held 3 epochs, ramped to 6"),
+    "default": (
+        {},
+        "shipped defaults: mean-image input, broadcast decoder, KL held 3 epochs, ramped to 6, dt^2 C = 1 at init",
+    ),
+    "default_init": ({"newtonian.action_gain_init": "0"}, "PyTorch's default init of f (C about 1 at the start)"),
+    "default_init_kl_from_start": (
+        {"newtonian.action_gain_init": "0", "train.kl_start": "0", "train.kl_end": "3"},
+        "default init, KL ramped from the first epoch",
+    ),
     "raw_pixels": ({"newtonian.input_norm": "none"}, "the paper's raw pixel input (no mean-image normalisation)"),
     "deconv_decoder": ({"newtonian.decoder": "deconv"}, "World-Models-style deconvolution decoder"),
-    "kl_from_start": ({"train.kl_start": "0", "train.kl_end": "3"}, "KL ramped from the first epoch"),
     "horizon_1": ({"newtonian.horizon": "1"}, "1-step prediction in the ELBO (eq. nvae_elbo) instead of 2"),
     "unit_prior_kl": ({"newtonian.standard_normal_kl": "1.0"}, "adds KL(q(x|I) || N(0,1)), weight 1"),
 }
@@ -81,10 +88,11 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", choices=list(SETTINGS), help="settings to run (default: all)")
     ap.add_argument("--jobs", type=int, default=1, help="settings trained at once (1 thread each when > 1)")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "ablation.md")
+    ap.add_argument("--report-only", action="store_true", help="rebuild the report from finished sweeps only")
     args = ap.parse_args()
-    names = args.only or list(SETTINGS)
+    names = [] if args.report_only else (args.only or list(SETTINGS))
     threads = 2 if args.jobs == 1 else 1
-    with ThreadPoolExecutor(args.jobs) as pool:
+    with ThreadPoolExecutor(max(1, args.jobs)) as pool:
         done = dict(zip(names, pool.map(lambda n: run_setting(n, args.seeds, threads), names), strict=True))
     # Include every finished setting in the report, in SETTINGS order.
     for name in SETTINGS:

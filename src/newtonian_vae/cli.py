@@ -127,6 +127,10 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     t.add_argument("--decoder-std", type=float, default=nc.decoder_std, help="std of p(I | x)")
     t.add_argument("--transition-std", type=float, default=nc.transition_std, help="std of the transition prior")
     t.add_argument("--horizon", type=int, default=nc.horizon, choices=[1, 2], help="prediction steps in the ELBO")
+    t.add_argument(
+        "--action-gain-init", type=float, default=nc.action_gain_init,
+        help="initial dt^2 C, latent units per unit action per step (0: PyTorch's default init)",
+    )  # fmt: skip
     t.add_argument("--standard-normal-kl", type=float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))")
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")

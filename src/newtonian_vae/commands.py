@@ -82,7 +82,7 @@ def _train_config_from_args(args, episodes: Episodes):
     try:
         newtonian = NewtonianConfig(
             **codec, transition_std=args.transition_std, horizon=args.horizon,
-            standard_normal_kl=args.standard_normal_kl, dt=episodes.dt,
+            standard_normal_kl=args.standard_normal_kl, action_gain_init=args.action_gain_init, dt=episodes.dt,
         )  # fmt: skip
         e2c, vae = E2CConfig(**codec), VAEConfig(**codec)
     except ValueError as e:
