@@ -17,11 +17,9 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-import mujoco
 import numpy as np
 
-from .base import Env
-from .mujoco_render import FrameRenderer, configure_fast_rendering
+from .mujoco_env import MujocoEnv
 
 MASS_RADIUS = 0.035
 CONTROL_TIMESTEP = 0.5
@@ -45,7 +43,7 @@ def _model_xml() -> tuple[str, dict]:
     return ET.tostring(root, encoding="unicode"), assets
 
 
-class PointMass(Env):
+class PointMass(MujocoEnv):
     name = "point_mass"
     dt = CONTROL_TIMESTEP
     action_dim = 2
@@ -54,13 +52,7 @@ class PointMass(Env):
     success_threshold = 0.03
 
     def __init__(self, image_size: int = 64):
-        xml, assets = _model_xml()
-        self.model = mujoco.MjModel.from_xml_string(xml, assets)
-        configure_fast_rendering(self.model)
-        self.data = mujoco.MjData(self.model)
-        self.image_size = image_size
-        self._n_substeps = int(round(self.dt / self.model.opt.timestep))
-        self._renderer = FrameRenderer(self.model, camera="fixed", size=image_size)
+        super().__init__(*_model_xml(), image_size)
 
     @property
     def position_range(self) -> tuple[np.ndarray, np.ndarray]:
@@ -68,28 +60,3 @@ class PointMass(Env):
 
     def sample_position(self, rng: np.random.Generator) -> np.ndarray:
         return rng.uniform(-SAMPLE_LIMIT, SAMPLE_LIMIT, size=2)
-
-    def reset(self, rng: np.random.Generator) -> np.ndarray:
-        return self.set_state(np.concatenate([self.sample_position(rng), np.zeros(2)]))
-
-    def step(self, u: np.ndarray) -> np.ndarray:
-        self.data.ctrl[:] = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
-        mujoco.mj_step(self.model, self.data, nstep=self._n_substeps)
-        # mj_step leaves body poses at the start of its last substep: recompute them so the
-        # frame shows the state after the action (I_{t+1} after u_t), not 0.02 s before it.
-        mujoco.mj_forward(self.model, self.data)
-        return self._renderer.render(self.data)
-
-    def state(self) -> np.ndarray:
-        return np.concatenate([self.data.qpos, self.data.qvel]).astype(np.float64)
-
-    def set_state(self, state: np.ndarray) -> np.ndarray:
-        state = np.asarray(state, dtype=np.float64)
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = state[:2]
-        self.data.qvel[:] = state[2:4]
-        mujoco.mj_forward(self.model, self.data)
-        return self._renderer.render(self.data)
-
-    def close(self) -> None:
-        self._renderer.close()

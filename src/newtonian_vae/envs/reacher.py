@@ -22,11 +22,9 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-import mujoco
 import numpy as np
 
-from .base import Env
-from .mujoco_render import FrameRenderer, configure_fast_rendering
+from .mujoco_env import MujocoEnv
 
 SHOULDER_RANGE = np.deg2rad([-160.0, 160.0])
 WRIST_RANGE = np.deg2rad([0.0, 160.0])
@@ -89,7 +87,7 @@ def _model_xml() -> tuple[str, dict]:
     return ET.tostring(root, encoding="unicode"), assets
 
 
-class Reacher(Env):
+class Reacher(MujocoEnv):
     name = "reacher"
     dt = CONTROL_TIMESTEP
     action_dim = 2
@@ -98,13 +96,7 @@ class Reacher(Env):
     success_threshold = 0.05
 
     def __init__(self, image_size: int = 64):
-        xml, assets = _model_xml()
-        self.model = mujoco.MjModel.from_xml_string(xml, assets)
-        configure_fast_rendering(self.model)
-        self.data = mujoco.MjData(self.model)
-        self.image_size = image_size
-        self._n_substeps = int(round(self.dt / self.model.opt.timestep))
-        self._renderer = FrameRenderer(self.model, camera="fixed", size=image_size)
+        super().__init__(*_model_xml(), image_size)
         self._finger = self.model.geom("finger").id
 
     @property
@@ -114,26 +106,6 @@ class Reacher(Env):
     def sample_position(self, rng: np.random.Generator) -> np.ndarray:
         low, high = self.position_range
         return rng.uniform(low, high)
-
-    def reset(self, rng: np.random.Generator) -> np.ndarray:
-        return self.set_state(np.concatenate([self.sample_position(rng), np.zeros(2)]))
-
-    def step(self, u: np.ndarray) -> np.ndarray:
-        self.data.ctrl[:] = np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0)
-        mujoco.mj_step(self.model, self.data, nstep=self._n_substeps)
-        mujoco.mj_forward(self.model, self.data)  # poses after the last substep (see point_mass)
-        return self._renderer.render(self.data)
-
-    def state(self) -> np.ndarray:
-        return np.concatenate([self.data.qpos, self.data.qvel]).astype(np.float64)
-
-    def set_state(self, state: np.ndarray) -> np.ndarray:
-        state = np.asarray(state, dtype=np.float64)
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = state[:2]
-        self.data.qvel[:] = state[2:4]
-        mujoco.mj_forward(self.model, self.data)
-        return self._renderer.render(self.data)
 
     def end_effector(self) -> np.ndarray:
         """``(x, y)`` of the finger in metres."""
@@ -148,6 +120,3 @@ class Reacher(Env):
         """Largest joint error as a fraction of that joint's range."""
         low, high = self.position_range
         return np.max(np.abs(np.asarray(position) - np.asarray(goal)) / (high - low), axis=-1)
-
-    def close(self) -> None:
-        self._renderer.close()
