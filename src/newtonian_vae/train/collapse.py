@@ -53,6 +53,15 @@ class CollapseMonitor:
         self.c_warned = [False] * latent_dim
         self.warnings: list[str] = []
 
+    def state_dict(self) -> dict:
+        return {"peak": self.peak, "c_peak": self.c_peak, "c_warned": self.c_warned, "warnings": self.warnings}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.peak = list(state.get("peak", self.peak))
+        self.c_peak = list(state.get("c_peak", self.c_peak))
+        self.c_warned = list(state.get("c_warned", self.c_warned))
+        self.warnings = list(state.get("warnings", []))
+
     def update(self, row: dict) -> list[str]:
         new = []
         for i in range(self.latent_dim):

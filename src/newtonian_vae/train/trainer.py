@@ -178,7 +178,8 @@ def _save_checkpoint(run: Path, model, opt, epoch: int, cfg: RunConfig, monitor:
     with atomic_path(run / "checkpoint.pt") as tmp:
         torch.save(
             {"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
-             "config": cfg.to_dict(), "warnings": monitor.warnings, "latent_stats": stats},
+             "config": cfg.to_dict(), "warnings": monitor.warnings, "monitor": monitor.state_dict(),
+             "latent_stats": stats},
             tmp,
         )  # fmt: skip
 
@@ -201,7 +202,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         start_epoch = state["epoch"]
-        monitor.warnings = list(state.get("warnings", []))
+        monitor.load_state_dict(state.get("monitor", {"warnings": state.get("warnings", [])}))
+        _truncate_jsonl(run / "metrics.jsonl", start_epoch)
         log(f"resuming {run} from epoch {start_epoch}")
     all_frames = torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device)
     positions = episodes.states[..., : episodes.action_dim].reshape(-1, episodes.action_dim)
@@ -264,6 +266,14 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     summary.update(seconds=time.time() - t0, warnings=list(monitor.warnings))
     model.eval()
     return model, summary
+
+
+def _truncate_jsonl(path: Path, epoch: int) -> None:
+    """Drop rows past ``epoch`` (an epoch logged but interrupted before its checkpoint)."""
+    if path.exists():
+        rows = [line for line in path.read_text().splitlines() if json.loads(line)["epoch"] <= epoch]
+        with atomic_path(path) as tmp:
+            tmp.write_text("".join(r + "\n" for r in rows))
 
 
 def _append_jsonl(path: Path, row: dict) -> None:
