@@ -78,3 +78,14 @@ def test_train_config_rejects_bad_values():
         TrainConfig(kl_start=5, kl_end=1)
     with pytest.raises(UserError, match="--device"):
         TrainConfig(device="tpu")
+
+
+def test_resume_drops_metric_rows_past_the_checkpoint(tmp_path, tiny_episodes):
+    run = tmp_path / "run"
+    run.mkdir()
+    train(run, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
+    with open(run / "metrics.jsonl", "a") as f:  # epoch 2 logged, then killed before its checkpoint
+        f.write(json.dumps({"epoch": 2, "loss": 123.0}) + "\n")
+    train(run, tiny_episodes, _cfg(tiny_episodes, 2), progress=False)
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in rows] == [1, 2] and rows[1]["loss"] != 123.0
