@@ -55,16 +55,16 @@ def run_setting(name: str, seeds: int, threads: int) -> dict:
     return json.loads(result.read_text())
 
 
-def report(results: dict[str, dict], seeds: int, jobs: int) -> str:
+def report(results: dict[str, dict], seeds: int) -> str:
     lines = [
         "# Ablation of the point-mass defaults",
         "",
-        f"Regenerate with `python benchmarks/ablation.py --seeds {seeds} --jobs {jobs}` (runs in `runs/ablation/`).",
-        "Each row is `nvae sweep point_mass` (default preset: 200 random episodes x 100 steps, 16 epochs)",
-        "with the setting's overrides, over training seeds 0..K-1 on the same data, held-out set and",
-        "control episodes. Success: final true distance < 0.03 m after 50 steps, 50 episodes per seed.",
-        f"Runs in parallel ({jobs} jobs) share the 2 cores, so their training times are not comparable",
-        "with the single-job figures of `docs/benchmarks.md`.",
+        f"Regenerate with `python benchmarks/ablation.py --seeds {seeds}` (runs in `runs/ablation/`;",
+        "`--report-only` rebuilds this table from the finished sweeps). Each row is `nvae sweep point_mass`",
+        "(default preset: 200 random episodes x 100 steps, 16 epochs) with the setting's overrides, on the",
+        "same data, held-out set and control episodes; the seeds column lists the training seeds run.",
+        "Success: final true distance < 0.03 m after 50 steps, 50 episodes per seed. Training times",
+        "depend on what else shared the 2 cores (see `docs/reliability.md`).",
         "",
         "| setting | what it tests | seeds | min abs corr per seed | P success per seed | PID success per seed "
         "| PID mean final distance (m) | train s (mean) |",
@@ -77,7 +77,8 @@ def report(results: dict[str, dict], seeds: int, jobs: int) -> str:
         pid = ", ".join(f"{100 * r['success']['PID']:.0f}%" for r in runs)
         dist = ", ".join(f"{r['mean_final_distance']['PID']:.3f}" for r in runs)
         secs = sum(r["train_seconds"] for r in runs) / len(runs)
-        lines.append(f"| `{name}` | {SETTINGS[name][1]} | {len(runs)} | {corr} | {p} | {pid} | {dist} | {secs:.0f} |")
+        seeds_run = ", ".join(str(r["seed"]) for r in runs)
+        lines.append(f"| `{name}` | {SETTINGS[name][1]} | {seeds_run} | {corr} | {p} | {pid} | {dist} | {secs:.0f} |")
     lines.append("")
     return "\n".join(lines)
 
@@ -100,7 +101,7 @@ def main() -> None:
         if name not in done and path.exists():
             done[name] = json.loads(path.read_text())
     ordered = {n: done[n] for n in SETTINGS if n in done}
-    args.out.write_text(report(ordered, args.seeds, args.jobs))
+    args.out.write_text(report(ordered, args.seeds))
     print(args.out.read_text())
 
 
