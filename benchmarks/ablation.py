@@ -37,6 +37,14 @@ SETTINGS = {
 }
 
 
+#: Measurements that are not a finished sweep, kept with the report.
+NOTES = """Not in the table: with the default init and the KL ramped from the first epoch, seed 4 was
+stopped at epoch 6 with its axis-0 C decayed from 0.87 to 0.20 (the failure signature), so
+that setting fixed one of the two failing seeds of `default_init`, not both. Settings defined
+above but without a row have not been run yet.
+"""
+
+
 def run_setting(name: str, seeds: int, threads: int) -> dict:
     out = ROOT / "runs" / "ablation" / name
     result = out / "sweep.json"
@@ -79,7 +87,7 @@ def report(results: dict[str, dict], seeds: int) -> str:
         secs = sum(r["train_seconds"] for r in runs) / len(runs)
         seeds_run = ", ".join(str(r["seed"]) for r in runs)
         lines.append(f"| `{name}` | {SETTINGS[name][1]} | {seeds_run} | {corr} | {p} | {pid} | {dist} | {secs:.0f} |")
-    lines.append("")
+    lines += ["", NOTES]
     return "\n".join(lines)
 
 
