@@ -150,7 +150,8 @@ def bench_controllable(data, seed: int = 0) -> dict:
             model, _ = train(Path(tmp), data, cfg, progress=False, log=lambda *_: None)
             te = time.perf_counter()
             corr = latent_summary(model.encode_mean(hf).numpy(), hp, ("x", "y"))["min_abs_correlation"]
-            stats = latent_stats(model, torch.from_numpy(data.frames.reshape(-1, 64, 64, 3)))
+            positions = data.states[..., :2].reshape(-1, 2)
+            stats = latent_stats(model, torch.from_numpy(data.frames.reshape(-1, 64, 64, 3)), positions)
             pid = run_control(model, env, ControlConfig(20, 50, PIDGains(), seed=777), stats)["success_rate"]
             eval_seconds += time.perf_counter() - te
             minutes = (time.perf_counter() - t0 - eval_seconds) / 60
