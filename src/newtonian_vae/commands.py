@@ -227,7 +227,7 @@ def control_run(
     results = {}
     try:
         for gains in gains_list:
-            ccfg = ControlConfig(episodes, steps, gains, anti_windup, units, seed)
+            ccfg = ControlConfig(episodes, steps, gains=gains, anti_windup=anti_windup, units=units, seed=seed)
             label = gains.label()
             if label in results:
                 label = f"{label} K_p={gains.K_p:g},K_i={gains.K_i:g},K_d={gains.K_d:g}"
