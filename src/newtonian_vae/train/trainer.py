@@ -41,7 +41,7 @@ class TrainConfig:
     """Optimisation settings."""
 
     #: Passes over the data set (an epoch cuts every episode into windows once).
-    epochs: int = 30
+    epochs: int = 16
     #: Wall-clock cap in minutes, checked after each epoch (``None``: no cap).
     minutes: float | None = None
     #: Sequences (windows) per batch. The paper's batch of 1 is far slower on CPU.
@@ -51,9 +51,9 @@ class TrainConfig:
     #: Adam learning rate (paper: 3e-4).
     lr: float = 3e-4
     #: KL weight held at ``kl_low`` until this epoch, then raised linearly ...
-    kl_start: float = 6.0
+    kl_start: float = 3.0
     #: ... to ``kl_high`` by this epoch (paper: epochs 30 and 60 of 300).
-    kl_end: float = 12.0
+    kl_end: float = 6.0
     kl_low: float = 0.001
     kl_high: float = 1.0
     #: Gradient-norm clip (``0``: none).
