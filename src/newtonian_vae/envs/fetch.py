@@ -13,7 +13,7 @@ which bounds the motion like the frame edges bound the point mass. FetchReach bl
 gripper (no actuator); its opening here follows the same integrator and is set on the two
 finger joints directly, as the stock environment does when it holds them closed.
 
-Frames come from a fixed free camera looking at the workspace; the goal marker site is
+Frames come from a fixed free camera looking diagonally at the workspace; the goal marker site is
 hidden. One control step is ``dt = 0.1`` s (50 physics steps of 0.002 s).
 """
 
@@ -31,6 +31,10 @@ OPENING_RANGE = (0.0, 0.1)
 ACCEL = 2.0
 DAMPING = 4.0
 MAX_SPEED = 0.5
+#: A diagonal view: x and y move the gripper along different image diagonals and z moves it
+#: vertically. (An earlier view along x, azimuth 160, left x as depth only, and the model
+#: then learned x with |correlation| 0.36.)
+CAMERA_AZIMUTH, CAMERA_ELEVATION, CAMERA_DISTANCE, CAMERA_LOOKAT_DZ = 135.0, -30.0, 0.95, 0.05
 
 
 def _make_stock_env():
@@ -73,8 +77,8 @@ class Fetch(Env):
         self._mocap_offset = self.data.xpos[body] - self.center
         camera = mujoco.MjvCamera()
         camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        camera.lookat[:] = self.center + np.array([0.0, 0.0, 0.03])
-        camera.distance, camera.azimuth, camera.elevation = 1.1, 160.0, -25.0
+        camera.lookat[:] = self.center + np.array([0.0, 0.0, CAMERA_LOOKAT_DZ])
+        camera.distance, camera.azimuth, camera.elevation = CAMERA_DISTANCE, CAMERA_AZIMUTH, CAMERA_ELEVATION
         self._renderer = FrameRenderer(self.model, camera, size=image_size)
         self._target = np.zeros(4)  # mocap target (x, y, z) and opening
         self._speed = np.zeros(4)

@@ -10,6 +10,8 @@ Changes to the stock task:
   limits within 1 degree under full torque (0.02 s steps overshot them by 10 degrees);
 * joint damping is raised from 0.01 to ``JOINT_DAMPING`` so that the arm settles under
   random torques instead of spinning against its limits;
+* the arm is drawn thicker, its two links in different colours, and the fixed camera is
+  lowered to frame the arm's reach (see ``LINK_RADIUS`` and ``CAMERA_HEIGHT``);
 * three coloured balls (red, green, blue) stand at fixed places in reach of the arm: the
   targets of the imitation task. The stock task's random target is removed;
 * no time limit.
@@ -36,6 +38,13 @@ LINKS = (0.12, 0.12)
 BALL_ANGLES = np.array([[-1.6, 1.4], [0.1, 0.9], [1.7, 1.6]])
 BALL_COLORS = ("0.9 0.15 0.15 1", "0.15 0.8 0.15 1", "0.2 0.3 0.95 1")
 BALL_RADIUS = 0.02
+#: Arm capsules drawn 2x the stock radius (0.01 m is ~2 px at 64x64) and the two links in
+#: different colours, so that both joint angles can be read off one frame.
+LINK_RADIUS = 0.02
+LINK_COLORS = {"arm": "0.95 0.6 0.2 1", "hand": "0.85 0.85 0.85 1"}
+#: Camera height: the stock 0.75 m sees the whole 0.6 m arena; at 0.63 m the view spans the
+#: arm's reach (0.24 m) plus a margin, about 0.008 m per pixel.
+CAMERA_HEIGHT = 0.63
 
 
 def forward_kinematics(theta: np.ndarray) -> np.ndarray:
@@ -75,6 +84,16 @@ def _model_xml() -> tuple[str, dict]:
             joint.set("damping", f"{JOINT_DAMPING}")
             joint.set("solreflimit", "0.01 1")
     root.find("option").set("timestep", "0.005")
+    for geom in root.iter("geom"):
+        if geom.get("name") in LINK_COLORS:
+            geom.set("size", f"{LINK_RADIUS}")
+            geom.set("rgba", LINK_COLORS[geom.get("name")])
+            geom.attrib.pop("material", None)
+        elif geom.get("name") == "finger":
+            geom.set("size", f"{LINK_RADIUS}")
+    for camera in root.iter("camera"):
+        if camera.get("name") == "fixed":
+            camera.set("pos", f"0 0 {CAMERA_HEIGHT}")
     world = root.find("worldbody")
     for geom in list(world.findall("geom")):
         if geom.get("name") == "target":
