@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from newtonian_vae.envs import make
-from newtonian_vae.envs.fetch import ACCEL, WORKSPACE
+from newtonian_vae.envs.fetch import ACCEL, WORKSPACE_HIGH
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +37,7 @@ def test_workspace_bounds_the_motion(fetch):
     for _ in range(40):
         fetch.step(np.array([0.0, 0.0, 1.0, 1.0]))
     pos = fetch.position()
-    assert pos[2] <= fetch.center[2] + WORKSPACE + 0.01 and pos[3] <= 0.1 + 1e-9
+    assert pos[2] <= fetch.center[2] + WORKSPACE_HIGH[2] + 0.01 and pos[3] <= 0.1 + 1e-9
 
 
 def test_goal_marker_is_hidden(fetch):

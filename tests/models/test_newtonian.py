@@ -6,6 +6,7 @@ import torch
 
 from newtonian_vae.models.base import Batch
 from newtonian_vae.models.codec import gaussian_kl
+from newtonian_vae.models.nets import KeypointEncoder
 from newtonian_vae.models.newtonian import NewtonianConfig, NewtonianVAE, Transition
 
 
@@ -74,11 +75,11 @@ def _batch(bsz=3, length=6, seed=0):
     return Batch(frames, actions)
 
 
-@pytest.mark.parametrize("decoder", ["broadcast", "deconv"])
+@pytest.mark.parametrize("encoder,decoder", [("conv", "broadcast"), ("conv", "deconv"), ("keypoints", "broadcast")])
 @pytest.mark.parametrize("horizon", [1, 2])
-def test_loss_is_finite_and_reaches_every_part(decoder, horizon):
+def test_loss_is_finite_and_reaches_every_part(encoder, decoder, horizon):
     torch.manual_seed(0)
-    model = NewtonianVAE(2, NewtonianConfig(decoder=decoder, horizon=horizon))
+    model = NewtonianVAE(2, NewtonianConfig(encoder=encoder, decoder=decoder, horizon=horizon))
     batch = _batch()
     model.prepare(batch.frames.flatten(0, 1))
     loss, metrics = model.loss(batch, kl_weight=0.5)
@@ -143,9 +144,30 @@ def test_encode_mean_is_batched_and_deterministic():
     assert a.shape == (5, 2) and torch.allclose(a, b, atol=1e-5)
 
 
+def test_feature_points_follow_a_bright_spot():
+    enc = KeypointEncoder(2, keypoints=1)
+    with torch.no_grad():  # one map that is the image's brightness, sharply peaked
+        for conv in enc.conv:
+            if isinstance(conv, torch.nn.Conv2d):
+                conv.weight.zero_()
+                conv.bias.zero_()
+        enc.conv[0].weight[0, :3, 1:3, 1:3] = 1.0
+        for i in (2, 4, 6):
+            enc.conv[i].weight[0, 0, enc.conv[i].weight.shape[2] // 2, enc.conv[i].weight.shape[3] // 2] = 1.0
+        enc.log_temperature.fill_(-3.0)
+    img = torch.zeros(2, 3, 64, 64)
+    img[0, :, 8:12, 48:52] = 1.0  # top right
+    img[1, :, 50:54, 6:10] = 1.0  # bottom left
+    points = enc.feature_points(img)[:, 0]
+    assert points[0, 0] > 0.3 and points[0, 1] < -0.3
+    assert points[1, 0] < -0.3 and points[1, 1] > 0.3
+
+
 def test_config_validation():
     with pytest.raises(ValueError, match="decoder"):
         NewtonianConfig(decoder="mlp")
+    with pytest.raises(ValueError, match="encoder"):
+        NewtonianConfig(encoder="mlp")
     with pytest.raises(ValueError, match="transition_std"):
         NewtonianConfig(transition_std=0)
     assert np.isclose(NewtonianConfig().dt, 0.5)

@@ -8,7 +8,8 @@ to 5 cm per 0.04 s step: a *velocity* command, for which the NewtonianVAE's ``C 
 force, eq. nvae_trans) is the wrong model. Here the action drives a damped double integrator
 on the target instead, ``s' = s + dt * (ACCEL * u - DAMPING * s)``, ``target' = target + dt * s'``,
 so ``u`` acts as a force on the target and the gripper follows through the stock mocap weld.
-The target is clipped to the workspace box (the stock goal range, +-15 cm around the start),
+The target is clipped to the workspace box (the stock goal range, +-15 cm around the start,
+but at most 10 cm down, where the table would stop the gripper),
 which bounds the motion like the frame edges bound the point mass. FetchReach blocks the
 gripper (no actuator); its opening here follows the same integrator and is set on the two
 finger joints directly, as the stock environment does when it holds them closed.
@@ -26,7 +27,10 @@ from .base import Env
 from .mujoco_render import FrameRenderer, configure_fast_rendering
 
 CONTROL_TIMESTEP = 0.1
-WORKSPACE = 0.15
+#: Gripper workspace around its start: +-15 cm in x and y (the stock goal range) and
+#: -10 / +15 cm in z, since the table stops the gripper 11.5 cm below the start.
+WORKSPACE_LOW = np.array([-0.15, -0.15, -0.10])
+WORKSPACE_HIGH = np.array([0.15, 0.15, 0.15])
 OPENING_RANGE = (0.0, 0.1)
 ACCEL = 2.0
 DAMPING = 4.0
@@ -85,8 +89,8 @@ class Fetch(Env):
 
     @property
     def position_range(self) -> tuple[np.ndarray, np.ndarray]:
-        low = np.concatenate([self.center - WORKSPACE, [OPENING_RANGE[0]]])
-        high = np.concatenate([self.center + WORKSPACE, [OPENING_RANGE[1]]])
+        low = np.concatenate([self.center + WORKSPACE_LOW, [OPENING_RANGE[0]]])
+        high = np.concatenate([self.center + WORKSPACE_HIGH, [OPENING_RANGE[1]]])
         return low, high
 
     def sample_position(self, rng: np.random.Generator) -> np.ndarray:

@@ -9,7 +9,8 @@ Changes to the stock task:
   the finer physics step and a stiffer limit (``solreflimit`` 0.01 s) keep the soft joint
   limits within 1 degree under full torque (0.02 s steps overshot them by 10 degrees);
 * joint damping is raised from 0.01 to ``JOINT_DAMPING`` so that the arm settles under
-  random torques instead of spinning against its limits;
+  random torques instead of spinning against its limits, and the joints get a rotor
+  inertia (``JOINT_ARMATURE``), as a geared arm has;
 * the arm is drawn thicker, its two links in different colours, and the fixed camera is
   lowered to frame the arm's reach (see ``LINK_RADIUS`` and ``CAMERA_HEIGHT``);
 * three coloured balls (red, green, blue) stand at fixed places in reach of the arm: the
@@ -31,6 +32,13 @@ from .mujoco_env import MujocoEnv
 SHOULDER_RANGE = np.deg2rad([-160.0, 160.0])
 WRIST_RANGE = np.deg2rad([0.0, 160.0])
 JOINT_DAMPING = 0.05
+#: Rotor inertia of each joint (kg m^2), as a geared motor adds. Without it the links'
+#: inertia is so small that the damping stops the arm within 0.01-0.06 s (a first-order,
+#: velocity-like response to torque), and the joints are strongly coupled through a
+#: configuration-dependent mass matrix (normalised off-diagonal of M^-1: 0.48). With 0.005 the
+#: velocity time constants are 0.12-0.19 s (1-2 control steps), the coupling 0.15 and the
+#: inertia nearly constant: a system the NewtonianVAE's diagonal transition can describe.
+JOINT_ARMATURE = 0.005
 CONTROL_TIMESTEP = 0.1
 #: Arm lengths: shoulder to wrist, wrist to finger (dm_control's reacher).
 LINKS = (0.12, 0.12)
@@ -82,6 +90,7 @@ def _model_xml() -> tuple[str, dict]:
             joint.set("limited", "true")
             joint.set("range", f"{lo:g} {hi:g}")
             joint.set("damping", f"{JOINT_DAMPING}")
+            joint.set("armature", f"{JOINT_ARMATURE}")
             joint.set("solreflimit", "0.01 1")
     root.find("option").set("timestep", "0.005")
     for geom in root.iter("geom"):

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import torch
 
 from .base import LatentModel, to_float_images
-from .nets import ConvEncoder, DeconvDecoder, SpatialBroadcastDecoder
+from .nets import ConvEncoder, DeconvDecoder, KeypointEncoder, SpatialBroadcastDecoder
 
 
 @dataclass
@@ -17,6 +17,9 @@ class CodecConfig:
 
     #: Encoder/decoder width (channels of the first convolution).
     channels: int = 32
+    #: ``conv`` (strided convolutions and a dense head) or ``keypoints`` (feature points by a
+    #: spatial soft-argmax, then a dense head).
+    encoder: str = "conv"
     #: ``broadcast`` (spatial broadcast, as the paper for the point mass) or ``deconv``.
     decoder: str = "broadcast"
     #: Side of the spatial-broadcast grid before upsampling (64 = full-resolution original).
@@ -28,6 +31,8 @@ class CodecConfig:
     input_norm: str = "mean"
 
     def __post_init__(self):
+        if self.encoder not in ("conv", "keypoints"):
+            raise ValueError(f"model.encoder must be 'conv' or 'keypoints', got {self.encoder!r}")
         if self.decoder not in ("broadcast", "deconv"):
             raise ValueError(f"model.decoder must be 'broadcast' or 'deconv', got {self.decoder!r}")
         if self.input_norm not in ("mean", "none"):
@@ -45,7 +50,10 @@ class PixelCodec(LatentModel):
         super().__init__()
         self.latent_dim = latent_dim
         self.codec = codec
-        self.encoder = ConvEncoder(latent_dim, codec.channels, image_size)
+        if codec.encoder == "conv":
+            self.encoder = ConvEncoder(latent_dim, codec.channels, image_size)
+        else:
+            self.encoder = KeypointEncoder(latent_dim, codec.channels, image_size)
         if codec.decoder == "broadcast":
             self.decoder = SpatialBroadcastDecoder(latent_dim, codec.channels, image_size, codec.broadcast_grid)
         else:

@@ -42,6 +42,41 @@ class ConvEncoder(nn.Module):
         return mean, log_std
 
 
+class KeypointEncoder(nn.Module):
+    """Feature points (spatial soft-argmax, Finn et al. 2016) and an MLP head giving ``q(x | I)``.
+
+    Two stride-2 and two stride-1 convolutions (CoordConv input) give ``keypoints`` maps at a
+    quarter of the image size; each map's softmax-weighted mean pixel coordinate is a feature
+    point, a smooth function of where a part of the robot is in the frame. The head maps the
+    ``2 * keypoints`` coordinates to the mean and log standard deviation of ``q(x | I)``.
+    """
+
+    def __init__(self, latent_dim: int, channels: int = 32, image_size: int = 64, keypoints: int = 16):
+        super().__init__()
+        c = channels
+        self.register_buffer("coords", _coords(image_size, image_size), persistent=False)
+        self.register_buffer("grid", _coords(image_size // 4, image_size // 4).flatten(1), persistent=False)
+        self.conv = nn.Sequential(
+            nn.Conv2d(5, c, 4, 2, 1), nn.ReLU(),
+            nn.Conv2d(c, c, 4, 2, 1), nn.ReLU(),
+            nn.Conv2d(c, c, 3, 1, 1), nn.ReLU(),
+            nn.Conv2d(c, keypoints, 3, 1, 1),
+        )  # fmt: skip
+        self.log_temperature = nn.Parameter(torch.zeros(()))
+        self.head = nn.Sequential(nn.Linear(2 * keypoints, 128), nn.ReLU(), nn.Linear(128, 2 * latent_dim))
+
+    def feature_points(self, images: torch.Tensor) -> torch.Tensor:
+        """``(N, keypoints, 2)`` expected pixel coordinates in [-1, 1]."""
+        coords = self.coords.expand(images.shape[0], -1, -1, -1)
+        maps = self.conv(torch.cat([images, coords], 1)).flatten(2)
+        weights = torch.softmax(maps / self.log_temperature.exp(), dim=-1)
+        return weights @ self.grid.T
+
+    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, log_std = self.head(self.feature_points(images).flatten(1)).chunk(2, dim=-1)
+        return mean, log_std
+
+
 class SpatialBroadcastDecoder(nn.Module):
     """Spatial broadcast decoder (Watters et al. 2019), as the paper used for the point mass.
 
