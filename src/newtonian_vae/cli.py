@@ -123,6 +123,7 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     t.add_argument("--lr", type=float, default=tc.lr, help="Adam learning rate")
     t.add_argument("--kl-start", type=float, default=tc.kl_start, help="epoch where KL annealing starts")
     t.add_argument("--kl-end", type=float, default=tc.kl_end, help="epoch where the KL weight reaches 1")
+    t.add_argument("--encoder", default=nc.encoder, choices=["conv", "keypoints"], help="encoder network")
     t.add_argument("--decoder", default=nc.decoder, choices=["broadcast", "deconv"], help="decoder network")
     t.add_argument("--decoder-std", type=float, default=nc.decoder_std, help="std of p(I | x)")
     t.add_argument("--transition-std", type=float, default=nc.transition_std, help="std of the transition prior")
@@ -131,6 +132,7 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         "--action-gain-init", type=float, default=nc.action_gain_init,
         help="initial dt^2 C, latent units per unit action per step (0: PyTorch's default init)",
     )  # fmt: skip
+    t.add_argument("--action-gain-min", type=float, default=nc.action_gain_min, help="floor on dt^2 C (0: none)")
     t.add_argument("--standard-normal-kl", type=float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))")
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")

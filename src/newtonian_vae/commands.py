@@ -78,11 +78,12 @@ def _train_config_from_args(args, episodes: Episodes):
     from .models.newtonian import NewtonianConfig
     from .train.trainer import RunConfig, TrainConfig
 
-    codec = {"decoder": args.decoder, "decoder_std": args.decoder_std}
+    codec = {"encoder": args.encoder, "decoder": args.decoder, "decoder_std": args.decoder_std}
     try:
         newtonian = NewtonianConfig(
             **codec, transition_std=args.transition_std, horizon=args.horizon,
-            standard_normal_kl=args.standard_normal_kl, action_gain_init=args.action_gain_init, dt=episodes.dt,
+            standard_normal_kl=args.standard_normal_kl, action_gain_init=args.action_gain_init,
+            action_gain_min=args.action_gain_min, dt=episodes.dt,
         )  # fmt: skip
         e2c, vae = E2CConfig(**codec), VAEConfig(**codec)
     except ValueError as e:

@@ -60,6 +60,18 @@ def test_b_negative_c_positive_for_any_input():
     assert a.shape == b.shape == c.shape == (500, 3)
 
 
+def test_action_gain_floor_bounds_c_and_keeps_the_initial_gain():
+    torch.manual_seed(0)
+    model = NewtonianVAE(2, NewtonianConfig(dt=0.1, action_gain_init=1.0, action_gain_min=0.5))
+    x, v, u = (torch.randn(200, 2) for _ in range(3))
+    c = model.transition.matrices(x, v, u)[2]
+    assert c.mean().item() == pytest.approx(100.0, rel=0.2)  # dt^2 C = 1 at the start
+    with torch.no_grad():
+        model.transition.f[-1].bias[4:] = -50.0  # drive log C down: C stays at the floor
+    c = model.transition.matrices(x, v, u)[2]
+    assert (c >= 50.0).all() and c.max().item() == pytest.approx(50.0, rel=1e-3)
+
+
 def test_gaussian_kl_matches_torch_distributions():
     torch.manual_seed(0)
     mq, mp = torch.randn(10, 2), torch.randn(10, 2)

@@ -45,6 +45,10 @@ class NewtonianConfig(CodecConfig):
     #: to ~0.15; starting the action's effect at 1 latent unit per step orients the latent by
     #: the action before reconstruction fixes it (``docs/reliability.md``).
     action_gain_init: float = 1.0
+    #: Floor on ``dt^2 C`` (``0``: none, the paper). C decaying towards 0 is how a run stops
+    #: explaining the frames' motion by the action (``train/collapse.py``); with a floor the
+    #: encoder has to scale and orient the latent so that the action moves it.
+    action_gain_min: float = 0.0
     #: Known time step ``dt`` (set from the data, not by the user).
     dt: float = 0.5
 
@@ -56,6 +60,8 @@ class NewtonianConfig(CodecConfig):
             raise ValueError(f"model.horizon must be 1 or 2, got {self.horizon}")
         if self.action_gain_init < 0:
             raise ValueError(f"model.action_gain_init must not be negative, got {self.action_gain_init}")
+        if self.action_gain_min < 0:
+            raise ValueError(f"model.action_gain_min must not be negative, got {self.action_gain_min}")
         for name in ("transition_std", "dt"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"model.{name} must be positive, got {getattr(self, name)}")
@@ -64,14 +70,15 @@ class NewtonianConfig(CodecConfig):
 class Transition(nn.Module):
     """``f(x, v, u) -> (A, B, C)``, each ``(N, D)`` (the diagonals), with B < 0 < C."""
 
-    def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0):
+    def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0, c_min: float = 0.0):
         super().__init__()
+        self.c_min = c_min
         self.f = nn.Sequential(
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 3 * dim)
         )  # fmt: skip
         if c_init > 0:  # start with C close to c_init on every axis
             with torch.no_grad():
-                self.f[-1].bias[2 * dim :] = math.log(c_init)
+                self.f[-1].bias[2 * dim :] = math.log(max(c_init - c_min, 1e-3 * c_init))
 
     #: Bound on log(-B) and log(C), so the signs stay strict in floating point.
     LOG_LIMIT = 8.0
@@ -79,7 +86,7 @@ class Transition(nn.Module):
     def matrices(self, x, v, u) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         a, log_neg_b, log_c = self.f(torch.cat([x, v, u], -1)).chunk(3, dim=-1)
         lim = self.LOG_LIMIT
-        return a, -log_neg_b.clamp(-lim, lim).exp(), log_c.clamp(-lim, lim).exp()
+        return a, -log_neg_b.clamp(-lim, lim).exp(), self.c_min + log_c.clamp(-lim, lim).exp()
 
     def forward(self, x, v, u, dt: float) -> tuple[torch.Tensor, torch.Tensor]:
         """One step of eq. (nvae_trans): returns the prior mean of ``x_{t+1}`` and ``v_{t+1}``."""
@@ -125,7 +132,8 @@ class NewtonianVAE(PixelCodec):
         super().__init__(action_dim, self.config, image_size)
         if self.config.transition == "diagonal":
             c_init = self.config.action_gain_init / self.config.dt**2
-            self.transition = Transition(action_dim, self.config.transition_hidden, c_init)
+            c_min = self.config.action_gain_min / self.config.dt**2
+            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min)
         else:
             self.transition = FullTransition(action_dim, self.config.transition_hidden)
 
