@@ -154,3 +154,30 @@ def test_pipeline_commands_reject_unknown_envs_and_settings(tmp_path, capsys):
         capsys, "sweep", "point_mass", "--preset", "tiny", "--out", tmp_path / "s", "--set", "newtonian.nope=1"
     )
     assert "--preset" in _error(capsys, "demo", "point_mass", "--preset", "huge", "--out", tmp_path / "d")
+
+
+def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path):
+    from newtonian_vae.cli import _parser
+    from newtonian_vae.commands import _train_config_from_args
+    from newtonian_vae.data.episodes import Episodes
+    from newtonian_vae.pipeline import ENV_SETTINGS, get_preset, run_config
+
+    rng = np.random.default_rng(0)
+    episodes = Episodes(
+        rng.integers(0, 255, (2, 5, 64, 64, 3), dtype=np.uint8), rng.uniform(-1, 1, (2, 4, 2)).astype(np.float32),
+        np.zeros((2, 5, 4)), 0.1, "reacher", 0,
+    )  # fmt: skip
+    reacher = ENV_SETTINGS["reacher"]
+    args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r")])
+    cfg = _train_config_from_args(args, episodes)
+    assert cfg.newtonian.decoder_std == float(reacher["newtonian.decoder_std"])
+    assert cfg.newtonian.action_gain_min == float(reacher["newtonian.action_gain_min"])
+    assert cfg.train.kl_low == float(reacher["train.kl_low"])
+    args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r"), "--decoder-std", "0.1"])
+    assert _train_config_from_args(args, episodes).newtonian.decoder_std == 0.1
+    preset = get_preset("reacher", "tiny")
+    cfg = run_config(episodes, tmp_path / "data.npz", preset, 0, "cpu", {"newtonian.decoder_std": "0.2"})
+    assert cfg.newtonian.decoder_std == 0.2 and cfg.train.kl_low == float(reacher["train.kl_low"])
+    point_mass = Episodes(episodes.frames, episodes.actions, episodes.states, 0.5, "point_mass", 0)
+    cfg = run_config(point_mass, tmp_path / "data.npz", get_preset("point_mass", "tiny"), 0, "cpu")
+    assert cfg.newtonian.decoder_std == 0.1 and cfg.newtonian.action_gain_min == 0.0

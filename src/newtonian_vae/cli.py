@@ -123,16 +123,26 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     t.add_argument("--lr", type=float, default=tc.lr, help="Adam learning rate")
     t.add_argument("--kl-start", type=float, default=tc.kl_start, help="epoch where KL annealing starts")
     t.add_argument("--kl-end", type=float, default=tc.kl_end, help="epoch where the KL weight reaches 1")
+    t.add_argument(
+        "--kl-low", type=float, default=None,
+        help=f"KL weight before --kl-start (default: the environment's setting, else {tc.kl_low})",
+    )  # fmt: skip
     t.add_argument("--encoder", default=nc.encoder, choices=["conv", "keypoints"], help="encoder network")
     t.add_argument("--decoder", default=nc.decoder, choices=["broadcast", "deconv"], help="decoder network")
-    t.add_argument("--decoder-std", type=float, default=nc.decoder_std, help="std of p(I | x)")
+    t.add_argument(
+        "--decoder-std", type=float, default=None,
+        help=f"std of p(I | x) (default: the environment's setting, else {nc.decoder_std})",
+    )  # fmt: skip
     t.add_argument("--transition-std", type=float, default=nc.transition_std, help="std of the transition prior")
     t.add_argument("--horizon", type=int, default=nc.horizon, choices=[1, 2], help="prediction steps in the ELBO")
     t.add_argument(
         "--action-gain-init", type=float, default=nc.action_gain_init,
         help="initial dt^2 C, latent units per unit action per step (0: PyTorch's default init)",
     )  # fmt: skip
-    t.add_argument("--action-gain-min", type=float, default=nc.action_gain_min, help="floor on dt^2 C (0: none)")
+    t.add_argument(
+        "--action-gain-min", type=float, default=None,
+        help=f"floor on dt^2 C (default: the environment's setting, else {nc.action_gain_min}: none)",
+    )  # fmt: skip
     t.add_argument("--standard-normal-kl", type=float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))")
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")

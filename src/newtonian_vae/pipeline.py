@@ -47,6 +47,21 @@ PRESETS = {
 }
 
 
+#: Model and training settings that differ from the defaults (the point-mass ones) for an
+#: environment, as ``SECTION.NAME`` overrides. ``nvae demo``, ``sweep`` and ``compare`` apply
+#: them before any ``--set``; ``nvae train`` uses them for the flags it is not given.
+#: Reacher (docs/reliability.md): decoder std 0.3, the KL at full weight from the start and
+#: a floor of 0.5 on dt^2 C; with the point-mass settings C decayed on both axes and the
+#: latent traced the shoulder angle as an arc (theta2 |corr| 0.1-0.55, PID 0-30%).
+ENV_SETTINGS: dict[str, dict[str, str]] = {
+    "reacher": {"newtonian.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"},
+}
+
+
+def env_settings(env: str) -> dict[str, str]:
+    return dict(ENV_SETTINGS.get(env, {}))
+
+
 def get_preset(env: str, name: str) -> Preset:
     from .commands import _make_env
 
@@ -121,7 +136,8 @@ def run_config(
     """The run config of a pipeline run (sections ``newtonian``, ``e2c``, ``vae``, ``train``)."""
     from .train.trainer import RunConfig
 
-    sections = apply_overrides(_sections(episodes.dt, preset, seed, device), overrides)
+    settings = {**env_settings(episodes.env), **(overrides or {})}
+    sections = apply_overrides(_sections(episodes.dt, preset, seed, device), settings)
     return RunConfig(
         data=str(data_path.resolve()), env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim,
         image_size=episodes.image_size, model=model, **sections,
