@@ -196,8 +196,9 @@ def markdown(r: dict) -> str:
             else "not reached in the default budget"
         )
         lines.append(f"| point mass: training time to a controllable latent (corr >= 0.99, PID >= 95%) | {value} |")
-        lines += ["", "Per epoch (point mass, seed 0):", "", "| epoch | train min | min abs corr | PID success |"]
-        lines.append("|---|---|---|---|")
+        when = f", measured {c['measured']} by an earlier run" if "measured" in c else ""
+        lines += ["", f"Per epoch (point mass, seed 0{when}):", ""]
+        lines += ["| epoch | train min | min abs corr | PID success |", "|---|---|---|---|"]
         for h in c["history"]:
             lines.append(
                 f"| {h['epoch']} | {h['train_minutes']:.1f} | {h['min_abs_corr']:.3f} | {100 * h['pid_success']:.0f}% |"
@@ -245,6 +246,11 @@ def main() -> None:
     print(f"World-Models-sized nets: {results['world_models_nets_frames_per_s']:.0f} frames/s", flush=True)
     if args.controllable:
         results["controllable"] = bench_controllable(data, args.seed)
+    elif args.out.exists():  # keep the last measured time-to-controllable, with its date
+        previous = json.loads(args.out.read_text())
+        if "controllable" in previous:
+            c = previous["controllable"]
+            results["controllable"] = {**c, "measured": c.get("measured", previous["machine"]["date"])}
     args.out.write_text(json.dumps(results, indent=2) + "\n")
     args.doc.write_text(markdown(results))
     print(args.doc.read_text())
