@@ -29,7 +29,9 @@ class Preset:
 #: ``default`` fits the 15-minute CPU budget of a 2-core machine; ``tiny`` is for tests.
 #: 200 x 100 steps (not the paper's 1000 x 100): 20,000 frames collect in ~15 s and an
 #: epoch over them takes ~22 s here, so 16 epochs leave room for eval and control.
-#: Reacher: 100-step episodes at dt = 0.1 s, 100 control steps (the arm turns at most ~1 rad/s).
+#: Reacher: 100-step episodes at dt = 0.1 s, 100 control steps (the arm turns at most ~1 rad/s),
+#: 60 epochs (~20 min here): its latent keeps improving long after the point mass's
+#: (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
 #: Fetch: 30-step episodes as in the paper, 60 control steps.
 PRESETS = {
     "point_mass": {
@@ -37,7 +39,7 @@ PRESETS = {
         "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
     },
     "reacher": {
-        "default": Preset(200, 100, 16, 3.0, 6.0, 20, 50, 100),
+        "default": Preset(200, 100, 60, 3.0, 6.0, 20, 50, 100),
         "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
     },
     "fetch": {
