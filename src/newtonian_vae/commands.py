@@ -76,41 +76,36 @@ def collect(args: argparse.Namespace) -> int:
 def _train_config_from_args(args, episodes: Episodes):
     from .models import E2CConfig, VAEConfig
     from .models.newtonian import NewtonianConfig
-    from .pipeline import env_settings
+    from .pipeline import apply_overrides, env_settings
     from .train.trainer import RunConfig, TrainConfig
 
-    # Flags left unset take the environment's settings (pipeline.ENV_SETTINGS), then the defaults.
-    settings = env_settings(episodes.env)
-
-    def pick(flag: str, key: str, default):
-        value = getattr(args, flag)
-        if value is not None:
-            return value
-        return type(default)(settings[key]) if key in settings else default
-
     nc, tc = NewtonianConfig(), TrainConfig()
-    codec = {
-        "encoder": args.encoder, "decoder": args.decoder,
-        "decoder_std": pick("decoder_std", "newtonian.decoder_std", nc.decoder_std),
-    }  # fmt: skip
+
+    def given(flag: str, default):
+        value = getattr(args, flag)
+        return default if value is None else value
+
+    codec = {"encoder": args.encoder, "decoder": args.decoder, "decoder_std": given("decoder_std", nc.decoder_std)}
     try:
         newtonian = NewtonianConfig(
             **codec, transition_std=args.transition_std, horizon=args.horizon,
             standard_normal_kl=args.standard_normal_kl, action_gain_init=args.action_gain_init,
-            action_gain_min=pick("action_gain_min", "newtonian.action_gain_min", nc.action_gain_min), dt=episodes.dt,
+            action_gain_min=given("action_gain_min", nc.action_gain_min), dt=episodes.dt,
         )  # fmt: skip
         e2c, vae = E2CConfig(**codec), VAEConfig(**codec)
     except ValueError as e:
         raise UserError(str(e).replace("model.", "--").replace("_", "-")) from None
     train_cfg = TrainConfig(
         epochs=args.epochs, minutes=args.minutes, batch_size=args.batch_size, window=args.window, lr=args.lr,
-        kl_start=args.kl_start, kl_end=args.kl_end, kl_low=pick("kl_low", "train.kl_low", tc.kl_low),
-        seed=args.seed, device=_device(args.device),
+        kl_start=args.kl_start, kl_end=args.kl_end, kl_low=given("kl_low", tc.kl_low), seed=args.seed,
+        device=_device(args.device),
     )  # fmt: skip
+    # The environment's settings (pipeline.ENV_SETTINGS) apply where their flag was not given.
+    unset = {k: v for k, v in env_settings(episodes.env).items() if getattr(args, k.partition(".")[2], None) is None}
+    sections = apply_overrides({"newtonian": newtonian, "e2c": e2c, "vae": vae, "train": train_cfg}, unset)
     return RunConfig(
         data=str(Path(args.data).resolve()), env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim,
-        image_size=episodes.image_size, model=args.model, newtonian=newtonian, e2c=e2c, vae=vae,
-        train=train_cfg,
+        image_size=episodes.image_size, model=args.model, **sections,
     )  # fmt: skip
 
 

@@ -30,8 +30,8 @@ class Preset:
 #: 200 x 100 steps (not the paper's 1000 x 100): 20,000 frames collect in ~15 s and an
 #: epoch over them takes ~22 s here, so 16 epochs leave room for eval and control.
 #: Reacher: 100-step episodes at dt = 0.1 s, 100 control steps (the arm turns at most ~1 rad/s),
-#: 60 epochs (~20 min here): its latent keeps improving long after the point mass's
-#: (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
+#: 60 epochs (27-32 s each measured on 2 threads, so ~30 min): its latent keeps improving long
+#: after the point mass's (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
 #: Fetch: 30-step episodes as in the paper, 60 control steps.
 PRESETS = {
     "point_mass": {
@@ -52,9 +52,9 @@ PRESETS = {
 #: Model and training settings that differ from the defaults (the point-mass ones) for an
 #: environment, as ``SECTION.NAME`` overrides. ``nvae demo``, ``sweep`` and ``compare`` apply
 #: them before any ``--set``; ``nvae train`` uses them for the flags it is not given.
-#: Reacher (docs/reliability.md): decoder std 0.3, the KL at full weight from the start and
+#: Reacher (docs/reacher.md): decoder std 0.3, the KL at full weight from the start and
 #: a floor of 0.5 on dt^2 C; with the point-mass settings C decayed on both axes and the
-#: latent traced the shoulder angle as an arc (theta2 |corr| 0.1-0.55, PID 0-30%).
+#: latent traced the shoulder angle as an arc (theta2 |corr| 0.06-0.55, PID 0-30%).
 ENV_SETTINGS: dict[str, dict[str, str]] = {
     "reacher": {"newtonian.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"},
 }
