@@ -45,9 +45,7 @@ def run_compare(env: str, out: Path, preset: str, seed: int, models, device: str
     for name in models:
         log(f"{name}: training {p.epochs} epochs")
         run = out / name
-        t0 = time.time()
         _, summary = commands.run_training(run, episodes, run_config(episodes, data_path, p, seed, device, model=name))
-        t_train = time.time() - t0
         ev = commands.evaluate_run(run, p.eval_episodes, p.steps, EVAL_SEED, device)
         log(f"{name}: P, PID{' and MPC' if name in MPC_MODELS else ''} control, {p.control_episodes} episodes")
         ctl = commands.control_run(
@@ -62,7 +60,7 @@ def run_compare(env: str, out: Path, preset: str, seed: int, models, device: str
             "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
             "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
             "ms_per_step": {k: 1e3 * v["seconds_per_step"] for k, v in ctl["controllers"].items()},
-            "train_seconds": t_train, "epochs": summary["epochs"], "warnings": summary["warnings"],
+            "train_seconds": summary["run_seconds"], "epochs": summary["epochs"], "warnings": summary["warnings"],
             "commands": [
                 f"nvae train {data_path} --out {run} --model {name} --epochs {p.epochs} --kl-start {p.kl_start:g} "
                 f"--kl-end {p.kl_end:g} --seed {seed}",

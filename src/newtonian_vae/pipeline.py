@@ -162,7 +162,8 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
         run, gains, preset.control_episodes, preset.control_steps, control_seed, device=cfg.train.device
     )
     return {
-        "run": str(run), "seed": cfg.train.seed, "train_seconds": t_train, "epochs": train_summary["epochs"],
+        "run": str(run), "seed": cfg.train.seed, "train_seconds": train_summary["run_seconds"],
+        "call_seconds": t_train, "epochs": train_summary["epochs"],
         "train_frames_per_s": train_summary["frames_per_s"], "correlations": ev["axes"],
         "min_abs_correlation": ev["min_abs_correlation"], "latent_std": ev["latent_std"],
         "linear_fit_rmse": ev["linear_fit_rmse"], "transition": ev.get("transition"),

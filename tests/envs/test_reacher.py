@@ -41,6 +41,23 @@ def test_kinematics_round_trip_and_match_the_simulator(reacher):
         assert np.allclose(inverse_kinematics(forward_kinematics(theta)), theta, atol=1e-6)
 
 
+def test_armature_decouples_the_joints(reacher):
+    """Each torque drives mostly its own joint and the velocity responds over more than a
+    control step (without armature: coupling up to 0.87, time constants 0.006-0.08 s)."""
+    import mujoco
+
+    m, d = reacher.model, reacher.data
+    for wrist in np.linspace(*WRIST_RANGE, 5):
+        d.qpos[:] = [0.3, wrist]
+        mujoco.mj_forward(m, d)
+        M = np.zeros((2, 2))
+        mujoco.mj_fullM(m, d, M)
+        Minv = np.linalg.inv(M)
+        assert abs(Minv[0, 1]) / np.sqrt(Minv[0, 0] * Minv[1, 1]) < 0.3
+        tau = 1 / (m.dof_damping * np.diag(Minv))
+        assert np.all(tau > reacher.dt)
+
+
 def test_balls_are_reachable_within_the_limits():
     for ball in BALL_POSITIONS:
         theta = inverse_kinematics(ball)

@@ -56,6 +56,15 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes):
     assert [r["epoch"] for r in rows] == [1, 2, 3]
 
 
+def test_run_seconds_count_every_session_of_a_resumed_run(tmp_path, tiny_episodes):
+    run = tmp_path / "run"
+    run.mkdir()
+    _, first = train(run, tiny_episodes, _cfg(tiny_episodes, 2), progress=False)
+    _, again = train(run, tiny_episodes, _cfg(tiny_episodes, 2), progress=False)  # nothing left to train
+    assert first["run_seconds"] > 0
+    assert again["run_seconds"] == pytest.approx(first["run_seconds"]) and again["seconds"] < first["seconds"]
+
+
 def test_checkpoint_holds_model_optimizer_config_and_latent_range(tmp_path, tiny_episodes):
     run = tmp_path / "run"
     run.mkdir()

@@ -35,10 +35,13 @@ JOINT_DAMPING = 0.05
 #: Rotor inertia of each joint (kg m^2), as a geared motor adds. Without it the links'
 #: inertia is so small that the damping stops the arm within 0.01-0.06 s (a first-order,
 #: velocity-like response to torque), and the joints are strongly coupled through a
-#: configuration-dependent mass matrix (normalised off-diagonal of M^-1: 0.48). With 0.005 the
-#: velocity time constants are 0.12-0.19 s (1-2 control steps), the coupling 0.15 and the
-#: inertia nearly constant: a system the NewtonianVAE's diagonal transition can describe.
+#: configuration-dependent mass matrix (normalised off-diagonal of M^-1 up to 0.87). With 0.005 the
+#: velocity time constants are 0.11-0.23 s (1-2 control steps), the coupling at most 0.29: a
+#: system the NewtonianVAE's diagonal transition can describe. (0.02 with a 2.5x gear, coupling
+#: at most 0.11 and time constants of 4-5 steps, trained worse: docs/reacher.md, run r_w.)
 JOINT_ARMATURE = 0.005
+#: Torque (N m) of a full action: dm_control's.
+ACTUATOR_GEAR = 0.05
 CONTROL_TIMESTEP = 0.1
 #: Arm lengths: shoulder to wrist, wrist to finger (dm_control's reacher).
 LINKS = (0.12, 0.12)
@@ -92,6 +95,8 @@ def _model_xml() -> tuple[str, dict]:
             joint.set("damping", f"{JOINT_DAMPING}")
             joint.set("armature", f"{JOINT_ARMATURE}")
             joint.set("solreflimit", "0.01 1")
+    for motor in root.iter("motor"):
+        motor.set("gear", f"{ACTUATOR_GEAR}")
     root.find("option").set("timestep", "0.005")
     for geom in root.iter("geom"):
         if geom.get("name") in LINK_COLORS:

@@ -263,9 +263,19 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             break
     if writer is not None:
         writer.close()
-    summary.update(seconds=time.time() - t0, warnings=list(monitor.warnings))
+    summary.update(
+        seconds=time.time() - t0, run_seconds=run_train_seconds(run), warnings=list(monitor.warnings)
+    )  # fmt: skip
     model.eval()
     return model, summary
+
+
+def run_train_seconds(run: Path) -> float:
+    """Training time of ``run`` over all its epochs, resumed sessions included (from metrics.jsonl)."""
+    path = Path(run) / "metrics.jsonl"
+    if not path.exists():
+        return 0.0
+    return float(sum(json.loads(line)["seconds"] for line in path.read_text().splitlines() if line))
 
 
 def _truncate_jsonl(path: Path, epoch: int) -> None:
