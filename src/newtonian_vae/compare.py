@@ -14,7 +14,6 @@ the same starts and goals, and writes a report directory::
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import matplotlib
