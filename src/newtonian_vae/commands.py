@@ -216,6 +216,8 @@ def eval(args: argparse.Namespace) -> int:  # noqa: A001
     for m in result["axes"]:
         print(f"latent axis {m['axis']} <-> true {m['coordinate']}: correlation {m['correlation']:+.4f}")
     print(f"best linear map from latent to position: RMS error {result['linear_fit_rmse']:.4f}")
+    r2 = ", ".join(f"{v:.4f}" for v in result["cubic_fit_r2"])
+    print(f"latent axes as cubic polynomials of the true position: R^2 {r2}")
     print("figures: " + ", ".join(result["figures"]))
     if args.json:
         write_json(args.json, result)

@@ -59,20 +59,25 @@ def _fmt(values) -> str:
     return ", ".join(f"{v:.2f}" for v in values)
 
 
+def _fmt4(values) -> str:
+    return ", ".join(f"{v:.4f}" for v in values)
+
+
 def markdown_table(result: dict) -> str:
     lines = [
         f"Sweep on `{result['env']}` ({result['preset']} preset), {result['seeds']} training seeds"
         + (f", settings {result['overrides']}" if result["overrides"] else ", default settings"),
         "",
-        "| seed | correlation (axis: coordinate) | latent std | A | B | C | P success | PID success "
+        "| seed | correlation (axis: coordinate) | cubic-fit R^2 | latent std | A | B | C | P success | PID success "
         "| PID mean final distance | train s | warnings |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in result["runs"]:
         corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.4f}" for m in r["correlations"])
         tr = {"A": [], "B": [], "C": [], **(r["transition"] or {})}
         lines.append(
-            f"| {r['seed']} | {corr} | {_fmt(r['latent_std'])} | {_fmt(tr['A'])} | {_fmt(tr['B'])} | {_fmt(tr['C'])} "
+            f"| {r['seed']} | {corr} | {_fmt4(r.get('cubic_fit_r2', []))} "
+            f"| {_fmt(r['latent_std'])} | {_fmt(tr['A'])} | {_fmt(tr['B'])} | {_fmt(tr['C'])} "
             f"| {100 * r['success']['P']:.0f}% | {100 * r['success']['PID']:.0f}% "
             f"| {r['mean_final_distance']['PID']:.4f} | {r['train_seconds']:.0f} | {len(r['warnings'])} |"
         )

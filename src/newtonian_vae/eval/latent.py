@@ -35,6 +35,21 @@ def linear_fit_error(x: np.ndarray, positions: np.ndarray) -> float:
     return float(np.sqrt(((design @ coef - positions) ** 2).sum(-1).mean()))
 
 
+def cubic_fit_r2(x: np.ndarray, positions: np.ndarray) -> list[float]:
+    """R^2 of each latent axis regressed on a cubic polynomial of the true coordinates.
+
+    Near 1 while the correlation is lower: the axis is a smooth function of the state, but a
+    bent or mixed one (the reacher's diagonal transition on coupled joints gives such axes).
+    """
+    p = (positions - positions.mean(0)) / (positions.std(0) + 1e-12)
+    k = p.shape[1]
+    powers = [e for e in itertools.product(range(4), repeat=k) if 0 < sum(e) <= 3]
+    design = np.concatenate([np.ones((len(p), 1)), np.stack([np.prod(p**e, 1) for e in powers], 1)], 1)
+    coef, *_ = np.linalg.lstsq(design, x, rcond=None)
+    res = x - design @ coef
+    return (1 - res.var(0) / np.maximum(x.var(0), 1e-300)).tolist()
+
+
 def latent_summary(x: np.ndarray, positions: np.ndarray, names: tuple[str, ...]) -> dict:
     matches = match_axes(x, positions, names)
     return {
@@ -43,4 +58,5 @@ def latent_summary(x: np.ndarray, positions: np.ndarray, names: tuple[str, ...])
         "latent_std": x.std(0).tolist(),
         "latent_range": [x.min(0).tolist(), x.max(0).tolist()],
         "linear_fit_rmse": linear_fit_error(x, positions),
+        "cubic_fit_r2": cubic_fit_r2(x, positions),
     }
