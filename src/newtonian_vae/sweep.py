@@ -59,6 +59,14 @@ def _fmt(values) -> str:
     return ", ".join(f"{v:.2f}" for v in values)
 
 
+def _response(r: dict) -> str:
+    """Diagonal of the measured action response; a flipped axis is marked."""
+    m = r.get("action_response")
+    if not m or len(m) != len(m[0]):
+        return ""
+    return ", ".join(f"{m[i][i]:+.3f}" + (" (flipped)" if m[i][i] <= 0 else "") for i in range(len(m)))
+
+
 def _fmt4(values) -> str:
     return ", ".join(f"{v:.4f}" for v in values)
 
@@ -68,9 +76,9 @@ def markdown_table(result: dict) -> str:
         f"Sweep on `{result['env']}` ({result['preset']} preset), {result['seeds']} training seeds"
         + (f", settings {result['overrides']}" if result["overrides"] else ", default settings"),
         "",
-        "| seed | correlation (axis: coordinate) | cubic-fit R^2 | latent std | A | B | C | P success | PID success "
-        "| PID mean final distance | train s | warnings |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| seed | correlation (axis: coordinate) | cubic-fit R^2 | latent std | A | B | C | action response "
+        "| P success | PID success | PID mean final distance | train s | warnings |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in result["runs"]:
         corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.4f}" for m in r["correlations"])
@@ -78,6 +86,7 @@ def markdown_table(result: dict) -> str:
         lines.append(
             f"| {r['seed']} | {corr} | {_fmt4(r.get('cubic_fit_r2', []))} "
             f"| {_fmt(r['latent_std'])} | {_fmt(tr['A'])} | {_fmt(tr['B'])} | {_fmt(tr['C'])} "
+            f"| {_response(r)} "
             f"| {100 * r['success']['P']:.0f}% | {100 * r['success']['PID']:.0f}% "
             f"| {r['mean_final_distance']['PID']:.4f} | {r['train_seconds']:.0f} | {len(r['warnings'])} |"
         )

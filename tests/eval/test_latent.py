@@ -1,6 +1,6 @@
 import numpy as np
 
-from newtonian_vae.eval.latent import cubic_fit_r2, latent_summary, linear_fit_error, match_axes
+from newtonian_vae.eval.latent import action_response, cubic_fit_r2, latent_summary, linear_fit_error, match_axes
 
 
 def test_match_axes_finds_permutation_and_sign():
@@ -38,3 +38,17 @@ def test_cubic_fit_tells_a_bent_latent_from_noise():
     r2 = cubic_fit_r2(x, pos)
     assert abs(np.corrcoef(bent, pos[:, 0])[0, 1]) < 0.9 and r2[0] > 0.999
     assert r2[1] < 0.05
+
+
+def test_action_response_finds_a_flipped_axis_with_the_right_time_index():
+    rng = np.random.default_rng(3)
+    u = rng.uniform(-1, 1, (8, 40, 2))
+    gain = np.array([0.3, -0.2])  # axis 1 moves against its action
+    x = np.zeros((8, 41, 2))
+    x[:, 1] = rng.normal(size=(8, 2))
+    for t in range(1, 40):  # u_t takes I_t to I_{t+1}
+        x[:, t + 1] = 2 * x[:, t] - x[:, t - 1] + gain * u[:, t]
+    r = action_response(x, u)
+    assert np.allclose(r, np.diag(gain), atol=1e-9)
+    shifted = action_response(x, np.concatenate([u[:, 1:], u[:, :1]], 1))  # u_{t+1} in place of u_t
+    assert np.abs(shifted).max() < 0.1

@@ -50,6 +50,22 @@ def cubic_fit_r2(x: np.ndarray, positions: np.ndarray) -> list[float]:
     return (1 - res.var(0) / np.maximum(x.var(0), 1e-300)).tolist()
 
 
+def action_response(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Latent acceleration per unit action on recorded episodes, ``(action_dim, latent_dim)``.
+
+    ``x (E, T+1, D)`` encodes frames ``I_0..I_T`` and ``u (E, T, K)`` the actions, ``u_t``
+    taking ``I_t`` to ``I_{t+1}``. The second difference ``x_{t+1} - 2 x_t + x_{t-1}`` is
+    regressed on ``u_t`` (with an intercept). For the NewtonianVAE the diagonal must be
+    positive, as its ``C`` is: a negative entry is an axis that the true action moves against
+    the model's belief, and P-control along it diverges.
+    """
+    a = (x[:, 2:] - 2 * x[:, 1:-1] + x[:, :-2]).reshape(-1, x.shape[-1])
+    uu = u[:, 1:].reshape(-1, u.shape[-1])
+    design = np.concatenate([uu, np.ones((len(uu), 1))], 1)
+    coef, *_ = np.linalg.lstsq(design, a, rcond=None)
+    return coef[:-1]
+
+
 def latent_summary(x: np.ndarray, positions: np.ndarray, names: tuple[str, ...]) -> dict:
     matches = match_axes(x, positions, names)
     return {
