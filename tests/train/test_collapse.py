@@ -53,3 +53,12 @@ def test_monitor_quiet_when_c_grows():
     mon = CollapseMonitor(2)
     for epoch, c in enumerate([0.92, 0.9, 0.97, 1.19, 1.46, 1.8, 2.33, 2.84], start=1):
         assert mon.update({"epoch": epoch, "spread_0": 3.0, "spread_1": 2.5, "C_0": c, "C_1": c}) == []
+
+
+def test_monitor_fires_once_on_an_axis_that_stays_flipped():
+    m = CollapseMonitor(2)
+    rows = [{"epoch": e, "spread_0": 1.0, "spread_1": 1.0, "response_0": 0.2, "response_1": r}
+            for e, r in enumerate([0.1, -0.1, 0.1, -0.1, -0.2, -0.3, -0.3], 1)]  # fmt: skip
+    fired = [m.update(r) for r in rows]
+    assert [len(f) for f in fired] == [0, 0, 0, 0, 0, 1, 0]
+    assert "axis 1 accelerates against action 1" in fired[5][0]

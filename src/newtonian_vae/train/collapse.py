@@ -2,7 +2,9 @@
 
 Three failures are watched: the latent's spread across a batch shrinking towards a constant
 and two latent axes becoming the same coordinate (both seen in ``../shared/FINDINGS.md``),
-and the action's gain ``C`` of one axis decaying while training goes on. The last was the
+the action's gain ``C`` of one axis decaying while training goes on, and an axis that the
+true action accelerates the other way (``response_i``, measured on training episodes: the
+model's ``C`` is positive, so P-control along that axis diverges; seed 1 of the reacher sweep). The last was the
 signature of every failed seed of the 5-seed point-mass sweep (``docs/reliability.md``):
 an axis whose orientation the action cannot explain (a flipped or mixed coordinate) has its
 ``C`` driven towards 0, from about 1 to 0.1-0.2, while in the good seeds ``C`` only grew.
@@ -39,27 +41,36 @@ class CollapseMonitor:
 
     An axis is collapsing when its spread across a batch is below ``min_spread`` after the
     first ``grace_epochs`` (the latent starts near zero and grows while the KL weight is
-    low) or has fallen below ``drop`` times its peak so far.
+    low) or has fallen below ``drop`` times its peak so far. An axis is flipped when its
+    measured action response has been negative for ``flip_epochs`` epochs in a row.
     """
 
     def __init__(
         self, latent_dim: int, min_spread: float = 1e-2, drop: float = 0.1, grace_epochs: int = 2,
-        c_drop: float = 0.35,
+        c_drop: float = 0.35, flip_epochs: int = 3,
     ):  # fmt: skip
         self.latent_dim = latent_dim
         self.min_spread, self.drop, self.grace_epochs, self.c_drop = min_spread, drop, grace_epochs, c_drop
+        self.flip_epochs = flip_epochs
         self.peak = [0.0] * latent_dim
         self.c_peak = [0.0] * latent_dim
         self.c_warned = [False] * latent_dim
+        self.flip_warned = [False] * latent_dim
+        self.flipped_epochs = [0] * latent_dim
         self.warnings: list[str] = []
 
     def state_dict(self) -> dict:
-        return {"peak": self.peak, "c_peak": self.c_peak, "c_warned": self.c_warned, "warnings": self.warnings}
+        return {
+            "peak": self.peak, "c_peak": self.c_peak, "c_warned": self.c_warned, "flip_warned": self.flip_warned,
+            "flipped_epochs": self.flipped_epochs, "warnings": self.warnings,
+        }  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
         self.peak = list(state.get("peak", self.peak))
         self.c_peak = list(state.get("c_peak", self.c_peak))
         self.c_warned = list(state.get("c_warned", self.c_warned))
+        self.flip_warned = list(state.get("flip_warned", self.flip_warned))
+        self.flipped_epochs = list(state.get("flipped_epochs", self.flipped_epochs))
         self.warnings = list(state.get("warnings", []))
 
     def update(self, row: dict) -> list[str]:
@@ -83,6 +94,15 @@ class CollapseMonitor:
                         f"epoch {row['epoch']}: the action no longer moves latent axis {i} "
                         f"(C fell to {c_i:.2g} from {self.c_peak[i]:.2g}); the axis is likely flipped or mixed"
                     )
+            r_i = row.get(f"response_{i}")
+            if r_i is not None:
+                self.flipped_epochs[i] = self.flipped_epochs[i] + 1 if r_i <= 0 else 0
+            if self.flipped_epochs[i] >= self.flip_epochs and not self.flip_warned[i]:
+                self.flip_warned[i] = True
+                new.append(
+                    f"epoch {row['epoch']}: latent axis {i} accelerates against action {i} on training episodes "
+                    f"({r_i:+.3g} per unit action); P-control along it will diverge"
+                )
         c = row.get("axis_corr")
         if c is not None and row["epoch"] > self.grace_epochs and abs(c) > 0.95:
             new.append(f"epoch {row['epoch']}: two latent axes track the same coordinate (|corr| {abs(c):.3f})")

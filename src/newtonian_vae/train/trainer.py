@@ -25,6 +25,7 @@ from tqdm.auto import tqdm
 from ..control.axes import select_axes
 from ..data.episodes import Episodes
 from ..errors import UserError
+from ..eval.latent import action_response
 from ..io import atomic_path, write_json
 from ..models import E2CConfig, VAEConfig, build_model
 from ..models.base import LatentModel
@@ -174,6 +175,18 @@ def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray
     }  # fmt: skip
 
 
+def response_row(model: LatentModel, episodes: Episodes, device, n: int = 8) -> dict:
+    """Diagonal of the latent's measured action response (:func:`action_response`) on the first
+    ``n`` training episodes, as ``response_i``; empty for models without designated positions
+    or with more latent axes than actions."""
+    if not model.designated_position or model.latent_dim != episodes.action_dim:
+        return {}
+    frames = torch.from_numpy(episodes.frames[:n]).to(device)
+    x = model.encode_mean(frames.flatten(0, 1)).cpu().numpy().reshape(*frames.shape[:2], -1)
+    r = action_response(x, episodes.actions[:n])
+    return {f"response_{i}": float(r[i, i]) for i in range(model.latent_dim)}
+
+
 def _save_checkpoint(run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor, stats) -> None:
     with atomic_path(run / "checkpoint.pt") as tmp:
         torch.save(
@@ -241,6 +254,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         bar.close()
         row = {k: v / n_batches for k, v in sums.items()}
         row.update(epoch=epoch + 1, frames_per_s=fps, seconds=time.time() - t_epoch)
+        row.update(response_row(model, episodes, device))
         for w in monitor.update(row):
             log(f"warning: {w}")
         row["warnings"] = len(monitor.warnings)
