@@ -33,7 +33,7 @@ class Preset:
 #: 60 epochs (27-32 s each measured on 2 threads, so ~30 min): its latent keeps improving long
 #: after the point mass's (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
 #: Fetch: 30-step episodes as in the paper, 60 control steps, 60 epochs (docs/reacher.md:
-#: PID 6% after 16 epochs, 84% after 60).
+#: PID 6% after 16 epochs, 84% after 60 on one thread, 78% in a 2-thread `nvae demo fetch`).
 PRESETS = {
     "point_mass": {
         "default": Preset(200, 100, 16, 3.0, 6.0, 20, 50, 50),
@@ -57,7 +57,7 @@ PRESETS = {
 #: a floor of 0.5 on dt^2 C; with the point-mass settings C decayed on both axes and the
 #: latent traced the shoulder angle as an arc (theta2 |corr| 0.06-0.55, PID 0-30%).
 #: Fetch uses the same settings: with the point-mass ones x, y, z matched at 0.51-0.74 and PID
-#: reached 4% after 16 epochs; with these, 6% after 16 epochs and 84% after 60.
+#: reached 4% after 16 epochs; with these, 6% after 16 epochs and 78-84% after 60.
 _ACTION_DRIVEN = {"newtonian.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"}
 ENV_SETTINGS: dict[str, dict[str, str]] = {"reacher": dict(_ACTION_DRIVEN), "fetch": dict(_ACTION_DRIVEN)}
 
