@@ -164,7 +164,7 @@ def train(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------- eval
 def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
     from .eval import plots
-    from .eval.latent import action_response, latent_summary
+    from .eval.latent import action_response, axes_against_action, latent_summary
     from .train.trainer import load_model
 
     model, cfg, _ = load_model(run, device)
@@ -181,8 +181,7 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     summary = latent_summary(x, positions, names)
     response = action_response(x.reshape(*held_out.frames.shape[:2], -1), held_out.actions)
     summary["action_response"] = response.tolist()
-    if response.shape[0] == response.shape[1]:
-        summary["axes_against_action"] = [i for i in range(len(response)) if response[i, i] <= 0]
+    summary["axes_against_action"] = axes_against_action(response)
     out = run / "eval"
     colors = plots.red_green(positions, low, high)
     shown = tuple(m["axis"] for m in summary["axes"][:2])
@@ -220,7 +219,7 @@ def eval(args: argparse.Namespace) -> int:  # noqa: A001
     for m in result["axes"]:
         print(f"latent axis {m['axis']} <-> true {m['coordinate']}: correlation {m['correlation']:+.4f}")
     print(f"best linear map from latent to position: RMS error {result['linear_fit_rmse']:.4f}")
-    for i in result.get("axes_against_action", []):
+    for i in result["axes_against_action"]:
         print(
             f"warning: latent axis {i} accelerates against action {i} on held-out episodes "
             f"({result['action_response'][i][i]:+.3g} per unit action); P-control along it diverges"

@@ -61,10 +61,10 @@ def _fmt(values) -> str:
 
 def _response(r: dict) -> str:
     """Diagonal of the measured action response; a flipped axis is marked."""
-    m = r.get("action_response")
+    m, flipped = r.get("action_response"), r.get("axes_against_action", [])
     if not m or len(m) != len(m[0]):
         return ""
-    return ", ".join(f"{m[i][i]:+.3f}" + (" (flipped)" if m[i][i] <= 0 else "") for i in range(len(m)))
+    return ", ".join(f"{m[i][i]:+.3f}" + (" (flipped)" if i in flipped else "") for i in range(len(m)))
 
 
 def _fmt4(values) -> str:

@@ -66,6 +66,14 @@ def action_response(x: np.ndarray, u: np.ndarray) -> np.ndarray:
     return coef[:-1]
 
 
+def axes_against_action(response: np.ndarray) -> list[int]:
+    """Latent axes ``i`` that action ``i`` accelerates the wrong way (``response[i, i] <= 0``);
+    empty when latent and action dimensions differ."""
+    if response.shape[0] != response.shape[1]:
+        return []
+    return [i for i in range(len(response)) if response[i, i] <= 0]
+
+
 def latent_summary(x: np.ndarray, positions: np.ndarray, names: tuple[str, ...]) -> dict:
     matches = match_axes(x, positions, names)
     return {

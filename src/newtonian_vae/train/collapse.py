@@ -1,13 +1,13 @@
 """Collapse detection: a dead latent should be seen in minutes, not after training.
 
-Three failures are watched: the latent's spread across a batch shrinking towards a constant
-and two latent axes becoming the same coordinate (both seen in ``../shared/FINDINGS.md``),
-the action's gain ``C`` of one axis decaying while training goes on, and an axis that the
-true action accelerates the other way (``response_i``, measured on training episodes: the
-model's ``C`` is positive, so P-control along that axis diverges; seed 1 of the reacher sweep). The last was the
-signature of every failed seed of the 5-seed point-mass sweep (``docs/reliability.md``):
-an axis whose orientation the action cannot explain (a flipped or mixed coordinate) has its
-``C`` driven towards 0, from about 1 to 0.1-0.2, while in the good seeds ``C`` only grew.
+Four failures are watched: the latent's spread across a batch shrinking towards a constant
+and two latent axes becoming the same coordinate (both seen in ``../shared/FINDINGS.md``);
+the action's gain ``C`` of one axis decaying while training goes on, the signature of every
+failed seed of the 5-seed point-mass sweep (``docs/reliability.md``: an axis whose orientation
+the action cannot explain, a flipped or mixed coordinate, has its ``C`` driven towards 0, from
+about 1 to 0.1-0.2, while in the good seeds ``C`` only grew); and an axis that the true action
+accelerates the other way (``response_i``, measured on training episodes; the model's ``C`` is
+positive, so P-control along it diverges: seed 1 of the reacher sweep).
 """
 
 from __future__ import annotations
