@@ -127,6 +127,14 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         "--kl-low", type=float, default=None,
         help=f"KL weight before --kl-start (default: the environment's setting, else {tc.kl_low})",
     )  # fmt: skip
+    t.add_argument(
+        "--restarts", type=int, default=None,
+        help=f"start again with a new seed, at most this many times, when the run fails the early check "
+        f"(default: the environment's setting, else {tc.restarts})",
+    )  # fmt: skip
+    t.add_argument(
+        "--restart-epoch", type=int, default=tc.restart_epoch, help="epoch after which the early check runs"
+    )  # fmt: skip
     t.add_argument("--encoder", default=nc.encoder, choices=["conv", "keypoints"], help="encoder network")
     t.add_argument("--decoder", default=nc.decoder, choices=["broadcast", "deconv"], help="decoder network")
     t.add_argument(
@@ -142,6 +150,10 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     t.add_argument(
         "--action-gain-min", type=float, default=None,
         help=f"floor on dt^2 C (default: the environment's setting, else {nc.action_gain_min}: none)",
+    )  # fmt: skip
+    t.add_argument(
+        "--damping-max", type=float, default=None,
+        help=f"bound on dt |B| (default: the environment's setting, else {nc.damping_max}: none)",
     )  # fmt: skip
     t.add_argument("--standard-normal-kl", type=float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))")
     t.add_argument("--device", default=tc.device, help="cpu or cuda")

@@ -90,14 +90,16 @@ def _train_config_from_args(args, episodes: Episodes):
         newtonian = NewtonianConfig(
             **codec, transition_std=args.transition_std, horizon=args.horizon,
             standard_normal_kl=args.standard_normal_kl, action_gain_init=args.action_gain_init,
-            action_gain_min=given("action_gain_min", nc.action_gain_min), dt=episodes.dt,
+            action_gain_min=given("action_gain_min", nc.action_gain_min),
+            damping_max=given("damping_max", nc.damping_max), dt=episodes.dt,
         )  # fmt: skip
         e2c, vae = E2CConfig(**codec), VAEConfig(**codec)
     except ValueError as e:
         raise UserError(str(e).replace("model.", "--").replace("_", "-")) from None
     train_cfg = TrainConfig(
         epochs=args.epochs, minutes=args.minutes, batch_size=args.batch_size, window=args.window, lr=args.lr,
-        kl_start=args.kl_start, kl_end=args.kl_end, kl_low=given("kl_low", tc.kl_low), seed=args.seed,
+        kl_start=args.kl_start, kl_end=args.kl_end, kl_low=given("kl_low", tc.kl_low),
+        restarts=given("restarts", tc.restarts), restart_epoch=args.restart_epoch, seed=args.seed,
         device=_device(args.device),
     )  # fmt: skip
     # The environment's settings (pipeline.ENV_SETTINGS) apply where their flag was not given.

@@ -59,7 +59,13 @@ PRESETS = {
 #: Fetch uses the same settings: with the point-mass ones x, y, z matched at 0.51-0.74 and PID
 #: reached 4% after 16 epochs; with these, 6% after 16 epochs and 78-84% after 60.
 _ACTION_DRIVEN = {"newtonian.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"}
-ENV_SETTINGS: dict[str, dict[str, str]] = {"reacher": dict(_ACTION_DRIVEN), "fetch": dict(_ACTION_DRIVEN)}
+#: The reacher also starts again (at most 3 times, with a new seed) when a run fails the early
+#: check after epoch 3 (``train.restarts``): of 3 seeds, 2 went into dead ends visible from
+#: epoch 2 and never left them (docs/reliability.md).
+ENV_SETTINGS: dict[str, dict[str, str]] = {
+    "reacher": {**_ACTION_DRIVEN, "train.restarts": "3"},
+    "fetch": dict(_ACTION_DRIVEN),
+}
 
 
 def env_settings(env: str) -> dict[str, str]:
@@ -174,5 +180,6 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
         "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
         "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
         "threshold": ctl["threshold"], "warnings": train_summary["warnings"],
+        "restarts": train_summary.get("restarts", []),
         "figures": ev["figures"] + ctl["figures"],
     }  # fmt: skip

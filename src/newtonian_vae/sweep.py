@@ -67,6 +67,17 @@ def _response(r: dict) -> str:
     return ", ".join(f"{m[i][i]:+.3f}" + (" (flipped)" if i in flipped else "") for i in range(len(m)))
 
 
+def _seed(r: dict) -> str:
+    """The seed, and the attempt's seed that was kept when the early check restarted the run."""
+    from .train.trainer import attempt_seed
+
+    restarts = r.get("restarts", [])
+    if not restarts:
+        return str(r["seed"])
+    failed = ", ".join(f"{x['seed']} at epoch {x['epoch']}" for x in restarts)
+    return f"{r['seed']} (restarted: {failed} failed; kept {attempt_seed(r['seed'], len(restarts))})"
+
+
 def _fmt4(values) -> str:
     return ", ".join(f"{v:.4f}" for v in values)
 
@@ -84,7 +95,7 @@ def markdown_table(result: dict) -> str:
         corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.4f}" for m in r["correlations"])
         tr = {"A": [], "B": [], "C": [], **(r["transition"] or {})}
         lines.append(
-            f"| {r['seed']} | {corr} | {_fmt4(r.get('cubic_fit_r2', []))} "
+            f"| {_seed(r)} | {corr} | {_fmt4(r.get('cubic_fit_r2', []))} "
             f"| {_fmt(r['latent_std'])} | {_fmt(tr['A'])} | {_fmt(tr['B'])} | {_fmt(tr['C'])} "
             f"| {_response(r)} "
             f"| {100 * r['success']['P']:.0f}% | {100 * r['success']['PID']:.0f}% "

@@ -72,6 +72,25 @@ def test_action_gain_floor_bounds_c_and_keeps_the_initial_gain():
     assert (c >= 50.0).all() and c.max().item() == pytest.approx(50.0, rel=1e-3)
 
 
+def test_damping_bound_keeps_dt_b_within_the_bound_and_starts_at_minus_one():
+    torch.manual_seed(0)
+    dt = 0.1
+    model = NewtonianVAE(2, NewtonianConfig(dt=dt, damping_max=1.0))
+    x, v, u = (torch.randn(200, 2) for _ in range(3))
+    b = model.transition.matrices(x, v, u)[1]
+    assert b.mean().item() == pytest.approx(-1.0, rel=0.2)
+    for bias in (50.0, -50.0):  # drive the damping output to either end
+        with torch.no_grad():
+            model.transition.f[-1].bias[2:4] = bias
+        b = model.transition.matrices(x * 10, v * 10, u)[1]
+        assert (b < 0).all() and (dt * b > -1.0).all()
+    assert dt * b.min().item() > -1e-3  # the lower end: almost no damping
+    unbounded = NewtonianVAE(2, NewtonianConfig(dt=dt))
+    with torch.no_grad():
+        unbounded.transition.f[-1].bias[2:4] = 5.0
+    assert (dt * unbounded.transition.matrices(x, v, u)[1] < -1.0).all()  # the paper's form has no bound
+
+
 def test_gaussian_kl_matches_torch_distributions():
     torch.manual_seed(0)
     mq, mp = torch.randn(10, 2), torch.randn(10, 2)

@@ -62,3 +62,18 @@ def test_monitor_fires_once_on_an_axis_that_stays_flipped():
     fired = [m.update(r) for r in rows]
     assert [len(f) for f in fired] == [0, 0, 0, 0, 0, 1, 0]
     assert "axis 1 accelerates against action 1" in fired[5][0]
+
+
+def test_early_check_fails_a_flipped_axis_and_a_point_posterior_and_passes_a_healthy_run():
+    from newtonian_vae.train.collapse import early_failures
+
+    healthy = {"posterior_std": 0.055, "response_0": 0.077, "response_1": 0.044}  # reacher seed 0, epoch 3
+    assert early_failures(healthy) == []
+    assert early_failures({**healthy, "recon_gain": 562.5}) == []  # seed 0, epoch 7
+    ignored = early_failures({**healthy, "recon_gain": 0.0})  # seeds 2 and 10002: the mean image
+    assert len(ignored) == 1 and "decoder ignores" in ignored[0]
+    flipped = {"posterior_std": 0.066, "response_0": -0.031, "response_1": 0.021}  # seed 1, epoch 3
+    assert len(early_failures(flipped)) == 1 and "axis 0" in early_failures(flipped)[0]
+    point = {"posterior_std": 4.5e-5, "response_0": 0.007, "response_1": 0.029}  # seed 2, epoch 3
+    assert len(early_failures(point)) == 1 and "posterior" in early_failures(point)[0]
+    assert early_failures({"posterior_std": 0.1}) == []  # no response measured: nothing to check

@@ -98,3 +98,55 @@ def test_resume_drops_metric_rows_past_the_checkpoint(tmp_path, tiny_episodes):
     train(run, tiny_episodes, _cfg(tiny_episodes, 2), progress=False)
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in rows] == [1, 2] and rows[1]["loss"] != 123.0
+
+
+def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_path, tiny_episodes, monkeypatch):
+    """Attempt 1 of seed 0 is exactly the run of seed 10000; the failed attempt's epochs stay on record."""
+    from dataclasses import replace
+
+    from newtonian_vae.train import trainer
+
+    calls = []
+
+    def fail_first(row):
+        calls.append(row["attempt"])
+        return ["forced failure"] if row["attempt"] == 0 else []
+
+    monkeypatch.setattr(trainer, "early_failures", fail_first)
+    cfg = _cfg(tiny_episodes, 2)
+    cfg = replace(cfg, train=replace(cfg.train, restarts=2, restart_epoch=1))
+    run, ref = tmp_path / "run", tmp_path / "ref"
+    run.mkdir(), ref.mkdir()
+    _, summary = train(run, tiny_episodes, cfg, progress=False)
+    assert calls == [0, 1]  # checked once per attempt, after epoch 1
+    assert summary["restarts"] == [{"seed": 0, "epoch": 1, "reasons": ["forced failure"]}]
+    monkeypatch.setattr(trainer, "early_failures", lambda row: [])
+    train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=trainer.attempt_seed(0, 1)), progress=False)
+    a = torch.load(run / "checkpoint.pt", weights_only=False)
+    b = torch.load(ref / "checkpoint.pt", weights_only=False)
+    assert a["attempt"] == 1 and a["epoch"] == 2
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], b["model"][k]), k
+    failed = [json.loads(line) for line in (run / "metrics_attempt0.jsonl").read_text().splitlines()]
+    kept = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in failed] == [1] and [r["epoch"] for r in kept] == [1, 2]
+    assert trainer.run_train_seconds(run) == pytest.approx(sum(r["seconds"] for r in failed + kept))
+    train(run, tiny_episodes, cfg, progress=False)  # resuming the finished run changes nothing
+    assert torch.load(run / "checkpoint.pt", weights_only=False)["restarts"] == a["restarts"]
+
+
+def test_recon_gain_is_zero_for_a_decoder_that_ignores_the_latent_and_positive_when_it_uses_it(tiny_episodes):
+    from newtonian_vae.models import build_model
+    from newtonian_vae.models.codec import to_float_images
+    from newtonian_vae.train.trainer import recon_gain
+
+    torch.manual_seed(0)
+    model = build_model(_cfg(tiny_episodes, 1))
+    frames = torch.from_numpy(tiny_episodes.frames.reshape(-1, 64, 64, 3))[:40]
+    images = to_float_images(frames)
+    code = torch.arange(len(frames), dtype=torch.float32)[:, None].repeat(1, 2)
+    model.encode = lambda f: (code[: len(f)], torch.ones_like(code[: len(f)]))
+    model.decode = lambda x: images.mean(0, keepdim=True).expand(len(x), -1, -1, -1)
+    assert recon_gain(model, frames) == 0.0
+    model.decode = lambda x: images[x[:, 0].long()]  # draws each frame from its own code
+    assert recon_gain(model, frames) > 0

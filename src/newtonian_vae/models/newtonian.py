@@ -49,6 +49,10 @@ class NewtonianConfig(CodecConfig):
     #: explaining the frames' motion by the action (``train/collapse.py``); with a floor the
     #: encoder has to scale and orient the latent so that the action moves it.
     action_gain_min: float = 0.0
+    #: Bound on the damping per step, ``dt * |B| < damping_max`` (``0``: none, the paper). With
+    #: ``dt |B| > 1`` eq. (nvae_trans) reverses the velocity every step, which no damped body
+    #: does; every failed reacher seed sat there (``dt B`` near -1.8, docs/reacher.md).
+    damping_max: float = 0.0
     #: Known time step ``dt`` (set from the data, not by the user).
     dt: float = 0.5
 
@@ -62,23 +66,31 @@ class NewtonianConfig(CodecConfig):
             raise ValueError(f"model.action_gain_init must not be negative, got {self.action_gain_init}")
         if self.action_gain_min < 0:
             raise ValueError(f"model.action_gain_min must not be negative, got {self.action_gain_min}")
+        if self.damping_max < 0:
+            raise ValueError(f"model.damping_max must not be negative, got {self.damping_max}")
         for name in ("transition_std", "dt"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"model.{name} must be positive, got {getattr(self, name)}")
 
 
 class Transition(nn.Module):
-    """``f(x, v, u) -> (A, B, C)``, each ``(N, D)`` (the diagonals), with B < 0 < C."""
+    """``f(x, v, u) -> (A, B, C)``, each ``(N, D)`` (the diagonals), with B < 0 < C.
 
-    def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0, c_min: float = 0.0):
+    ``f`` gives ``[A, log(-B), log(C - c_min)]``; with ``b_max > 0`` its second part is
+    ``logit(-B / b_max)`` instead, so that ``-b_max < B < 0``.
+    """
+
+    def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0, c_min: float = 0.0, b_max: float = 0.0):
         super().__init__()
-        self.c_min = c_min
+        self.c_min, self.b_max = c_min, b_max
         self.f = nn.Sequential(
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 3 * dim)
         )  # fmt: skip
-        if c_init > 0:  # start with C close to c_init on every axis
-            with torch.no_grad():
+        with torch.no_grad():
+            if c_init > 0:  # start with C close to c_init on every axis
                 self.f[-1].bias[2 * dim :] = math.log(max(c_init - c_min, 1e-3 * c_init))
+            if b_max > 1:  # start with B close to -1, as the unbounded form does
+                self.f[-1].bias[dim : 2 * dim] = -math.log(b_max - 1)
 
     #: Bound on log(-B) and log(C), so the signs stay strict in floating point.
     LOG_LIMIT = 8.0
@@ -86,7 +98,10 @@ class Transition(nn.Module):
     def matrices(self, x, v, u) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         a, log_neg_b, log_c = self.f(torch.cat([x, v, u], -1)).chunk(3, dim=-1)
         lim = self.LOG_LIMIT
-        return a, -log_neg_b.clamp(-lim, lim).exp(), self.c_min + log_c.clamp(-lim, lim).exp()
+        c = self.c_min + log_c.clamp(-lim, lim).exp()
+        if self.b_max > 0:
+            return a, -self.b_max * torch.sigmoid(log_neg_b.clamp(-2 * lim, 2 * lim)), c
+        return a, -log_neg_b.clamp(-lim, lim).exp(), c
 
     def forward(self, x, v, u, dt: float) -> tuple[torch.Tensor, torch.Tensor]:
         """One step of eq. (nvae_trans): returns the prior mean of ``x_{t+1}`` and ``v_{t+1}``."""
@@ -133,7 +148,8 @@ class NewtonianVAE(PixelCodec):
         if self.config.transition == "diagonal":
             c_init = self.config.action_gain_init / self.config.dt**2
             c_min = self.config.action_gain_min / self.config.dt**2
-            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min)
+            b_max = self.config.damping_max / self.config.dt
+            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max)
         else:
             self.transition = FullTransition(action_dim, self.config.transition_hidden)
 

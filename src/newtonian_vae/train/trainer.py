@@ -29,8 +29,9 @@ from ..eval.latent import action_response
 from ..io import atomic_path, write_json
 from ..models import E2CConfig, VAEConfig, build_model
 from ..models.base import LatentModel
+from ..models.codec import to_float_images
 from ..models.newtonian import NewtonianConfig
-from .collapse import CollapseMonitor
+from .collapse import CollapseMonitor, early_failures
 from .schedule import kl_weight
 from .windows import WindowSampler
 
@@ -59,6 +60,12 @@ class TrainConfig:
     kl_high: float = 1.0
     #: Gradient-norm clip (``0``: none).
     grad_clip: float = 100.0
+    #: Start again, at most this many times, when a run fails the early check
+    #: (:func:`~newtonian_vae.train.collapse.early_failures`) after epoch ``restart_epoch``.
+    #: Attempt ``k`` is the run of seed ``seed + 10000 k``; every attempt's epochs count
+    #: in the training time.
+    restarts: int = 0
+    restart_epoch: int = 3
     seed: int = 0
     device: str = "cpu"
 
@@ -73,6 +80,10 @@ class TrainConfig:
             raise UserError(f"--window must be at least 4 frames, got {self.window}")
         if not self.lr > 0:
             raise UserError(f"--lr must be positive, got {self.lr}")
+        if self.restarts < 0:
+            raise UserError(f"--restarts must not be negative, got {self.restarts}")
+        if self.restart_epoch < 1:
+            raise UserError(f"--restart-epoch must be at least 1, got {self.restart_epoch}")
         if self.kl_end < self.kl_start:
             raise UserError(f"--kl-end ({self.kl_end}) must not be before --kl-start ({self.kl_start})")
         if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
@@ -149,6 +160,11 @@ def load_model(run: Path, device: str = "cpu") -> tuple[LatentModel, RunConfig, 
     return model, cfg, state
 
 
+def attempt_seed(seed: int, attempt: int) -> int:
+    """Seed of attempt ``attempt`` (0 is the first) of a run with seed ``seed``."""
+    return seed + 10_000 * attempt
+
+
 def _seed_epoch(seed: int, epoch: int) -> np.random.Generator:
     torch.manual_seed(seed * 100_003 + epoch)
     return np.random.default_rng([seed, epoch])
@@ -187,14 +203,34 @@ def response_row(model: LatentModel, episodes: Episodes, device, n: int = 8) -> 
     return {f"response_{i}": float(r[i, i]) for i in range(model.latent_dim)}
 
 
-def _save_checkpoint(run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor, stats) -> None:
+@torch.no_grad()
+def recon_gain(model: LatentModel, frames: torch.Tensor, n: int = 256) -> float:
+    """How much the decoder uses the latent: mean ``log p(I | x(I)) - log p(I | x(I'))`` in nats
+    per frame over ``n`` training frames, ``x`` the posterior mean and ``I'`` another frame of
+    the set (a fixed shuffle). 0 when the decoder draws the same image whatever ``x`` is."""
+    idx = torch.linspace(0, len(frames) - 1, min(n, len(frames))).long()
+    images = to_float_images(frames[idx])
+    x, _ = model.encode(frames[idx])
+    perm = torch.randperm(len(x), generator=torch.Generator().manual_seed(0)).to(x.device)
+    return (model.log_likelihood(x, images) - model.log_likelihood(x[perm], images)).mean().item()
+
+
+def _save_checkpoint(
+    run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor, stats, restarts: list[dict]
+) -> None:  # fmt: skip
     with atomic_path(run / "checkpoint.pt") as tmp:
         torch.save(
             {"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
              "config": cfg.to_dict(), "warnings": monitor.warnings, "monitor": monitor.state_dict(),
-             "latent_stats": stats},
+             "latent_stats": stats, "attempt": len(restarts), "restarts": restarts},
             tmp,
         )  # fmt: skip
+
+
+def _fresh(cfg: RunConfig, seed: int, device):
+    torch.manual_seed(seed)
+    model = build_model(cfg).to(device)
+    return model, torch.optim.Adam(model.parameters(), lr=cfg.train.lr), CollapseMonitor(model.latent_dim)
 
 
 def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, log=print) -> tuple[LatentModel, dict]:
@@ -204,14 +240,14 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     """
     t_cfg = cfg.train
     device = torch.device(t_cfg.device)
-    torch.manual_seed(t_cfg.seed)
-    model = build_model(cfg).to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=t_cfg.lr)
-    monitor = CollapseMonitor(model.latent_dim)
-    start_epoch = 0
+    model, opt, monitor = _fresh(cfg, t_cfg.seed, device)
+    start_epoch, restarts = 0, []
     ckpt = run / "checkpoint.pt"
     if ckpt.exists():
         state = torch.load(ckpt, map_location=device, weights_only=False)
+        restarts = list(state.get("restarts", []))
+        if restarts:
+            model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         start_epoch = state["epoch"]
@@ -228,8 +264,10 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     writer = _tensorboard(run)
     t0 = time.time()
     summary = {"epochs": start_epoch, "frames_per_s": None}
-    for epoch in range(start_epoch, t_cfg.epochs):
-        rng = _seed_epoch(t_cfg.seed, epoch)
+    epoch = start_epoch
+    while epoch < t_cfg.epochs:
+        seed = attempt_seed(t_cfg.seed, len(restarts))
+        rng = _seed_epoch(seed, epoch)
         sums: dict[str, float] = {}
         n_batches = sampler.batches_per_epoch()
         frames, t_epoch = 0, time.time()
@@ -254,7 +292,9 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         bar.close()
         row = {k: v / n_batches for k, v in sums.items()}
         row.update(epoch=epoch + 1, frames_per_s=fps, seconds=time.time() - t_epoch)
-        row.update(response_row(model, episodes, device))
+        model.eval()
+        row.update(response_row(model, episodes, device), recon_gain=recon_gain(model, all_frames))
+        row["attempt"] = len(restarts)
         for w in monitor.update(row):
             log(f"warning: {w}")
         row["warnings"] = len(monitor.warnings)
@@ -263,7 +303,22 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             for k, v in row.items():
                 writer.add_scalar(f"train/{k}", v, epoch + 1)
             writer.flush()
-        _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor, latent_stats(model, all_frames, positions))
+        reasons = early_failures(row) if epoch + 1 == t_cfg.restart_epoch and len(restarts) < t_cfg.restarts else []
+        if reasons:
+            restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons})
+            log(
+                f"restart {len(restarts)}/{t_cfg.restarts}: seed {seed} failed the check after epoch {epoch + 1} "
+                f"({'; '.join(reasons)}); starting again with seed {attempt_seed(t_cfg.seed, len(restarts))}"
+            )
+            (run / "metrics.jsonl").replace(run / f"metrics_attempt{len(restarts) - 1}.jsonl")
+            model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
+            model.prepare(all_frames)
+            epoch = 0
+            _save_checkpoint(run, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts)
+            continue
+        _save_checkpoint(
+            run, model, opt, epoch + 1, cfg, monitor, latent_stats(model, all_frames, positions), restarts
+        )  # fmt: skip
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
         if progress:
             log(
@@ -275,21 +330,24 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         if t_cfg.minutes is not None and time.time() - t0 > 60 * t_cfg.minutes:
             log(f"stopping after epoch {epoch + 1}: the {t_cfg.minutes} minute budget is spent")
             break
+        epoch += 1
     if writer is not None:
         writer.close()
     summary.update(
-        seconds=time.time() - t0, run_seconds=run_train_seconds(run), warnings=list(monitor.warnings)
+        seconds=time.time() - t0, run_seconds=run_train_seconds(run), warnings=list(monitor.warnings),
+        restarts=restarts,
     )  # fmt: skip
     model.eval()
     return model, summary
 
 
 def run_train_seconds(run: Path) -> float:
-    """Training time of ``run`` over all its epochs, resumed sessions included (from metrics.jsonl)."""
-    path = Path(run) / "metrics.jsonl"
-    if not path.exists():
-        return 0.0
-    return float(sum(json.loads(line)["seconds"] for line in path.read_text().splitlines() if line))
+    """Training time of ``run`` over all its epochs, resumed sessions and restarted attempts
+    included (from ``metrics.jsonl`` and ``metrics_attempt*.jsonl``)."""
+    paths = [*sorted(Path(run).glob("metrics_attempt*.jsonl")), Path(run) / "metrics.jsonl"]
+    return float(
+        sum(json.loads(line)["seconds"] for p in paths if p.exists() for line in p.read_text().splitlines() if line)
+    )
 
 
 def _truncate_jsonl(path: Path, epoch: int) -> None:
