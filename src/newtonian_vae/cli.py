@@ -144,8 +144,9 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     t.add_argument("--transition-std", type=float, default=nc.transition_std, help="std of the transition prior")
     t.add_argument("--horizon", type=int, default=nc.horizon, choices=[1, 2], help="prediction steps in the ELBO")
     t.add_argument(
-        "--action-gain-init", type=float, default=nc.action_gain_init,
-        help="initial dt^2 C, latent units per unit action per step (0: PyTorch's default init)",
+        "--action-gain-init", type=float, default=None,
+        help="initial dt^2 C, latent units per unit action per step (0: PyTorch's default init; "
+        f"default: the environment's setting, else {nc.action_gain_init})",
     )  # fmt: skip
     t.add_argument(
         "--action-gain-min", type=float, default=None,

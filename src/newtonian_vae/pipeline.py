@@ -59,11 +59,18 @@ PRESETS = {
 #: Fetch uses the same settings: with the point-mass ones x, y, z matched at 0.51-0.74 and PID
 #: reached 4% after 16 epochs; with these, 6% after 16 epochs and 78-84% after 60.
 _ACTION_DRIVEN = {"newtonian.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"}
-#: The reacher also starts again (at most 3 times, with a new seed) when a run fails the early
-#: check after epoch 3 (``train.restarts``): of 3 seeds, 2 went into dead ends visible from
-#: epoch 2 and never left them (docs/reliability.md).
+#: The reacher's arm moves ~1% of its range per step (the point mass 13%), so the action's
+#: effect per step starts at 0.1 latent units with a floor of 0.05 (the point mass: 1, none):
+#: with 1 and 0.5, the latent had to grow to ~50 units and 5 of 7 seeds fell into dead ends
+#: by epoch 3 (docs/reliability.md). A run that fails the early check after epoch 3 starts
+#: again with a new seed, at most 3 times (``train.restarts``).
 ENV_SETTINGS: dict[str, dict[str, str]] = {
-    "reacher": {**_ACTION_DRIVEN, "train.restarts": "3"},
+    "reacher": {
+        **_ACTION_DRIVEN,
+        "newtonian.action_gain_init": "0.1",
+        "newtonian.action_gain_min": "0.05",
+        "train.restarts": "3",
+    },
     "fetch": dict(_ACTION_DRIVEN),
 }
 

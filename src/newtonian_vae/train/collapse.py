@@ -36,21 +36,17 @@ def collapse_warnings(x: np.ndarray, min_spread: float = 1e-2, max_corr: float =
     return out
 
 
-def early_failures(row: dict, min_posterior_std: float = 1e-3, min_recon_gain: float = 1.0) -> list[str]:
+def early_failures(row: dict, min_recon_gain: float = 1.0) -> list[str]:
     """Reasons to give up on a run after its first epochs (see ``TrainConfig.restarts``); empty
     when it may go on. Two dead ends are seen early in the reacher (``docs/reliability.md``): an
     axis that the action does not accelerate its own way (``response_i <= 0``: seed 1, from
     epoch 2), and a decoder that draws the mean image whatever the latent (``recon_gain``, in
-    nats per frame, 0.0; seed 2, from epoch 2, often with the posterior shrunk to a point);
-    neither run recovered in 60 epochs.
+    nats per frame, 0.0: seed 2, from epoch 1); neither run recovered in 60 epochs.
     """
     out = []
     gain = row.get("recon_gain")
     if gain is not None and gain < min_recon_gain:
         out.append(f"the decoder ignores the latent (reconstruction gain {gain:.2g} nats per frame)")
-    std = row.get("posterior_std")
-    if std is not None and std < min_posterior_std:
-        out.append(f"the posterior shrank to a point (std {std:.2g})")
     i = 0
     while f"response_{i}" in row:
         if row[f"response_{i}"] <= 0:
