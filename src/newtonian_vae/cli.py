@@ -133,6 +133,11 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         f"(default: the environment's setting, else {tc.restarts})",
     )  # fmt: skip
     t.add_argument(
+        "--reflect-flipped", action=argparse.BooleanOptionalAction, default=None,
+        help="at the early check, mirror a latent axis that the action moves the wrong way "
+        f"(default: the environment's setting, else {tc.reflect_flipped})",
+    )  # fmt: skip
+    t.add_argument(
         "--restart-epoch", type=int, default=tc.restart_epoch, help="epoch after which the early check runs"
     )  # fmt: skip
     t.add_argument("--encoder", default=nc.encoder, choices=["conv", "keypoints"], help="encoder network")

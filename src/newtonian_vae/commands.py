@@ -99,7 +99,8 @@ def _train_config_from_args(args, episodes: Episodes):
     train_cfg = TrainConfig(
         epochs=args.epochs, minutes=args.minutes, batch_size=args.batch_size, window=args.window, lr=args.lr,
         kl_start=args.kl_start, kl_end=args.kl_end, kl_low=given("kl_low", tc.kl_low),
-        restarts=given("restarts", tc.restarts), restart_epoch=args.restart_epoch, seed=args.seed,
+        restarts=given("restarts", tc.restarts), restart_epoch=args.restart_epoch,
+        reflect_flipped=given("reflect_flipped", tc.reflect_flipped), seed=args.seed,
         device=_device(args.device),
     )  # fmt: skip
     # The environment's settings (pipeline.ENV_SETTINGS) apply where their flag was not given.

@@ -70,6 +70,7 @@ ENV_SETTINGS: dict[str, dict[str, str]] = {
         "newtonian.action_gain_init": "0.1",
         "newtonian.action_gain_min": "0.05",
         "train.restarts": "3",
+        "train.reflect_flipped": "true",
     },
     "fetch": dict(_ACTION_DRIVEN),
 }
@@ -131,7 +132,10 @@ def apply_overrides(sections: dict, overrides: dict | None) -> dict:
             raise UserError(f"--set {key}: unknown setting (use {'|'.join(sections)}.NAME)")
         current = getattr(target, name)
         try:
-            value = type(current)(value) if current is not None else float(value)
+            if isinstance(current, bool):
+                value = _boolean(value)
+            else:
+                value = type(current)(value) if current is not None else float(value)
         except ValueError:
             raise UserError(f"--set {key}={value}: not a valid {type(current).__name__}") from None
         try:
@@ -139,6 +143,16 @@ def apply_overrides(sections: dict, overrides: dict | None) -> dict:
         except (ValueError, UserError) as e:
             raise UserError(f"--set {key}={value}: {e}") from None
     return sections
+
+
+def _boolean(text) -> bool:
+    if isinstance(text, bool):
+        return text
+    if str(text).lower() in ("1", "true", "yes", "on"):
+        return True
+    if str(text).lower() in ("0", "false", "no", "off"):
+        return False
+    raise ValueError(text)
 
 
 def check_overrides(preset: Preset, overrides: dict | None, device: str = "cpu") -> None:

@@ -202,3 +202,38 @@ def test_config_validation():
     with pytest.raises(ValueError, match="transition_std"):
         NewtonianConfig(transition_std=0)
     assert np.isclose(NewtonianConfig().dt, 0.5)
+
+
+@pytest.mark.parametrize("decoder", ["broadcast", "deconv"])
+@pytest.mark.parametrize("encoder", ["conv", "keypoints"])
+def test_reflecting_an_axis_mirrors_it_and_keeps_reconstructions_and_dynamics(encoder, decoder):
+    torch.manual_seed(0)
+    cfg = NewtonianConfig(dt=0.1, channels=8, encoder=encoder, decoder=decoder)
+    model = NewtonianVAE(2, cfg)
+    frames = torch.randint(0, 256, (6, 64, 64, 3), dtype=torch.uint8)
+    opt = torch.optim.Adam(model.parameters())
+    model.loss(Batch(torch.randint(0, 256, (2, 5, 64, 64, 3), dtype=torch.uint8), torch.randn(2, 4, 2)), 1.0)[
+        0
+    ].backward()
+    opt.step()  # so that Adam has first moments to mirror
+    head = model.encoder.head[-1].weight
+    moment = opt.state[head]["exp_avg"][1].clone()
+    model2 = NewtonianVAE(2, cfg)
+    model2.load_state_dict(model.state_dict())
+    model.reflect_axis(1, opt)
+    assert torch.equal(opt.state[head]["exp_avg"][1], -moment)
+    mirror = torch.tensor([1.0, -1.0])
+    x2, std2 = model.encode(frames)
+    x_ref, std_ref = model2.encode(frames)
+    x_prev, u = x_ref + 0.1 * torch.randn_like(x_ref), torch.randn(6, 2)
+    assert torch.allclose(x2, x_ref * mirror) and torch.allclose(std2, std_ref)
+    assert torch.allclose(model.decode(x2), model2.decode(x_ref), atol=1e-6)
+    v_ref = (x_ref - x_prev) / 0.1
+    a2, b2, c2 = model.transition.matrices(x_ref * mirror, v_ref * mirror, u)  # the action itself is unchanged
+    a1, b1, c1 = model2.transition.matrices(x_ref, v_ref, u)
+    for m2, m1 in ((a2, a1), (b2, b1), (c2, c1)):
+        assert torch.allclose(m2, m1, atol=1e-6)
+    # The mirrored axis follows the same A, B, C, but the action now pushes it the other way.
+    v_next = v_ref + 0.1 * (a1 * x_ref + b1 * v_ref + c1 * u * mirror)
+    p2 = model.predict(x_prev * mirror, x_ref * mirror, u)
+    assert torch.allclose(p2, (x_ref + 0.1 * v_next) * mirror, atol=1e-5)

@@ -150,3 +150,25 @@ def test_recon_gain_is_zero_for_a_decoder_that_ignores_the_latent_and_positive_w
     assert recon_gain(model, frames) == 0.0
     model.decode = lambda x: images[x[:, 0].long()]  # draws each frame from its own code
     assert recon_gain(model, frames) > 0
+
+
+def test_the_early_check_mirrors_an_axis_that_the_action_moves_the_wrong_way(tmp_path, tiny_episodes, monkeypatch):
+    from dataclasses import replace
+
+    from newtonian_vae.train import trainer
+
+    measured = iter([{"response_0": 0.1, "response_1": -0.1}, {"response_0": 0.1, "response_1": 0.1}])
+    monkeypatch.setattr(trainer, "response_row", lambda *a, **k: next(measured))
+    cfg = _cfg(tiny_episodes, 1)
+    cfg = replace(cfg, train=replace(cfg.train, restarts=0, restart_epoch=1, reflect_flipped=True))
+    run, ref = tmp_path / "run", tmp_path / "ref"
+    run.mkdir(), ref.mkdir()
+    _, summary = train(run, tiny_episodes, cfg, progress=False)
+    assert summary["reflected"] == [{"seed": 0, "epoch": 1, "axis": 1, "response": -0.1}]
+    assert summary["restarts"] == []  # mirrored, not restarted
+    monkeypatch.setattr(trainer, "response_row", lambda *a, **k: {})
+    train(ref, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
+    frames = torch.from_numpy(tiny_episodes.frames[0])
+    x = load_model(run)[0].encode_mean(frames)
+    x_ref = load_model(ref)[0].encode_mean(frames)
+    assert torch.allclose(x, x_ref * torch.tensor([1.0, -1.0]), atol=1e-6)

@@ -78,6 +78,13 @@ class PixelCodec(LatentModel):
         self.mean_image.copy_(images.mean(0))
         self.input_scale.copy_((images - self.mean_image).std().clamp_min(1e-3))
 
+    def latent_weights(self, axis: int) -> list[tuple[torch.nn.Parameter, tuple]]:
+        """The parameter slices that carry latent axis ``axis`` in and out of the codec: the
+        encoder's mean output (row and bias) and the decoder's input (column). Negating them all
+        mirrors the axis (``x_i -> -x_i``) and leaves every reconstruction unchanged."""
+        out, first = self.encoder.head[-1], self.decoder.input_layer  # head[-1] gives [mean, log std]
+        return [(out.weight, (axis,)), (out.bias, (axis,)), (first.weight, (slice(None), axis))]
+
     def _posterior(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and std of ``q(z | I)`` for float images ``(N, 3, H, W)``."""
         mean, log_std = self.encoder((images - self.mean_image) / self.input_scale)

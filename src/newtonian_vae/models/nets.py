@@ -107,6 +107,11 @@ class SpatialBroadcastDecoder(nn.Module):
             layers += [nn.Conv2d(c, 3, 1)]
         self.net = nn.Sequential(*layers)
 
+    @property
+    def input_layer(self) -> nn.Conv2d:
+        """The layer whose input channel ``i`` is latent axis ``i``."""
+        return self.net[0]
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         n = x.shape[0]
         tiled = x[:, :, None, None].expand(-1, -1, self.grid, self.grid)
@@ -127,6 +132,11 @@ class DeconvDecoder(nn.Module):
             nn.ConvTranspose2d(c, c, 4, 2, 1), nn.ReLU(),
             nn.ConvTranspose2d(c, 3, 4, 2, 1),
         )  # fmt: skip
+
+    @property
+    def input_layer(self) -> nn.Linear:
+        """The layer whose input ``i`` is latent axis ``i``."""
+        return self.fc[0]
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(self.fc(x).view(-1, 2 * self.c, 4, 4))

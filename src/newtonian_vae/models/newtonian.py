@@ -166,6 +166,28 @@ class NewtonianVAE(PixelCodec):
         return torch.stack(out, 1)
 
     @torch.no_grad()
+    def reflect_axis(self, axis: int, optimizer: torch.optim.Optimizer | None = None) -> None:
+        """Mirror latent axis ``axis`` (``x_i -> -x_i``): the encoder's output, the decoder's and the
+        transition's inputs (``x_i`` and ``v_i``) change sign, so reconstructions and ``A``, ``B``,
+        ``C`` stay the same while the action's effect on the axis changes direction. Adam's first
+        moments of those weights change sign too, so training goes on as if the run had learned
+        the mirrored axis. Only for the diagonal transition, whose ``C > 0`` fixes the direction."""
+        if self.config.transition != "diagonal":
+            raise ValueError("only the diagonal NewtonianVAE has an action direction to repair")
+        d = self.latent_dim
+        first = self.transition.f[0]
+        slices = [
+            *self.latent_weights(axis),
+            (first.weight, (slice(None), axis)),
+            (first.weight, (slice(None), d + axis)),
+        ]
+        for param, index in slices:
+            param[index] *= -1
+            state = optimizer.state.get(param, {}) if optimizer is not None else {}
+            if "exp_avg" in state:
+                state["exp_avg"][index] *= -1
+
+    @torch.no_grad()
     def dynamics_summary(self, x: torch.Tensor, u: torch.Tensor) -> dict:
         v = (x[1:] - x[:-1]) / self.config.dt
         a, b, c = self.transition.matrices(x[1:-1], v[:-1], u[1:])

@@ -30,7 +30,7 @@ from ..io import atomic_path, write_json
 from ..models import E2CConfig, VAEConfig, build_model
 from ..models.base import LatentModel
 from ..models.codec import to_float_images
-from ..models.newtonian import NewtonianConfig
+from ..models.newtonian import NewtonianConfig, NewtonianVAE
 from .collapse import CollapseMonitor, early_failures
 from .schedule import kl_weight
 from .windows import WindowSampler
@@ -66,6 +66,10 @@ class TrainConfig:
     #: in the training time.
     restarts: int = 0
     restart_epoch: int = 3
+    #: At the early check, mirror each latent axis that the action moves the wrong way
+    #: (``NewtonianVAE.reflect_axis``: reconstructions unchanged, the action's direction
+    #: repaired) instead of counting it as a reason to restart.
+    reflect_flipped: bool = False
     seed: int = 0
     device: str = "cpu"
 
@@ -216,13 +220,15 @@ def recon_gain(model: LatentModel, frames: torch.Tensor, n: int = 256) -> float:
 
 
 def _save_checkpoint(
-    run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor, stats, restarts: list[dict]
+    run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor, stats, restarts: list[dict],
+    reflected: list[dict],
 ) -> None:  # fmt: skip
     with atomic_path(run / "checkpoint.pt") as tmp:
         torch.save(
             {"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
              "config": cfg.to_dict(), "warnings": monitor.warnings, "monitor": monitor.state_dict(),
-             "latent_stats": stats, "attempt": len(restarts), "restarts": restarts},
+             "latent_stats": stats, "attempt": len(restarts), "restarts": restarts,
+             "reflected": reflected},
             tmp,
         )  # fmt: skip
 
@@ -241,11 +247,11 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     t_cfg = cfg.train
     device = torch.device(t_cfg.device)
     model, opt, monitor = _fresh(cfg, t_cfg.seed, device)
-    start_epoch, restarts = 0, []
+    start_epoch, restarts, reflected = 0, [], []
     ckpt = run / "checkpoint.pt"
     if ckpt.exists():
         state = torch.load(ckpt, map_location=device, weights_only=False)
-        restarts = list(state.get("restarts", []))
+        restarts, reflected = list(state.get("restarts", [])), list(state.get("reflected", []))
         if restarts:
             model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
         model.load_state_dict(state["model"])
@@ -295,6 +301,22 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         model.eval()
         row.update(response_row(model, episodes, device), recon_gain=recon_gain(model, all_frames))
         row["attempt"] = len(restarts)
+        check = epoch + 1 == t_cfg.restart_epoch
+        if (
+            check
+            and t_cfg.reflect_flipped
+            and isinstance(model, NewtonianVAE)
+            and model.config.transition == "diagonal"
+        ):
+            for i in range(model.latent_dim):
+                if row.get(f"response_{i}", 1.0) <= 0:
+                    model.reflect_axis(i, opt)
+                    reflected.append({"seed": seed, "epoch": epoch + 1, "axis": i, "response": row[f"response_{i}"]})
+                    log(
+                        f"epoch {epoch + 1}: mirrored latent axis {i}, which action {i} moved the wrong way "
+                        f"(response {row[f'response_{i}']:+.3g})"
+                    )
+            row.update(response_row(model, episodes, device))
         for w in monitor.update(row):
             log(f"warning: {w}")
         row["warnings"] = len(monitor.warnings)
@@ -303,7 +325,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             for k, v in row.items():
                 writer.add_scalar(f"train/{k}", v, epoch + 1)
             writer.flush()
-        reasons = early_failures(row) if epoch + 1 == t_cfg.restart_epoch and len(restarts) < t_cfg.restarts else []
+        reasons = early_failures(row) if check and len(restarts) < t_cfg.restarts else []
         if reasons:
             restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons})
             log(
@@ -314,10 +336,13 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
             model.prepare(all_frames)
             epoch = 0
-            _save_checkpoint(run, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts)
+            _save_checkpoint(
+                run, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts, reflected
+            )  # fmt: skip
             continue
         _save_checkpoint(
-            run, model, opt, epoch + 1, cfg, monitor, latent_stats(model, all_frames, positions), restarts
+            run, model, opt, epoch + 1, cfg, monitor, latent_stats(model, all_frames, positions), restarts,
+            reflected,
         )  # fmt: skip
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
         if progress:
@@ -335,7 +360,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         writer.close()
     summary.update(
         seconds=time.time() - t0, run_seconds=run_train_seconds(run), warnings=list(monitor.warnings),
-        restarts=restarts,
+        restarts=restarts, reflected=reflected,
     )  # fmt: skip
     model.eval()
     return model, summary
