@@ -172,3 +172,18 @@ def test_the_early_check_mirrors_an_axis_that_the_action_moves_the_wrong_way(tmp
     x = load_model(run)[0].encode_mean(frames)
     x_ref = load_model(ref)[0].encode_mean(frames)
     assert torch.allclose(x, x_ref * torch.tensor([1.0, -1.0]), atol=1e-6)
+
+
+def test_a_run_out_of_restarts_goes_on_with_a_warning(tmp_path, tiny_episodes, monkeypatch):
+    from dataclasses import replace
+
+    from newtonian_vae.train import trainer
+
+    monkeypatch.setattr(trainer, "early_failures", lambda row: ["forced failure"])
+    cfg = _cfg(tiny_episodes, 2)
+    cfg = replace(cfg, train=replace(cfg.train, restarts=1, restart_epoch=1))
+    run = tmp_path / "run"
+    run.mkdir()
+    _, summary = train(run, tiny_episodes, cfg, progress=False)
+    assert [r["seed"] for r in summary["restarts"]] == [0] and summary["epochs"] == 2
+    assert any("no restarts left" in w for w in summary["warnings"])

@@ -325,8 +325,13 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             for k, v in row.items():
                 writer.add_scalar(f"train/{k}", v, epoch + 1)
             writer.flush()
-        reasons = early_failures(row) if check and len(restarts) < t_cfg.restarts else []
-        if reasons:
+        reasons = early_failures(row) if check and t_cfg.restarts > 0 else []
+        if reasons and len(restarts) == t_cfg.restarts:
+            monitor.warnings.append(
+                f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
+            )
+            log(f"warning: {monitor.warnings[-1]}")
+        elif reasons:
             restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons})
             log(
                 f"restart {len(restarts)}/{t_cfg.restarts}: seed {seed} failed the check after epoch {epoch + 1} "
