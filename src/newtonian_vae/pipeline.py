@@ -59,19 +59,14 @@ PRESETS = {
 #: Fetch uses the same settings: with the point-mass ones x, y, z matched at 0.51-0.74 and PID
 #: reached 4% after 16 epochs; with these, 6% after 16 epochs and 78-84% after 60.
 _ACTION_DRIVEN = {"newtonian.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"}
-#: The reacher's arm moves ~1% of its range per step (the point mass 13%), so the action's
-#: effect per step starts at 0.1 latent units with a floor of 0.05 (the point mass: 1, none):
-#: with 1 and 0.5, the latent had to grow to ~50 units and 5 of 7 seeds fell into dead ends
-#: by epoch 3 (docs/reliability.md). A run that fails the early check after epoch 3 starts
-#: again with a new seed, at most 3 times (``train.restarts``).
+#: The reacher also goes through an early check after epoch 3: a latent axis that the action
+#: moves the wrong way is mirrored (``train.reflect_flipped``) and a run whose decoder ignores
+#: the latent starts again with a new seed, at most 3 times (``train.restarts``); with these
+#: settings alone 2 of 3 seeds fell into one of the two dead ends by epoch 3 and never left
+#: it. A 10x smaller action scale (``dt^2 C`` from 0.1, floor 0.05) learned faster at first
+#: but traced the shoulder as an arc at epoch 20 (docs/reliability.md).
 ENV_SETTINGS: dict[str, dict[str, str]] = {
-    "reacher": {
-        **_ACTION_DRIVEN,
-        "newtonian.action_gain_init": "0.1",
-        "newtonian.action_gain_min": "0.05",
-        "train.restarts": "3",
-        "train.reflect_flipped": "true",
-    },
+    "reacher": {**_ACTION_DRIVEN, "train.restarts": "3", "train.reflect_flipped": "true"},
     "fetch": dict(_ACTION_DRIVEN),
 }
 
