@@ -196,6 +196,6 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
         "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
         "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
         "threshold": ctl["threshold"], "warnings": train_summary["warnings"],
-        "restarts": train_summary.get("restarts", []),
+        "restarts": train_summary.get("restarts", []), "reflected": train_summary.get("reflected", []),
         "figures": ev["figures"] + ctl["figures"],
     }  # fmt: skip

@@ -68,14 +68,17 @@ def _response(r: dict) -> str:
 
 
 def _seed(r: dict) -> str:
-    """The seed, and the attempt's seed that was kept when the early check restarted the run."""
+    """The seed, with what the early check did: restarted attempts and mirrored axes."""
     from .train.trainer import attempt_seed
 
+    notes = []
     restarts = r.get("restarts", [])
-    if not restarts:
-        return str(r["seed"])
-    failed = ", ".join(f"{x['seed']} at epoch {x['epoch']}" for x in restarts)
-    return f"{r['seed']} (restarted: {failed} failed; kept {attempt_seed(r['seed'], len(restarts))})"
+    if restarts:
+        failed = ", ".join(f"{x['seed']} at epoch {x['epoch']}" for x in restarts)
+        notes.append(f"restarted: {failed} failed; kept {attempt_seed(r['seed'], len(restarts))}")
+    for m in r.get("reflected", []):
+        notes.append(f"axis {m['axis']} of {m['seed']} mirrored at epoch {m['epoch']}")
+    return str(r["seed"]) + (f" ({'; '.join(notes)})" if notes else "")
 
 
 def _fmt4(values) -> str:
