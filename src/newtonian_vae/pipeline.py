@@ -30,7 +30,7 @@ class Preset:
 #: 200 x 100 steps (not the paper's 1000 x 100): 20,000 frames collect in ~15 s and an
 #: epoch over them takes ~22 s here, so 16 epochs leave room for eval and control.
 #: Reacher: 100-step episodes at dt = 0.1 s, 100 control steps (the arm turns at most ~1 rad/s),
-#: 60 epochs (27-32 s each measured on 2 threads, so ~30 min): its latent keeps improving long
+#: 60 epochs (an idle `nvae demo reacher`: 23.4 min in all, 1,226 s of training): its latent keeps improving long
 #: after the point mass's (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
 #: Fetch: 30-step episodes as in the paper, 60 control steps, 60 epochs (docs/reacher.md:
 #: PID 6% after 16 epochs, 84% after 60 on one thread, 78% in a 2-thread `nvae demo fetch`).
