@@ -47,10 +47,17 @@ def early_failures(row: dict, min_recon_gain: float = 1.0) -> list[str]:
     gain = row.get("recon_gain")
     if gain is not None and gain < min_recon_gain:
         out.append(f"the decoder ignores the latent (reconstruction gain {gain:.2g} nats per frame)")
-    i = 0
+    for i in flipped_axes(row):
+        out.append(f"action {i} does not move latent axis {i} its way (response {row[f'response_{i}']:+.3g})")
+    return out
+
+
+def flipped_axes(row: dict) -> list[int]:
+    """Axes ``i`` whose measured action response ``response_i`` in a metrics row is not positive."""
+    out, i = [], 0
     while f"response_{i}" in row:
         if row[f"response_{i}"] <= 0:
-            out.append(f"action {i} does not move latent axis {i} its way (response {row[f'response_{i}']:+.3g})")
+            out.append(i)
         i += 1
     return out
 

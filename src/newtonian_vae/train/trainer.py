@@ -31,7 +31,7 @@ from ..models import E2CConfig, VAEConfig, build_model
 from ..models.base import LatentModel
 from ..models.codec import to_float_images
 from ..models.newtonian import NewtonianConfig, NewtonianVAE
-from .collapse import CollapseMonitor, early_failures
+from .collapse import CollapseMonitor, early_failures, flipped_axes
 from .schedule import kl_weight
 from .windows import WindowSampler
 
@@ -246,14 +246,13 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     """
     t_cfg = cfg.train
     device = torch.device(t_cfg.device)
-    model, opt, monitor = _fresh(cfg, t_cfg.seed, device)
-    start_epoch, restarts, reflected = 0, [], []
     ckpt = run / "checkpoint.pt"
-    if ckpt.exists():
-        state = torch.load(ckpt, map_location=device, weights_only=False)
-        restarts, reflected = list(state.get("restarts", [])), list(state.get("reflected", []))
-        if restarts:
-            model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
+    state = torch.load(ckpt, map_location=device, weights_only=False) if ckpt.exists() else None
+    restarts = list(state.get("restarts", [])) if state else []
+    reflected = list(state.get("reflected", [])) if state else []
+    model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
+    start_epoch = 0
+    if state is not None:
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         start_epoch = state["epoch"]
@@ -308,15 +307,12 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             and isinstance(model, NewtonianVAE)
             and model.config.transition == "diagonal"
         ):
-            for i in range(model.latent_dim):
-                if row.get(f"response_{i}", 1.0) <= 0:
-                    model.reflect_axis(i, opt)
-                    reflected.append({"seed": seed, "epoch": epoch + 1, "axis": i, "response": row[f"response_{i}"]})
-                    log(
-                        f"epoch {epoch + 1}: mirrored latent axis {i}, which action {i} moved the wrong way "
-                        f"(response {row[f'response_{i}']:+.3g})"
-                    )
-            row.update(response_row(model, episodes, device))
+            for i in flipped_axes(row):
+                r_i = row[f"response_{i}"]
+                model.reflect_axis(i, opt)
+                row[f"response_{i}"] = -r_i  # x_i -> -x_i negates its measured response exactly
+                reflected.append({"seed": seed, "epoch": epoch + 1, "axis": i, "response": r_i})
+                log(f"epoch {epoch + 1}: mirrored latent axis {i}, which action {i} moved the wrong way ({r_i:+.3g})")
         for w in monitor.update(row):
             log(f"warning: {w}")
         row["warnings"] = len(monitor.warnings)
