@@ -35,6 +35,9 @@ def test_collect_train_eval_control_end_to_end(trained, tmp_path):
     assert {a["coordinate"] for a in ev["axes"]} == {"x", "y"}
     assert (run / "eval" / "latent_space.png").stat().st_size > 1000
     assert (run / "eval" / "reconstructions.png").exists()
+    fold = ev["fold"]
+    assert fold["grid"] == [33, 33] and 0.0 <= fold["folded_fraction"] <= fold["weak_fraction"] <= 1.0
+    assert (run / "eval" / "fold_map.png").stat().st_size > 1000
     out = tmp_path / "control.json"
     assert nvae("control", run, "--episodes", 2, "--steps", 3, "--gains", "8", "--gains", "8,2,0.5", "--json", out) == 0
     res = json.loads(out.read_text())

@@ -165,9 +165,23 @@ def train(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------- eval
+#: Grid points per coordinate of the fold map (``eval/fold_map.png``).
+FOLD_GRID = 33
+
+
+def _position_grid(env: envs.Env, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frames ``(n * n, H, W, 3)`` rendered over the first two position coordinates (row-major,
+    the others at the middle of their range), with the two coordinates' grid values."""
+    low, high = (np.asarray(b, float) for b in env.position_range)
+    g0, g1 = np.linspace(low[0], high[0], n), np.linspace(low[1], high[1], n)
+    mid = (low + high) / 2
+    frames = np.stack([env.render_position(np.concatenate([[a, b], mid[2:]])) for a in g0 for b in g1])
+    return g0, g1, frames
+
+
 def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
     from .eval import plots
-    from .eval.latent import action_response, axes_against_action, latent_summary
+    from .eval.latent import action_response, axes_against_action, fold_map, fold_summary, latent_summary
     from .train.trainer import load_model
 
     model, cfg, _ = load_model(run, device)
@@ -176,12 +190,24 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
         held_out = random_rollouts(env, episodes, steps, seed, progress=False)
         low, high = env.position_range
         names = env.position_names
+        g0, g1, grid_frames = _position_grid(env, FOLD_GRID)
     finally:
         env.close()
     frames = torch.from_numpy(held_out.frames.reshape(-1, *held_out.frames.shape[2:])).to(device)
     x = model.encode_mean(frames).cpu().numpy()
     positions = held_out.states[..., : len(names)].reshape(-1, len(names))
     summary = latent_summary(x, positions, names)
+    by_coordinate = {m["coordinate"]: m["axis"] for m in summary["axes"]}
+    pair = [by_coordinate.get(n) for n in names[:2]]
+    if None not in pair:
+        with torch.no_grad():
+            xg = model.encode_mean(torch.from_numpy(grid_frames).to(device)).cpu().numpy()
+        rel = fold_map(xg[:, pair].reshape(len(g0), len(g1), 2), g0, g1)
+        summary["fold"] = {"axes": pair, "grid": [len(g0), len(g1)], **fold_summary(rel)}
+        plots.fold_map(
+            rel, g0, g1, names, run / "eval" / "fold_map.png",
+            f"{cfg.model}: x[{pair[0]}], x[{pair[1]}] folded on {summary['fold']['folded_fraction']:.1%} of the grid",
+        )  # fmt: skip
     response = action_response(x.reshape(*held_out.frames.shape[:2], -1), held_out.actions)
     summary["action_response"] = response.tolist()
     summary["axes_against_action"] = axes_against_action(response)
@@ -210,7 +236,8 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     plots.frame_rows(rows, out / "reconstructions.png")
     summary.update(
         run=str(run), env=cfg.env, model=cfg.model, held_out={"episodes": episodes, "steps": steps, "seed": seed},
-        figures=[str(out / f) for f in ("latent_space.png", "latent_vs_true.png", "reconstructions.png")],
+        figures=[str(out / f) for f in ("latent_space.png", "latent_vs_true.png", "reconstructions.png", "fold_map.png")
+                 if (out / f).exists()],
     )  # fmt: skip
     summary["transition"] = model.dynamics_summary(xs, u)
     return summary
@@ -229,6 +256,12 @@ def eval(args: argparse.Namespace) -> int:  # noqa: A001
         )
     r2 = ", ".join(f"{v:.4f}" for v in result["cubic_fit_r2"])
     print(f"latent axes as cubic polynomials of the true position: R^2 {r2}")
+    if "fold" in result:
+        f = result["fold"]
+        print(
+            f"latent orientation over a {f['grid'][0]}x{f['grid'][1]} grid of true positions: folded on "
+            f"{f['folded_fraction']:.1%}, nearly flat (< 0.2 of the median Jacobian) on {f['weak_fraction']:.1%}"
+        )
     print("figures: " + ", ".join(result["figures"]))
     if args.json:
         write_json(args.json, result)

@@ -23,7 +23,7 @@ import matplotlib.image as mpimg  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
 from .io import atomic_path, write_json, write_text  # noqa: E402
-from .pipeline import collect_or_reuse, get_preset, run_config  # noqa: E402
+from .pipeline import collect_or_reuse, folded_percent, get_preset, run_config  # noqa: E402
 
 EVAL_SEED, CONTROL_SEED = 12345, 777
 #: Models that get MPC: those with latent dynamics (the paper applied MPC to E2C).
@@ -54,7 +54,7 @@ def run_compare(env: str, out: Path, preset: str, seed: int, models, device: str
         controls[name] = ctl["controllers"]
         first = next(iter(ctl["controllers"].values()))
         rows[name] = {
-            "correlations": ev["axes"], "min_abs_correlation": ev["min_abs_correlation"],
+            "correlations": ev["axes"], "min_abs_correlation": ev["min_abs_correlation"], "fold": ev.get("fold"),
             "control_axes": first["axes"], "control_signs": first["signs"],
             "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
             "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
@@ -102,13 +102,15 @@ def markdown(result: dict) -> str:
         f"Regenerate: `{result['command']}`. Success: final true distance to the goal < {result['threshold']:g}.",
         "PID gains K_p = 8, K_i = 2, K_d = 0.5 (P: K_p = 8), error in units of each latent's training range;",
         "models without designated position coordinates act on the coordinates matched to the true",
-        "position (axes and signs in the table).",
+        "position (axes and signs in the table). Folded: share of a grid of true positions where the",
+        "latent's orientation on the matched axes reverses, so that a goal image there is ambiguous",
+        "(`MODEL/eval/fold_map.png`).",
         "",
         "![latent spaces](latent_spaces.png)",
         "",
-        "| model | correlation (axis: coordinate) | control axes (signs) | P success | PID success | MPC success "
-        "| mean final distance P / PID / MPC | MPC ms/step | train s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| model | correlation (axis: coordinate) | folded | control axes (signs) | P success | PID success "
+        "| MPC success | mean final distance P / PID / MPC | MPC ms/step | train s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in result["models"].items():
         corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.3f}" for m in r["correlations"])
@@ -119,8 +121,8 @@ def markdown(result: dict) -> str:
         dist = " / ".join(f"{d[k]:.3f}" if k in d else "n/a" for k in ("P", "PID", "MPC"))
         mpc_ms = f"{r['ms_per_step']['MPC']:.0f}" if "MPC" in r["ms_per_step"] else "n/a"
         lines.append(
-            f"| {name} | {corr} | {axes} | {pct['P']} | {pct['PID']} | {pct['MPC']} | {dist} | {mpc_ms} "
-            f"| {r['train_seconds']:.0f} |"
+            f"| {name} | {corr} | {folded_percent(r)} | {axes} | {pct['P']} | {pct['PID']} | {pct['MPC']} | {dist} "
+            f"| {mpc_ms} | {r['train_seconds']:.0f} |"
         )
     lines += ["", "![PID convergence](convergence_PID.png) ![P convergence](convergence_P.png)", "", "Commands:", ""]
     for name, r in result["models"].items():

@@ -170,6 +170,12 @@ def run_config(
     )  # fmt: skip
 
 
+def folded_percent(row: dict) -> str:
+    """A result row's share of the fold map's grid where the latent folds (``nvae eval``)."""
+    fold = row.get("fold")
+    return "n/a" if not fold else f"{100 * fold['folded_fraction']:.1f}%"
+
+
 def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int, control_seed: int, log=print):
     """Train ``run`` (or resume it), evaluate it and run P and PID control; return a summary."""
     from . import commands
@@ -190,7 +196,7 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
         "call_seconds": t_train, "epochs": train_summary["epochs"],
         "train_frames_per_s": train_summary["frames_per_s"], "correlations": ev["axes"],
         "min_abs_correlation": ev["min_abs_correlation"], "latent_std": ev["latent_std"],
-        "linear_fit_rmse": ev["linear_fit_rmse"], "cubic_fit_r2": ev["cubic_fit_r2"],
+        "linear_fit_rmse": ev["linear_fit_rmse"], "cubic_fit_r2": ev["cubic_fit_r2"], "fold": ev.get("fold"),
         "action_response": ev["action_response"], "axes_against_action": ev["axes_against_action"],
         "transition": ev.get("transition"),
         "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},

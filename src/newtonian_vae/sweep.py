@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .io import write_json, write_text
-from .pipeline import check_overrides, collect_or_reuse, get_preset, run_config, train_eval_control
+from .pipeline import check_overrides, collect_or_reuse, folded_percent, get_preset, run_config, train_eval_control
 
 DATA_SEED, EVAL_SEED, CONTROL_SEED = 0, 12345, 777
 
@@ -90,15 +90,15 @@ def markdown_table(result: dict) -> str:
         f"Sweep on `{result['env']}` ({result['preset']} preset), {result['seeds']} training seeds"
         + (f", settings {result['overrides']}" if result["overrides"] else ", default settings"),
         "",
-        "| seed | correlation (axis: coordinate) | cubic-fit R^2 | latent std | A | B | C | action response "
+        "| seed | correlation (axis: coordinate) | cubic-fit R^2 | folded | latent std | A | B | C | action response "
         "| P success | PID success | PID mean final distance | train s | warnings |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in result["runs"]:
         corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.4f}" for m in r["correlations"])
         tr = {"A": [], "B": [], "C": [], **(r["transition"] or {})}
         lines.append(
-            f"| {_seed(r)} | {corr} | {_fmt4(r.get('cubic_fit_r2', []))} "
+            f"| {_seed(r)} | {corr} | {_fmt4(r.get('cubic_fit_r2', []))} | {folded_percent(r)} "
             f"| {_fmt(r['latent_std'])} | {_fmt(tr['A'])} | {_fmt(tr['B'])} | {_fmt(tr['C'])} "
             f"| {_response(r)} "
             f"| {100 * r['success']['P']:.0f}% | {100 * r['success']['PID']:.0f}% "
@@ -111,7 +111,8 @@ def markdown_table(result: dict) -> str:
         f"worst seed {s['min_abs_correlation']['min']:.4f}; "
         f"PID success: mean {100 * s['PID_success']['mean']:.0f}%, worst seed {100 * s['PID_success']['min']:.0f}%; "
         f"P success: mean {100 * s['P_success']['mean']:.0f}%, worst seed {100 * s['P_success']['min']:.0f}% "
-        f"(success: final true distance < {result['threshold']:g}).",
+        f"(success: final true distance < {result['threshold']:g}). Folded: share of a grid of true positions "
+        "where the latent's orientation reverses (`eval/fold_map.png` of each run).",
         "",
     ]
     return "\n".join(lines)

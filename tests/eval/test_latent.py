@@ -52,3 +52,18 @@ def test_action_response_finds_a_flipped_axis_with_the_right_time_index():
     assert np.allclose(r, np.diag(gain), atol=1e-9)
     shifted = action_response(x, np.concatenate([u[:, 1:], u[:, :1]], 1))  # u_{t+1} in place of u_t
     assert np.abs(shifted).max() < 0.1
+
+
+def test_fold_map_is_one_for_an_affine_latent_and_negative_where_it_folds():
+    from newtonian_vae.eval.latent import fold_map, fold_summary
+
+    g0, g1 = np.linspace(-1, 1, 21), np.linspace(0, 2, 11)
+    p0, p1 = np.meshgrid(g0, g1, indexing="ij")
+    affine = np.stack([-3 * p0 + 0.5 * p1, 2 * p1 + 1], -1)  # negative orientation: the sign is free
+    rel = fold_map(affine, g0, g1)
+    assert rel.shape == (19, 9) and np.allclose(rel, 1.0)
+    assert fold_summary(rel) == {"folded_fraction": 0.0, "weak_fraction": 0.0}
+    # x0 = |p0| + 0.1 p0 folds the half p0 < 0 onto the half p0 > 0 (slope -0.9 against +1.1).
+    folded = np.stack([np.abs(p0) + 0.1 * p0, p1], -1)
+    s = fold_summary(fold_map(folded, g0, g1))
+    assert 0.4 < s["folded_fraction"] < 0.55 and s["weak_fraction"] >= s["folded_fraction"]

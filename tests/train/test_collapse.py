@@ -74,6 +74,7 @@ def test_early_check_fails_a_flipped_axis_and_a_point_posterior_and_passes_a_hea
     assert len(ignored) == 1 and "decoder ignores" in ignored[0]
     flipped = {"posterior_std": 0.066, "response_0": -0.031, "response_1": 0.021}  # seed 1, epoch 3
     assert len(early_failures(flipped)) == 1 and "axis 0" in early_failures(flipped)[0]
+    assert early_failures(flipped, flips=False) == []  # Full-NewtonianVAE: any sign of C is allowed
     point = {"posterior_std": 4.5e-5, "response_0": 0.065, "response_1": 0.035, "recon_gain": 207.4}  # 10001
     assert early_failures(point) == []  # a point posterior alone is no dead end
     assert early_failures({"posterior_std": 0.1}) == []  # no response measured: nothing to check

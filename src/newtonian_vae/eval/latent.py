@@ -84,3 +84,25 @@ def latent_summary(x: np.ndarray, positions: np.ndarray, names: tuple[str, ...])
         "linear_fit_rmse": linear_fit_error(x, positions),
         "cubic_fit_r2": cubic_fit_r2(x, positions),
     }
+
+
+def fold_map(x: np.ndarray, g0: np.ndarray, g1: np.ndarray) -> np.ndarray:
+    """Orientation of the latent over a grid of two true coordinates.
+
+    ``x (N0, N1, 2)`` holds the latent axes matched to coordinates 0 and 1, encoded from frames
+    rendered at ``(g0[i], g1[j])``. Returns ``det(dx/dp)`` at the interior grid points by central
+    differences, divided by the median ``|det|`` and signed so that the median is positive:
+    about 1 where the map is regular, near 0 where it flattens and negative where it folds
+    (two configurations nearby then share a latent, and a goal image there is ambiguous for
+    any controller acting on ``x``).
+    """
+    d0 = (x[2:, 1:-1] - x[:-2, 1:-1]) / (g0[2:] - g0[:-2])[:, None, None]
+    d1 = (x[1:-1, 2:] - x[1:-1, :-2]) / (g1[2:] - g1[:-2])[None, :, None]
+    det = d0[..., 0] * d1[..., 1] - d0[..., 1] * d1[..., 0]
+    med = np.median(det)
+    return det * np.sign(med or 1.0) / max(float(np.median(np.abs(det))), 1e-300)
+
+
+def fold_summary(rel: np.ndarray, weak: float = 0.2) -> dict:
+    """Fractions of the grid of :func:`fold_map` that fold (``< 0``) or nearly flatten (``< weak``)."""
+    return {"folded_fraction": float((rel < 0).mean()), "weak_fraction": float((rel < weak).mean())}

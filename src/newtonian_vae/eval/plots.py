@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import TwoSlopeNorm  # noqa: E402
 
 from ..io import atomic_path  # noqa: E402
 
@@ -109,4 +110,20 @@ def latent_trajectories(result: dict, path: Path, n: int = 6) -> None:
     ax.set_xlabel(f"x[{i0}]")
     ax.set_ylabel(f"x[{i1}]")
     ax.set_title(f"{result['controller']} trajectories in latent space", fontsize=9)
+    _save(fig, path)
+
+
+def fold_map(rel: np.ndarray, g0: np.ndarray, g1: np.ndarray, names, path: Path, title: str) -> None:
+    """The relative Jacobian determinant of :func:`newtonian_vae.eval.latent.fold_map` over the
+    true coordinates: blue regular, white flat, red folded."""
+    fig, ax = plt.subplots(figsize=(4.6, 3.6))
+    extent = (g0[1], g0[-2], g1[1], g1[-2])
+    norm = TwoSlopeNorm(vcenter=0.0, vmin=-1.0, vmax=2.0)
+    im = ax.imshow(np.clip(rel.T, -1, 2), origin="lower", extent=extent, aspect="auto", cmap="RdBu", norm=norm)
+    if (rel < 0).any() and (rel >= 0).any():
+        ax.contour(rel.T, levels=[0.0], colors="k", linewidths=0.8, origin="lower", extent=extent)
+    fig.colorbar(im, ax=ax, label="det(dx/dp) / median |det|")
+    ax.set_xlabel(f"true {names[0]}")
+    ax.set_ylabel(f"true {names[1]}")
+    ax.set_title(title, fontsize=9)
     _save(fig, path)

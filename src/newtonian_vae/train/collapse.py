@@ -36,7 +36,7 @@ def collapse_warnings(x: np.ndarray, min_spread: float = 1e-2, max_corr: float =
     return out
 
 
-def early_failures(row: dict, min_recon_gain: float = 1.0) -> list[str]:
+def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True) -> list[str]:
     """Reasons to give up on a run after its first epochs (see ``TrainConfig.restarts``); empty
     when it may go on. Two dead ends are seen early in the reacher (``docs/reliability.md``): an
     axis that the action does not accelerate its own way (``response_i <= 0``: seed 1, from
@@ -47,7 +47,7 @@ def early_failures(row: dict, min_recon_gain: float = 1.0) -> list[str]:
     gain = row.get("recon_gain")
     if gain is not None and gain < min_recon_gain:
         out.append(f"the decoder ignores the latent (reconstruction gain {gain:.2g} nats per frame)")
-    for i in flipped_axes(row):
+    for i in flipped_axes(row) if flips else []:
         out.append(f"action {i} does not move latent axis {i} its way (response {row[f'response_{i}']:+.3g})")
     return out
 

@@ -207,6 +207,13 @@ def response_row(model: LatentModel, episodes: Episodes, device, n: int = 8) -> 
     return {f"response_{i}": float(r[i, i]) for i in range(model.latent_dim)}
 
 
+def _signed_axes(model: LatentModel) -> bool:
+    """Whether action ``i`` must push latent axis ``i`` its own way: the NewtonianVAE's positive
+    diagonal ``C``. The unconstrained Full-NewtonianVAE (any ``C``) and the models without a
+    designated position are only checked for a decoder that ignores the latent."""
+    return isinstance(model, NewtonianVAE) and model.config.transition == "diagonal"
+
+
 @torch.no_grad()
 def recon_gain(model: LatentModel, frames: torch.Tensor, n: int = 256) -> float:
     """How much the decoder uses the latent: mean ``log p(I | x(I)) - log p(I | x(I'))`` in nats
@@ -301,12 +308,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         row.update(response_row(model, episodes, device), recon_gain=recon_gain(model, all_frames))
         row["attempt"] = len(restarts)
         check = epoch + 1 == t_cfg.restart_epoch
-        if (
-            check
-            and t_cfg.reflect_flipped
-            and isinstance(model, NewtonianVAE)
-            and model.config.transition == "diagonal"
-        ):
+        if check and t_cfg.reflect_flipped and _signed_axes(model):
             for i in flipped_axes(row):
                 r_i = row[f"response_{i}"]
                 model.reflect_axis(i, opt)
@@ -321,7 +323,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             for k, v in row.items():
                 writer.add_scalar(f"train/{k}", v, epoch + 1)
             writer.flush()
-        reasons = early_failures(row) if check and t_cfg.restarts > 0 else []
+        reasons = early_failures(row, flips=_signed_axes(model)) if check and t_cfg.restarts > 0 else []
         if reasons and len(restarts) == t_cfg.restarts:
             monitor.warnings.append(
                 f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
