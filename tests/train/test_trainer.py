@@ -187,3 +187,17 @@ def test_a_run_out_of_restarts_goes_on_with_a_warning(tmp_path, tiny_episodes, m
     _, summary = train(run, tiny_episodes, cfg, progress=False)
     assert [r["seed"] for r in summary["restarts"]] == [0] and summary["epochs"] == 2
     assert any("no restarts left" in w for w in summary["warnings"])
+
+
+@pytest.mark.parametrize(
+    "name, signed", [("newtonian", True), ("full-newtonian", False), ("e2c", False), ("vae", False)]
+)
+def test_only_the_diagonal_newtonian_vae_is_checked_for_flipped_axes(tiny_episodes, name, signed):
+    """A negative action response is a dead end only where C must be positive; the baselines
+    get the decoder check alone."""
+    from dataclasses import replace
+
+    from newtonian_vae.models import build_model
+    from newtonian_vae.train.trainer import _signed_axes
+
+    assert _signed_axes(build_model(replace(_cfg(tiny_episodes, 1), model=name))) is signed
