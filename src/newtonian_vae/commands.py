@@ -197,21 +197,22 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     x = model.encode_mean(frames).cpu().numpy()
     positions = held_out.states[..., : len(names)].reshape(-1, len(names))
     summary = latent_summary(x, positions, names)
-    by_coordinate = {m["coordinate"]: m["axis"] for m in summary["axes"]}
-    pair = [by_coordinate.get(n) for n in names[:2]]
-    if None not in pair:
-        with torch.no_grad():
-            xg = model.encode_mean(torch.from_numpy(grid_frames).to(device)).cpu().numpy()
-        rel = fold_map(xg[:, pair].reshape(len(g0), len(g1), 2), g0, g1)
-        summary["fold"] = {"axes": pair, "grid": [len(g0), len(g1)], **fold_summary(rel)}
-        plots.fold_map(
-            rel, g0, g1, names, run / "eval" / "fold_map.png",
-            f"{cfg.model}: x[{pair[0]}], x[{pair[1]}] folded on {summary['fold']['folded_fraction']:.1%} of the grid",
-        )  # fmt: skip
     response = action_response(x.reshape(*held_out.frames.shape[:2], -1), held_out.actions)
     summary["action_response"] = response.tolist()
     summary["axes_against_action"] = axes_against_action(response)
     out = run / "eval"
+    figures = ["latent_space.png", "latent_vs_true.png", "reconstructions.png"]
+    by_coordinate = {m["coordinate"]: m["axis"] for m in summary["axes"]}
+    pair = [by_coordinate.get(n) for n in names[:2]]
+    if None not in pair:
+        xg = model.encode_mean(torch.from_numpy(grid_frames).to(device)).cpu().numpy()
+        rel = fold_map(xg[:, pair].reshape(len(g0), len(g1), 2), g0, g1)
+        summary["fold"] = {"axes": pair, "grid": [len(g0), len(g1)], **fold_summary(rel)}
+        plots.fold_map(
+            rel, g0, g1, names, out / "fold_map.png",
+            f"{cfg.model}: x[{pair[0]}], x[{pair[1]}] folded on {summary['fold']['folded_fraction']:.1%} of the grid",
+        )  # fmt: skip
+        figures.append("fold_map.png")
     colors = plots.red_green(positions, low, high)
     shown = tuple(m["axis"] for m in summary["axes"][:2])
     plots.latent_scatter(
@@ -236,8 +237,7 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     plots.frame_rows(rows, out / "reconstructions.png")
     summary.update(
         run=str(run), env=cfg.env, model=cfg.model, held_out={"episodes": episodes, "steps": steps, "seed": seed},
-        figures=[str(out / f) for f in ("latent_space.png", "latent_vs_true.png", "reconstructions.png", "fold_map.png")
-                 if (out / f).exists()],
+        figures=[str(out / f) for f in figures],
     )  # fmt: skip
     summary["transition"] = model.dynamics_summary(xs, u)
     return summary
