@@ -67,3 +67,13 @@ def test_fold_map_is_one_for_an_affine_latent_and_negative_where_it_folds():
     folded = np.stack([np.abs(p0) + 0.1 * p0, p1], -1)
     s = fold_summary(fold_map(folded, g0, g1))
     assert 0.4 < s["folded_fraction"] < 0.55 and s["weak_fraction"] >= s["folded_fraction"]
+
+
+def test_scattered_fold_fraction_sees_the_fold_without_a_grid():
+    from newtonian_vae.eval.latent import scattered_fold_fraction
+
+    p = np.random.default_rng(0).uniform(-1, 1, size=(3000, 2))
+    assert scattered_fold_fraction(np.stack([3 * p[:, 0] + p[:, 1], -p[:, 1]], -1), p) == 0.0
+    # As in the grid test: x0 = |p0| + 0.1 p0 folds the half p0 < 0 onto the other half.
+    folded = np.stack([np.abs(p[:, 0]) + 0.1 * p[:, 0], p[:, 1]], -1)
+    assert 0.4 < scattered_fold_fraction(folded, p) < 0.55

@@ -54,6 +54,7 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes):
         assert torch.equal(a["model"][k], b["model"][k]), k
     rows = [json.loads(line) for line in (split / "metrics.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in rows] == [1, 2, 3]
+    assert all(0.0 <= r["folded"] <= 1.0 for r in rows)  # the fold share over the training states
 
 
 def test_run_seconds_count_every_session_of_a_resumed_run(tmp_path, tiny_episodes):

@@ -106,3 +106,26 @@ def fold_map(x: np.ndarray, g0: np.ndarray, g1: np.ndarray) -> np.ndarray:
 def fold_summary(rel: np.ndarray, weak: float = 0.2) -> dict:
     """Fractions of the grid of :func:`fold_map` that fold (``< 0``) or nearly flatten (``< weak``)."""
     return {"folded_fraction": float((rel < 0).mean()), "weak_fraction": float((rel < weak).mean())}
+
+
+def scattered_fold_fraction(x: np.ndarray, positions: np.ndarray, k: int = 24, max_points: int = 2048) -> float:
+    """Share of scattered samples where the latent folds, without rendering a grid.
+
+    ``x (N, K)`` are the latent axes matched to the true coordinates ``positions (N, K)`` (e.g.
+    training frames and their recorded states). At each of (up to) ``max_points`` samples the
+    Jacobian ``dx/dp`` is fitted by least squares over its ``k`` nearest neighbours in ``p``
+    (each coordinate in units of its standard deviation); the result is the fraction whose
+    determinant has the opposite sign to the median one, the scattered analogue of
+    :func:`fold_map`'s negative share.
+    """
+    idx = np.linspace(0, len(x) - 1, min(max_points, len(x))).astype(int)
+    x, p = np.asarray(x, float)[idx], np.asarray(positions, float)[idx]
+    p = (p - p.mean(0)) / np.maximum(p.std(0), 1e-12)
+    d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
+    nn = np.argpartition(d2, k, axis=1)[:, : k + 1]
+    dp = p[nn] - p[:, None, :]
+    dx = x[nn] - x[:, None, :]
+    gram = dp.transpose(0, 2, 1) @ dp + 1e-9 * np.eye(p.shape[1])
+    jac = np.linalg.solve(gram, dp.transpose(0, 2, 1) @ dx)  # (N, K, K): dx = dp @ jac
+    det = np.linalg.det(jac)
+    return float((det * np.sign(np.median(det) or 1.0) < 0).mean())

@@ -25,7 +25,7 @@ from tqdm.auto import tqdm
 from ..control.axes import select_axes
 from ..data.episodes import Episodes
 from ..errors import UserError
-from ..eval.latent import action_response
+from ..eval.latent import action_response, scattered_fold_fraction
 from ..io import atomic_path, write_json
 from ..models import E2CConfig, VAEConfig, build_model
 from ..models.base import LatentModel
@@ -181,6 +181,8 @@ def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray
     express ``x`` in units of the latent's own range (see :mod:`newtonian_vae.control.pid`).
     ``axes``/``signs`` say which coordinates a controller acts on: all of ``x`` for a model
     with designated positions, else those matched to the true ``positions (N, K)``.
+    ``folded`` is the share of those frames where the latent folds over the true coordinates
+    (:func:`scattered_fold_fraction`), logged per epoch.
     """
     idx = torch.linspace(0, len(frames) - 1, min(max_frames, len(frames))).long()
     x = model.encode_mean(frames[idx]).cpu()
@@ -189,9 +191,12 @@ def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray
         axes, signs = list(range(model.latent_dim)), [1] * model.latent_dim
     else:
         axes, signs = select_axes(x.numpy(), positions[idx.numpy()])
+    folded = None
+    if len(axes) == positions.shape[1] > 1:
+        folded = scattered_fold_fraction(x.numpy()[:, axes], positions[idx.numpy()])
     return {
         "low": q[0].tolist(), "high": q[1].tolist(), "mean": x.mean(0).tolist(), "std": x.std(0).tolist(),
-        "axes": axes, "signs": signs,
+        "axes": axes, "signs": signs, "folded": folded,
     }  # fmt: skip
 
 
@@ -315,6 +320,9 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                 row[f"response_{i}"] = -r_i  # x_i -> -x_i negates its measured response exactly
                 reflected.append({"seed": seed, "epoch": epoch + 1, "axis": i, "response": r_i})
                 log(f"epoch {epoch + 1}: mirrored latent axis {i}, which action {i} moved the wrong way ({r_i:+.3g})")
+        stats = latent_stats(model, all_frames, positions)
+        if stats["folded"] is not None:
+            row["folded"] = stats["folded"]
         for w in monitor.update(row):
             log(f"warning: {w}")
         row["warnings"] = len(monitor.warnings)
@@ -343,10 +351,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                 run, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts, reflected
             )  # fmt: skip
             continue
-        _save_checkpoint(
-            run, model, opt, epoch + 1, cfg, monitor, latent_stats(model, all_frames, positions), restarts,
-            reflected,
-        )  # fmt: skip
+        _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected)
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
         if progress:
             log(
