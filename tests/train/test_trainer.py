@@ -57,6 +57,17 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes):
     assert all(0.0 <= r["folded"] <= 1.0 for r in rows)  # the fold share over the training states
 
 
+def test_resumed_run_takes_the_learning_rate_of_its_config(tmp_path, tiny_episodes):
+    run = tmp_path / "run"
+    run.mkdir()
+    train(run, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
+    cfg = _cfg(tiny_episodes, 2)
+    cfg.train.lr = 5e-5  # e.g. a fine-tuning phase set in the run's config.json
+    train(run, tiny_episodes, cfg, progress=False)
+    state = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert [g["lr"] for g in state["optimizer"]["param_groups"]] == [5e-5]
+
+
 def test_run_seconds_count_every_session_of_a_resumed_run(tmp_path, tiny_episodes):
     run = tmp_path / "run"
     run.mkdir()

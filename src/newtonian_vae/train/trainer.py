@@ -267,6 +267,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     if state is not None:
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
+        for group in opt.param_groups:  # the run's config is the source of truth, as for every other setting
+            group["lr"] = t_cfg.lr
         start_epoch = state["epoch"]
         monitor.load_state_dict(state.get("monitor", {"warnings": state.get("warnings", [])}))
         _truncate_jsonl(run / "metrics.jsonl", start_epoch)
