@@ -77,3 +77,13 @@ def test_scattered_fold_fraction_sees_the_fold_without_a_grid():
     # As in the grid test: x0 = |p0| + 0.1 p0 folds the half p0 < 0 onto the other half.
     folded = np.stack([np.abs(p[:, 0]) + 0.1 * p[:, 0], p[:, 1]], -1)
     assert 0.4 < scattered_fold_fraction(folded, p) < 0.55
+
+
+def test_scattered_fold_fraction_reads_the_first_two_coordinates_of_a_larger_state():
+    from newtonian_vae.eval.latent import scattered_fold_fraction
+
+    rng = np.random.default_rng(1)
+    p = rng.uniform(-1, 1, size=(3000, 4))
+    # Fetch-like: x, y, z learned, the gripper's opening not (an axis of noise).
+    x = np.stack([p[:, 0] + 0.2 * p[:, 2], p[:, 1], p[:, 2], rng.normal(size=len(p))], -1)
+    assert scattered_fold_fraction(x, p) == 0.0

@@ -114,9 +114,9 @@ def scattered_fold_fraction(x: np.ndarray, positions: np.ndarray, k: int = 24, m
     ``x (N, K)`` are the latent axes matched to the true coordinates ``positions (N, K)`` (e.g.
     training frames and their recorded states). At each of (up to) ``max_points`` samples the
     Jacobian ``dx/dp`` is fitted by least squares over its ``k`` nearest neighbours in ``p``
-    (each coordinate in units of its standard deviation); the result is the fraction whose
-    determinant has the opposite sign to the median one, the scattered analogue of
-    :func:`fold_map`'s negative share.
+    (each coordinate in units of its standard deviation); the result is the fraction where the
+    determinant of its block for the first two coordinates (those of :func:`fold_map`'s grid;
+    the others are regressed out) has the opposite sign to the median one.
     """
     idx = np.linspace(0, len(x) - 1, min(max_points, len(x))).astype(int)
     x, p = np.asarray(x, float)[idx], np.asarray(positions, float)[idx]
@@ -127,5 +127,5 @@ def scattered_fold_fraction(x: np.ndarray, positions: np.ndarray, k: int = 24, m
     dx = x[nn] - x[:, None, :]
     gram = dp.transpose(0, 2, 1) @ dp + 1e-9 * np.eye(p.shape[1])
     jac = np.linalg.solve(gram, dp.transpose(0, 2, 1) @ dx)  # (N, K, K): dx = dp @ jac
-    det = np.linalg.det(jac)
+    det = np.linalg.det(jac[:, :2, :2])
     return float((det * np.sign(np.median(det) or 1.0) < 0).mean())
