@@ -34,7 +34,8 @@ class Preset:
 #: after the point mass's (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
 #: Fetch: 30-step episodes as in the paper, 60 control steps, 80 epochs (docs/reacher.md:
 #: PID 6% after 16 epochs, 78% after 60 in a 2-thread `nvae demo fetch`, 92% after 80 and 86%
-#: after 100 when resumed; 80 epochs train in ~25 min on two idle threads).
+#: after 100 when resumed; a fresh 80-epoch `nvae demo fetch`: P and PID 92%, collect + train
+#: 33 min on two idle threads).
 PRESETS = {
     "point_mass": {
         "default": Preset(200, 100, 16, 3.0, 6.0, 20, 50, 50),
