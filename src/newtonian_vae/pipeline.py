@@ -32,10 +32,9 @@ class Preset:
 #: Reacher: 100-step episodes at dt = 0.1 s, 100 control steps (the arm turns at most ~1 rad/s),
 #: 60 epochs (an idle `nvae demo reacher`: 23.4 min in all, 1,226 s of training): its latent keeps improving long
 #: after the point mass's (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
-#: Fetch: 30-step episodes as in the paper, 60 control steps, 80 epochs (docs/reacher.md:
-#: PID 6% after 16 epochs, 78% after 60 in a 2-thread `nvae demo fetch`, 92% after 80 and 86%
-#: after 100 when resumed; a fresh 80-epoch `nvae demo fetch`: P and PID 92%, collect + train
-#: 33 min on two idle threads).
+#: Fetch: 30-step episodes as in the paper, 60 control steps, 70 epochs (docs/reacher.md):
+#: fresh `nvae demo fetch` runs on two idle threads gave P/PID 80/78% after 60 epochs, 92/90%
+#: after 70 (collect + train 26.4 min) and 92/92% after 80 (33.3 min, over the 30-minute target).
 PRESETS = {
     "point_mass": {
         "default": Preset(200, 100, 16, 3.0, 6.0, 20, 50, 50),
@@ -46,7 +45,7 @@ PRESETS = {
         "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
     },
     "fetch": {
-        "default": Preset(660, 30, 80, 3.0, 6.0, 60, 50, 60),
+        "default": Preset(660, 30, 70, 3.0, 6.0, 60, 50, 60),
         "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
     },
 }
