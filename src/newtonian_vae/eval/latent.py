@@ -121,7 +121,8 @@ def scattered_fold_fraction(x: np.ndarray, positions: np.ndarray, k: int = 24, m
     idx = np.linspace(0, len(x) - 1, min(max_points, len(x))).astype(int)
     x, p = np.asarray(x, float)[idx], np.asarray(positions, float)[idx]
     p = (p - p.mean(0)) / np.maximum(p.std(0), 1e-12)
-    d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
+    sq = (p**2).sum(1)
+    d2 = sq[:, None] + sq[None, :] - 2 * p @ p.T  # (N, N) without an (N, N, K) difference array
     nn = np.argpartition(d2, k, axis=1)[:, : k + 1]
     dp = p[nn] - p[:, None, :]
     dx = x[nn] - x[:, None, :]
