@@ -29,6 +29,10 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--episodes", type=int, default=200, help="number of episodes")
     c.add_argument("--steps", type=int, default=100, help="actions per episode (frames = steps + 1)")
     c.add_argument(
+        "--action-hold", type=int, default=None, metavar="K",
+        help="apply each random action for K steps (default: 1, a new action every step)",
+    )  # fmt: skip
+    c.add_argument(
         "--demos", type=int, default=None, metavar="N",
         help="record N scripted demonstrations instead of random rollouts (reacher)",
     )  # fmt: skip

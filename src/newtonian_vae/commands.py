@@ -40,7 +40,7 @@ def _device(name: str) -> str:
 
 # ---------------------------------------------------------------- collect
 def collect(args: argparse.Namespace) -> int:
-    _check_positive(episodes=args.episodes, steps=args.steps, demos=args.demos)
+    _check_positive(episodes=args.episodes, steps=args.steps, demos=args.demos, action_hold=args.action_hold)
     out = Path(args.out)
     target = out / "episodes.npz"
     if out.exists() and not out.is_dir():
@@ -56,7 +56,8 @@ def collect(args: argparse.Namespace) -> int:
             except NotImplementedError as e:
                 raise UserError(f"--demos: {e}") from None
         else:
-            episodes = random_rollouts(env, args.episodes, args.steps, args.seed, progress=not args.no_progress)
+            hold = args.action_hold or 1
+            episodes = random_rollouts(env, args.episodes, args.steps, args.seed, not args.no_progress, hold)
         seconds = time.time() - t0
     finally:
         env.close()

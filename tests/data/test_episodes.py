@@ -42,6 +42,19 @@ def test_collection_is_deterministic(point_mass):
     assert np.array_equal(a.frames, b.frames) and np.array_equal(a.actions, b.actions)
 
 
+def test_held_actions_repeat_in_blocks_and_hold_1_draws_as_before(point_mass):
+    held = random_rollouts(point_mass, 2, 7, seed=11, progress=False, hold=3)
+    a = held.actions
+    assert np.array_equal(a[:, 0], a[:, 2]) and np.array_equal(a[:, 3], a[:, 5])
+    assert not np.array_equal(a[:, 2], a[:, 3])
+    plain = random_rollouts(point_mass, 2, 4, seed=11, progress=False, hold=1)
+    rng = np.random.default_rng(11)  # hold 1: one uniform draw per step, as data collected before the option
+    expected = rng.uniform(point_mass.action_low, point_mass.action_high, (2, 4, point_mass.action_dim))
+    assert np.array_equal(plain.actions, expected.astype(np.float32))
+    with pytest.raises(ValueError, match="hold"):
+        random_rollouts(point_mass, 1, 2, seed=0, progress=False, hold=0)
+
+
 def _write(path, **fields):
     np.savez(path, **fields)
     return path

@@ -55,6 +55,7 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes):
     rows = [json.loads(line) for line in (split / "metrics.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in rows] == [1, 2, 3]
     assert all(0.0 <= r["folded"] <= 1.0 for r in rows)  # the fold share over the training states
+    assert all(-1.0 <= r[f"corr_{i}"] <= 1.0 for r in rows for i in (0, 1))
 
 
 def test_resumed_run_takes_the_learning_rate_of_its_config(tmp_path, tiny_episodes):
@@ -88,6 +89,25 @@ def test_checkpoint_holds_model_optimizer_config_and_latent_range(tmp_path, tiny
     assert all(lo < hi for lo, hi in zip(stats["low"], stats["high"], strict=True))
     assert json.loads((run / "config.json").read_text())["kind"] == "newtonian_vae.run"
     assert (run / "tensorboard").is_dir()
+
+
+def test_latent_stats_correlates_each_controlled_axis_with_its_coordinate():
+    from newtonian_vae.train.trainer import latent_stats
+
+    rng = np.random.default_rng(0)
+    positions = rng.uniform(-1, 1, (500, 2))
+
+    class Known:  # axis 0 = -3 * p0, axis 1 = p1 plus noise of its own size
+        designated_position, latent_dim = True, 2
+
+        def encode_mean(self, frames):
+            p = positions[frames.numpy()]
+            return torch.tensor(np.stack([-3 * p[:, 0], p[:, 1] + rng.uniform(-1, 1, len(p))], 1), dtype=torch.float32)
+
+    stats = latent_stats(Known(), torch.arange(500), positions)
+    assert stats["corr"][0] == pytest.approx(-1.0)
+    assert stats["corr"][1] == pytest.approx(np.sqrt(0.5), abs=0.08)  # equal variances: 1 / sqrt(2)
+    assert 0.0 <= stats["folded"] <= 1.0
 
 
 def test_train_config_rejects_bad_values():

@@ -9,15 +9,22 @@ from ..envs import Env
 from .episodes import Episodes
 
 
-def random_rollouts(env: Env, episodes: int, steps: int, seed: int, progress: bool = True) -> Episodes:
-    """``episodes`` rollouts of ``steps`` uniform random actions in the action bounds.
+def random_rollouts(
+    env: Env, episodes: int, steps: int, seed: int, progress: bool = True, hold: int = 1
+) -> Episodes:
+    """``episodes`` rollouts of ``steps`` uniform random actions in the action bounds, each
+    drawn action applied for ``hold`` consecutive steps (``1``: a new action every step).
 
     Each episode starts at a random state; frame ``t + 1`` is rendered after action ``t``.
     """
+    if hold < 1:
+        raise ValueError(f"hold must be at least 1, got {hold}")
     rng = np.random.default_rng(seed)
     s = env.image_size
     frames = np.empty((episodes, steps + 1, s, s, 3), np.uint8)
-    actions = rng.uniform(env.action_low, env.action_high, size=(episodes, steps, env.action_dim)).astype(np.float32)
+    blocks = -(-steps // hold)
+    drawn = rng.uniform(env.action_low, env.action_high, size=(episodes, blocks, env.action_dim))
+    actions = np.repeat(drawn, hold, axis=1)[:, :steps].astype(np.float32)
     state0 = env.state()
     states = np.empty((episodes, steps + 1, len(state0)), np.float64)
     with tqdm(total=episodes * steps, desc=f"collect {env.name}", unit="step", disable=not progress) as bar:

@@ -182,7 +182,8 @@ def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray
     ``axes``/``signs`` say which coordinates a controller acts on: all of ``x`` for a model
     with designated positions, else those matched to the true ``positions (N, K)``.
     ``folded`` is the share of those frames where the latent folds over the true coordinates
-    (:func:`scattered_fold_fraction`), logged per epoch.
+    (:func:`scattered_fold_fraction`) and ``corr`` the correlation of each controlled axis with
+    its coordinate, both logged per epoch.
     """
     idx = torch.linspace(0, len(frames) - 1, min(max_frames, len(frames))).long()
     x = model.encode_mean(frames[idx]).cpu()
@@ -191,12 +192,16 @@ def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray
         axes, signs = list(range(model.latent_dim)), [1] * model.latent_dim
     else:
         axes, signs = select_axes(x.numpy(), positions[idx.numpy()])
-    folded = None
-    if len(axes) == positions.shape[1] > 1:
-        folded = scattered_fold_fraction(x.numpy()[:, axes], positions[idx.numpy()])
+    folded, corr = None, None
+    if len(axes) == positions.shape[1]:
+        xa, p = x.numpy()[:, axes], positions[idx.numpy()]
+        k = len(axes)
+        corr = np.nan_to_num(np.corrcoef(np.concatenate([xa, p], 1).T)[np.arange(k), k + np.arange(k)]).tolist()
+        if k > 1:
+            folded = scattered_fold_fraction(xa, p)
     return {
         "low": q[0].tolist(), "high": q[1].tolist(), "mean": x.mean(0).tolist(), "std": x.std(0).tolist(),
-        "axes": axes, "signs": signs, "folded": folded,
+        "axes": axes, "signs": signs, "folded": folded, "corr": corr,
     }  # fmt: skip
 
 
@@ -325,6 +330,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         stats = latent_stats(model, all_frames, positions)
         if stats["folded"] is not None:
             row["folded"] = stats["folded"]
+        for i, c in enumerate(stats["corr"] or []):
+            row[f"corr_{i}"] = c
         for w in monitor.update(row):
             log(f"warning: {w}")
         row["warnings"] = len(monitor.warnings)
