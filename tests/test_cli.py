@@ -96,6 +96,11 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys, trained):
     assert "--episodes" in _error(capsys, "collect", "point_mass", "--episodes", 0, "--out", tmp_path / "y")
     assert "--epochs" in _error(capsys, "train", root / "data", "--out", tmp_path / "r2", "--epochs", 0)
     assert not (tmp_path / "r2").exists()
+    assert "--window must be at least 2 + --horizon = 6" in _error(
+        capsys, "train", root / "data", "--out", tmp_path / "r3", "--horizon", 4, "--window", 5
+    )
+    assert not (tmp_path / "r3").exists()
+    assert "--horizon" in _error(capsys, "train", root / "data", "--out", tmp_path / "r4", "--horizon", 0)
     assert "already holds episodes.npz" in _error(capsys, "collect", "point_mass", "--out", root / "data")
 
 

@@ -151,7 +151,10 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         help=f"std of p(I | x) (default: the environment's setting, else {nc.decoder_std})",
     )  # fmt: skip
     t.add_argument("--transition-std", type=float, default=nc.transition_std, help="std of the transition prior")
-    t.add_argument("--horizon", type=int, default=nc.horizon, choices=[1, 2], help="prediction steps in the ELBO")
+    t.add_argument(
+        "--horizon", type=int, default=nc.horizon,
+        help=f"prediction steps in the ELBO (default: {nc.horizon}, Appendix B; needs --window >= 2 + horizon)",
+    )  # fmt: skip
     t.add_argument(
         "--action-gain-init", type=float, default=None,
         help="initial dt^2 C, latent units per unit action per step (0: PyTorch's default init; "

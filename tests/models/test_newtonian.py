@@ -107,7 +107,7 @@ def _batch(bsz=3, length=6, seed=0):
 
 
 @pytest.mark.parametrize("encoder,decoder", [("conv", "broadcast"), ("conv", "deconv"), ("keypoints", "broadcast")])
-@pytest.mark.parametrize("horizon", [1, 2])
+@pytest.mark.parametrize("horizon", [1, 2, 4])
 def test_loss_is_finite_and_reaches_every_part(encoder, decoder, horizon):
     torch.manual_seed(0)
     model = NewtonianVAE(2, NewtonianConfig(encoder=encoder, decoder=decoder, horizon=horizon))

@@ -9,9 +9,7 @@ from ..envs import Env
 from .episodes import Episodes
 
 
-def random_rollouts(
-    env: Env, episodes: int, steps: int, seed: int, progress: bool = True, hold: int = 1
-) -> Episodes:
+def random_rollouts(env: Env, episodes: int, steps: int, seed: int, progress: bool = True, hold: int = 1) -> Episodes:
     """``episodes`` rollouts of ``steps`` uniform random actions in the action bounds, each
     drawn action applied for ``hold`` consecutive steps (``1``: a new action every step).
 

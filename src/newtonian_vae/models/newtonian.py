@@ -30,7 +30,8 @@ class NewtonianConfig(CodecConfig):
 
     #: Standard deviation ``sigma`` of the transition prior.
     transition_std: float = 0.1
-    #: Steps of prediction in the ELBO: 1 is eq. (nvae_elbo), 2 is Appendix B.
+    #: Steps of prediction in the ELBO: 1 is eq. (nvae_elbo), 2 is Appendix B. More steps
+    #: predict further open loop from the action (a departure; windows need ``2 + horizon`` frames).
     horizon: int = 2
     #: Weight of ``KL(q(x | I) || N(0, 1))``; 0 in the paper's simulated experiments.
     standard_normal_kl: float = 0.0
@@ -60,8 +61,8 @@ class NewtonianConfig(CodecConfig):
         super().__post_init__()
         if self.transition not in ("diagonal", "full"):
             raise ValueError(f"model.transition must be 'diagonal' or 'full', got {self.transition!r}")
-        if self.horizon not in (1, 2):
-            raise ValueError(f"model.horizon must be 1 or 2, got {self.horizon}")
+        if self.horizon < 1:
+            raise ValueError(f"model.horizon must be at least 1, got {self.horizon}")
         if self.action_gain_init < 0:
             raise ValueError(f"model.action_gain_init must not be negative, got {self.action_gain_init}")
         if self.action_gain_min < 0:
@@ -197,11 +198,11 @@ class NewtonianVAE(PixelCodec):
         return out
 
     def loss(self, batch: Batch, kl_weight: float) -> tuple[torch.Tensor, dict[str, float]]:
-        """Negative 2-step ELBO per predicted frame, for windows ``(B, L)`` with ``L >= 3 + horizon - 1``.
+        """Negative ``horizon``-step ELBO per predicted frame, for windows ``(B, L)`` with ``L >= 2 + horizon``.
 
         For each ``t >= 1`` the prior predicts ``x_{t+1}`` from ``(x_{t-1}, x_t, u_t)``; with
         horizon 2 it predicts ``x_{t+2}`` from ``(x_t, x^_{t+1}, u_{t+1})`` where ``x^_{t+1}``
-        is the sample of the first prediction.
+        is the sample of the first prediction, and so on for longer horizons.
         """
         c = self.config
         u = batch.actions

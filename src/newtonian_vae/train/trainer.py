@@ -113,6 +113,11 @@ class RunConfig:
     train: TrainConfig = field(default_factory=TrainConfig)
     kind: str = RUN_MARKER
 
+    def __post_init__(self):
+        need = 2 + self.newtonian.horizon
+        if self.model in ("newtonian", "full-newtonian") and self.train.window < need:
+            raise UserError(f"--window must be at least 2 + --horizon = {need} frames, got {self.train.window}")
+
     def to_dict(self) -> dict:
         return asdict(self)
 
