@@ -24,6 +24,8 @@ class Preset:
     eval_episodes: int
     control_episodes: int
     control_steps: int
+    #: Steps each random training action is held for (``nvae collect --action-hold``).
+    action_hold: int = 1
 
 
 #: ``default`` fits the 15-minute CPU budget of a 2-core machine; ``tiny`` is for tests.
@@ -32,6 +34,8 @@ class Preset:
 #: Reacher: 100-step episodes at dt = 0.1 s, 100 control steps (the arm turns at most ~1 rad/s),
 #: 60 epochs (an idle `nvae demo reacher`: 23.4 min in all, 1,226 s of training): its latent keeps improving long
 #: after the point mass's (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
+#: Its random actions are held for 3 steps: seed 0 then reached PID 94% (88% with a new action
+#: every step), correlations 0.985 / 0.987 (0.980 / 0.978); seed 2 folded either way (docs/reacher.md).
 #: Fetch: 30-step episodes as in the paper, 60 control steps, 70 epochs (docs/reacher.md):
 #: fresh `nvae demo fetch` runs on two idle threads gave P/PID 80/78% after 60 epochs, 92/90%
 #: after 70 (collect + train 26.4 min) and 92/92% after 80 (33.3 min, over the 30-minute target).
@@ -41,7 +45,7 @@ PRESETS = {
         "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
     },
     "reacher": {
-        "default": Preset(200, 100, 60, 3.0, 6.0, 20, 50, 100),
+        "default": Preset(200, 100, 60, 3.0, 6.0, 20, 50, 100, action_hold=3),
         "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
     },
     "fetch": {
@@ -97,8 +101,9 @@ def collect_or_reuse(env: str, path: Path, preset: Preset, seed: int, log=print)
         return load(path)
     e = _make_env(env)
     try:
-        log(f"collecting {preset.episodes} random episodes x {preset.steps} steps")
-        episodes = random_rollouts(e, preset.episodes, preset.steps, seed)
+        held = f", each action held {preset.action_hold} steps" if preset.action_hold > 1 else ""
+        log(f"collecting {preset.episodes} random episodes x {preset.steps} steps{held}")
+        episodes = random_rollouts(e, preset.episodes, preset.steps, seed, hold=preset.action_hold)
     finally:
         e.close()
     episodes.save(path)

@@ -1,0 +1,18 @@
+import numpy as np
+
+from newtonian_vae.pipeline import PRESETS, Preset, collect_or_reuse
+
+
+def test_reacher_preset_holds_random_actions_and_others_do_not():
+    assert PRESETS["reacher"]["default"].action_hold == 3
+    assert PRESETS["point_mass"]["default"].action_hold == 1 and PRESETS["fetch"]["default"].action_hold == 1
+
+
+def test_collect_uses_the_presets_action_hold(tmp_path):
+    preset = Preset(2, 7, 1, 0.0, 1.0, 1, 1, 1, action_hold=3)
+    ep = collect_or_reuse("point_mass", tmp_path / "episodes.npz", preset, seed=0, log=lambda *_: None)
+    u = ep.actions
+    assert u.shape == (2, 7, 2)
+    for start in (0, 3):
+        assert np.array_equal(u[:, start], u[:, start + 1]) and np.array_equal(u[:, start], u[:, start + 2])
+    assert not np.array_equal(u[:, 2], u[:, 3]) and not np.array_equal(u[:, 5], u[:, 6])
