@@ -3,9 +3,8 @@ import numpy as np
 from newtonian_vae.pipeline import PRESETS, Preset, collect_or_reuse
 
 
-def test_reacher_preset_holds_random_actions_and_others_do_not():
-    assert PRESETS["reacher"]["default"].action_hold == 3
-    assert PRESETS["point_mass"]["default"].action_hold == 1 and PRESETS["fetch"]["default"].action_hold == 1
+def test_presets_draw_a_new_random_action_every_step():
+    assert all(p.action_hold == 1 for env in PRESETS.values() for p in env.values())
 
 
 def test_collect_uses_the_presets_action_hold(tmp_path):

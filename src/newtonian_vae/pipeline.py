@@ -34,8 +34,9 @@ class Preset:
 #: Reacher: 100-step episodes at dt = 0.1 s, 100 control steps (the arm turns at most ~1 rad/s),
 #: 60 epochs (an idle `nvae demo reacher`: 23.4 min in all, 1,226 s of training): its latent keeps improving long
 #: after the point mass's (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
-#: Its random actions are held for 3 steps: seed 0 then reached PID 94% (88% with a new action
-#: every step), correlations 0.985 / 0.987 (0.980 / 0.978); seed 2 folded either way (docs/reacher.md).
+#: A new random action every step: holding each for 3 steps gave the best run yet (seed 0 on one
+#: thread: PID 94%, correlations 0.985 / 0.987) but 2 of 3 held-action runs folded, the same seed
+#: on two threads among them (docs/reacher.md, session 8).
 #: Fetch: 30-step episodes as in the paper, 60 control steps, 70 epochs (docs/reacher.md):
 #: fresh `nvae demo fetch` runs on two idle threads gave P/PID 80/78% after 60 epochs, 92/90%
 #: after 70 (collect + train 26.4 min) and 92/92% after 80 (33.3 min, over the 30-minute target).
@@ -45,7 +46,7 @@ PRESETS = {
         "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
     },
     "reacher": {
-        "default": Preset(200, 100, 60, 3.0, 6.0, 20, 50, 100, action_hold=3),
+        "default": Preset(200, 100, 60, 3.0, 6.0, 20, 50, 100),
         "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
     },
     "fetch": {
