@@ -29,7 +29,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--episodes", type=int, default=200, help="number of episodes")
     c.add_argument("--steps", type=int, default=100, help="actions per episode (frames = steps + 1)")
     c.add_argument(
-        "--action-hold", type=int, default=None, metavar="K",
+        "--action-hold", type=int, default=1, metavar="K",
         help="apply each random action for K steps (default: 1, a new action every step)",
     )  # fmt: skip
     c.add_argument(

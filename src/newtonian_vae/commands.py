@@ -56,8 +56,9 @@ def collect(args: argparse.Namespace) -> int:
             except NotImplementedError as e:
                 raise UserError(f"--demos: {e}") from None
         else:
-            hold = args.action_hold or 1
-            episodes = random_rollouts(env, args.episodes, args.steps, args.seed, not args.no_progress, hold)
+            episodes = random_rollouts(
+                env, args.episodes, args.steps, args.seed, not args.no_progress, hold=args.action_hold
+            )
         seconds = time.time() - t0
     finally:
         env.close()

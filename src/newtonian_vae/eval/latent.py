@@ -6,6 +6,8 @@ import itertools
 
 import numpy as np
 
+from ..control.axes import cross_correlation
+
 
 def match_axes(x: np.ndarray, positions: np.ndarray, names: tuple[str, ...]) -> list[dict]:
     """Match latent axes and true coordinates one to one, maximising the summed |correlation|.
@@ -15,7 +17,7 @@ def match_axes(x: np.ndarray, positions: np.ndarray, names: tuple[str, ...]) -> 
     coordinate, the signed correlation and its sign, in axis order.
     """
     d, k = x.shape[1], positions.shape[1]
-    corr = np.nan_to_num(np.corrcoef(np.concatenate([x, positions], 1).T)[:d, d:])
+    corr = cross_correlation(x, positions)
     if d <= k:
         best = max(itertools.permutations(range(k), d), key=lambda p: sum(abs(corr[i, j]) for i, j in enumerate(p)))
         pairs = list(enumerate(best))

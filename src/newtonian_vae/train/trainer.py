@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from ..control.axes import select_axes
+from ..control.axes import cross_correlation, select_axes
 from ..data.episodes import Episodes
 from ..errors import UserError
 from ..eval.latent import action_response, scattered_fold_fraction
@@ -200,9 +200,8 @@ def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray
     folded, corr = None, None
     if len(axes) == positions.shape[1]:
         xa, p = x.numpy()[:, axes], positions[idx.numpy()]
-        k = len(axes)
-        corr = np.nan_to_num(np.corrcoef(np.concatenate([xa, p], 1).T)[np.arange(k), k + np.arange(k)]).tolist()
-        if k > 1:
+        corr = np.diag(cross_correlation(xa, p)).tolist()
+        if len(axes) > 1:
             folded = scattered_fold_fraction(xa, p)
     return {
         "low": q[0].tolist(), "high": q[1].tolist(), "mean": x.mean(0).tolist(), "std": x.std(0).tolist(),
