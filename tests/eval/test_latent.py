@@ -87,3 +87,39 @@ def test_scattered_fold_fraction_reads_the_first_two_coordinates_of_a_larger_sta
     # Fetch-like: x, y, z learned, the gripper's opening not (an axis of noise).
     x = np.stack([p[:, 0] + 0.2 * p[:, 2], p[:, 1], p[:, 2], rng.normal(size=len(p))], -1)
     assert scattered_fold_fraction(x, p) == 0.0
+
+
+def _damped_rollouts(seed: int, episodes: int = 40, steps: int = 100):
+    """True angles of a damped two-joint system under random torques, and the torques."""
+    rng = np.random.default_rng(seed)
+    dt, u = 0.1, rng.uniform(-1, 1, (episodes, steps, 2))
+    theta, vel = np.zeros((episodes, steps + 1, 2)), np.zeros((episodes, 2))
+    theta[:, 0] = rng.uniform(-1, 1, (episodes, 2))
+    for t in range(steps):  # u_t takes I_t to I_{t+1}
+        vel = vel + dt * (-5 * vel + 10 * u[:, t])
+        theta[:, t + 1] = theta[:, t] + dt * vel
+    return theta, u
+
+
+def test_local_action_response_is_one_on_a_regular_latent():
+    from newtonian_vae.eval.latent import local_action_response, weak_response_fraction
+
+    theta, u = _damped_rollouts(0)
+    x = np.stack([10 * theta[..., 0], 4 * theta[..., 1] + theta[..., 0]], -1)
+    rel = local_action_response(x, u)
+    assert rel.shape == (2048, 2)
+    assert np.allclose(np.median(rel, 0), 1, atol=0.15)
+    assert max(weak_response_fraction(rel)) < 0.05
+
+
+def test_local_action_response_sees_a_folded_axis_without_the_true_state():
+    from newtonian_vae.eval.latent import local_action_response, weak_response_fraction
+
+    theta, u = _damped_rollouts(1)
+    folded = 10 * np.abs(theta[..., 1] + 0.5)  # axis 1 reversed below theta2 = -0.5
+    x = np.stack([10 * theta[..., 0], folded], -1)
+    weak = weak_response_fraction(local_action_response(x, u))
+    reversed_share = (theta[:, 1:-1, 1] < -0.5).mean()
+    assert weak[0] < 0.05
+    # near the fold a neighbourhood mixes both sheets, so it reads part of the reversed share
+    assert weak[1] > 0.5 * reversed_share > 0.1

@@ -132,3 +132,43 @@ def scattered_fold_fraction(x: np.ndarray, positions: np.ndarray, k: int = 24, m
     jac = np.linalg.solve(gram, dp.transpose(0, 2, 1) @ dx)  # (N, K, K): dx = dp @ jac
     det = np.linalg.det(jac[:, :2, :2])
     return float((det * np.sign(np.median(det) or 1.0) < 0).mean())
+
+
+def local_action_response(x: np.ndarray, u: np.ndarray, k: int = 64, max_points: int = 2048) -> np.ndarray:
+    """Action response of each latent axis in latent neighbourhoods, relative to the global one.
+
+    ``x (E, T+1, D)`` encodes frames ``I_0..I_T`` of recorded episodes and ``u (E, T, D)`` their
+    actions. At (up to) ``max_points`` frames ``t`` the second difference
+    ``x_{t+1,i} - 2 x_{t,i} + x_{t-1,i}`` is regressed on ``u_{t,i}`` (with an intercept,
+    ``x_{t,i} - x_{t-1,i}`` and ``x_{t,i}``, eq. (nvae_trans) locally linearised) over the ``k``
+    frames nearest in the latent (each axis in units of its spread), and the slope divided
+    by the same regression's slope over all frames. Returns ``(M, D)``: about 1 where the
+    latent is regular, near 0 where an axis is flat (frames in different states share a
+    latent), negative where it is reversed; a neighbourhood across a fold mixes both sheets
+    and reads low. Unlike :func:`fold_map` it needs no true state, only frames and actions.
+    """
+    acc = (x[:, 2:] - 2 * x[:, 1:-1] + x[:, :-2]).reshape(-1, x.shape[-1])
+    vel = (x[:, 1:-1] - x[:, :-2]).reshape(-1, x.shape[-1])
+    pos = x[:, 1:-1].reshape(-1, x.shape[-1])
+    act = u[:, 1:].reshape(-1, u.shape[-1])[:, : x.shape[-1]]
+    z = (pos - pos.mean(0)) / np.maximum(pos.std(0), 1e-12)
+    query = np.linspace(0, len(z) - 1, min(max_points, len(z))).astype(int)
+    k = min(k, len(z) - 1)
+    nn = np.concatenate([
+        np.argpartition(((z[q, None, :] - z[None]) ** 2).sum(-1), k, axis=1)[:, :k]
+        for q in np.array_split(query, max(1, len(query) // 256))
+    ])  # fmt: skip
+    out = np.empty((len(query), x.shape[-1]))
+    for i in range(x.shape[-1]):
+        design = np.stack([np.ones(len(z)), vel[:, i], pos[:, i], act[:, i]], -1)
+        whole, *_ = np.linalg.lstsq(design, acc[:, i], rcond=None)
+        d, a = design[nn], acc[nn, i]  # (M, k, 4), (M, k)
+        gram = d.transpose(0, 2, 1) @ d + 1e-9 * np.eye(4)
+        coef = np.linalg.solve(gram, (d.transpose(0, 2, 1) @ a[..., None]))[..., 0]
+        out[:, i] = coef[:, 3] / (whole[3] if abs(whole[3]) > 1e-12 else 1e-12)
+    return out
+
+
+def weak_response_fraction(rel: np.ndarray, weak: float = 0.25) -> list[float]:
+    """Per axis, the share of :func:`local_action_response` below ``weak`` of the global response."""
+    return (np.asarray(rel) < weak).mean(0).tolist()

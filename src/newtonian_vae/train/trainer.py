@@ -25,7 +25,7 @@ from tqdm.auto import tqdm
 from ..control.axes import cross_correlation, select_axes
 from ..data.episodes import Episodes
 from ..errors import UserError
-from ..eval.latent import action_response, scattered_fold_fraction
+from ..eval.latent import action_response, local_action_response, scattered_fold_fraction, weak_response_fraction
 from ..io import atomic_path, write_json
 from ..models import E2CConfig, VAEConfig, build_model
 from ..models.base import LatentModel
@@ -209,16 +209,26 @@ def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray
     }  # fmt: skip
 
 
-def response_row(model: LatentModel, episodes: Episodes, device, n: int = 8) -> dict:
+def response_row(model: LatentModel, episodes: Episodes, device, n: int = 8, n_local: int = 32) -> dict:
     """Diagonal of the latent's measured action response (:func:`action_response`) on the first
-    ``n`` training episodes, as ``response_i``; empty for models without designated positions
-    or with more latent axes than actions."""
+    ``n`` training episodes, as ``response_i``, and the share of frames of the first ``n_local``
+    where it is weak or reversed in a latent neighbourhood (:func:`local_action_response`,
+    below a quarter of the global response), as ``weak_response_i``: an unsupervised reading
+    of a flat or folded axis. Empty for models without designated positions or with more
+    latent axes than actions."""
     if not model.designated_position or model.latent_dim != episodes.action_dim:
         return {}
-    frames = torch.from_numpy(episodes.frames[:n]).to(device)
-    x = model.encode_mean(frames.flatten(0, 1)).cpu().numpy().reshape(*frames.shape[:2], -1)
-    r = action_response(x, episodes.actions[:n])
-    return {f"response_{i}": float(r[i, i]) for i in range(model.latent_dim)}
+    m = min(max(n, n_local), episodes.num_episodes)
+    x = np.concatenate([
+        model.encode_mean(torch.from_numpy(episodes.frames[i : i + 8]).to(device).flatten(0, 1)).cpu().numpy()
+        for i in range(0, m, 8)
+    ]).reshape(m, episodes.num_steps + 1, -1)  # fmt: skip
+    r = action_response(x[:n], episodes.actions[:n])
+    weak = weak_response_fraction(local_action_response(x[:n_local], episodes.actions[:n_local]))
+    return {
+        **{f"response_{i}": float(r[i, i]) for i in range(model.latent_dim)},
+        **{f"weak_response_{i}": w for i, w in enumerate(weak)},
+    }
 
 
 def _signed_axes(model: LatentModel) -> bool:
