@@ -33,6 +33,7 @@ def test_collect_train_eval_control_end_to_end(trained, tmp_path):
     assert nvae("eval", run, "--episodes", 2, "--steps", 6, "--json", tmp_path / "eval.json") == 0
     ev = json.loads((tmp_path / "eval.json").read_text())
     assert {a["coordinate"] for a in ev["axes"]} == {"x", "y"}
+    assert len(ev["weak_response"]) == 2 and all(0 <= w <= 1 for w in ev["weak_response"])
     assert (run / "eval" / "latent_space.png").stat().st_size > 1000
     assert (run / "eval" / "reconstructions.png").exists()
     fold = ev["fold"]

@@ -182,8 +182,8 @@ def _position_grid(env: envs.Env, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
+    from .eval import latent as lat
     from .eval import plots
-    from .eval.latent import action_response, axes_against_action, fold_map, fold_summary, latent_summary
     from .train.trainer import load_model
 
     model, cfg, _ = load_model(run, device)
@@ -198,18 +198,21 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     frames = torch.from_numpy(held_out.frames.reshape(-1, *held_out.frames.shape[2:])).to(device)
     x = model.encode_mean(frames).cpu().numpy()
     positions = held_out.states[..., : len(names)].reshape(-1, len(names))
-    summary = latent_summary(x, positions, names)
-    response = action_response(x.reshape(*held_out.frames.shape[:2], -1), held_out.actions)
+    summary = lat.latent_summary(x, positions, names)
+    response = lat.action_response(x.reshape(*held_out.frames.shape[:2], -1), held_out.actions)
     summary["action_response"] = response.tolist()
-    summary["axes_against_action"] = axes_against_action(response)
+    summary["axes_against_action"] = lat.axes_against_action(response)
+    if model.designated_position and x.shape[1] == held_out.action_dim:
+        rel = lat.local_action_response(x.reshape(*held_out.frames.shape[:2], -1), held_out.actions)
+        summary["weak_response"] = lat.weak_response_fraction(rel)
     out = run / "eval"
     figures = ["latent_space.png", "latent_vs_true.png", "reconstructions.png"]
     by_coordinate = {m["coordinate"]: m["axis"] for m in summary["axes"]}
     pair = [by_coordinate.get(n) for n in names[:2]]
     if None not in pair:
         xg = model.encode_mean(torch.from_numpy(grid_frames).to(device)).cpu().numpy()
-        rel = fold_map(xg[:, pair].reshape(len(g0), len(g1), 2), g0, g1)
-        summary["fold"] = {"axes": pair, "grid": [len(g0), len(g1)], **fold_summary(rel)}
+        rel = lat.fold_map(xg[:, pair].reshape(len(g0), len(g1), 2), g0, g1)
+        summary["fold"] = {"axes": pair, "grid": [len(g0), len(g1)], **lat.fold_summary(rel)}
         plots.fold_map(
             rel, g0, g1, names, out / "fold_map.png",
             f"{cfg.model}: x[{pair[0]}], x[{pair[1]}] folded on {summary['fold']['folded_fraction']:.1%} of the grid",
@@ -256,6 +259,9 @@ def eval(args: argparse.Namespace) -> int:  # noqa: A001
             f"warning: latent axis {i} accelerates against action {i} on held-out episodes "
             f"({result['action_response'][i][i]:+.3g} per unit action); P-control along it diverges"
         )
+    if "weak_response" in result:
+        weak = ", ".join(f"{w:.1%}" for w in result["weak_response"])
+        print(f"frames where the action's local effect on each axis is weak or reversed (< 1/4 of its mean): {weak}")
     r2 = ", ".join(f"{v:.4f}" for v in result["cubic_fit_r2"])
     print(f"latent axes as cubic polynomials of the true position: R^2 {r2}")
     if "fold" in result:
