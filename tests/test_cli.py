@@ -95,6 +95,8 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys, trained):
     assert "no such run directory" in _error(capsys, "control", tmp_path / "none")
     assert "--gains" in _error(capsys, "control", run, "--gains", "fast")
     assert "--episodes" in _error(capsys, "collect", "point_mass", "--episodes", 0, "--out", tmp_path / "y")
+    assert "--limit-margin" in _error(capsys, "collect", "point_mass", "--limit-margin", -1, "--out", tmp_path / "y")
+    assert not (tmp_path / "y").exists()
     assert "--epochs" in _error(capsys, "train", root / "data", "--out", tmp_path / "r2", "--epochs", 0)
     assert not (tmp_path / "r2").exists()
     assert "--window must be at least 2 + --horizon = 6" in _error(

@@ -33,6 +33,11 @@ def _parser() -> argparse.ArgumentParser:
         help="apply each random action for K steps (default: 1, a new action every step)",
     )  # fmt: skip
     c.add_argument(
+        "--limit-margin", type=float, default=0.0, metavar="D",
+        help="within D of a position bound (radians for the reacher), point the random action away from it "
+        "(default: 0, off)",
+    )  # fmt: skip
+    c.add_argument(
         "--demos", type=int, default=None, metavar="N",
         help="record N scripted demonstrations instead of random rollouts (reacher)",
     )  # fmt: skip

@@ -41,6 +41,8 @@ def _device(name: str) -> str:
 # ---------------------------------------------------------------- collect
 def collect(args: argparse.Namespace) -> int:
     _check_positive(episodes=args.episodes, steps=args.steps, demos=args.demos, action_hold=args.action_hold)
+    if args.limit_margin < 0:
+        raise UserError(f"--limit-margin must not be negative, got {args.limit_margin}")
     out = Path(args.out)
     target = out / "episodes.npz"
     if out.exists() and not out.is_dir():
@@ -57,7 +59,7 @@ def collect(args: argparse.Namespace) -> int:
                 raise UserError(f"--demos: {e}") from None
         else:
             episodes = random_rollouts(
-                env, args.episodes, args.steps, args.seed, not args.no_progress, hold=args.action_hold
+                env, args.episodes, args.steps, args.seed, not args.no_progress, args.action_hold, args.limit_margin
             )
         seconds = time.time() - t0
     finally:

@@ -55,6 +55,20 @@ def test_held_actions_repeat_in_blocks_and_hold_1_draws_as_before(point_mass):
         random_rollouts(point_mass, 1, 2, seed=0, progress=False, hold=0)
 
 
+def test_limit_margin_points_actions_away_from_the_bounds(point_mass):
+    low, high = point_mass.position_range
+    margin = 0.3 * float((high - low).min())  # wide, so that both bounds are met in a few episodes
+    ep = random_rollouts(point_mass, 6, 40, seed=5, progress=False, limit_margin=margin)
+    q, u = ep.states[:, :-1, : len(low)], ep.actions  # u_t is chosen from the state at t
+    near_low, near_high = q < low + margin, q > high - margin
+    assert near_low.any() and near_high.any()
+    assert (u[near_low] >= 0).all() and (u[near_high] <= 0).all()
+    plain = random_rollouts(point_mass, 6, 40, seed=5, progress=False)
+    assert np.array_equal(np.abs(plain.actions), np.abs(u))  # the same draws, only signs changed
+    with pytest.raises(ValueError, match="limit_margin"):
+        random_rollouts(point_mass, 1, 2, seed=0, progress=False, limit_margin=-1)
+
+
 def _write(path, **fields):
     np.savez(path, **fields)
     return path
