@@ -64,6 +64,20 @@ def test_monitor_fires_once_on_an_axis_that_stays_flipped():
     assert "axis 1 accelerates against action 1" in fired[5][0]
 
 
+def test_monitor_warns_once_on_an_axis_that_stays_weak_late_and_not_on_one_that_unfolds():
+    m = CollapseMonitor(2)
+    stuck = [0.35, 0.38, 0.40, 0.41, 0.41, 0.42, 0.42, 0.42]  # a run that stayed folded, epochs 13-20
+    unfolding = [0.31, 0.30, 0.29, 0.27, 0.27, 0.26, 0.25, 0.25]
+    rows = [{"epoch": e, "spread_0": 1.0, "spread_1": 1.0, "weak_response_0": u, "weak_response_1": w}
+            for e, u, w in zip(range(13, 21), unfolding, stuck, strict=True)]  # fmt: skip
+    fired = [m.update(r) for r in rows]
+    assert [len(f) for f in fired] == [0, 0, 0, 0, 0, 0, 0, 1]  # epochs 16-20 above 0.3 on axis 1
+    assert "latent axis 1 is weak or reversed on 42%" in fired[-1][0]
+    assert m.update({"epoch": 21, "spread_0": 1.0, "spread_1": 1.0, "weak_response_1": 0.5}) == []
+    early = CollapseMonitor(1)
+    assert all(early.update({"epoch": e, "spread_0": 1.0, "weak_response_0": 0.9}) == [] for e in range(1, 16))
+
+
 def test_early_check_fails_a_flipped_axis_and_a_point_posterior_and_passes_a_healthy_run():
     from newtonian_vae.train.collapse import early_failures
 

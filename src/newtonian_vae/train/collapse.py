@@ -68,12 +68,16 @@ class CollapseMonitor:
     An axis is collapsing when its spread across a batch is below ``min_spread`` after the
     first ``grace_epochs`` (the latent starts near zero and grows while the KL weight is
     low) or has fallen below ``drop`` times its peak so far. An axis is flipped when its
-    measured action response has been negative for ``flip_epochs`` epochs in a row.
+    measured action response has been negative for ``flip_epochs`` epochs in a row. An axis
+    folds or flattens when the action's local effect on it is weak or reversed on more than
+    ``weak_max`` of the frames (``weak_response_i``) for ``weak_epochs`` epochs in a row after
+    epoch ``weak_after``: a reacher run that stayed folded read 0.41 at epoch 20, one that
+    unfolded 0.25 (docs/reacher.md, session 9).
     """
 
     def __init__(
         self, latent_dim: int, min_spread: float = 1e-2, drop: float = 0.1, grace_epochs: int = 2,
-        c_drop: float = 0.35, flip_epochs: int = 3,
+        c_drop: float = 0.35, flip_epochs: int = 3, weak_max: float = 0.3, weak_after: int = 15, weak_epochs: int = 5,
     ):  # fmt: skip
         self.latent_dim = latent_dim
         self.min_spread, self.drop, self.grace_epochs, self.c_drop = min_spread, drop, grace_epochs, c_drop
@@ -83,12 +87,16 @@ class CollapseMonitor:
         self.c_warned = [False] * latent_dim
         self.flip_warned = [False] * latent_dim
         self.flipped_epochs = [0] * latent_dim
+        self.weak_max, self.weak_after, self.weak_epochs = weak_max, weak_after, weak_epochs
+        self.weak_run = [0] * latent_dim
+        self.weak_warned = [False] * latent_dim
         self.warnings: list[str] = []
 
     def state_dict(self) -> dict:
         return {
             "peak": self.peak, "c_peak": self.c_peak, "c_warned": self.c_warned, "flip_warned": self.flip_warned,
-            "flipped_epochs": self.flipped_epochs, "warnings": self.warnings,
+            "flipped_epochs": self.flipped_epochs, "weak_run": self.weak_run, "weak_warned": self.weak_warned,
+            "warnings": self.warnings,
         }  # fmt: skip
 
     def load_state_dict(self, state: dict) -> None:
@@ -97,6 +105,8 @@ class CollapseMonitor:
         self.c_warned = list(state.get("c_warned", self.c_warned))
         self.flip_warned = list(state.get("flip_warned", self.flip_warned))
         self.flipped_epochs = list(state.get("flipped_epochs", self.flipped_epochs))
+        self.weak_run = list(state.get("weak_run", self.weak_run))
+        self.weak_warned = list(state.get("weak_warned", self.weak_warned))
         self.warnings = list(state.get("warnings", []))
 
     def update(self, row: dict) -> list[str]:
@@ -128,6 +138,16 @@ class CollapseMonitor:
                 new.append(
                     f"epoch {row['epoch']}: latent axis {i} accelerates against action {i} on training episodes "
                     f"({r_i:+.3g} per unit action); P-control along it will diverge"
+                )
+            w_i = row.get(f"weak_response_{i}")
+            if w_i is not None:
+                late = row["epoch"] > self.weak_after
+                self.weak_run[i] = self.weak_run[i] + 1 if late and w_i > self.weak_max else 0
+            if self.weak_run[i] >= self.weak_epochs and not self.weak_warned[i]:
+                self.weak_warned[i] = True
+                new.append(
+                    f"epoch {row['epoch']}: the action's effect on latent axis {i} is weak or reversed on "
+                    f"{w_i:.0%} of the frames: the axis is flat or folded there, and P-control there will fail"
                 )
         c = row.get("axis_corr")
         if c is not None and row["epoch"] > self.grace_epochs and abs(c) > 0.95:
