@@ -220,7 +220,7 @@ def response_row(model: LatentModel, episodes: Episodes, device, n: int = 8, n_l
         return {}
     m = min(max(n, n_local), episodes.num_episodes)
     x = np.concatenate([
-        model.encode_mean(torch.from_numpy(episodes.frames[i : i + 8]).to(device).flatten(0, 1)).cpu().numpy()
+        model.encode_mean(torch.from_numpy(episodes.frames[i : min(i + 8, m)]).to(device).flatten(0, 1)).cpu().numpy()
         for i in range(0, m, 8)
     ]).reshape(m, episodes.num_steps + 1, -1)  # fmt: skip
     r = action_response(x[:n], episodes.actions[:n])
