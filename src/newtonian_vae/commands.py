@@ -201,11 +201,12 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     x = model.encode_mean(frames).cpu().numpy()
     positions = held_out.states[..., : len(names)].reshape(-1, len(names))
     summary = lat.latent_summary(x, positions, names)
-    response = lat.action_response(x.reshape(*held_out.frames.shape[:2], -1), held_out.actions)
+    x_episodes = x.reshape(*held_out.frames.shape[:2], -1)
+    response = lat.action_response(x_episodes, held_out.actions)
     summary["action_response"] = response.tolist()
     summary["axes_against_action"] = lat.axes_against_action(response)
     if model.designated_position and x.shape[1] == held_out.action_dim:
-        rel = lat.local_action_response(x.reshape(*held_out.frames.shape[:2], -1), held_out.actions)
+        rel = lat.local_action_response(x_episodes, held_out.actions)
         summary["weak_response"] = lat.weak_response_fraction(rel)
     out = run / "eval"
     figures = ["latent_space.png", "latent_vs_true.png", "reconstructions.png"]

@@ -31,8 +31,8 @@ def random_rollouts(
     blocks = -(-steps // hold)
     drawn = rng.uniform(env.action_low, env.action_high, size=(episodes, blocks, env.action_dim))
     actions = np.repeat(drawn, hold, axis=1)[:, :steps].astype(np.float32)
-    low, high = env.position_range
-    k = min(env.action_dim, len(low))
+    k = min(env.action_dim, len(env.position_range[0]))
+    low, high = (b[:k] for b in env.position_range)
     state0 = env.state()
     states = np.empty((episodes, steps + 1, len(state0)), np.float64)
     with tqdm(total=episodes * steps, desc=f"collect {env.name}", unit="step", disable=not progress) as bar:
@@ -42,8 +42,8 @@ def random_rollouts(
             for t in range(steps):
                 if limit_margin > 0:
                     q, u = env.position()[:k], actions[n, t, :k]
-                    u[q < low[:k] + limit_margin] = np.abs(u[q < low[:k] + limit_margin])
-                    u[q > high[:k] - limit_margin] = -np.abs(u[q > high[:k] - limit_margin])
+                    u[q < low + limit_margin] = np.abs(u[q < low + limit_margin])
+                    u[q > high - limit_margin] = -np.abs(u[q > high - limit_margin])
                 frames[n, t + 1] = env.step(actions[n, t])
                 states[n, t + 1] = env.state()
             bar.update(steps)
