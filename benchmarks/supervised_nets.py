@@ -10,6 +10,7 @@ frames are held out. If these fit quickly while the ELBO does not, the nets are 
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,8 @@ def main() -> None:
     ap.add_argument("net", choices=["encoder", "broadcast", "deconv"])
     ap.add_argument("--iterations", type=int, default=1500)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--grid", type=int, default=8, help="spatial-broadcast grid side (model.broadcast_grid)")
+    ap.add_argument("--channels", type=int, default=32, help="net width (model.channels)")
     args = ap.parse_args()
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
@@ -49,12 +52,17 @@ def main() -> None:
         return x, torch.from_numpy(pos[idx]).float()
 
     if args.net == "encoder":
-        net = ConvEncoder(dim)
+        net = ConvEncoder(dim, args.channels)
         loss_of = lambda x, y: ((net((x - mean) / 0.1)[0] - y) ** 2).mean(0)  # noqa: E731
     else:
-        net = SpatialBroadcastDecoder(dim, 32, 64, 8) if args.net == "broadcast" else DeconvDecoder(dim)
+        net = (
+            SpatialBroadcastDecoder(dim, args.channels, 64, args.grid)
+            if args.net == "broadcast"
+            else DeconvDecoder(dim, args.channels)
+        )
         loss_of = lambda x, y: ((mean + net(y) - x) ** 2).mean()  # noqa: E731
     opt = torch.optim.Adam(net.parameters(), 1e-3)
+    start = time.perf_counter()
     for it in range(args.iterations):
         loss = loss_of(*batch(rng.integers(0, n - HELD_OUT, 64))).mean()
         opt.zero_grad()
@@ -64,7 +72,10 @@ def main() -> None:
             with torch.no_grad():
                 x, y = batch(test)
                 what = "position MSE per coordinate (variance units)" if args.net == "encoder" else "pixel MSE"
-                print(f"iteration {it}: held-out {what} {np.array2string(loss_of(x, y).numpy(), precision=4)}")
+                print(
+                    f"iteration {it}: held-out {what} {np.array2string(loss_of(x, y).numpy(), precision=4)}"
+                    f" ({time.perf_counter() - start:.0f} s)"
+                )
     if args.net != "encoder":
         print(f"mean image alone: pixel MSE {((mean - batch(test)[0]) ** 2).mean().item():.4f}")
 

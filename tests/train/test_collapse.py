@@ -91,4 +91,11 @@ def test_early_check_fails_a_flipped_axis_and_a_point_posterior_and_passes_a_hea
     assert early_failures(flipped, flips=False) == []  # Full-NewtonianVAE: any sign of C is allowed
     point = {"posterior_std": 4.5e-5, "response_0": 0.065, "response_1": 0.035, "recon_gain": 207.4}  # 10001
     assert early_failures(point) == []  # a point posterior alone is no dead end
+    point_b = {**point, "B_0": -9.0, "B_1": -8.0}  # dt |B| 0.9 at dt = 0.1: damped, not reversed
+    assert early_failures(point_b, dt=0.1) == []
+    reversed_ = {**point_b, "B_0": -17.6, "B_1": -19.5}  # tip-offset seed 2, epoch 3: never left it
+    (reason,) = early_failures(reversed_, dt=0.1)
+    assert "point posterior" in reason and "1.95" in reason
+    assert early_failures(reversed_) == []  # without dt (no Newtonian transition): not checked
+    assert early_failures({**reversed_, "posterior_std": 0.055}, dt=0.1) == []  # a healthy std: damping alone is fine
     assert early_failures({"posterior_std": 0.1}) == []  # no response measured: nothing to check

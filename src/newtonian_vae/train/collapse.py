@@ -36,12 +36,15 @@ def collapse_warnings(x: np.ndarray, min_spread: float = 1e-2, max_corr: float =
     return out
 
 
-def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True) -> list[str]:
+def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True, dt: float | None = None) -> list[str]:
     """Reasons to give up on a run after its first epochs (see ``TrainConfig.restarts``); empty
-    when it may go on. Two dead ends are seen early in the reacher (``docs/reliability.md``): an
-    axis that the action does not accelerate its own way (``response_i <= 0``: seed 1, from
-    epoch 2), and a decoder that draws the mean image whatever the latent (``recon_gain``, in
-    nats per frame, 0.0: seed 2, from epoch 1); neither run recovered in 60 epochs.
+    when it may go on. Three dead ends are seen early in the reacher (``docs/reliability.md``,
+    ``docs/reacher.md``): an axis that the action does not accelerate its own way
+    (``response_i <= 0``: seed 1, from epoch 2), a decoder that draws the mean image whatever
+    the latent (``recon_gain``, in nats per frame, 0.0: seed 2, from epoch 1), and, with ``dt``
+    given (a NewtonianVAE), a point posterior (std at its clamp) together with a transition that
+    reverses the velocity every step (``dt |B_i| > 1``): nine runs fell into that pair by epoch
+    2 or 3 and none left it. A point posterior alone is no dead end (seeds 10001 and 20001).
     """
     out = []
     gain = row.get("recon_gain")
@@ -49,7 +52,19 @@ def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True) -
         out.append(f"the decoder ignores the latent (reconstruction gain {gain:.2g} nats per frame)")
     for i in flipped_axes(row) if flips else []:
         out.append(f"action {i} does not move latent axis {i} its way (response {row[f'response_{i}']:+.3g})")
+    std = row.get("posterior_std")
+    if dt is not None and std is not None and std < POINT_POSTERIOR:
+        damping = [dt * -v for k, v in row.items() if k.startswith("B_") and k[2:].isdigit()]
+        if damping and max(damping) > 1:
+            out.append(
+                f"a point posterior (std {std:.2g}) with the velocity reversed every step (dt |B| {max(damping):.2f})"
+            )
     return out
+
+
+#: Posterior std below which ``q(x | I)`` is a point (its clamp is ``exp(-10)``, 4.5e-5; healthy
+#: reacher runs sit at 0.04-0.07 at the early check).
+POINT_POSTERIOR = 1e-3
 
 
 def flipped_axes(row: dict) -> list[int]:

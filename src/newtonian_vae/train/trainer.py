@@ -354,7 +354,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             for k, v in row.items():
                 writer.add_scalar(f"train/{k}", v, epoch + 1)
             writer.flush()
-        reasons = early_failures(row, flips=_signed_axes(model)) if check and t_cfg.restarts > 0 else []
+        dt = model.config.dt if isinstance(model, NewtonianVAE) else None
+        reasons = early_failures(row, flips=_signed_axes(model), dt=dt) if check and t_cfg.restarts > 0 else []
         if reasons and len(restarts) == t_cfg.restarts:
             monitor.warnings.append(
                 f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
