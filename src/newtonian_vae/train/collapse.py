@@ -43,7 +43,7 @@ def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True, d
     (``response_i <= 0``: seed 1, from epoch 2), a decoder that draws the mean image whatever
     the latent (``recon_gain``, in nats per frame, 0.0: seed 2, from epoch 1), and, with ``dt``
     given (a NewtonianVAE), a point posterior (std at its clamp) together with a transition that
-    reverses the velocity every step (``dt |B_i| > 1``): nine runs fell into that pair by epoch
+    reverses the velocity every step (``dt |B_i| > 1``): seven runs fell into that pair by epoch
     2 or 3 and none left it. A point posterior alone is no dead end (seeds 10001 and 20001).
     """
     out = []
