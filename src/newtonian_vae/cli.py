@@ -173,6 +173,10 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         "--damping-max", type=float, default=None,
         help=f"bound on dt |B| (default: the environment's setting, else {nc.damping_max}: none)",
     )  # fmt: skip
+    t.add_argument(
+        "--velocity-from", default=nc.velocity_from, choices=["samples", "means"],
+        help="first prediction's v_t from posterior samples (the paper) or means",
+    )  # fmt: skip
     t.add_argument("--standard-normal-kl", type=float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))")
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -133,6 +133,22 @@ def test_kl_weight_scales_only_the_kl_term():
     assert m0["loss"] == pytest.approx(-m0["recon"])
 
 
+@pytest.mark.parametrize("log_std, same", [(-20.0, True), (1.0, False)])
+def test_velocity_from_means_differs_from_samples_only_through_the_posterior_noise(log_std, same):
+    batch = _batch()
+    losses = []
+    for source in ("samples", "means"):
+        torch.manual_seed(0)
+        model = NewtonianVAE(2, NewtonianConfig(velocity_from=source))
+        head = model.encoder.head[-1]
+        with torch.no_grad():
+            head.weight[2:].zero_()
+            head.bias[2:] = log_std  # std at its clamp (4.5e-5), or e
+        torch.manual_seed(1)
+        losses.append(model.loss(batch, 1.0)[1]["kl"])
+    assert (losses[0] == pytest.approx(losses[1], rel=1e-4)) is same
+
+
 def test_prior_predicts_x_t_plus_1_from_u_t():
     """Changing u_t changes the predicted x_{t+1} (through v_{t+1}), never x_t."""
     model = NewtonianVAE(2)
@@ -201,6 +217,8 @@ def test_config_validation():
         NewtonianConfig(encoder="mlp")
     with pytest.raises(ValueError, match="transition_std"):
         NewtonianConfig(transition_std=0)
+    with pytest.raises(ValueError, match="velocity_from"):
+        NewtonianConfig(velocity_from="posterior")
     assert np.isclose(NewtonianConfig().dt, 0.5)
 
 

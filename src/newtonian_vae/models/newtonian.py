@@ -54,6 +54,10 @@ class NewtonianConfig(CodecConfig):
     #: ``dt |B| > 1`` eq. (nvae_trans) reverses the velocity every step, which no damped body
     #: does; every failed reacher seed sat there (``dt B`` near -1.8, docs/reacher.md).
     damping_max: float = 0.0
+    #: ``samples``: the first prediction's ``v_t`` is the difference of posterior samples (the
+    #: paper); ``means``: of posterior means, so the samples' noise does not pass into the
+    #: prior's velocity (a departure; one reacher run, docs/reacher.md session 10).
+    velocity_from: str = "samples"
     #: Known time step ``dt`` (set from the data, not by the user).
     dt: float = 0.5
 
@@ -61,6 +65,8 @@ class NewtonianConfig(CodecConfig):
         super().__post_init__()
         if self.transition not in ("diagonal", "full"):
             raise ValueError(f"model.transition must be 'diagonal' or 'full', got {self.transition!r}")
+        if self.velocity_from not in ("samples", "means"):
+            raise ValueError(f"model.velocity_from must be 'samples' or 'means', got {self.velocity_from!r}")
         if self.horizon < 1:
             raise ValueError(f"model.horizon must be at least 1, got {self.horizon}")
         if self.action_gain_init < 0:
@@ -217,7 +223,10 @@ class NewtonianVAE(PixelCodec):
         x_prev, x_cur = x[:, : -2 - (c.horizon - 1)], x[:, 1 : length - 1 - (c.horizon - 1)]
         for k in range(c.horizon):
             t_next = slice(2 + k, length - (c.horizon - 1) + k)  # indices of x_{t+1+k}
-            mp, _ = self.transition(x_cur, (x_cur - x_prev) / c.dt, u[:, 1 + k : length - c.horizon + k], c.dt)
+            v = (x_cur - x_prev) / c.dt
+            if k == 0 and c.velocity_from == "means":
+                v = (mean[:, 1 : length - c.horizon] - mean[:, : length - 1 - c.horizon]) / c.dt
+            mp, _ = self.transition(x_cur, v, u[:, 1 + k : length - c.horizon + k], c.dt)
             x_hat = mp + c.transition_std * torch.randn_like(mp)
             recon.append(self.log_likelihood(x_hat.flatten(0, 1), images[:, t_next].flatten(0, 1)))
             kl.append(gaussian_kl(mean[:, t_next], std[:, t_next], mp, sp[:, None]).flatten())
