@@ -220,17 +220,16 @@ class NewtonianVAE(PixelCodec):
         sp = torch.full_like(mean[:, 0], c.transition_std)
 
         recon, kl = [], []
-        x_prev, x_cur = x[:, : -2 - (c.horizon - 1)], x[:, 1 : length - 1 - (c.horizon - 1)]
+        x_cur = x[:, 1 : length - c.horizon]
+        z = mean if c.velocity_from == "means" else x  # what the first v_t is a difference of
+        v = (z[:, 1 : length - c.horizon] - z[:, : length - 1 - c.horizon]) / c.dt
         for k in range(c.horizon):
             t_next = slice(2 + k, length - (c.horizon - 1) + k)  # indices of x_{t+1+k}
-            v = (x_cur - x_prev) / c.dt
-            if k == 0 and c.velocity_from == "means":
-                v = (mean[:, 1 : length - c.horizon] - mean[:, : length - 1 - c.horizon]) / c.dt
             mp, _ = self.transition(x_cur, v, u[:, 1 + k : length - c.horizon + k], c.dt)
             x_hat = mp + c.transition_std * torch.randn_like(mp)
             recon.append(self.log_likelihood(x_hat.flatten(0, 1), images[:, t_next].flatten(0, 1)))
             kl.append(gaussian_kl(mean[:, t_next], std[:, t_next], mp, sp[:, None]).flatten())
-            x_prev, x_cur = x_cur, x_hat
+            v, x_cur = (x_hat - x_cur) / c.dt, x_hat
 
         recon_t, kl_t = torch.stack(recon).mean(), torch.stack(kl).mean()
         loss = -recon_t + kl_weight * kl_t
@@ -238,9 +237,7 @@ class NewtonianVAE(PixelCodec):
         if c.standard_normal_kl > 0:
             loss = loss + c.standard_normal_kl * prior_kl
         with torch.no_grad():
-            a, b, cc = (
-                _diagonal(m) for m in self.transition.matrices(x_cur[:, 0], ((x_cur - x_prev) / c.dt)[:, 0], u[:, 1])
-            )
+            a, b, cc = (_diagonal(m) for m in self.transition.matrices(x_cur[:, 0], v[:, 0], u[:, 1]))
         metrics = {
             "loss": loss.item(),
             "recon": recon_t.item(),

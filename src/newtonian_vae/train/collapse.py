@@ -36,6 +36,11 @@ def collapse_warnings(x: np.ndarray, min_spread: float = 1e-2, max_corr: float =
     return out
 
 
+#: Posterior std below which ``q(x | I)`` is a point (its clamp is ``exp(-10)``, 4.5e-5; healthy
+#: reacher runs sit at 0.04-0.07 at the early check).
+POINT_POSTERIOR = 1e-3
+
+
 def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True, dt: float | None = None) -> list[str]:
     """Reasons to give up on a run after its first epochs (see ``TrainConfig.restarts``); empty
     when it may go on. Three dead ends are seen early in the reacher (``docs/reliability.md``,
@@ -60,11 +65,6 @@ def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True, d
                 f"a point posterior (std {std:.2g}) with the velocity reversed every step (dt |B| {max(damping):.2f})"
             )
     return out
-
-
-#: Posterior std below which ``q(x | I)`` is a point (its clamp is ``exp(-10)``, 4.5e-5; healthy
-#: reacher runs sit at 0.04-0.07 at the early check).
-POINT_POSTERIOR = 1e-3
 
 
 def flipped_axes(row: dict) -> list[int]:
