@@ -114,6 +114,30 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     w.add_argument("--json", type=Path, help="also write the table's data here")
     w.add_argument("--device", default="cpu", help="cpu or cuda")
+
+    i = sub.add_parser(
+        "imitate", help="imitation from demonstrations: switching P-controllers, LSTM, GAIL (Table 1)",
+        formatter_class=fmt,
+    )  # fmt: skip
+    i.add_argument("run", type=Path, help="a trained reacher run directory")
+    i.add_argument("demos_dir", metavar="DEMOS", type=Path, help="folder written by 'nvae collect reacher --demos N'")
+    i.add_argument("--demos", default="1,10,100", help="demonstration counts, one table row each")
+    i.add_argument("--methods", default="switching-p,lstm,gail", help="methods: switching-p, lstm, gail")
+    i.add_argument("--rollouts", type=int, default=100, help="rollouts per cell of the table")
+    i.add_argument(
+        "--components", default="3",
+        help="mixture components, or 'auto' (held-out likelihood; BIC for one demonstration)",
+    )  # fmt: skip
+    i.add_argument("--gate", default="linear", choices=["linear", "mlp"], help="pi(x): linear softmax (paper) or MLP")
+    i.add_argument("--gain", default="full", choices=["full", "diagonal"], help="K_n: full matrix or positive diagonal")
+    i.add_argument("--entropy-weight", type=float, default=0.0, help="weight of the batch-wise entropy term L^ENT")
+    i.add_argument("--gail-episodes", type=int, default=5000, help="GAIL generator episodes (paper: 5000)")
+    i.add_argument("--gail-demos", default="100", help="demonstration counts at which GAIL is trained")
+    i.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")
+    i.add_argument("--out", type=Path, default=Path("runs/imitate"), help="output directory")
+    i.add_argument("--json", type=Path, help="also write the results here")
+    i.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _add_seed(i)
     return p
 
 

@@ -395,3 +395,73 @@ def sweep(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, result)
     return 0
+
+
+# ---------------------------------------------------------------- imitate
+def _counts(flag: str, text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise UserError(f"--{flag} must be comma-separated whole numbers, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise UserError(f"--{flag} must be positive counts, got {text!r}")
+    return sorted(set(values))
+
+
+def imitate(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from .imitation.mdn import MDNConfig
+    from .imitation.table import ImitateConfig, markdown, preset, run_imitation
+    from .io import write_text
+    from .train.trainer import load_run_config
+
+    counts = _counts("demos", args.demos)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    _check_positive(rollouts=args.rollouts, gail_episodes=args.gail_episodes)
+    components = 0 if args.components == "auto" else None
+    if components is None:
+        try:
+            components = int(args.components)
+        except ValueError:
+            raise UserError(f"--components must be a number or 'auto', got {args.components!r}") from None
+        _check_positive(components=components)
+    if args.entropy_weight < 0:
+        raise UserError(f"--entropy-weight must not be negative, got {args.entropy_weight}")
+    run_cfg = load_run_config(Path(args.run))
+    if run_cfg.env != "reacher":
+        raise UserError(f"{args.run}: a run on {run_cfg.env} data; imitation's task (Table 1) is the reacher's")
+    episodes = load(args.demos_dir)
+    if episodes.env != run_cfg.env:
+        raise UserError(f"{args.demos_dir}: demonstrations of {episodes.env}, but the run is on {run_cfg.env}")
+    demo_index = np.flatnonzero(episodes.demonstration)
+    if len(demo_index) == 0:
+        raise UserError(
+            f"{args.demos_dir}: holds no demonstrations (record them with 'nvae collect reacher --demos N')"
+        )
+    if max(counts) > len(demo_index):
+        raise UserError(
+            f"--demos {args.demos}: asks for {max(counts)} demonstrations, {args.demos_dir} holds {len(demo_index)}"
+        )
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    try:
+        cfg = ImitateConfig(demos=counts, methods=methods, rollouts=args.rollouts, seed=args.seed,
+                            gail_demos=_counts("gail-demos", args.gail_demos),
+                            mdn=MDNConfig(components=components, gate=args.gate, gain=args.gain,
+                                          entropy_weight=args.entropy_weight))  # fmt: skip
+        cfg = preset(args.preset, cfg)
+        cfg = replace(cfg, gail=replace(cfg.gail, episodes=args.gail_episodes if args.preset == "default"
+                                        else cfg.gail.episodes))  # fmt: skip
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    result = run_imitation(Path(args.run), episodes.subset(demo_index), cfg, out, progress=not args.no_progress)
+    table = markdown(result)
+    write_text(out / "table.md", table)
+    write_json(out / "imitation.json", result)
+    if args.json:
+        write_json(args.json, result)
+    print(table)
+    print("figures: " + ", ".join(result["figures"]))
+    return 0

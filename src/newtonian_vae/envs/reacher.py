@@ -128,8 +128,8 @@ class Reacher(MujocoEnv):
     #: Success: every joint within 5% of its range of the goal angle (see :meth:`goal_distance`).
     success_threshold = 0.05
 
-    def __init__(self, image_size: int = 64):
-        super().__init__(*_model_xml(), image_size)
+    def __init__(self, image_size: int = 64, renders: bool = True):
+        super().__init__(*_model_xml(), image_size, renders)
         self._finger = self.model.geom("finger").id
 
     @property

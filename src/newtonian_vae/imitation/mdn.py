@@ -1,0 +1,364 @@
+"""A mixture of P-controllers fitted to latent demonstrations (paper, eq. mdn):
+
+    P(u_t | x_t) = sum_n pi_n(x_t) N(u_t | K_n (x_n^goal - x_t), sigma_n^2)
+
+``K_n``, ``x_n^goal`` and ``sigma_n`` are learnable per component, ``pi(x)`` is a linear
+softmax (the paper's choice for the reacher) or an MLP. Fitted by maximum likelihood with
+restarts; the batch-wise entropy term of Appendix B (PR2),
+
+    L^ENT = -(1/J) sum_j log((1/T) sum_t pi_{j,t}),
+
+is an option that pushes every component to be used. The model works in normalised latent
+coordinates ``z = (x - center) / scale`` (see :class:`~newtonian_vae.imitation.demos.LatentDemos`);
+:meth:`MixtureOfPControllers.goals_latent` gives the goals back in the latent's own units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+#: EM iterations, and L-BFGS iterations of each gate fit in them, before the joint refinement.
+EM_ITERATIONS = 15
+GATE_ITERATIONS = 25
+
+
+@dataclass
+class MDNConfig:
+    """Settings of the mixture and its fit."""
+
+    #: Number of mixture components ``N`` (``0``: choose automatically, see :func:`choose_components`).
+    components: int = 3
+    #: ``linear``: ``pi(x) = softmax(W x + b)`` (paper); ``mlp``: two hidden layers of ``hidden`` units.
+    gate: str = "linear"
+    hidden: int = 32
+    #: ``full``: ``K_n`` is a ``du x D`` matrix; ``diagonal``: positive gains per axis (needs ``du == D``).
+    gain: str = "full"
+    #: Weight of ``L^ENT`` (Appendix B); ``0`` leaves it out.
+    entropy_weight: float = 0.0
+    #: Independent fits from different starts; the one with the best objective is kept.
+    restarts: int = 8
+    #: L-BFGS iterations of the joint refinement per restart (full batch).
+    iterations: int = 200
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.components < 0:
+            raise ValueError(f"components must be >= 0 (0: automatic), got {self.components}")
+        if self.gate not in ("linear", "mlp"):
+            raise ValueError(f"gate must be linear or mlp, got {self.gate!r}")
+        if self.gain not in ("full", "diagonal"):
+            raise ValueError(f"gain must be full or diagonal, got {self.gain!r}")
+        if self.restarts < 1 or self.iterations < 1:
+            raise ValueError("restarts and iterations must be at least 1")
+        if self.entropy_weight < 0:
+            raise ValueError(f"entropy_weight must not be negative, got {self.entropy_weight}")
+
+
+class MixtureOfPControllers(nn.Module):
+    """``N`` P-controllers ``u = K_n (g_n - z)`` and a gate ``pi(z)`` over normalised latents ``z``."""
+
+    def __init__(self, dim: int, action_dim: int, components: int, gate: str = "linear", gain: str = "full",
+                 hidden: int = 32):  # fmt: skip
+        super().__init__()
+        if gain == "diagonal" and dim != action_dim:
+            raise ValueError(f"diagonal gains need one latent axis per action, got D={dim}, du={action_dim}")
+        self.dim, self.action_dim, self.components, self.gain_kind = dim, action_dim, components, gain
+        self.goal = nn.Parameter(torch.zeros(components, dim))
+        if gain == "full":
+            self.K = nn.Parameter(torch.eye(action_dim, dim).repeat(components, 1, 1))
+        else:
+            self.log_k = nn.Parameter(torch.zeros(components, dim))
+        self.log_sigma = nn.Parameter(torch.full((components, action_dim), math.log(0.5)))
+        if gate == "linear":
+            self.gate = nn.Linear(dim, components)
+        else:
+            self.gate = nn.Sequential(
+                nn.Linear(dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, components)
+            )  # fmt: skip
+
+    def gains(self) -> torch.Tensor:
+        """``K (N, du, D)``."""
+        if self.gain_kind == "full":
+            return self.K
+        return torch.diag_embed(self.log_k.exp())
+
+    def means(self, z: torch.Tensor) -> torch.Tensor:
+        """``K_n (g_n - z)`` for every component: ``(T, N, du)`` from ``z (T, D)``."""
+        e = self.goal[None] - z[:, None]  # (T, N, D)
+        return torch.einsum("nad,tnd->tna", self.gains(), e)
+
+    def log_pi(self, z: torch.Tensor) -> torch.Tensor:
+        return torch.log_softmax(self.gate(z), -1)
+
+    def joint_log_prob(self, z: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """``log pi_n(z_t) + log N(u_t | K_n (g_n - z_t), sigma_n^2)``, ``(T, N)``."""
+        sigma = self.log_sigma.exp()[None]
+        r = (u[:, None] - self.means(z)) / sigma
+        log_norm = self.log_sigma.sum(-1)[None] + 0.5 * self.action_dim * math.log(2 * math.pi)
+        log_normal = -0.5 * (r**2).sum(-1) - log_norm
+        return self.log_pi(z) + log_normal
+
+    def log_likelihood(self, z: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """``log P(u_t | z_t)`` per step, ``(T,)``."""
+        return torch.logsumexp(self.joint_log_prob(z, u), -1)
+
+    def entropy_term(self, z: torch.Tensor) -> torch.Tensor:
+        """``L^ENT`` of Appendix B over the batch ``z (T, D)``."""
+        return -torch.log(self.log_pi(z).exp().mean(0) + 1e-12).mean()
+
+    @torch.no_grad()
+    def responsibilities(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Posterior of the active component given state and action, ``(T, N)``: the segmentation."""
+        lp = self.joint_log_prob(_t(z), _t(u))
+        return torch.softmax(lp, -1).numpy()
+
+    @torch.no_grad()
+    def pi(self, z: np.ndarray) -> np.ndarray:
+        return self.log_pi(_t(z)).exp().numpy()
+
+    @torch.no_grad()
+    def action(self, z: np.ndarray, n: int) -> np.ndarray:
+        """The P-law of component ``n`` at ``z (D,)``: ``K_n (g_n - z)``."""
+        return self.means(_t(z)[None])[0, n].numpy().astype(np.float64)
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+
+def _t(a) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(a), dtype=torch.float32)
+
+
+@dataclass
+class FittedMDN:
+    """A fitted mixture with the normalisation of its latent and how the fit went."""
+
+    model: MixtureOfPControllers
+    config: MDNConfig
+    center: np.ndarray
+    scale: np.ndarray
+    #: Mean log-likelihood per step on the fitted data, of the kept restart and of every restart.
+    log_likelihood: float
+    restart_log_likelihoods: list[float]
+
+    def normalise(self, x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x) - self.center) / self.scale
+
+    def goals_normalised(self) -> np.ndarray:
+        return self.model.goal.detach().numpy().astype(np.float64)
+
+    def goals_latent(self) -> np.ndarray:
+        """``x_n^goal`` in the latent's own units, ``(N, D)``."""
+        return self.center + self.scale * self.goals_normalised()
+
+    def gains_latent(self) -> np.ndarray:
+        """``K_n`` acting on the latent's own units, ``(N, du, D)``."""
+        return self.model.gains().detach().numpy().astype(np.float64) / self.scale[None, None]
+
+    def action(self, x: np.ndarray, n: int) -> np.ndarray:
+        return self.model.action(self.normalise(x), n)
+
+    def responsibilities(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return self.model.responsibilities(self.normalise(x), u)
+
+    def pi(self, x: np.ndarray) -> np.ndarray:
+        return self.model.pi(self.normalise(x))
+
+    def summary(self) -> dict:
+        return {
+            "config": asdict(self.config), "components": self.model.components,
+            "goals": self.goals_latent().tolist(), "gains": self.gains_latent().tolist(),
+            "sigma": self.model.log_sigma.exp().detach().numpy().tolist(),
+            "log_likelihood": self.log_likelihood, "restart_log_likelihoods": self.restart_log_likelihoods,
+        }  # fmt: skip
+
+
+def _initial_goals(z: np.ndarray, speed: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """k-means++ seeding over the slowest half of the frames: demonstrations dwell at their goals."""
+    slow = z[speed <= np.median(speed)] if len(z) >= 2 * n else z
+    goals = [slow[rng.integers(len(slow))]]
+    for _ in range(1, n):
+        d2 = np.min(((slow[:, None] - np.array(goals)[None]) ** 2).sum(-1), 1)
+        p = d2 / d2.sum() if d2.sum() > 0 else None
+        goals.append(slow[rng.choice(len(slow), p=p)])
+    return np.array(goals)
+
+
+def _regressions(z: np.ndarray, u: np.ndarray, r: np.ndarray, gain: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """M-step of a mixture of P-laws: per component, the weighted least-squares fit of
+    ``u = K_n (g_n - z)`` (an affine map of ``z``) with weights ``r[:, n]``; returns goals
+    ``(N, D)``, gains ``(N, du, D)`` and residual stds ``(N, du)``."""
+    t, d = z.shape
+    du = u.shape[1]
+    n = r.shape[1]
+    goals, gains, sigma = np.zeros((n, d)), np.zeros((n, du, d)), np.zeros((n, du))
+    for c in range(n):
+        w = r[:, c] + 1e-8
+        if gain == "full":
+            X = np.concatenate([np.ones((t, 1)), z], 1) * np.sqrt(w)[:, None]
+            coef = np.linalg.lstsq(X, u * np.sqrt(w)[:, None], rcond=None)[0]  # (1 + D, du)
+            a, K = coef[0], -coef[1:].T
+            g = np.linalg.lstsq(K, a, rcond=None)[0]
+        else:
+            K, g = np.zeros((du, d)), np.zeros(d)
+            for i in range(d):
+                X = np.stack([np.ones(t), z[:, i]], 1) * np.sqrt(w)[:, None]
+                a_i, slope = np.linalg.lstsq(X, u[:, i] * np.sqrt(w), rcond=None)[0]
+                K[i, i] = max(-slope, 1e-3)
+                g[i] = a_i / K[i, i]
+        pred = (K @ (g[None] - z).T).T
+        sigma[c] = np.sqrt((w[:, None] * (u - pred) ** 2).sum(0) / w.sum()) + 1e-3
+        goals[c], gains[c] = g, K
+    return goals, gains, sigma
+
+
+def _responsibilities(z, u, goals, gains, sigma, log_pi) -> np.ndarray:
+    """E-step: ``r_tn ∝ pi_n(z_t) N(u_t | K_n (g_n - z_t), sigma_n^2)``; ``log_pi (T, N)``."""
+    pred = np.einsum("nad,tnd->tna", gains, goals[None] - z[:, None])
+    lp = log_pi - 0.5 * (((u[:, None] - pred) / sigma[None]) ** 2).sum(-1) - np.log(sigma).sum(-1)[None]
+    lp -= lp.max(1, keepdims=True)
+    p = np.exp(lp)
+    return p / p.sum(1, keepdims=True)
+
+
+def _em(m: MixtureOfPControllers, z, u, goals, cfg: MDNConfig, iterations: int) -> np.ndarray:
+    """EM for the mixture of experts from first goals ``(N, D)``: closed-form P-laws per
+    component (M-step), the gate fitted to the responsibilities by L-BFGS, responsibilities
+    under the gate (E-step). Leaves the result in ``m``; returns the last responsibilities."""
+    n, du, d = len(goals), u.shape[1], z.shape[1]
+    zt = _t(z)
+    # A common starting gain: the global least-squares scale of u against (g_nearest - z).
+    e = goals[np.linalg.norm(z[:, None] - goals[None], axis=-1).argmin(1)] - z
+    k0 = max(float((e * u[:, :d]).sum() / max((e * e).sum(), 1e-8)), 0.1) if du == d else 1.0
+    gains = np.repeat(k0 * np.eye(du, d)[None], n, 0)
+    # The first assignment is hard (each step to the law that predicts its action best): soft
+    # responsibilities under a wide initial std would average every component into one fit.
+    r = _responsibilities(z, u, goals, gains, np.ones((n, du)), np.zeros((len(z), n)))
+    r = np.eye(n)[r.argmax(1)]
+    for _ in range(iterations):
+        goals, gains, sigma = _regressions(z, u, r, cfg.gain)
+        target = _t(r)
+        _lbfgs(list(m.gate.parameters()), lambda: -(target * m.log_pi(zt)).sum(-1).mean(), GATE_ITERATIONS)  # noqa: B023
+        with torch.no_grad():
+            log_pi = m.log_pi(zt).numpy().astype(np.float64)
+        r = _responsibilities(z, u, goals, gains, sigma, log_pi)
+    with torch.no_grad():
+        m.goal.copy_(_t(goals))
+        if cfg.gain == "full":
+            m.K.copy_(_t(gains))
+        else:
+            m.log_k.copy_(_t(np.log(np.diagonal(gains, axis1=1, axis2=2))))
+        m.log_sigma.copy_(_t(np.log(sigma)))
+    return r
+
+
+def _objective(m: MixtureOfPControllers, z: torch.Tensor, u: torch.Tensor, entropy_weight: float) -> torch.Tensor:
+    """``-mean log P(u | z) + entropy_weight * L^ENT``."""
+    obj = -m.log_likelihood(z, u).mean()
+    return obj + entropy_weight * m.entropy_term(z) if entropy_weight > 0 else obj
+
+
+def _lbfgs(params: list, objective, iterations: int) -> None:
+    """Minimise ``objective()`` over ``params`` with full-batch L-BFGS (strong-Wolfe line search)."""
+    opt = torch.optim.LBFGS(params, lr=1.0, max_iter=iterations, history_size=20, line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        obj = objective()
+        obj.backward()
+        return obj
+
+    opt.step(closure)
+
+
+def fit_mdn(z: np.ndarray, u: np.ndarray, speed: np.ndarray, cfg: MDNConfig, center: np.ndarray,
+            scale: np.ndarray) -> FittedMDN:  # fmt: skip
+    """Fit eq. (mdn) to normalised latents ``z (T, D)`` and actions ``u (T, du)``.
+
+    Each restart places its first goals by k-means++ over the slower half of the frames
+    (``speed (T,)``: demonstrations dwell at their goals), runs EM for the mixture of experts
+    (closed-form weighted least squares per P-law, the gate ``pi(z)`` fitted to the
+    responsibilities), then refines every parameter jointly with up to ``cfg.iterations``
+    full-batch L-BFGS iterations on ``-mean log P(u | z) + entropy_weight * L^ENT``. The restart
+    with the lowest objective is kept.
+    """
+    if cfg.components < 1:
+        raise ValueError("fit_mdn needs a number of components; use choose_components for an automatic one")
+    rng = np.random.default_rng(cfg.seed)
+    zt, ut = _t(z), _t(u)
+    best, best_obj, lls = None, np.inf, []
+    for r in range(cfg.restarts):
+        torch.manual_seed(cfg.seed * 1000 + r)
+        m = MixtureOfPControllers(z.shape[1], u.shape[1], cfg.components, cfg.gate, cfg.gain, cfg.hidden)
+        _em(m, z, u, _initial_goals(z, speed, cfg.components, rng), cfg, EM_ITERATIONS)
+        _lbfgs(list(m.parameters()), lambda: _objective(m, zt, ut, cfg.entropy_weight), cfg.iterations)  # noqa: B023
+        with torch.no_grad():
+            ll, obj = float(m.log_likelihood(zt, ut).mean()), float(_objective(m, zt, ut, cfg.entropy_weight))
+        lls.append(ll)
+        if np.isfinite(obj) and obj < best_obj:
+            best, best_obj = m, obj
+    if best is None:
+        raise ValueError("every restart of the mixture fit diverged (non-finite likelihood)")
+    best.eval()
+    ll = float(best.log_likelihood(zt, ut).mean().detach())
+    return FittedMDN(best, cfg, np.asarray(center, float), np.asarray(scale, float), ll, lls)
+
+
+def _demo_arrays(demos, index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    sub = demos.x[index][:, :-1]
+    z = demos.normalise(sub).reshape(-1, sub.shape[-1])
+    u = demos.u[index].reshape(-1, demos.u.shape[-1])
+    speed = np.linalg.norm(demos.v[index][:, :-1] / demos.scale, axis=-1).reshape(-1)
+    return z, u, speed
+
+
+def fit_demos(demos, cfg: MDNConfig) -> FittedMDN:
+    """Fit to every step of every demonstration of a :class:`LatentDemos`."""
+    z, u, speed = _demo_arrays(demos, slice(None))
+    return fit_mdn(z, u, speed, cfg, demos.center, demos.scale)
+
+
+def choose_components(demos, cfg: MDNConfig, candidates=range(1, 7), folds: int = 5) -> tuple[int, list[dict]]:
+    """Choose ``N`` without the true state.
+
+    With two or more demonstrations: held-out log-likelihood, each fold fitted on the other
+    demonstrations, and the smallest ``N`` within one standard error of the best mean (the
+    one-standard-error rule: more components always fit a little better). With one
+    demonstration: the Bayesian information criterion. Returns ``N`` and a row per candidate.
+    """
+    n = demos.num_demos
+    rows = []
+    if n >= 2:
+        k = min(folds, n)
+        split = np.array_split(np.arange(n), k)
+        for c in candidates:
+            scores = []
+            for f in range(k):
+                train = np.setdiff1d(np.arange(n), split[f])
+                fitted = fit_mdn(*_demo_arrays(demos, train), _with(cfg, c), demos.center, demos.scale)
+                z, u, _ = _demo_arrays(demos, split[f])
+                scores.append(float(fitted.model.log_likelihood(_t(z), _t(u)).mean().detach()))
+            rows.append({"components": c, "held_out_log_likelihood": float(np.mean(scores)),
+                         "standard_error": float(np.std(scores) / np.sqrt(k))})  # fmt: skip
+        best = max(rows, key=lambda r: r["held_out_log_likelihood"])
+        bar = best["held_out_log_likelihood"] - best["standard_error"]
+        chosen = min(r["components"] for r in rows if r["held_out_log_likelihood"] >= bar)
+        return chosen, rows
+    z, u, speed = _demo_arrays(demos, slice(None))
+    for c in candidates:
+        fitted = fit_mdn(z, u, speed, _with(cfg, c), demos.center, demos.scale)
+        ll_total = fitted.log_likelihood * len(z)
+        bic = -2 * ll_total + fitted.model.num_parameters() * np.log(len(z))
+        rows.append({"components": c, "log_likelihood": fitted.log_likelihood, "bic": float(bic)})
+    return min(rows, key=lambda r: r["bic"])["components"], rows
+
+
+def _with(cfg: MDNConfig, components: int) -> MDNConfig:
+    from dataclasses import replace
+
+    return replace(cfg, components=components)

@@ -1,0 +1,91 @@
+import numpy as np
+import pytest
+import torch
+
+from newtonian_vae.imitation.demos import LatentDemos
+from newtonian_vae.imitation.mdn import MDNConfig, MixtureOfPControllers, choose_components, fit_demos
+
+GOALS = np.array([[-0.6, 0.5], [0.5, 0.4], [0.1, -0.6]])
+K = np.array([[1.5, 0.2], [-0.1, 1.2]])
+
+
+def synthetic_demos(n: int, seed: int = 0, steps: int = 90, dt: float = 0.1, noise: float = 0.02) -> LatentDemos:
+    """Trajectories of x_{t+1} = x_t + 3 dt u_t under u_t = K (g_k - x_t) + noise, switching to
+    the next goal every 30 steps (a P-controlled sequential task with known goals and gains)."""
+    rng = np.random.default_rng(seed)
+    xs, us = [], []
+    for _ in range(n):
+        x = rng.uniform(-0.2, 0.2, 2)
+        xi, ui = [x.copy()], []
+        for t in range(steps):
+            u = K @ (GOALS[t // 30] - x) + noise * rng.normal(size=2)
+            x = x + dt * 3 * u
+            xi.append(x.copy())
+            ui.append(u)
+        xs.append(xi)
+        us.append(ui)
+    x, u = np.array(xs), np.array(us)
+    v = np.zeros_like(x)
+    v[:, 1:] = np.diff(x, axis=1) / dt
+    return LatentDemos(x, u, v, np.zeros((*x.shape[:2], 4)), dt, np.ones(2), np.zeros(2))
+
+
+def _match(found: np.ndarray) -> np.ndarray:
+    """For every true goal, the index of the nearest found goal."""
+    return np.linalg.norm(found[None] - GOALS[:, None], axis=-1).argmin(1)
+
+
+def test_recovers_known_goals_and_gains_from_p_controlled_trajectories():
+    # Noisy actions push the state off the straight approach, so every direction of K is seen.
+    fitted = fit_demos(synthetic_demos(6, noise=0.1), MDNConfig(components=3, restarts=2, seed=1))
+    goals = fitted.goals_latent()
+    idx = _match(goals)
+    assert sorted(idx) == [0, 1, 2]
+    assert np.abs(goals[idx] - GOALS).max() < 0.03
+    for k in idx:
+        assert np.abs(fitted.gains_latent()[k] - K).max() < 0.5
+    assert np.allclose(fitted.model.log_sigma.exp().detach().numpy(), 0.1, atol=0.02)
+
+
+def test_diagonal_gains_are_positive_and_mlp_gate_fits():
+    fitted = fit_demos(synthetic_demos(2), MDNConfig(components=3, gain="diagonal", gate="mlp", restarts=2))  # fmt: skip
+    gains = fitted.gains_latent()
+    assert (np.diagonal(gains, axis1=1, axis2=2) > 0).all() and np.allclose(gains[:, 0, 1], 0)
+    assert np.abs(fitted.goals_latent()[_match(fitted.goals_latent())] - GOALS).max() < 0.08
+
+
+def test_goals_come_back_in_the_latents_own_units():
+    demos = synthetic_demos(2)
+    center, scale = np.array([3.0, -2.0]), np.array([2.0, 0.5])
+    shifted = LatentDemos(center + scale * demos.x, demos.u, demos.v * scale, demos.states, demos.dt, scale, center)
+    fitted = fit_demos(shifted, MDNConfig(components=3, restarts=2, seed=1))
+    goals = (fitted.goals_latent() - center) / scale
+    assert np.abs(goals[_match(goals)] - GOALS).max() < 0.03
+
+
+def test_entropy_term_is_smallest_when_every_component_is_used():
+    m = MixtureOfPControllers(2, 2, 3)
+    z = torch.randn(50, 2)
+    with torch.no_grad():
+        m.gate.weight.zero_()
+        m.gate.bias.zero_()
+        uniform = float(m.entropy_term(z))
+        m.gate.bias.copy_(torch.tensor([10.0, 0.0, 0.0]))
+        collapsed = float(m.entropy_term(z))
+    assert uniform == pytest.approx(np.log(3), abs=1e-5)
+    assert collapsed > uniform + 1
+
+
+def test_automatic_choice_finds_three_components():
+    chosen, rows = choose_components(synthetic_demos(4), MDNConfig(restarts=1), candidates=range(1, 6))
+    assert chosen == 3 and len(rows) == 5
+    chosen_one, rows_one = choose_components(synthetic_demos(1), MDNConfig(restarts=1),
+                                             candidates=range(1, 6))  # fmt: skip
+    assert chosen_one == 3 and all("bic" in r for r in rows_one)
+
+
+def test_config_rejects_bad_settings():
+    with pytest.raises(ValueError, match="gate"):
+        MDNConfig(gate="tree")
+    with pytest.raises(ValueError, match="diagonal"):
+        MixtureOfPControllers(3, 2, 2, gain="diagonal")
