@@ -129,7 +129,10 @@ def _parser() -> argparse.ArgumentParser:
         help="mixture components, or 'auto' (held-out likelihood; BIC for one demonstration)",
     )  # fmt: skip
     i.add_argument("--gate", default="linear", choices=["linear", "mlp"], help="pi(x): linear softmax (paper) or MLP")
-    i.add_argument("--gain", default="full", choices=["full", "diagonal"], help="K_n: full matrix or positive diagonal")
+    i.add_argument(
+        "--gain", default="coupled", choices=["coupled", "diagonal", "full"],
+        help="K_n: floored diagonal plus ridge-penalised couplings, the diagonal alone, or unconstrained",
+    )  # fmt: skip
     i.add_argument("--entropy-weight", type=float, default=0.0, help="weight of the batch-wise entropy term L^ENT")
     i.add_argument("--gail-episodes", type=int, default=5000, help="GAIL generator episodes (paper: 5000)")
     i.add_argument("--gail-demos", default="100", help="demonstration counts at which GAIL is trained")

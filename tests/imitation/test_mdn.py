@@ -9,17 +9,19 @@ GOALS = np.array([[-0.6, 0.5], [0.5, 0.4], [0.1, -0.6]])
 K = np.array([[1.5, 0.2], [-0.1, 1.2]])
 
 
-def synthetic_demos(n: int, seed: int = 0, steps: int = 90, dt: float = 0.1, noise: float = 0.02) -> LatentDemos:
-    """Trajectories of x_{t+1} = x_t + 3 dt u_t under u_t = K (g_k - x_t) + noise, switching to
-    the next goal every 30 steps (a P-controlled sequential task with known goals and gains)."""
+def synthetic_demos(n: int, seed: int = 0, steps: int = 90, dt: float = 0.1, noise: float = 0.02,
+                    gain: float = 1.0, rate: float = 3.0) -> LatentDemos:  # fmt: skip
+    """Trajectories of x_{t+1} = x_t + rate dt u_t under u_t = clip(gain K (g_k - x_t) + noise, -1, 1),
+    switching to the next goal every 30 steps (a P-controlled sequential task with known goals
+    and gains, saturating far from the goal as the reacher's demonstrator does)."""
     rng = np.random.default_rng(seed)
     xs, us = [], []
     for _ in range(n):
         x = rng.uniform(-0.2, 0.2, 2)
         xi, ui = [x.copy()], []
         for t in range(steps):
-            u = K @ (GOALS[t // 30] - x) + noise * rng.normal(size=2)
-            x = x + dt * 3 * u
+            u = np.clip(gain * K @ (GOALS[t // 30] - x) + noise * rng.normal(size=2), -1, 1)
+            x = x + dt * rate * u
             xi.append(x.copy())
             ui.append(u)
         xs.append(xi)
@@ -37,18 +39,30 @@ def _match(found: np.ndarray) -> np.ndarray:
 
 def test_recovers_known_goals_and_gains_from_p_controlled_trajectories():
     # Noisy actions push the state off the straight approach, so every direction of K is seen.
-    fitted = fit_demos(synthetic_demos(6, noise=0.1), MDNConfig(components=3, restarts=2, seed=1))
+    fitted = fit_demos(synthetic_demos(6, noise=0.1), MDNConfig(components=3, gain="full", restarts=2, seed=1))
     goals = fitted.goals_latent()
     idx = _match(goals)
     assert sorted(idx) == [0, 1, 2]
     assert np.abs(goals[idx] - GOALS).max() < 0.03
     for k in idx:
         assert np.abs(fitted.gains_latent()[k] - K).max() < 0.5
-    assert np.allclose(fitted.model.log_sigma.exp().detach().numpy(), 0.1, atol=0.02)
+    assert np.allclose(fitted.model.sigma().detach().numpy(), 0.1, atol=0.02)
+
+
+def test_saturated_actions_are_censored_not_fitted_by_a_constant_law():
+    """With most actions on the bounds the paper's plain Gaussian can explain them by a component
+    of constant action and a vanishing std; the censored likelihood recovers the goals."""
+    demos = synthetic_demos(3, noise=0.02, gain=4.0, rate=0.5)
+    assert (np.abs(demos.u) == 1).any(-1).mean() > 0.4
+    fitted = fit_demos(demos, MDNConfig(components=3, gain="full", restarts=2, seed=0))
+    goals = fitted.goals_latent()
+    assert sorted(_match(goals)) == [0, 1, 2] and np.abs(goals[_match(goals)] - GOALS).max() < 0.03
+    plain = fit_demos(demos, MDNConfig(components=3, gain="full", restarts=2, seed=0, censored=False)).goals_latent()
+    assert np.abs(plain[_match(plain)] - GOALS).max() > 0.05
 
 
 def test_diagonal_gains_are_positive_and_mlp_gate_fits():
-    fitted = fit_demos(synthetic_demos(2), MDNConfig(components=3, gain="diagonal", gate="mlp", restarts=2))  # fmt: skip
+    fitted = fit_demos(synthetic_demos(2), MDNConfig(components=3, gain="diagonal", gate="mlp", restarts=2))
     gains = fitted.gains_latent()
     assert (np.diagonal(gains, axis1=1, axis2=2) > 0).all() and np.allclose(gains[:, 0, 1], 0)
     assert np.abs(fitted.goals_latent()[_match(fitted.goals_latent())] - GOALS).max() < 0.08

@@ -30,8 +30,8 @@ class Scripted:
 
 
 def test_state_rollout_replays_the_recorded_demonstration(reacher):
-    demo = demonstrations(reacher, 1, 60, seed=4, progress=False)
-    r = rollout(reacher, None, Scripted(), demo.states[0, 0], 60, 0.0, np.random.default_rng(0))
+    demo = demonstrations(reacher, 1, 100, seed=4, progress=False)
+    r = rollout(reacher, None, Scripted(), demo.states[0, 0], 100, 0.0, np.random.default_rng(0))
     # The demonstrations apply their actions as stored (float32): equal to rounding.
     assert np.allclose(r.states, demo.states[0], atol=1e-6) and np.allclose(r.actions, demo.actions[0], atol=1e-6)
     assert r.reward == sequential_reward(r.states) == 3

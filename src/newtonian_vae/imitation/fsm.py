@@ -5,10 +5,13 @@ responsibilities, short runs merged into their neighbours). From the runs:
 
 * **order**: the most frequent first component, then from each component its most frequent
   successor, until a component has none or repeats;
-* **termination conditions** of each non-final goal: the normalised latent distance to the goal
-  and the latent speed at the frames where the demonstrations switched to the next component
-  (the largest seen), and the number of consecutive frames within both before the switch
-  (the median dwell);
+* **termination conditions** of each non-final goal: the largest normalised latent distance to
+  the goal and the largest latent speed over the last few frames before the demonstrations
+  switched to the next component (the latent speed of a resting arm is not zero: encoding
+  jitters by about 0.05-0.2 normalised units per second on the reacher, so one frame's speed is
+  too strict a bound), and the number of consecutive frames within both before the switch
+  (the median dwell; rollouts count them since the goal became current, see
+  :class:`~newtonian_vae.imitation.policies.SwitchingPPolicy`);
 * **initiation sets** of each state: the centre and radius of the latents where runs of its
   component began in the FSM's order (as first runs, or right after the previous state's
   component), for a goal after the first at least the previous goal's termination radius. A
@@ -101,9 +104,11 @@ class GoalFSM:
 
 
 def from_segmentation(segmentations: list[list[tuple[int, int, int]]], z: list[np.ndarray], speed: list[np.ndarray],
-                      goals: np.ndarray) -> GoalFSM:  # fmt: skip
+                      goals: np.ndarray, settle: int = 3) -> GoalFSM:  # fmt: skip
     """The FSM of demonstrations with runs ``segmentations[i]``, normalised latents ``z[i] (T, D)``
-    and latent speeds ``speed[i] (T,)``, over goals ``(N, D)`` (normalised)."""
+    and latent speeds ``speed[i] (T,)``, over goals ``(N, D)`` (normalised). The termination
+    thresholds are the largest distance and speed over the last ``settle`` frames before each
+    switch (the frame where the demonstration switched included)."""
     if not segmentations or not any(segmentations):
         raise ValueError("no segmented demonstration to build a finite-state machine from")
     firsts = Counter(s[0][0] for s in segmentations if s)
@@ -123,8 +128,9 @@ def from_segmentation(segmentations: list[list[tuple[int, int, int]]], z: list[n
         for s, zi, si in zip(segmentations, z, speed, strict=True):
             for (c0, _, _), (c1, start, _) in zip(s[:-1], s[1:], strict=True):
                 if (c0, c1) == (a, b):
-                    errors.append(float(np.linalg.norm(zi[start] - goals[a])))
-                    speeds.append(float(si[start]))
+                    tail = slice(max(0, start - settle + 1), start + 1)
+                    errors.append(float(np.linalg.norm(zi[tail] - goals[a], axis=-1).max()))
+                    speeds.append(float(si[tail].max()))
                     switch_at.append((zi, si, start))
         radius, top = max(errors), max(speeds)
         dwells = []

@@ -22,6 +22,8 @@ import numpy as np
 import torch
 from torch import nn
 
+#: Weight of the ridge on the off-diagonal gains of ``gain="coupled"``.
+COUPLING_RIDGE = 1e-3
 #: EM iterations, and L-BFGS iterations of each gate fit in them, before the joint refinement.
 EM_ITERATIONS = 15
 GATE_ITERATIONS = 25
@@ -36,8 +38,27 @@ class MDNConfig:
     #: ``linear``: ``pi(x) = softmax(W x + b)`` (paper); ``mlp``: two hidden layers of ``hidden`` units.
     gate: str = "linear"
     hidden: int = 32
-    #: ``full``: ``K_n`` is a ``du x D`` matrix; ``diagonal``: positive gains per axis (needs ``du == D``).
-    gain: str = "full"
+    #: ``coupled``: a diagonal of gains of at least ``min_gain`` plus off-diagonal couplings
+    #: under a small ridge (needs ``du == D``); ``diagonal``: the diagonal alone, as the
+    #: NewtonianVAE's diagonal ``C`` suggests; ``full``: an unconstrained ``du x D`` matrix.
+    #: On single reacher demonstrations (docs/imitation.md) a full ``K_n`` was near-singular
+    #: along directions the demonstration did not move in and put the first goal 21 cm off in
+    #: 4 of 5 fits; the diagonal alone could not follow a latent axis that moves with the other
+    #: joint (goals up to 14 cm off); coupled gains put all 18 goals of 6 fits within 1.2 cm.
+    gain: str = "coupled"
+    #: Actions on the bounds (the demonstrator's saturated torques) as censored observations
+    #: (a departure: the paper's Gaussian gives a constant-action component an unbounded density
+    #: on them); ``False``: the paper's plain Gaussian.
+    censored: bool = True
+    #: Floor on every ``sigma_n``.
+    min_sigma: float = 0.01
+    #: Floor on diagonal gains, in actions per normalised latent unit (1: a full action at an
+    #: error of half the latent's training range). Without it, an axis that moves while its
+    #: action stays small (the reacher's wrist axis while the shoulder turns) was fitted with a
+    #: gain near 0 and a goal 89 half-ranges away, in 3 of 6 single-demonstration fits.
+    min_gain: float = 1.0
+    #: Goals stay within this many half-ranges of the latent's centre.
+    goal_bound: float = 2.0
     #: Weight of ``L^ENT`` (Appendix B); ``0`` leaves it out.
     entropy_weight: float = 0.0
     #: Independent fits from different starts; the one with the best objective is kept.
@@ -51,8 +72,8 @@ class MDNConfig:
             raise ValueError(f"components must be >= 0 (0: automatic), got {self.components}")
         if self.gate not in ("linear", "mlp"):
             raise ValueError(f"gate must be linear or mlp, got {self.gate!r}")
-        if self.gain not in ("full", "diagonal"):
-            raise ValueError(f"gain must be full or diagonal, got {self.gain!r}")
+        if self.gain not in ("full", "diagonal", "coupled"):
+            raise ValueError(f"gain must be diagonal, coupled or full, got {self.gain!r}")
         if self.restarts < 1 or self.iterations < 1:
             raise ValueError("restarts and iterations must be at least 1")
         if self.entropy_weight < 0:
@@ -63,16 +84,30 @@ class MixtureOfPControllers(nn.Module):
     """``N`` P-controllers ``u = K_n (g_n - z)`` and a gate ``pi(z)`` over normalised latents ``z``."""
 
     def __init__(self, dim: int, action_dim: int, components: int, gate: str = "linear", gain: str = "full",
-                 hidden: int = 32):  # fmt: skip
+                 hidden: int = 32, bounds: tuple | None = (-1.0, 1.0), min_sigma: float = 0.01,
+                 min_gain: float = 0.0, goal_bound: float = float("inf")):  # fmt: skip
+        """``bounds``: the action bounds at which recorded actions were clipped; an action on a
+        bound counts as censored (``P(K_n (g_n - z) + noise beyond the bound)``). ``None``: the
+        paper's plain Gaussian for every action. ``min_gain`` floors diagonal gains;
+        ``goal_bound`` keeps every goal coordinate in ``[-goal_bound, goal_bound]``."""
         super().__init__()
-        if gain == "diagonal" and dim != action_dim:
+        self.censored = bounds is not None
+        low, high = bounds if bounds is not None else (-np.inf, np.inf)
+        self.register_buffer("low", torch.full((action_dim,), float(low)))
+        self.register_buffer("high", torch.full((action_dim,), float(high)))
+        self.log_min_sigma = math.log(min_sigma)
+        self.min_gain, self.goal_bound = min_gain, goal_bound
+        if gain in ("diagonal", "coupled") and dim != action_dim:
             raise ValueError(f"diagonal gains need one latent axis per action, got D={dim}, du={action_dim}")
         self.dim, self.action_dim, self.components, self.gain_kind = dim, action_dim, components, gain
-        self.goal = nn.Parameter(torch.zeros(components, dim))
+        self.raw_goal = nn.Parameter(torch.zeros(components, dim))
         if gain == "full":
             self.K = nn.Parameter(torch.eye(action_dim, dim).repeat(components, 1, 1))
         else:
             self.log_k = nn.Parameter(torch.zeros(components, dim))
+        if gain == "coupled":
+            self.W = nn.Parameter(torch.zeros(components, dim, dim))
+            self.register_buffer("off_diagonal", 1.0 - torch.eye(dim))
         self.log_sigma = nn.Parameter(torch.full((components, action_dim), math.log(0.5)))
         if gate == "linear":
             self.gate = nn.Linear(dim, components)
@@ -85,23 +120,57 @@ class MixtureOfPControllers(nn.Module):
         """``K (N, du, D)``."""
         if self.gain_kind == "full":
             return self.K
-        return torch.diag_embed(self.log_k.exp())
+        K = torch.diag_embed(self.min_gain + self.log_k.exp())
+        return K + self.W * self.off_diagonal if self.gain_kind == "coupled" else K
+
+    def penalty(self) -> torch.Tensor:
+        """Ridge on the off-diagonal gains of ``coupled`` (``COUPLING_RIDGE * mean W^2``), else 0."""
+        if self.gain_kind != "coupled":
+            return torch.zeros(())
+        return COUPLING_RIDGE * ((self.W * self.off_diagonal) ** 2).mean()
+
+    def goal(self) -> torch.Tensor:
+        """``x_goal (N, D)``: ``goal_bound * tanh(raw / goal_bound)`` (the identity when unbounded)."""
+        if math.isinf(self.goal_bound):
+            return self.raw_goal
+        return self.goal_bound * torch.tanh(self.raw_goal / self.goal_bound)
+
+    def set_goal(self, goal: torch.Tensor) -> None:
+        if math.isinf(self.goal_bound):
+            self.raw_goal.copy_(goal)
+        else:
+            g = goal.clamp(-0.999 * self.goal_bound, 0.999 * self.goal_bound)
+            self.raw_goal.copy_(self.goal_bound * torch.atanh(g / self.goal_bound))
 
     def means(self, z: torch.Tensor) -> torch.Tensor:
         """``K_n (g_n - z)`` for every component: ``(T, N, du)`` from ``z (T, D)``."""
-        e = self.goal[None] - z[:, None]  # (T, N, D)
+        e = self.goal()[None] - z[:, None]  # (T, N, D)
         return torch.einsum("nad,tnd->tna", self.gains(), e)
 
     def log_pi(self, z: torch.Tensor) -> torch.Tensor:
         return torch.log_softmax(self.gate(z), -1)
 
+    def sigma(self) -> torch.Tensor:
+        """``sigma (N, du)``, floored at ``min_sigma``."""
+        return self.log_sigma.clamp(min=self.log_min_sigma).exp()
+
+    def censored_mask(self, u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Actions ``(T, du)`` on the upper and on the lower bound."""
+        return u >= self.high - 1e-4, u <= self.low + 1e-4
+
     def joint_log_prob(self, z: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """``log pi_n(z_t) + log N(u_t | K_n (g_n - z_t), sigma_n^2)``, ``(T, N)``."""
-        sigma = self.log_sigma.exp()[None]
-        r = (u[:, None] - self.means(z)) / sigma
-        log_norm = self.log_sigma.sum(-1)[None] + 0.5 * self.action_dim * math.log(2 * math.pi)
-        log_normal = -0.5 * (r**2).sum(-1) - log_norm
-        return self.log_pi(z) + log_normal
+        """``log pi_n(z_t) + log N(u_t | K_n (g_n - z_t), sigma_n^2)``, ``(T, N)``; a censored
+        action dimension contributes ``log P(beyond its bound)`` instead of the density."""
+        sigma = self.sigma()[None]
+        mean = self.means(z)
+        log_sigma = torch.log(sigma)
+        log_p = -0.5 * ((u[:, None] - mean) / sigma) ** 2 - log_sigma - 0.5 * math.log(2 * math.pi)
+        if self.censored:
+            up, lo = (m[:, None] for m in self.censored_mask(u))
+            log_up = torch.special.log_ndtr((mean - self.high) / sigma)
+            log_lo = torch.special.log_ndtr((self.low - mean) / sigma)
+            log_p = torch.where(up, log_up, torch.where(lo, log_lo, log_p))
+        return self.log_pi(z) + log_p.sum(-1)
 
     def log_likelihood(self, z: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """``log P(u_t | z_t)`` per step, ``(T,)``."""
@@ -150,7 +219,7 @@ class FittedMDN:
         return (np.asarray(x) - self.center) / self.scale
 
     def goals_normalised(self) -> np.ndarray:
-        return self.model.goal.detach().numpy().astype(np.float64)
+        return self.model.goal().detach().numpy().astype(np.float64)
 
     def goals_latent(self) -> np.ndarray:
         """``x_n^goal`` in the latent's own units, ``(N, D)``."""
@@ -173,7 +242,7 @@ class FittedMDN:
         return {
             "config": asdict(self.config), "components": self.model.components,
             "goals": self.goals_latent().tolist(), "gains": self.gains_latent().tolist(),
-            "sigma": self.model.log_sigma.exp().detach().numpy().tolist(),
+            "sigma": self.model.sigma().detach().numpy().tolist(),
             "log_likelihood": self.log_likelihood, "restart_log_likelihoods": self.restart_log_likelihoods,
         }  # fmt: skip
 
@@ -189,77 +258,85 @@ def _initial_goals(z: np.ndarray, speed: np.ndarray, n: int, rng: np.random.Gene
     return np.array(goals)
 
 
-def _regressions(z: np.ndarray, u: np.ndarray, r: np.ndarray, gain: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _regressions(z: np.ndarray, u: np.ndarray, r: np.ndarray, free: np.ndarray, gain: str, min_gain: float = 0.0,
+                 goal_bound: float = float("inf")):  # fmt: skip
     """M-step of a mixture of P-laws: per component, the weighted least-squares fit of
-    ``u = K_n (g_n - z)`` (an affine map of ``z``) with weights ``r[:, n]``; returns goals
-    ``(N, D)``, gains ``(N, du, D)`` and residual stds ``(N, du)``."""
+    ``u = K_n (g_n - z)`` (an affine map of ``z``) with weights ``r[:, n]`` over the steps whose
+    actions are ``free (T, du)`` (not on a bound); returns goals ``(N, D)``, gains
+    ``(N, du, D)`` and residual stds ``(N, du)``."""
     t, d = z.shape
-    du = u.shape[1]
-    n = r.shape[1]
+    du, n = u.shape[1], r.shape[1]
     goals, gains, sigma = np.zeros((n, d)), np.zeros((n, du, d)), np.zeros((n, du))
+    ridge = 1e-6 * np.eye(d + 1)
     for c in range(n):
-        w = r[:, c] + 1e-8
-        if gain == "full":
-            X = np.concatenate([np.ones((t, 1)), z], 1) * np.sqrt(w)[:, None]
-            coef = np.linalg.lstsq(X, u * np.sqrt(w)[:, None], rcond=None)[0]  # (1 + D, du)
+        if gain in ("full", "coupled"):
+            w = r[:, c] * free.all(1) + 1e-8
+            X = np.concatenate([np.ones((t, 1)), z], 1)
+            coef = np.linalg.solve(X.T @ (w[:, None] * X) + ridge, X.T @ (w[:, None] * u))  # (1 + D, du)
             a, K = coef[0], -coef[1:].T
-            g = np.linalg.lstsq(K, a, rcond=None)[0]
+            if gain == "coupled":  # floor the diagonal, then the goal that best fits with this K
+                K[np.diag_indices(d)] = np.maximum(np.diag(K), min_gain + 1e-4)
+                g = (w @ z) / w.sum() + np.linalg.lstsq(K, (w @ u) / w.sum(), rcond=None)[0]
+            else:
+                g = np.linalg.lstsq(K, a, rcond=None)[0]
         else:
             K, g = np.zeros((du, d)), np.zeros(d)
             for i in range(d):
-                X = np.stack([np.ones(t), z[:, i]], 1) * np.sqrt(w)[:, None]
-                a_i, slope = np.linalg.lstsq(X, u[:, i] * np.sqrt(w), rcond=None)[0]
-                K[i, i] = max(-slope, 1e-3)
-                g[i] = a_i / K[i, i]
+                w = r[:, c] * free[:, i] + 1e-8
+                X = np.stack([np.ones(t), z[:, i]], 1)
+                a_i, slope = np.linalg.solve(X.T @ (w[:, None] * X) + ridge[:2, :2], X.T @ (w * u[:, i]))
+                K[i, i] = max(-slope, min_gain, 1e-3)
+                # the goal that best fits with that gain: u = k (g - z)  ->  g = mean_w(u / k + z)
+                g[i] = np.sum(w * (u[:, i] / K[i, i] + z[:, i])) / w.sum()
+        w = r[:, c : c + 1] * free + 1e-8
+        g = np.clip(g, -goal_bound, goal_bound)
         pred = (K @ (g[None] - z).T).T
-        sigma[c] = np.sqrt((w[:, None] * (u - pred) ** 2).sum(0) / w.sum()) + 1e-3
+        sigma[c] = np.sqrt((w * (u - pred) ** 2).sum(0) / w.sum(0))
         goals[c], gains[c] = g, K
     return goals, gains, sigma
 
 
-def _responsibilities(z, u, goals, gains, sigma, log_pi) -> np.ndarray:
-    """E-step: ``r_tn ∝ pi_n(z_t) N(u_t | K_n (g_n - z_t), sigma_n^2)``; ``log_pi (T, N)``."""
-    pred = np.einsum("nad,tnd->tna", gains, goals[None] - z[:, None])
-    lp = log_pi - 0.5 * (((u[:, None] - pred) / sigma[None]) ** 2).sum(-1) - np.log(sigma).sum(-1)[None]
-    lp -= lp.max(1, keepdims=True)
-    p = np.exp(lp)
-    return p / p.sum(1, keepdims=True)
+def _set_laws(m: MixtureOfPControllers, goals, gains, sigma) -> None:
+    with torch.no_grad():
+        m.set_goal(_t(goals))
+        if m.gain_kind == "full":
+            m.K.copy_(_t(gains))
+        else:
+            m.log_k.copy_(_t(np.log(np.maximum(np.diagonal(gains, axis1=1, axis2=2) - m.min_gain, 1e-4))))
+        if m.gain_kind == "coupled":
+            m.W.copy_(_t(gains))
+        m.log_sigma.copy_(_t(np.log(np.maximum(sigma, 1e-6))))
 
 
 def _em(m: MixtureOfPControllers, z, u, goals, cfg: MDNConfig, iterations: int) -> np.ndarray:
     """EM for the mixture of experts from first goals ``(N, D)``: closed-form P-laws per
     component (M-step), the gate fitted to the responsibilities by L-BFGS, responsibilities
-    under the gate (E-step). Leaves the result in ``m``; returns the last responsibilities."""
+    under the model (E-step). Leaves the result in ``m``; returns the last responsibilities."""
     n, du, d = len(goals), u.shape[1], z.shape[1]
-    zt = _t(z)
+    zt, ut = _t(z), _t(u)
+    up, lo = m.censored_mask(ut)
+    free = ~(up | lo).numpy()
     # A common starting gain: the global least-squares scale of u against (g_nearest - z).
     e = goals[np.linalg.norm(z[:, None] - goals[None], axis=-1).argmin(1)] - z
     k0 = max(float((e * u[:, :d]).sum() / max((e * e).sum(), 1e-8)), 0.1) if du == d else 1.0
-    gains = np.repeat(k0 * np.eye(du, d)[None], n, 0)
+    _set_laws(m, goals, np.repeat(k0 * np.eye(du, d)[None], n, 0), np.ones((n, du)))
+    with torch.no_grad():
+        for p in m.gate.parameters():
+            p.zero_()
     # The first assignment is hard (each step to the law that predicts its action best): soft
     # responsibilities under a wide initial std would average every component into one fit.
-    r = _responsibilities(z, u, goals, gains, np.ones((n, du)), np.zeros((len(z), n)))
-    r = np.eye(n)[r.argmax(1)]
+    r = np.eye(n)[m.responsibilities(z, u).argmax(1)]
     for _ in range(iterations):
-        goals, gains, sigma = _regressions(z, u, r, cfg.gain)
+        _set_laws(m, *_regressions(z, u, r, free, cfg.gain, m.min_gain, m.goal_bound))
         target = _t(r)
         _lbfgs(list(m.gate.parameters()), lambda: -(target * m.log_pi(zt)).sum(-1).mean(), GATE_ITERATIONS)  # noqa: B023
-        with torch.no_grad():
-            log_pi = m.log_pi(zt).numpy().astype(np.float64)
-        r = _responsibilities(z, u, goals, gains, sigma, log_pi)
-    with torch.no_grad():
-        m.goal.copy_(_t(goals))
-        if cfg.gain == "full":
-            m.K.copy_(_t(gains))
-        else:
-            m.log_k.copy_(_t(np.log(np.diagonal(gains, axis1=1, axis2=2))))
-        m.log_sigma.copy_(_t(np.log(sigma)))
+        r = m.responsibilities(z, u)
     return r
 
 
 def _objective(m: MixtureOfPControllers, z: torch.Tensor, u: torch.Tensor, entropy_weight: float) -> torch.Tensor:
-    """``-mean log P(u | z) + entropy_weight * L^ENT``."""
-    obj = -m.log_likelihood(z, u).mean()
+    """``-mean log P(u | z) + entropy_weight * L^ENT`` (plus the coupling ridge, if any)."""
+    obj = -m.log_likelihood(z, u).mean() + m.penalty()
     return obj + entropy_weight * m.entropy_term(z) if entropy_weight > 0 else obj
 
 
@@ -277,7 +354,7 @@ def _lbfgs(params: list, objective, iterations: int) -> None:
 
 
 def fit_mdn(z: np.ndarray, u: np.ndarray, speed: np.ndarray, cfg: MDNConfig, center: np.ndarray,
-            scale: np.ndarray) -> FittedMDN:  # fmt: skip
+            scale: np.ndarray, bounds: tuple = (-1.0, 1.0)) -> FittedMDN:  # fmt: skip
     """Fit eq. (mdn) to normalised latents ``z (T, D)`` and actions ``u (T, du)``.
 
     Each restart places its first goals by k-means++ over the slower half of the frames
@@ -294,9 +371,15 @@ def fit_mdn(z: np.ndarray, u: np.ndarray, speed: np.ndarray, cfg: MDNConfig, cen
     best, best_obj, lls = None, np.inf, []
     for r in range(cfg.restarts):
         torch.manual_seed(cfg.seed * 1000 + r)
-        m = MixtureOfPControllers(z.shape[1], u.shape[1], cfg.components, cfg.gate, cfg.gain, cfg.hidden)
-        _em(m, z, u, _initial_goals(z, speed, cfg.components, rng), cfg, EM_ITERATIONS)
-        _lbfgs(list(m.parameters()), lambda: _objective(m, zt, ut, cfg.entropy_weight), cfg.iterations)  # noqa: B023
+        m = MixtureOfPControllers(z.shape[1], u.shape[1], cfg.components, cfg.gate, cfg.gain, cfg.hidden,
+                                  bounds if cfg.censored else None, cfg.min_sigma,
+                                  0.0 if cfg.gain == "full" else cfg.min_gain, cfg.goal_bound)  # fmt: skip
+        try:
+            _em(m, z, u, _initial_goals(z, speed, cfg.components, rng), cfg, EM_ITERATIONS)
+            _lbfgs(list(m.parameters()), lambda: _objective(m, zt, ut, cfg.entropy_weight), cfg.iterations)  # noqa: B023
+        except (RuntimeError, np.linalg.LinAlgError):  # a diverged restart (overflow, singular fit)
+            lls.append(float("nan"))
+            continue
         with torch.no_grad():
             ll, obj = float(m.log_likelihood(zt, ut).mean()), float(_objective(m, zt, ut, cfg.entropy_weight))
         lls.append(ll)

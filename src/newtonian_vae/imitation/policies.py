@@ -19,8 +19,11 @@ class SwitchingPPolicy:
 
     observation = "latent"
 
-    def __init__(self, mdn: FittedMDN, fsm: GoalFSM, dt: float, low: np.ndarray, high: np.ndarray):
-        self.mdn, self.fsm, self.dt = mdn, fsm, dt
+    def __init__(self, mdn: FittedMDN, fsm: GoalFSM, dt: float, low: np.ndarray, high: np.ndarray,
+                 consecutive: bool = True):  # fmt: skip
+        """``consecutive``: the termination condition must hold on ``dwell`` frames in a row;
+        ``False``: on ``dwell`` frames since the goal became current."""
+        self.mdn, self.fsm, self.dt, self.consecutive = mdn, fsm, dt, consecutive
         self.low, self.high = np.asarray(low, float), np.asarray(high, float)
         self.goals = mdn.goals_normalised()
         self.reset(None)
@@ -45,7 +48,7 @@ class SwitchingPPolicy:
                 self.count += 1
                 if self.count >= term.dwell:
                     self.state, self.count = self.state + 1, 0
-            else:
+            elif self.consecutive:
                 self.count = 0
         self.history.append(self.state)
         return np.clip(self.mdn.action(x, self.component), self.low, self.high)

@@ -49,6 +49,14 @@ class ImitateConfig:
     noise_std: float = NOISE_STD
     #: Runs shorter than this many frames are merged into a neighbour before the FSM is read.
     min_run: int = 3
+    #: Frames before each switch over which the FSM's termination thresholds are read (the
+    #: scripted demonstrator holds each ball for 4 steps before it moves on).
+    settle: int = 5
+    #: Frames the termination condition must hold; ``None``: the demonstrations' median.
+    dwell: int | None = None
+    #: ``False``: those frames are counted since the goal became current (under action noise the
+    #: arm hovers in and out of a goal's tight clean-demonstration radius); ``True``: in a row.
+    dwell_consecutive: bool = False
     #: Steps of one component's P-law alone when measuring where its goal takes the arm.
     reach_steps: int = 60
     seed: int = 0
@@ -110,7 +118,9 @@ def fit_switching_p(demos: LatentDemos, cfg: ImitateConfig) -> SwitchingP:
         zs.append(z)
         speeds.append(speed)
         labels.append(full)
-    fsm = from_segmentation(segs, zs, speeds, mdn.goals_normalised())
+    fsm = from_segmentation(segs, zs, speeds, mdn.goals_normalised(), cfg.settle)
+    if cfg.dwell is not None:
+        fsm.termination = [replace(t, dwell=cfg.dwell) for t in fsm.termination]
     return SwitchingP(mdn, fsm, labels, selection)
 
 
@@ -195,7 +205,9 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
                     "mdn": sp.mdn.summary(), "fsm": sp.fsm.summary(), "component_selection": sp.selection,
                     "fsm_balls": [report[c]["ball"] for c in sp.fsm.order], "fit_seconds": fit_s,
                 }  # fmt: skip
-                policy = SwitchingPPolicy(sp.mdn, sp.fsm, demos.dt, env.action_low, env.action_high)
+                policy = SwitchingPPolicy(
+                    sp.mdn, sp.fsm, demos.dt, env.action_low, env.action_high, cfg.dwell_consecutive
+                )
                 for regime, noise, steps in regimes:
                     result, s = score(policy, "switching-p", n, noise, steps)
                     rows.append(_row("switching-p", n, noise, steps, result, s))

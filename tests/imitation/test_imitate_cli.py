@@ -1,0 +1,84 @@
+"""``nvae imitate`` end to end on a tiny reacher run, and its errors on bad input."""
+
+import json
+
+import pytest
+
+from newtonian_vae.cli import main
+
+
+def nvae(*args) -> int:
+    return main([str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def reacher_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("imitate")
+    assert nvae("collect", "reacher", "--episodes", 4, "--steps", 10, "--out", root / "data", "--no-progress") == 0
+    assert nvae("train", root / "data", "--out", root / "run", "--epochs", 1, "--batch-size", 4, "--window", 5,
+                "--no-progress") == 0  # fmt: skip
+    assert nvae("collect", "reacher", "--demos", 3, "--steps", 40, "--out", root / "demos", "--no-progress") == 0
+    return root
+
+
+def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
+    out, js = tmp_path / "imitate", tmp_path / "table.json"
+    args = ["imitate", reacher_run / "run", reacher_run / "demos", "--demos", "1,2", "--rollouts", 2, "--preset",
+            "tiny", "--gail-demos", 2, "--out", out, "--json", js, "--no-progress", "--seed", 3]  # fmt: skip
+    assert nvae(*args) == 0
+    result = json.loads(js.read_text())
+    cells = {(r["method"], r["demos"], r["noise"]) for r in result["rows"]}
+    assert cells == {(m, n, e) for m in ("switching-p", "lstm") for n in (1, 2) for e in (0.0, 0.25)} | {
+        ("gail", 2, 0.0)
+    }
+    for r in result["rows"]:
+        assert len(r["rewards"]) == 2 and all(0 <= x <= 3 for x in r["rewards"]) and r["mean"] == sum(r["rewards"]) / 2
+    assert {g["component"] for g in result["goals"] if g["demos"] == 1} == {0, 1, 2}
+    assert all(0 <= g["ball"] <= 2 and g["end_effector_error"] >= 0 for g in result["goals"])
+    assert "total" in result["seconds"] and (out / "table.md").read_text().startswith("# Table 1")
+    for name in ("goals.png", "segmentation.png", "rollouts.png"):
+        assert (out / name).stat().st_size > 1000
+    # The same seed gives the same table.
+    assert nvae(*args[:-7], "--out", tmp_path / "again", "--json", tmp_path / "again.json", "--no-progress",
+                "--seed", 3) == 0  # fmt: skip
+    again = json.loads((tmp_path / "again.json").read_text())
+    assert [r["rewards"] for r in again["rows"]] == [r["rewards"] for r in result["rows"]]
+    assert again["goals"] == result["goals"]
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"--demos": "0"}, "--demos must be positive"),
+        ({"--demos": "1,7"}, "asks for 7 demonstrations"),
+        ({"--methods": "switching-p,dagger"}, "--methods must be among"),
+        ({"--components": "many"}, "--components must be a number or 'auto'"),
+        ({"--rollouts": "0"}, "--rollouts must be at least 1"),
+    ],
+)
+def test_bad_flags_fail_in_one_line_and_write_nothing(reacher_run, tmp_path, capsys, change, message):
+    flags = {"--demos": "1", "--methods": "switching-p", "--components": "3", "--rollouts": "2"}
+    flags.update(change)
+    out = tmp_path / "out"
+    args = ["imitate", reacher_run / "run", reacher_run / "demos", *[x for kv in flags.items() for x in kv],
+            "--preset", "tiny", "--out", out]  # fmt: skip
+    assert nvae(*args) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_demos_folder_without_demonstrations_and_other_environments(reacher_run, tmp_path, capsys):
+    base = ["--demos", "1", "--preset", "tiny", "--out", tmp_path / "out"]
+    assert nvae("imitate", reacher_run / "run", reacher_run / "data", *base) == 2
+    assert "holds no demonstrations" in capsys.readouterr().err
+    assert nvae("imitate", reacher_run / "run", tmp_path / "missing", *base) == 2
+    assert "no such data file" in capsys.readouterr().err
+    pm = tmp_path / "pm"
+    assert nvae("collect", "point_mass", "--episodes", 4, "--steps", 10, "--out", pm / "data", "--no-progress") == 0
+    assert nvae("train", pm / "data", "--out", pm / "run", "--epochs", 1, "--batch-size", 4, "--window", 5,
+                "--no-progress") == 0  # fmt: skip
+    capsys.readouterr()
+    assert nvae("imitate", pm / "run", reacher_run / "demos", *base) == 2
+    assert "imitation's task (Table 1) is the reacher's" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
