@@ -350,6 +350,12 @@ def control(args: argparse.Namespace) -> int:
             f"(final distance < {res['threshold']:g}), mean final distance {res['mean_final_distance']:.4f}, "
             f"{1e3 * res['seconds_per_step']:.1f} ms per step"
         )
+        if res.get("task_precision"):
+            t = res["task_precision"]
+            print(
+                f"{label}: task precision: mean end-effector error {t['mean_end_effector_error']:.4f}, "
+                f"{100 * t['reward_condition_share']:.0f}% end within the task's reward condition"
+            )
     print("figures: " + ", ".join(result["figures"]))
     if args.json:
         write_json(args.json, result)

@@ -23,7 +23,7 @@ import matplotlib.image as mpimg  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
 from .io import atomic_path, write_json, write_text  # noqa: E402
-from .pipeline import collect_or_reuse, folded_percent, get_preset, run_config  # noqa: E402
+from .pipeline import collect_or_reuse, folded_percent, get_preset, run_config, task_cell  # noqa: E402
 
 EVAL_SEED, CONTROL_SEED = 12345, 777
 #: Models that get MPC: those with latent dynamics (the paper applied MPC to E2C).
@@ -58,6 +58,7 @@ def run_compare(env: str, out: Path, preset: str, seed: int, models, device: str
             "control_axes": first["axes"], "control_signs": first["signs"],
             "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
             "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
+            "task_precision": {k: v.get("task_precision") for k, v in ctl["controllers"].items()},
             "ms_per_step": {k: 1e3 * v["seconds_per_step"] for k, v in ctl["controllers"].items()},
             "train_seconds": summary["run_seconds"], "epochs": summary["epochs"], "warnings": summary["warnings"],
             "commands": [
@@ -104,13 +105,14 @@ def markdown(result: dict) -> str:
         "models without designated position coordinates act on the coordinates matched to the true",
         "position (axes and signs in the table). Folded: share of a grid of true positions where the",
         "latent's orientation on the matched axes reverses, so that a goal image there is ambiguous",
-        "(`MODEL/eval/fold_map.png`).",
+        "(`MODEL/eval/fold_map.png`). Task precision (reacher): mean final finger error to the goal's finger",
+        "position and the share of episodes ending within the imitation task's reward condition (0.015, speed < 0.2).",
         "",
         "![latent spaces](latent_spaces.png)",
         "",
         "| model | correlation (axis: coordinate) | folded | control axes (signs) | P success | PID success "
-        "| MPC success | mean final distance P / PID / MPC | MPC ms/step | train s |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| MPC success | mean final distance P / PID / MPC | PID task precision | MPC ms/step | train s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in result["models"].items():
         corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.3f}" for m in r["correlations"])
@@ -122,7 +124,7 @@ def markdown(result: dict) -> str:
         mpc_ms = f"{r['ms_per_step']['MPC']:.0f}" if "MPC" in r["ms_per_step"] else "n/a"
         lines.append(
             f"| {name} | {corr} | {folded_percent(r)} | {axes} | {pct['P']} | {pct['PID']} | {pct['MPC']} | {dist} "
-            f"| {mpc_ms} | {r['train_seconds']:.0f} |"
+            f"| {task_cell(r)} | {mpc_ms} | {r['train_seconds']:.0f} |"
         )
     lines += ["", "![PID convergence](convergence_PID.png) ![P convergence](convergence_P.png)", "", "Commands:", ""]
     for name, r in result["models"].items():

@@ -183,6 +183,15 @@ def folded_percent(row: dict) -> str:
     return "n/a" if not fold else f"{100 * fold['folded_fraction']:.1f}%"
 
 
+def task_cell(row: dict, controller: str = "PID") -> str:
+    """A result row's task precision (``Env.task_precision``) for one controller: mean final
+    end-effector error and the share of episodes ending within the task's reward condition."""
+    t = (row.get("task_precision") or {}).get(controller)
+    if not t:
+        return "n/a"
+    return f"{100 * t['mean_end_effector_error']:.1f} cm, {100 * t['reward_condition_share']:.0f}%"
+
+
 def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int, control_seed: int, log=print):
     """Train ``run`` (or resume it), evaluate it and run P and PID control; return a summary."""
     from . import commands
@@ -208,6 +217,7 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
         "transition": ev.get("transition"),
         "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
         "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
+        "task_precision": {k: v.get("task_precision") for k, v in ctl["controllers"].items()},
         "threshold": ctl["threshold"], "warnings": train_summary["warnings"],
         "restarts": train_summary.get("restarts", []), "reflected": train_summary.get("reflected", []),
         "figures": ev["figures"] + ctl["figures"],

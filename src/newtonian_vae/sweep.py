@@ -12,7 +12,15 @@ from pathlib import Path
 import numpy as np
 
 from .io import write_json, write_text
-from .pipeline import check_overrides, collect_or_reuse, folded_percent, get_preset, run_config, train_eval_control
+from .pipeline import (
+    check_overrides,
+    collect_or_reuse,
+    folded_percent,
+    get_preset,
+    run_config,
+    task_cell,
+    train_eval_control,
+)  # fmt: skip
 
 DATA_SEED, EVAL_SEED, CONTROL_SEED = 0, 12345, 777
 
@@ -91,8 +99,8 @@ def markdown_table(result: dict) -> str:
         + (f", settings {result['overrides']}" if result["overrides"] else ", default settings"),
         "",
         "| seed | correlation (axis: coordinate) | cubic-fit R^2 | folded | latent std | A | B | C | action response "
-        "| P success | PID success | PID mean final distance | train s | warnings |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| P success | PID success | PID mean final distance | PID task precision | train s | warnings |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in result["runs"]:
         corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.4f}" for m in r["correlations"])
@@ -102,7 +110,8 @@ def markdown_table(result: dict) -> str:
             f"| {_fmt(r['latent_std'])} | {_fmt(tr['A'])} | {_fmt(tr['B'])} | {_fmt(tr['C'])} "
             f"| {_response(r)} "
             f"| {100 * r['success']['P']:.0f}% | {100 * r['success']['PID']:.0f}% "
-            f"| {r['mean_final_distance']['PID']:.4f} | {r['train_seconds']:.0f} | {len(r['warnings'])} |"
+            f"| {r['mean_final_distance']['PID']:.4f} | {task_cell(r)} | {r['train_seconds']:.0f} "
+            f"| {len(r['warnings'])} |"
         )
     s = result["spread"]
     lines += [
@@ -112,7 +121,9 @@ def markdown_table(result: dict) -> str:
         f"PID success: mean {100 * s['PID_success']['mean']:.0f}%, worst seed {100 * s['PID_success']['min']:.0f}%; "
         f"P success: mean {100 * s['P_success']['mean']:.0f}%, worst seed {100 * s['P_success']['min']:.0f}% "
         f"(success: final true distance < {result['threshold']:g}). Folded: share of a grid of true positions "
-        "where the latent's orientation reverses (`eval/fold_map.png` of each run).",
+        "where the latent's orientation reverses (`eval/fold_map.png` of each run). Task precision (reacher): mean "
+        "final finger error to the goal's finger position and the share of episodes ending within the imitation "
+        "task's reward condition (0.015 and joint speed < 0.2).",
         "",
     ]
     return "\n".join(lines)

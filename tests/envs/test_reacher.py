@@ -105,3 +105,13 @@ def test_noisy_demonstrations_add_the_stated_noise(reacher):
     noisy = demonstrations(reacher, 1, 30, seed=5, noise_std=NOISE_STD, progress=False)
     assert not np.array_equal(clean.actions, noisy.actions)
     assert np.abs(noisy.actions).max() <= 1.0
+
+
+def test_task_precision_is_the_reward_condition_at_the_goal(reacher):
+    goal = np.array([0.3, 1.0])
+    at_goal = reacher.task_precision(np.concatenate([goal, [0.0, 0.1]]), goal)
+    assert at_goal["end_effector_error"] < 1e-12 and at_goal["reward_condition"]
+    moving = reacher.task_precision(np.concatenate([goal, [0.3, 0.0]]), goal)
+    assert not moving["reward_condition"] and moving["speed"] == pytest.approx(0.3)
+    off = reacher.task_precision(np.concatenate([goal + [0.1, 0.0], [0.0, 0.0]]), goal)
+    assert off["end_effector_error"] > REACH_TOLERANCE and not off["reward_condition"]

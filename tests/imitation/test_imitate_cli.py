@@ -82,3 +82,12 @@ def test_demos_folder_without_demonstrations_and_other_environments(reacher_run,
     assert nvae("imitate", pm / "run", reacher_run / "demos", *base) == 2
     assert "imitation's task (Table 1) is the reacher's" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_control_on_the_reacher_reports_task_precision(reacher_run, tmp_path):
+    out = tmp_path / "control.json"
+    assert nvae("control", reacher_run / "run", "--episodes", 2, "--steps", 3, "--gains", "8", "--json", out) == 0
+    res = json.loads(out.read_text())["controllers"]["P"]
+    t = res["task_precision"]
+    assert t["mean_end_effector_error"] >= 0 and 0 <= t["reward_condition_share"] <= 1
+    assert all(set(e["task"]) == {"end_effector_error", "speed", "reward_condition"} for e in res["episodes"])

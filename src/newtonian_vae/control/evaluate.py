@@ -117,9 +117,16 @@ def _run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats:
         episodes.append(
             {"start": start.tolist(), "goal": goal.tolist(), "x_goal": x_goal.tolist(),
              "initial_distance": distances[0], "final_distance": distances[-1], "distances": distances,
-             "latents": np.asarray(latents).tolist(), "positions": np.asarray(positions).tolist()}
+             "latents": np.asarray(latents).tolist(), "positions": np.asarray(positions).tolist(),
+             "task": env.task_precision(env.state(), goal)}
         )  # fmt: skip
     final = np.array([e["final_distance"] for e in episodes])
+    task = None
+    if episodes[0]["task"] is not None:
+        task = {
+            "mean_end_effector_error": float(np.mean([e["task"]["end_effector_error"] for e in episodes])),
+            "reward_condition_share": float(np.mean([e["task"]["reward_condition"] for e in episodes])),
+        }
     gains = {"K_p": cfg.gains.K_p, "K_i": cfg.gains.K_i, "K_d": cfg.gains.K_d} if cfg.controller == "pid" else None
     return {
         "controller": label,
@@ -137,5 +144,6 @@ def _run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats:
         "success_rate": float((final < env.success_threshold).mean()),
         "mean_final_distance": float(final.mean()),
         "median_final_distance": float(np.median(final)),
+        "task_precision": task,
         "episodes": episodes,
     }

@@ -83,6 +83,11 @@ class Env(abc.ABC):
         """True distance between configurations (Euclidean over the last axis)."""
         return np.linalg.norm(np.asarray(position) - np.asarray(goal), axis=-1)
 
+    def task_precision(self, state: np.ndarray, goal: np.ndarray) -> dict | None:
+        """How a controlled episode that ended in ``state`` meets the precision its task needs,
+        for goal configuration ``goal``; ``None`` where the environment has no such task."""
+        return None
+
     @abc.abstractmethod
     def close(self) -> None:
         """Release the renderer."""

@@ -149,6 +149,16 @@ class Reacher(MujocoEnv):
 
         return demonstrations(self, episodes, steps, seed, progress=progress)
 
+    def task_precision(self, state: np.ndarray, goal: np.ndarray) -> dict:
+        """The imitation task's reward condition (Appendix B) against the goal's finger position:
+        the finger within 0.015 of it with a joint speed below 0.2."""
+        from .reacher_task import REACH_TOLERANCE, SPEED_TOLERANCE
+
+        error = float(np.linalg.norm(forward_kinematics(state[:2]) - forward_kinematics(goal)))
+        speed = float(np.linalg.norm(state[2:4]))
+        return {"end_effector_error": error, "speed": speed,
+                "reward_condition": bool(error < REACH_TOLERANCE and speed < SPEED_TOLERANCE)}  # fmt: skip
+
     def goal_distance(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Largest joint error as a fraction of that joint's range."""
         low, high = self.position_range
