@@ -145,6 +145,19 @@ def test_sweep_tiny_preset_end_to_end(tmp_path):
     # the two seeds differ only in the training seed: same data, different weights
     a, b = (json.loads((out / f"seed_{s}" / "config.json").read_text()) for s in (0, 1))
     assert a["data"] == b["data"] and a["train"]["seed"] != b["train"]["seed"]
+    assert result["data_seed"] == 0 and "data seed 0" in table
+
+
+def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert nvae("sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--data-seed", 5,
+                "--control-seed", 9) == 0  # fmt: skip
+    result = json.loads((out / "sweep.json").read_text())
+    assert result["data_seed"] == 5 and result["control_seed"] == 9
+    capsys.readouterr()
+    assert "collected with seed 5, not --data-seed 6" in _error(
+        capsys, "sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--data-seed", 6
+    )
 
 
 def test_compare_tiny_preset_end_to_end(tmp_path):

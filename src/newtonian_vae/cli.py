@@ -106,6 +106,8 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("env", help=f"environment: {', '.join(names())}")
     w.add_argument("--seeds", type=int, default=5, help="number of training seeds")
     w.add_argument("--first-seed", type=int, default=0, help="first training seed")
+    w.add_argument("--data-seed", type=int, default=0, help="seed of the shared training data")
+    w.add_argument("--control-seed", type=int, default=777, help="seed of the control episodes' starts and goals")
     w.add_argument("--out", type=Path, default=None, help="sweep directory (default: runs/sweep_ENV)")
     w.add_argument("--preset", default="default", help="default or tiny")
     w.add_argument(

@@ -396,7 +396,10 @@ def sweep(args: argparse.Namespace) -> int:
             raise UserError(f"--set {item}: expected SECTION.NAME=VALUE")
         overrides[key] = value
     out = Path(args.out or f"runs/sweep_{args.env}")
-    result = run_sweep(args.env, args.seeds, out, args.preset, overrides, _device(args.device), args.first_seed)
+    result = run_sweep(
+        args.env, args.seeds, out, args.preset, overrides, _device(args.device), args.first_seed,
+        data_seed=args.data_seed, control_seed=args.control_seed,
+    )  # fmt: skip
     print((out / "sweep.md").read_text())
     if args.json:
         write_json(args.json, result)
@@ -462,7 +465,10 @@ def imitate(args: argparse.Namespace) -> int:
                                         else cfg.gail.episodes))  # fmt: skip
     except ValueError as e:
         raise UserError(str(e)) from None
-    result = run_imitation(Path(args.run), episodes.subset(demo_index), cfg, out, progress=not args.no_progress)
+    result = run_imitation(
+        Path(args.run), episodes.subset(demo_index), cfg, out, progress=not args.no_progress,
+        log=lambda line: print(line, flush=True),
+    )  # fmt: skip
     table = markdown(result)
     write_text(out / "table.md", table)
     write_json(out / "imitation.json", result)

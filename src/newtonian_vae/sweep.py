@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import UserError
 from .io import write_json, write_text
 from .pipeline import (
     check_overrides,
@@ -27,21 +28,24 @@ DATA_SEED, EVAL_SEED, CONTROL_SEED = 0, 12345, 777
 
 def run_sweep(
     env: str, seeds: int, out: Path, preset: str = "default", overrides: dict | None = None, device: str = "cpu",
-    first_seed: int = 0, log=print,
+    first_seed: int = 0, log=print, data_seed: int = DATA_SEED, control_seed: int = CONTROL_SEED,
 ) -> dict:  # fmt: skip
     p = get_preset(env, preset)
     check_overrides(p, overrides, device)
     out = Path(out)
     data_path = out / "data" / "episodes.npz"
-    episodes = collect_or_reuse(env, data_path, p, DATA_SEED, log)
+    episodes = collect_or_reuse(env, data_path, p, data_seed, log)
+    if episodes.seed != data_seed:
+        raise UserError(f"{data_path}: collected with seed {episodes.seed}, not --data-seed {data_seed}")
     rows = []
     t0 = time.time()
     for seed in range(first_seed, first_seed + seeds):
         log(f"seed {seed}: training")
         cfg = run_config(episodes, data_path, p, seed, device, overrides)
-        rows.append(train_eval_control(out / f"seed_{seed}", episodes, cfg, p, EVAL_SEED, CONTROL_SEED, log))
+        rows.append(train_eval_control(out / f"seed_{seed}", episodes, cfg, p, EVAL_SEED, control_seed, log))
     result = {
-        "env": env, "preset": preset, "seeds": seeds, "overrides": overrides or {},
+        "env": env, "preset": preset, "seeds": seeds, "overrides": overrides or {}, "data_seed": data_seed,
+        "control_seed": control_seed,
         "threshold": rows[0]["threshold"], "wall_seconds": time.time() - t0, "runs": rows, "spread": spread(rows),
     }  # fmt: skip
     write_json(out / "sweep.json", result)
@@ -95,7 +99,8 @@ def _fmt4(values) -> str:
 
 def markdown_table(result: dict) -> str:
     lines = [
-        f"Sweep on `{result['env']}` ({result['preset']} preset), {result['seeds']} training seeds"
+        f"Sweep on `{result['env']}` ({result['preset']} preset), {result['seeds']} training seeds, data seed "
+        f"{result.get('data_seed', DATA_SEED)}, control goals seed {result.get('control_seed', CONTROL_SEED)}"
         + (f", settings {result['overrides']}" if result["overrides"] else ", default settings"),
         "",
         "| seed | correlation (axis: coordinate) | cubic-fit R^2 | folded | latent std | A | B | C | action response "
