@@ -278,11 +278,11 @@ def _goal_figures(out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model
     images = (images.clamp(0, 1).movedim(-3, -1) * 255).round().byte().numpy()
     captions = [f"goal {r['component']}: ball {r['ball']}\nP-law ends {100 * r['end_effector_error']:.1f} cm off"
                 for r in report]  # fmt: skip
-    order = " -> ".join(str(c) for c in sp.fsm.order)
+    order = " -> ".join(f"{c} (ball {report[c]['ball']})" for c in sp.fsm.order)
     paths = [out / "goals.png", out / "segmentation.png"]
     ip.goals_figure(
         paths[0], labels, extent, [demos.x[i] for i in range(shown)], sp.labels[:shown], goals, images, captions,
-        f"MDN of {len(goals)} P-controllers on {n} demonstration(s) ({shown} shown); FSM order {order}",
+        f"MDN of {len(goals)} P-controllers on {n} demonstration(s) ({shown} shown)\nFSM order {order}",
     )  # fmt: skip
     ip.segmentation_figure(paths[1], episodes.frames[0], sp.labels[0], "demonstration 0, framed by active component")
     return [str(p) for p in paths]
@@ -300,8 +300,8 @@ def _rollout_figure(out: Path, data: dict, n: int) -> str:
             if result is not None:
                 shown = result[:8]
                 mean = np.mean([r.reward for r in result])
-                panels.append((f"{method}, {regime}, {n} demo(s): {len(shown)} of {len(result)} rollouts "
-                               f"(mean reward {mean:.2f})", [r.latents for r in shown]))  # fmt: skip
+                panels.append((f"{method}, {regime}, {n} demo(s)\n{len(shown)} of {len(result)} rollouts, "
+                               f"mean reward {mean:.2f}", [r.latents for r in shown]))  # fmt: skip
     pts = np.concatenate([np.concatenate([t for _, ts in panels for t in ts]), goals])
     labels, extent = _grid(sp, pts)
     path = out / "rollouts.png"
