@@ -71,7 +71,13 @@ _ACTION_DRIVEN = {"newtonian.decoder_std": "0.3", "newtonian.action_gain_min": "
 #: settings alone 2 of 3 seeds fell into one of the two dead ends by epoch 3 and never left
 #: it. A 10x smaller action scale (``dt^2 C`` from 0.1, floor 0.05) learned faster at first
 #: but traced the shoulder as an arc at epoch 20 (docs/reliability.md).
+#: The point mass restarts (without mirroring) when the early check finds an axis the action
+#: moves the wrong way: on data of seed 1999 the first attempt had axis 0 at -0.21 after epoch 3
+#: and, trained on, ended at x +0.61 with PID 28%; mirroring it instead ended mixed (x +0.61, or
+#: +0.78 / PID 86% with a floor on C); the restarted run (seed 11999) reached x +0.996, y +0.999,
+#: PID 100% (docs/reliability.md, section 5).
 ENV_SETTINGS: dict[str, dict[str, str]] = {
+    "point_mass": {"train.restarts": "3"},
     "reacher": {**_ACTION_DRIVEN, "train.restarts": "3", "train.reflect_flipped": "true"},
     "fetch": dict(_ACTION_DRIVEN),
 }
