@@ -89,7 +89,7 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(d)
 
-    from .models import MODELS
+    from .models import ALL_MODELS, MODELS
 
     m = sub.add_parser(
         "compare", help="every model on the same data: the controllability contrast", formatter_class=fmt
@@ -97,7 +97,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("env", help=f"environment: {', '.join(names())}")
     m.add_argument("--out", type=Path, default=None, help="report directory (default: runs/compare_ENV)")
     m.add_argument("--preset", default="default", help="default or tiny")
-    m.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS, help="models to compare")
+    m.add_argument("--models", nargs="+", default=list(MODELS), choices=ALL_MODELS, help="models to compare")
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(m)
@@ -151,9 +151,9 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     from .train.trainer import TrainConfig
 
     tc, nc = TrainConfig(), NewtonianConfig()
-    from .models import MODELS
+    from .models import ALL_MODELS
 
-    t.add_argument("--model", default="newtonian", choices=MODELS, help="latent model")
+    t.add_argument("--model", default="newtonian", choices=ALL_MODELS, help="latent model")
     t.add_argument("--epochs", type=int, default=tc.epochs, help="passes over the data")
     t.add_argument("--minutes", type=float, default=None, help="wall-clock cap, checked after each epoch")
     t.add_argument("--batch-size", type=int, default=tc.batch_size, help="windows per batch")

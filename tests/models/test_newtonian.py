@@ -255,3 +255,25 @@ def test_reflecting_an_axis_mirrors_it_and_keeps_reconstructions_and_dynamics(en
     v_next = v_ref + 0.1 * (a1 * x_ref + b1 * v_ref + c1 * u * mirror)
     p2 = model.predict(x_prev * mirror, x_ref * mirror, u)
     assert torch.allclose(p2, (x_ref + 0.1 * v_next) * mirror, atol=1e-5)
+
+
+def test_fixed_transition_is_a_double_integrator_with_the_set_action_gain():
+    """A = 0, B = 0, dt^2 C = action_gain_init: x_n = dt^2 C u n (n + 1) / 2 from rest, with no
+    learnable transition parameters, and the loss trains through encoder and decoder only."""
+    from newtonian_vae.models import build_model
+    from newtonian_vae.train.trainer import RunConfig
+
+    cfg = RunConfig(data="", env="point_mass", dt=0.5, action_dim=2, image_size=64, model="fixed-newtonian",
+                    newtonian=NewtonianConfig(dt=0.5, channels=8, action_gain_init=0.25))  # fmt: skip
+    model = build_model(cfg)
+    assert model.config.transition == "fixed" and not list(model.transition.parameters())
+    u = torch.tensor([[1.0, -0.5]])
+    x, v = torch.zeros(1, 2), torch.zeros(1, 2)
+    for n in range(1, 5):
+        x, v = model.transition(x, v, u, 0.5)
+        assert torch.allclose(x[0], 0.25 * u[0] * n * (n + 1) / 2)
+    a, b, c = model.transition.matrices(x, v, u)
+    assert not a.any() and not b.any() and torch.allclose(c, torch.full_like(c, 1.0))
+    loss, _ = model.loss(Batch(torch.randint(0, 256, (2, 5, 64, 64, 3), dtype=torch.uint8), torch.randn(2, 4, 2)), 1.0)
+    assert torch.isfinite(loss)
+    model.reflect_axis(0)  # mirrors the latent only: the fixed transition has no inputs to mirror

@@ -9,24 +9,27 @@ from .e2c import E2C, E2CConfig
 from .newtonian import NewtonianConfig, NewtonianVAE
 from .vae import VAE, VAEConfig
 
-#: ``--model`` names: the NewtonianVAE and the baselines of section 6.
+#: The NewtonianVAE and the baselines of section 6 (what ``nvae compare`` trains by default).
 MODELS = ("newtonian", "full-newtonian", "e2c", "vae")
+#: Every ``--model`` name: also the NewtonianVAE with the fixed transition ``A = 0, B = 0, C``
+#: constant (Appendix B's small-data setting).
+ALL_MODELS = (*MODELS, "fixed-newtonian")
+_TRANSITIONS = {"newtonian": "diagonal", "full-newtonian": "full", "fixed-newtonian": "fixed"}
 
 
 def build_model(cfg) -> LatentModel:
     """The model named by a :class:`RunConfig`, with ``dt`` and sizes from the data."""
-    if cfg.model in ("newtonian", "full-newtonian"):
-        transition = "diagonal" if cfg.model == "newtonian" else "full"
-        nc = replace(cfg.newtonian, dt=cfg.dt, transition=transition)
+    if cfg.model in _TRANSITIONS:
+        nc = replace(cfg.newtonian, dt=cfg.dt, transition=_TRANSITIONS[cfg.model])
         return NewtonianVAE(cfg.action_dim, nc, cfg.image_size)
     if cfg.model == "e2c":
         return E2C(cfg.action_dim, cfg.e2c, cfg.image_size)
     if cfg.model == "vae":
         return VAE(cfg.action_dim, cfg.vae, cfg.image_size)
-    raise ValueError(f"unknown model {cfg.model!r}; choose one of: {', '.join(MODELS)}")
+    raise ValueError(f"unknown model {cfg.model!r}; choose one of: {', '.join(ALL_MODELS)}")
 
 
 __all__ = [
     "Batch", "LatentModel", "NewtonianConfig", "NewtonianVAE", "E2C", "E2CConfig", "VAE", "VAEConfig",
-    "build_model", "MODELS",
+    "build_model", "MODELS", "ALL_MODELS",
 ]  # fmt: skip

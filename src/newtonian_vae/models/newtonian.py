@@ -38,7 +38,9 @@ class NewtonianConfig(CodecConfig):
     #: Hidden units of the MLP ``f`` giving A, B, C.
     transition_hidden: int = 16
     #: ``diagonal``: the NewtonianVAE (diagonal A, B < 0 < C); ``full``: the Full-NewtonianVAE
-    #: ablation of section 6, with A, B, C unbounded full matrices.
+    #: ablation of section 6, with A, B, C unbounded full matrices; ``fixed``: ``A = 0, B = 0``
+    #: and a constant ``C`` (the paper's small-data setting for the PR2, Appendix B), with
+    #: ``dt^2 C = action_gain_init`` (the paper's ``C = 1``: ``--action-gain-init`` set to ``dt^2``).
     transition: str = "diagonal"
     #: Initial ``dt^2 C``: the latent displacement per unit action in one step at the start of
     #: training (set through the bias of ``log C``). With PyTorch's default init (``0`` here,
@@ -63,8 +65,8 @@ class NewtonianConfig(CodecConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        if self.transition not in ("diagonal", "full"):
-            raise ValueError(f"model.transition must be 'diagonal' or 'full', got {self.transition!r}")
+        if self.transition not in ("diagonal", "full", "fixed"):
+            raise ValueError(f"model.transition must be 'diagonal', 'full' or 'fixed', got {self.transition!r}")
         if self.velocity_from not in ("samples", "means"):
             raise ValueError(f"model.velocity_from must be 'samples' or 'means', got {self.velocity_from!r}")
         if self.horizon < 1:
@@ -143,6 +145,22 @@ class FullTransition(nn.Module):
         return x + dt * v_next, v_next
 
 
+class FixedTransition(nn.Module):
+    """``A = 0, B = 0, C = c``: every latent axis a double integrator of its own action."""
+
+    def __init__(self, dim: int, c: float):
+        super().__init__()
+        self.register_buffer("c", torch.full((dim,), float(c)))
+
+    def matrices(self, x, v, u) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        zero = torch.zeros_like(x)
+        return zero, zero, self.c.expand_as(x)
+
+    def forward(self, x, v, u, dt: float) -> tuple[torch.Tensor, torch.Tensor]:
+        v_next = v + dt * self.c * u  # eq. (nvae_trans) with A = B = 0
+        return x + dt * v_next, v_next
+
+
 def _diagonal(m: torch.Tensor) -> torch.Tensor:
     """The diagonal ``(..., D)`` of full matrices ``(..., D, D)``; diagonals pass through."""
     return torch.diagonal(m, dim1=-2, dim2=-1) if m.dim() >= 3 else m
@@ -157,6 +175,9 @@ class NewtonianVAE(PixelCodec):
             c_min = self.config.action_gain_min / self.config.dt**2
             b_max = self.config.damping_max / self.config.dt
             self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max)
+        elif self.config.transition == "fixed":
+            gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2
+            self.transition = FixedTransition(action_dim, gain / self.config.dt**2)
         else:
             self.transition = FullTransition(action_dim, self.config.transition_hidden)
 
@@ -178,16 +199,15 @@ class NewtonianVAE(PixelCodec):
         transition's inputs (``x_i`` and ``v_i``) change sign, so reconstructions and ``A``, ``B``,
         ``C`` stay the same while the action's effect on the axis changes direction. Adam's first
         moments of those weights change sign too, so training goes on as if the run had learned
-        the mirrored axis. Only for the diagonal transition, whose ``C > 0`` fixes the direction."""
-        if self.config.transition != "diagonal":
-            raise ValueError("only the diagonal NewtonianVAE has an action direction to repair")
+        the mirrored axis. Only for the diagonal and fixed transitions, whose ``C > 0`` fixes the
+        direction (the fixed one has no inputs to mirror)."""
+        if self.config.transition == "full":
+            raise ValueError("only the diagonal and fixed NewtonianVAE have an action direction to repair")
         d = self.latent_dim
-        first = self.transition.f[0]
-        slices = [
-            *self.latent_weights(axis),
-            (first.weight, (slice(None), axis)),
-            (first.weight, (slice(None), d + axis)),
-        ]
+        slices = list(self.latent_weights(axis))
+        if self.config.transition == "diagonal":
+            first = self.transition.f[0]
+            slices += [(first.weight, (slice(None), axis)), (first.weight, (slice(None), d + axis))]
         for param, index in slices:
             param[index] *= -1
             state = optimizer.state.get(param, {}) if optimizer is not None else {}

@@ -115,7 +115,7 @@ class RunConfig:
 
     def __post_init__(self):
         need = 2 + self.newtonian.horizon
-        if self.model in ("newtonian", "full-newtonian") and self.train.window < need:
+        if self.model in ("newtonian", "full-newtonian", "fixed-newtonian") and self.train.window < need:
             raise UserError(f"--window must be at least 2 + --horizon = {need} frames, got {self.train.window}")
 
     def to_dict(self) -> dict:
@@ -235,7 +235,7 @@ def _signed_axes(model: LatentModel) -> bool:
     """Whether action ``i`` must push latent axis ``i`` its own way: the NewtonianVAE's positive
     diagonal ``C``. The unconstrained Full-NewtonianVAE (any ``C``) and the models without a
     designated position are only checked for a decoder that ignores the latent."""
-    return isinstance(model, NewtonianVAE) and model.config.transition == "diagonal"
+    return isinstance(model, NewtonianVAE) and model.config.transition in ("diagonal", "fixed")
 
 
 @torch.no_grad()
