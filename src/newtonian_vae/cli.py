@@ -178,6 +178,11 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     t.add_argument(
         "--restart-epoch", type=int, default=tc.restart_epoch, help="epoch after which the early check runs"
     )  # fmt: skip
+    t.add_argument(
+        "--restart-weak-ratio", type=float, default=None,
+        help="at the early check, restart when the action moves an axis less than this fraction of the strongest "
+        f"axis (default: the environment's setting, else {tc.restart_weak_ratio}: off)",
+    )  # fmt: skip
     t.add_argument("--encoder", default=nc.encoder, choices=["conv", "keypoints"], help="encoder network")
     t.add_argument("--decoder", default=nc.decoder, choices=["broadcast", "deconv"], help="decoder network")
     t.add_argument(

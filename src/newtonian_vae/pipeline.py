@@ -77,7 +77,7 @@ _ACTION_DRIVEN = {"newtonian.decoder_std": "0.3", "newtonian.action_gain_min": "
 #: +0.78 / PID 86% with a floor on C); the restarted run (seed 11999) reached x +0.996, y +0.999,
 #: PID 100% (docs/reliability.md, section 5).
 ENV_SETTINGS: dict[str, dict[str, str]] = {
-    "point_mass": {"train.restarts": "3"},
+    "point_mass": {"train.restarts": "3", "train.restart_weak_ratio": "0.25"},
     "reacher": {**_ACTION_DRIVEN, "train.restarts": "3", "train.reflect_flipped": "true"},
     "fetch": dict(_ACTION_DRIVEN),
 }

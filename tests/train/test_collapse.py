@@ -99,3 +99,17 @@ def test_early_check_fails_a_flipped_axis_and_a_point_posterior_and_passes_a_hea
     assert early_failures(reversed_) == []  # without dt (no Newtonian transition): not checked
     assert early_failures({**reversed_, "posterior_std": 0.055}, dt=0.1) == []  # a healthy std: damping alone is fine
     assert early_failures({"posterior_std": 0.1}) == []  # no response measured: nothing to check
+
+
+def test_early_check_can_fail_an_axis_the_action_barely_moves():
+    from newtonian_vae.train.collapse import early_failures
+
+    mixed = {"posterior_std": 0.001, "response_0": 0.187, "response_1": 0.021}  # point mass, data 4242, seed 100
+    assert early_failures(mixed) == []  # off by default
+    (reason,) = early_failures(mixed, weak_ratio=0.25)
+    assert "barely moves latent axis 1" in reason
+    good = {"posterior_std": 0.004, "response_0": 0.425, "response_1": 0.591}  # seed 101, epoch 3
+    assert early_failures(good, weak_ratio=0.25) == []
+    assert early_failures(mixed, weak_ratio=0.25, flips=False) == []  # no action direction to judge
+    flipped = {"response_0": -0.212, "response_1": 0.39}  # a flip is reported once, as a flip
+    assert len(early_failures(flipped, weak_ratio=0.25)) == 1

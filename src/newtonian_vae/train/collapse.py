@@ -41,7 +41,8 @@ def collapse_warnings(x: np.ndarray, min_spread: float = 1e-2, max_corr: float =
 POINT_POSTERIOR = 1e-3
 
 
-def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True, dt: float | None = None) -> list[str]:
+def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True, dt: float | None = None,
+                   weak_ratio: float = 0.0) -> list[str]:  # fmt: skip
     """Reasons to give up on a run after its first epochs (see ``TrainConfig.restarts``); empty
     when it may go on. Three dead ends are seen early in the reacher (``docs/reliability.md``,
     ``docs/reacher.md``): an axis that the action does not accelerate its own way
@@ -50,6 +51,11 @@ def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True, d
     given (a NewtonianVAE), a point posterior (std at its clamp) together with a transition that
     reverses the velocity every step (``dt |B_i| > 1``): seven runs fell into that pair by epoch
     2 or 3 and none left it. A point posterior alone is no dead end (seeds 10001 and 20001).
+    With ``weak_ratio > 0`` (and ``flips``), an axis whose action response is positive but below
+    ``weak_ratio`` times the strongest axis's is a fourth: the action barely moves it, and on the
+    point mass such an axis ended mixed with the other coordinate (data seed 4242, training seed
+    100: responses 0.19 / 0.02 after epoch 3, corr 0.66 / 0.73 after 16 epochs; good runs had
+    0.42-0.59 on both axes).
     """
     out = []
     gain = row.get("recon_gain")
@@ -57,6 +63,11 @@ def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True, d
         out.append(f"the decoder ignores the latent (reconstruction gain {gain:.2g} nats per frame)")
     for i in flipped_axes(row) if flips else []:
         out.append(f"action {i} does not move latent axis {i} its way (response {row[f'response_{i}']:+.3g})")
+    responses = [row[f"response_{i}"] for i in range(len(row)) if f"response_{i}" in row]
+    if flips and weak_ratio > 0 and responses and max(responses) > 0:
+        for i, r in enumerate(responses):
+            if 0 < r < weak_ratio * max(responses):
+                out.append(f"action {i} barely moves latent axis {i} ({r:+.3g}, strongest axis {max(responses):+.3g})")
     std = row.get("posterior_std")
     if dt is not None and std is not None and std < POINT_POSTERIOR:
         damping = [dt * -v for k, v in row.items() if k.startswith("B_") and k[2:].isdigit()]

@@ -70,6 +70,9 @@ class TrainConfig:
     #: (``NewtonianVAE.reflect_axis``: reconstructions unchanged, the action's direction
     #: repaired) instead of counting it as a reason to restart.
     reflect_flipped: bool = False
+    #: At the early check, also restart when the action moves an axis less than this fraction of
+    #: its strongest axis (``0``: off; see :func:`~newtonian_vae.train.collapse.early_failures`).
+    restart_weak_ratio: float = 0.0
     seed: int = 0
     device: str = "cpu"
 
@@ -86,6 +89,8 @@ class TrainConfig:
             raise UserError(f"--lr must be positive, got {self.lr}")
         if self.restarts < 0:
             raise UserError(f"--restarts must not be negative, got {self.restarts}")
+        if not 0 <= self.restart_weak_ratio < 1:
+            raise UserError(f"--restart-weak-ratio must be in [0, 1), got {self.restart_weak_ratio}")
         if self.restart_epoch < 1:
             raise UserError(f"--restart-epoch must be at least 1, got {self.restart_epoch}")
         if self.kl_end < self.kl_start:
@@ -355,7 +360,11 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                 writer.add_scalar(f"train/{k}", v, epoch + 1)
             writer.flush()
         dt = model.config.dt if isinstance(model, NewtonianVAE) else None
-        reasons = early_failures(row, flips=_signed_axes(model), dt=dt) if check and t_cfg.restarts > 0 else []
+        reasons = (
+            early_failures(row, flips=_signed_axes(model), dt=dt, weak_ratio=t_cfg.restart_weak_ratio)
+            if check and t_cfg.restarts > 0
+            else []
+        )
         if reasons and len(restarts) == t_cfg.restarts:
             monitor.warnings.append(
                 f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
