@@ -128,7 +128,8 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--rollouts", type=int, default=100, help="rollouts per cell of the table")
     i.add_argument(
         "--components", default="3",
-        help="mixture components, or 'auto' (held-out likelihood; BIC for one demonstration)",
+        help="mixture components, or 'auto' (held-out likelihood; BIC for one demonstration; on ten reacher "
+        "demonstrations it picks 6 and the FSM stalls, docs/imitation.md)",
     )  # fmt: skip
     i.add_argument("--gate", default="linear", choices=["linear", "mlp"], help="pi(x): linear softmax (paper) or MLP")
     i.add_argument(
