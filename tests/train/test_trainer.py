@@ -140,7 +140,7 @@ def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_p
 
     calls = []
 
-    def fail_first(row, flips=True, dt=None):
+    def fail_first(row, flips=True, dt=None, weak_ratio=None):
         calls.append(row["attempt"])
         return ["forced failure"] if row["attempt"] == 0 else []
 
@@ -152,7 +152,7 @@ def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_p
     _, summary = train(run, tiny_episodes, cfg, progress=False)
     assert calls == [0, 1]  # checked once per attempt, after epoch 1
     assert summary["restarts"] == [{"seed": 0, "epoch": 1, "reasons": ["forced failure"]}]
-    monkeypatch.setattr(trainer, "early_failures", lambda row, flips=True, dt=None: [])
+    monkeypatch.setattr(trainer, "early_failures", lambda row, flips=True, dt=None, weak_ratio=None: [])
     train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=trainer.attempt_seed(0, 1)), progress=False)
     a = torch.load(run / "checkpoint.pt", weights_only=False)
     b = torch.load(ref / "checkpoint.pt", weights_only=False)
@@ -211,7 +211,7 @@ def test_a_run_out_of_restarts_goes_on_with_a_warning(tmp_path, tiny_episodes, m
 
     from newtonian_vae.train import trainer
 
-    monkeypatch.setattr(trainer, "early_failures", lambda row, flips=True, dt=None: ["forced failure"])
+    monkeypatch.setattr(trainer, "early_failures", lambda row, flips=True, dt=None, weak_ratio=None: ["forced failure"])
     cfg = _cfg(tiny_episodes, 2)
     cfg = replace(cfg, train=replace(cfg.train, restarts=1, restart_epoch=1))
     run = tmp_path / "run"
