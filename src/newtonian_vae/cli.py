@@ -144,6 +144,36 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--json", type=Path, help="also write the results here")
     i.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_seed(i)
+
+    m = sub.add_parser("dmp", help="path following with a DMP in the latent space, from pixels (Fig. 7)",
+                       formatter_class=fmt)  # fmt: skip
+    m.add_argument("run", type=Path, help="a trained point_mass or fetch run directory")
+    m.add_argument(
+        "--demo", default="visual", choices=["visual", "latent"],
+        help="visual: an episode of the robot moving along the path, encoded; latent: the path drawn in the "
+        "first two latent coordinates (the paper's)",
+    )  # fmt: skip
+    m.add_argument("--path", default="g", choices=["g"], help="the demonstrated path's shape")
+    m.add_argument(
+        "--demo-episodes", type=Path,
+        help="with --demo visual: a recorded episodes file whose first episode is the demonstration "
+        "(instead of the scripted one)",
+    )  # fmt: skip
+    m.add_argument("--start-offsets", default="0,0.05", help="distances (m) the rollouts' starts are moved by")
+    m.add_argument("--rollouts", type=int, default=10, help="rollouts per start offset")
+    m.add_argument("--steps", type=int, default=100, help="steps of the demonstration (the paper: 100)")
+    m.add_argument("--dims", help="latent coordinates the forcing term shapes, e.g. 0,1 (all if not given)")
+    m.add_argument("--weights", type=int, default=50, help="basis functions of the forcing term per coordinate")
+    m.add_argument("--omega-dt", type=float, default=0.5, help="stiffness of the DMP's PD part: omega * dt")
+    m.add_argument(
+        "--action", default="model", choices=["model", "raw"],
+        help="model: the action the learned transition needs for the DMP's acceleration; raw: the "
+        "acceleration itself (the paper)",
+    )  # fmt: skip
+    m.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")
+    m.add_argument("--out", type=Path, default=Path("runs/dmp"), help="output directory")
+    m.add_argument("--json", type=Path, help="also write the results here")
+    _add_seed(m)
     return p
 
 

@@ -478,3 +478,69 @@ def imitate(args: argparse.Namespace) -> int:
     print(table)
     print("figures: " + ", ".join(result["figures"]))
     return 0
+
+
+# ---------------------------------------------------------------- dmp
+def dmp(args: argparse.Namespace) -> int:
+    from .data.paths import PATH_SETTINGS
+    from .imitation.dmp import DMPConfig
+    from .imitation.path_following import PathConfig, run_path_following
+    from .train.trainer import load_model, load_run_config
+
+    try:
+        offsets = [float(v) for v in args.start_offsets.split(",") if v.strip()]
+    except ValueError:
+        raise UserError(f"--start-offsets must be comma-separated distances in metres, got {args.start_offsets!r}") from None
+    dims = None
+    if args.dims:
+        try:
+            dims = tuple(int(v) for v in args.dims.split(","))
+        except ValueError:
+            raise UserError(f"--dims must be comma-separated latent coordinates, got {args.dims!r}") from None
+    run_cfg = load_run_config(Path(args.run))
+    if run_cfg.env not in PATH_SETTINGS:
+        raise UserError(
+            f"{args.run}: a run on {run_cfg.env}; paths are defined for {', '.join(PATH_SETTINGS)}"
+        )
+    if args.demo_episodes is not None and args.demo != "visual":
+        raise UserError("--demo-episodes goes with --demo visual")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    tiny = args.preset == "tiny"
+    try:
+        cfg = PathConfig(
+            demo=args.demo, path=args.path, steps=20 if tiny else args.steps, start_offsets=offsets,
+            rollouts=args.rollouts, grid=7 if tiny else 21, seed=args.seed,
+            dmp=DMPConfig(weights_per_dim=10 if tiny else args.weights, omega_dt=args.omega_dt, dims=dims,
+                          action=args.action),
+        )  # fmt: skip
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    episodes = None
+    if args.demo_episodes is not None:
+        episodes = load(args.demo_episodes)
+    model, run_cfg, state = load_model(Path(args.run))
+    env = _make_env(run_cfg.env)
+    try:
+        if episodes is not None:
+            from .imitation.path_following import check_demo_episode
+
+            check_demo_episode(episodes, run_cfg.env, f"--demo-episodes {args.demo_episodes}")
+            episodes = episodes.subset(slice(0, 1))
+        result = run_path_following(
+            model, env, state["latent_stats"], cfg, out, episodes, log=lambda line: print(line, flush=True)
+        )
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    finally:
+        env.close()
+    write_json(out / "dmp.json", result)
+    if args.json:
+        write_json(args.json, result)
+    for row in result["summary"]:
+        print(f"{row['demo']} demonstration, start moved {100 * row['start_offset']:g} cm, {row['rollouts']} rollouts: "
+              f"RMS {100 * row['rms_m_mean']:.2f} cm (max {100 * row['rms_m_max']:.2f}), final error "
+              f"{100 * row['final_error_m_mean']:.2f} cm")  # fmt: skip
+    print("figures: " + ", ".join(result["figures"]))
+    return 0
