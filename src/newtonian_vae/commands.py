@@ -490,7 +490,9 @@ def dmp(args: argparse.Namespace) -> int:
     try:
         offsets = [float(v) for v in args.start_offsets.split(",") if v.strip()]
     except ValueError:
-        raise UserError(f"--start-offsets must be comma-separated distances in metres, got {args.start_offsets!r}") from None
+        raise UserError(
+            f"--start-offsets must be comma-separated distances in metres, got {args.start_offsets!r}"
+        ) from None
     dims = None
     if args.dims:
         try:

@@ -28,7 +28,8 @@ def path_figure(path: Path, env, demo_latent, demo_true, executed: list[dict], r
             ax.plot(p[:, 0], p[:, 1], "-", color=color, lw=0.9, alpha=0.8)
             ax.plot(p[0, 0], p[0, 1], "o", color=color, ms=3)
         for k, d in enumerate(offsets):
-            ax.plot([], [], "-", color=_OFFSET_COLORS[k % len(_OFFSET_COLORS)], label=f"DMP, start moved {100 * d:g} cm")
+            color = _OFFSET_COLORS[k % len(_OFFSET_COLORS)]
+            ax.plot([], [], "-", color=color, label=f"DMP, start moved {100 * d:g} cm")
         ax.set_xlabel(xl)
         ax.set_ylabel(yl)
         ax.set_aspect("equal", adjustable="datalim")
