@@ -168,7 +168,26 @@ def test_compare_tiny_preset_end_to_end(tmp_path):
     assert "MPC" in report["models"]["e2c"]["success"] and "MPC" not in report["models"]["vae"]["success"]
     assert report["models"]["newtonian"]["control_axes"] == [0, 1]
     assert (out / "latent_spaces.png").exists() and (out / "convergence_PID.png").exists()
-    assert "| e2c |" in (out / "report.md").read_text()
+    assert "| e2c | 0 |" in (out / "report.md").read_text()
+    assert "validation goals (seed 777" in (out / "report.md").read_text()
+
+
+def test_compare_over_training_seeds_reports_mean_and_spread(tmp_path):
+    out = tmp_path / "cmp"
+    args = ["compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "newtonian", "vae", "--seeds", 2,
+            "--control-seed", 4711]  # fmt: skip
+    assert nvae(*args) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["seeds"] == [0, 1] and report["control_seed"] == 4711
+    for name in ("newtonian", "vae"):
+        per_seed = report["models"][name]["per_seed"]
+        assert [r["seed"] for r in per_seed] == [0, 1] and (out / name / "seed_1" / "checkpoint.pt").exists()
+        agg = report["models"][name]["aggregate"]["success"]["PID"]
+        values = [r["success"]["PID"] for r in per_seed]
+        assert agg["mean"] == np.mean(values) and agg["sd"] == np.std(values, ddof=1)
+    text = (out / "report.md").read_text()
+    assert "test goals (seed 4711" in text and "Mean ± sample sd over 2 training seeds" in text
+    assert "| vae | 1 |" in text
 
 
 def test_pipeline_commands_reject_unknown_envs_and_settings(tmp_path, capsys):
@@ -194,7 +213,8 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
     reacher = ENV_SETTINGS["reacher"]
     args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r")])
     cfg = _train_config_from_args(args, episodes)
-    assert cfg.newtonian.decoder_std == float(reacher["newtonian.decoder_std"])
+    std = float(reacher["codec.decoder_std"])
+    assert cfg.newtonian.decoder_std == cfg.e2c.decoder_std == cfg.vae.decoder_std == std  # every model's codec
     assert cfg.newtonian.action_gain_min == float(reacher["newtonian.action_gain_min"])
     assert cfg.train.kl_low == float(reacher["train.kl_low"])
     args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r"), "--decoder-std", "0.1"])
@@ -202,6 +222,7 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
     preset = get_preset("reacher", "tiny")
     cfg = run_config(episodes, tmp_path / "data.npz", preset, 0, "cpu", {"newtonian.decoder_std": "0.2"})
     assert cfg.newtonian.decoder_std == 0.2 and cfg.train.kl_low == float(reacher["train.kl_low"])
+    assert cfg.e2c.decoder_std == cfg.vae.decoder_std == std
     point_mass = Episodes(episodes.frames, episodes.actions, episodes.states, 0.5, "point_mass", 0)
     cfg = run_config(point_mass, tmp_path / "data.npz", get_preset("point_mass", "tiny"), 0, "cpu")
     assert cfg.newtonian.decoder_std == 0.1 and cfg.newtonian.action_gain_min == 0.0

@@ -98,6 +98,11 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--out", type=Path, default=None, help="report directory (default: runs/compare_ENV)")
     m.add_argument("--preset", default="default", help="default or tiny")
     m.add_argument("--models", nargs="+", default=list(MODELS), choices=ALL_MODELS, help="models to compare")
+    m.add_argument("--seeds", type=int, default=1, help="training seeds per model: --seed, --seed + 1, ...")
+    m.add_argument(
+        "--control-seed", type=int, default=777,
+        help="seed of the control goals; 777 is the validation seed the settings were chosen on",
+    )  # fmt: skip
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(m)

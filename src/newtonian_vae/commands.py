@@ -377,8 +377,12 @@ def demo(args: argparse.Namespace) -> int:
 def compare(args: argparse.Namespace) -> int:
     from .compare import run_compare
 
+    _check_positive(seeds=args.seeds)
     out = Path(args.out or f"runs/compare_{args.env}")
-    result = run_compare(args.env, out, args.preset, args.seed, args.models, _device(args.device))
+    result = run_compare(
+        args.env, out, args.preset, args.seed, args.models, _device(args.device), seeds=args.seeds,
+        control_seed=args.control_seed,
+    )  # fmt: skip
     print((out / "report.md").read_text())
     if args.json:
         write_json(args.json, result)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.image as mpimg  # noqa: E402
@@ -26,59 +27,109 @@ from .io import atomic_path, write_json, write_text  # noqa: E402
 from .pipeline import collect_or_reuse, folded_percent, get_preset, run_config, task_cell  # noqa: E402
 
 EVAL_SEED, CONTROL_SEED = 12345, 777
+#: The control goals every setting so far was chosen on (validation); report on another seed.
+VALIDATION_CONTROL_SEED = 777
 #: Models that get MPC: those with latent dynamics (the paper applied MPC to E2C).
 MPC_MODELS = ("newtonian", "e2c")
 
 
-def run_compare(env: str, out: Path, preset: str, seed: int, models, device: str = "cpu", log=print) -> dict:
+def goals_label(control_seed: int) -> str:
+    if control_seed == VALIDATION_CONTROL_SEED:
+        return f"validation goals (seed {control_seed}: the settings were chosen on them)"
+    return f"test goals (seed {control_seed}: no setting was chosen on them)"
+
+
+def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, device, log) -> tuple[dict, dict]:
     from . import commands
     from .control.cem import CEMConfig
     from .control.pid import PIDGains
+
+    log(f"{name} seed {seed}: training {p.epochs} epochs")
+    _, summary = commands.run_training(run, episodes, run_config(episodes, data_path, p, seed, device, model=name))
+    ev = commands.evaluate_run(run, p.eval_episodes, p.steps, EVAL_SEED, device)
+    log(f"{name} seed {seed}: P, PID{' and MPC' if name in MPC_MODELS else ''} control, {p.control_episodes} episodes")
+    ctl = commands.control_run(
+        run, [PIDGains(8.0, 0.0, 0.0), PIDGains()], p.control_episodes, p.control_steps, control_seed,
+        device=device, mpc=CEMConfig() if name in MPC_MODELS else None,
+    )  # fmt: skip
+    first = next(iter(ctl["controllers"].values()))
+    row = {
+        "seed": seed, "correlations": ev["axes"], "min_abs_correlation": ev["min_abs_correlation"],
+        "fold": ev.get("fold"), "control_axes": first["axes"], "control_signs": first["signs"],
+        "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
+        "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
+        "task_precision": {k: v.get("task_precision") for k, v in ctl["controllers"].items()},
+        "ms_per_step": {k: 1e3 * v["seconds_per_step"] for k, v in ctl["controllers"].items()},
+        "train_seconds": summary["run_seconds"], "epochs": summary["epochs"], "warnings": summary["warnings"],
+        "threshold": ctl["threshold"],
+        "commands": [
+            f"nvae train {data_path} --out {run} --model {name} --epochs {p.epochs} --kl-start {p.kl_start:g} "
+            f"--kl-end {p.kl_end:g} --seed {seed}",
+            f"nvae eval {run} --episodes {p.eval_episodes} --steps {p.steps} --seed {EVAL_SEED}",
+            f"nvae control {run} --episodes {p.control_episodes} --steps {p.control_steps} --seed {control_seed}"
+            f" --gains 8 --gains 8,2,0.5" + (" --mpc" if name in MPC_MODELS else ""),
+        ],
+    }  # fmt: skip
+    return row, ctl["controllers"]
+
+
+def _mean_sd(values) -> dict | None:
+    values = [v for v in values if v is not None]
+    if not values:
+        return None
+    return {"mean": float(np.mean(values)), "sd": float(np.std(values, ddof=1)) if len(values) > 1 else 0.0,
+            "min": float(np.min(values)), "max": float(np.max(values))}  # fmt: skip
+
+
+def aggregate(per_seed: list[dict]) -> dict:
+    """Mean, spread (sample sd), min and max over training seeds of every number of the table."""
+    out = {"min_abs_correlation": _mean_sd([r["min_abs_correlation"] for r in per_seed]),
+           "folded_fraction": _mean_sd([(r.get("fold") or {}).get("folded_fraction") for r in per_seed])}  # fmt: skip
+    for key in ("success", "mean_final_distance"):
+        out[key] = {c: _mean_sd([r[key].get(c) for r in per_seed]) for c in per_seed[0][key]}
+    out["task_precision"] = {}
+    for c, t in per_seed[0]["task_precision"].items():
+        if t:
+            out["task_precision"][c] = {k: _mean_sd([r["task_precision"][c][k] for r in per_seed]) for k in t}
+    return out
+
+
+def run_compare(
+    env: str, out: Path, preset: str, seed: int, models, device: str = "cpu", log=print, seeds: int = 1,
+    control_seed: int = CONTROL_SEED,
+) -> dict:  # fmt: skip
+    """Every model in ``models`` trained on seeds ``seed .. seed + seeds - 1`` on the same data
+    (collected with ``seed``), with the same budget and codec, scored on the same goals."""
     from .eval import plots
 
     p = get_preset(env, preset)
     out = Path(out)
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
+    train_seeds = [seed + k for k in range(seeds)]
     rows, controls = {}, {}
     for name in models:
-        log(f"{name}: training {p.epochs} epochs")
-        run = out / name
-        _, summary = commands.run_training(run, episodes, run_config(episodes, data_path, p, seed, device, model=name))
-        ev = commands.evaluate_run(run, p.eval_episodes, p.steps, EVAL_SEED, device)
-        log(f"{name}: P, PID{' and MPC' if name in MPC_MODELS else ''} control, {p.control_episodes} episodes")
-        ctl = commands.control_run(
-            run, [PIDGains(8.0, 0.0, 0.0), PIDGains()], p.control_episodes, p.control_steps, CONTROL_SEED,
-            device=device, mpc=CEMConfig() if name in MPC_MODELS else None,
-        )  # fmt: skip
-        controls[name] = ctl["controllers"]
-        first = next(iter(ctl["controllers"].values()))
-        rows[name] = {
-            "correlations": ev["axes"], "min_abs_correlation": ev["min_abs_correlation"], "fold": ev.get("fold"),
-            "control_axes": first["axes"], "control_signs": first["signs"],
-            "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
-            "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
-            "task_precision": {k: v.get("task_precision") for k, v in ctl["controllers"].items()},
-            "ms_per_step": {k: 1e3 * v["seconds_per_step"] for k, v in ctl["controllers"].items()},
-            "train_seconds": summary["run_seconds"], "epochs": summary["epochs"], "warnings": summary["warnings"],
-            "commands": [
-                f"nvae train {data_path} --out {run} --model {name} --epochs {p.epochs} --kl-start {p.kl_start:g} "
-                f"--kl-end {p.kl_end:g} --seed {seed}",
-                f"nvae eval {run} --episodes {p.eval_episodes} --steps {p.steps} --seed {EVAL_SEED}",
-                f"nvae control {run} --episodes {p.control_episodes} --steps {p.control_steps} --seed {CONTROL_SEED}"
-                f" --gains 8 --gains 8,2,0.5" + (" --mpc" if name in MPC_MODELS else ""),
-            ],
-        }  # fmt: skip
-    threshold = ctl["threshold"]
+        per_seed = []
+        for s in train_seeds:
+            run = out / name if seeds == 1 else out / name / f"seed_{s}"
+            row, ctl = _one(name, run, episodes, data_path, p, s, control_seed, device, log)
+            per_seed.append(row)
+            if s == seed:
+                controls[name] = ctl
+        rows[name] = {**per_seed[0], "per_seed": per_seed, "aggregate": aggregate(per_seed)}
+    threshold = rows[models[0]]["threshold"]
     for label in ("PID", "P"):
         curves = {f"{m} {label}": c[label] for m, c in controls.items() if label in c}
         if label == "PID":
             curves.update({f"{m} MPC": c["MPC"] for m, c in controls.items() if "MPC" in c})
         plots.convergence(curves, threshold, out / f"convergence_{label}.png", "true distance to goal")
-    _tile([out / m / "eval" / "latent_space.png" for m in models], list(models), out / "latent_spaces.png")
+    first_runs = [out / m if seeds == 1 else out / m / f"seed_{seed}" for m in models]
+    _tile([r / "eval" / "latent_space.png" for r in first_runs], list(models), out / "latent_spaces.png")
     result = {
-        "env": env, "preset": preset, "seed": seed, "threshold": threshold, "models": rows,
-        "command": f"nvae compare {env} --preset {preset} --seed {seed} --out {out}",
+        "env": env, "preset": preset, "seed": seed, "seeds": train_seeds, "control_seed": control_seed,
+        "goals": goals_label(control_seed), "threshold": threshold, "models": rows,
+        "command": f"nvae compare {env} --preset {preset} --seed {seed} --seeds {seeds} --control-seed {control_seed}"
+        f" --out {out}",
     }  # fmt: skip
     write_json(out / "report.json", result)
     write_text(out / "report.md", markdown(result))
@@ -96,11 +147,33 @@ def _tile(paths: list[Path], titles: list[str], path: Path) -> None:
     plt.close(fig)
 
 
+def _pm(stat: dict | None, fmt: str = "{:.2f}", scale: float = 1.0) -> str:
+    if not stat:
+        return "n/a"
+    return (fmt + " ± " + fmt).format(scale * stat["mean"], scale * stat["sd"])
+
+
+def _row_cells(r: dict) -> list[str]:
+    corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.3f}" for m in r["correlations"])
+    pairs = zip(r["control_axes"], r["control_signs"], strict=True)
+    axes = ", ".join(f"{a} ({'+' if sign > 0 else '-'})" for a, sign in pairs)
+    success, d = r["success"], r["mean_final_distance"]
+    pct = {k: f"{100 * success[k]:.0f}%" if k in success else "n/a" for k in ("P", "PID", "MPC")}
+    dist = " / ".join(f"{d[k]:.3f}" if k in d else "n/a" for k in ("P", "PID", "MPC"))
+    mpc_ms = f"{r['ms_per_step']['MPC']:.0f}" if "MPC" in r["ms_per_step"] else "n/a"
+    return [corr, folded_percent(r), axes, pct["P"], pct["PID"], pct["MPC"], dist, task_cell(r), mpc_ms,
+            f"{r['train_seconds']:.0f}"]  # fmt: skip
+
+
 def markdown(result: dict) -> str:
+    seeds = result.get("seeds", [result["seed"]])
     lines = [
-        f"# Controllability contrast on `{result['env']}` ({result['preset']} preset, seed {result['seed']})",
+        f"# Controllability contrast on `{result['env']}` ({result['preset']} preset, data seed {result['seed']}, "
+        f"training seeds {', '.join(str(s) for s in seeds)})",
         "",
-        f"Regenerate: `{result['command']}`. Success: final true distance to the goal < {result['threshold']:g}.",
+        f"Regenerate: `{result['command']}`. Scored on {result.get('goals', goals_label(CONTROL_SEED))}.",
+        f"Success: final true distance to the goal < {result['threshold']:g}. Every model gets the same data, epochs, "
+        "batch, codec settings (encoder, decoder, decoder std) and, where it has one, initial action scale.",
         "PID gains K_p = 8, K_i = 2, K_d = 0.5 (P: K_p = 8), error in units of each latent's training range;",
         "models without designated position coordinates act on the coordinates matched to the true",
         "position (axes and signs in the table). Folded: share of a grid of true positions where the",
@@ -110,23 +183,40 @@ def markdown(result: dict) -> str:
         "",
         "![latent spaces](latent_spaces.png)",
         "",
-        "| model | correlation (axis: coordinate) | folded | control axes (signs) | P success | PID success "
-        "| MPC success | mean final distance P / PID / MPC | PID task precision | MPC ms/step | train s |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for name, r in result["models"].items():
-        corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.3f}" for m in r["correlations"])
-        pairs = zip(r["control_axes"], r["control_signs"], strict=True)
-        axes = ", ".join(f"{a} ({'+' if sign > 0 else '-'})" for a, sign in pairs)
-        success, d = r["success"], r["mean_final_distance"]
-        pct = {k: f"{100 * success[k]:.0f}%" if k in success else "n/a" for k in ("P", "PID", "MPC")}
-        dist = " / ".join(f"{d[k]:.3f}" if k in d else "n/a" for k in ("P", "PID", "MPC"))
-        mpc_ms = f"{r['ms_per_step']['MPC']:.0f}" if "MPC" in r["ms_per_step"] else "n/a"
-        lines.append(
-            f"| {name} | {corr} | {folded_percent(r)} | {axes} | {pct['P']} | {pct['PID']} | {pct['MPC']} | {dist} "
-            f"| {task_cell(r)} | {mpc_ms} | {r['train_seconds']:.0f} |"
-        )
+    if len(seeds) > 1:
+        lines += [
+            f"Mean ± sample sd over {len(seeds)} training seeds:",
+            "",
+            "| model | min abs correlation | folded % | P success % | PID success % | MPC success % "
+            "| mean final distance P / PID / MPC | PID task error cm, condition % |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for name, m in result["models"].items():
+            a = m["aggregate"]
+            succ, dist = a["success"], a["mean_final_distance"]
+            task = a["task_precision"].get("PID")
+            task_txt = "n/a" if not task else (
+                f"{_pm(task['mean_end_effector_error'], '{:.1f}', 100)}, "
+                f"{_pm(task['reward_condition_share'], '{:.0f}', 100)}"
+            )  # fmt: skip
+            lines.append(
+                f"| {name} | {_pm(a['min_abs_correlation'], '{:.3f}')} | {_pm(a['folded_fraction'], '{:.1f}', 100)} "
+                f"| {_pm(succ.get('P'), '{:.0f}', 100)} | {_pm(succ.get('PID'), '{:.0f}', 100)} "
+                f"| {_pm(succ.get('MPC'), '{:.0f}', 100)} "
+                f"| {' / '.join(_pm(dist.get(k), '{:.3f}') for k in ('P', 'PID', 'MPC'))} | {task_txt} |"
+            )
+        lines += ["", "Per training seed:", ""]
+    lines += [
+        "| model | seed | correlation (axis: coordinate) | folded | control axes (signs) | P success | PID success "
+        "| MPC success | mean final distance P / PID / MPC | PID task precision | MPC ms/step | train s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, m in result["models"].items():
+        for r in m.get("per_seed", [m]):
+            lines.append(f"| {name} | {r.get('seed', result['seed'])} | " + " | ".join(_row_cells(r)) + " |")
     lines += ["", "![PID convergence](convergence_PID.png) ![P convergence](convergence_P.png)", "", "Commands:", ""]
-    for name, r in result["models"].items():
-        lines += [f"- {name}:"] + [f"  - `{c}`" for c in r["commands"]]
+    for name, m in result["models"].items():
+        for r in m.get("per_seed", [m]):
+            lines += [f"- {name}, seed {r.get('seed', result['seed'])}:"] + [f"  - `{c}`" for c in r["commands"]]
     return "\n".join(lines) + "\n"

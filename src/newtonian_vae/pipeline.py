@@ -64,7 +64,9 @@ PRESETS = {
 #: latent traced the shoulder angle as an arc (theta2 |corr| 0.06-0.55, PID 0-30%).
 #: Fetch uses the same settings: with the point-mass ones x, y, z matched at 0.51-0.74 and PID
 #: reached 4% after 16 epochs; with these, 6% after 16 epochs and 78-84% after 60.
-_ACTION_DRIVEN = {"newtonian.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"}
+#: ``codec.*`` settings go to every model's encoder and decoder, so that ``nvae compare`` gives the
+#: baselines the same codec as the NewtonianVAE.
+_ACTION_DRIVEN = {"codec.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"}
 #: The reacher also goes through an early check after epoch 3: a latent axis that the action
 #: moves the wrong way is mirrored (``train.reflect_flipped``) and a run whose decoder ignores
 #: the latent starts again with a new seed, at most 3 times (``train.restarts``); with these
@@ -133,11 +135,24 @@ def _sections(dt: float, preset: Preset, seed: int, device: str) -> dict:
 def apply_overrides(sections: dict, overrides: dict | None) -> dict:
     """``overrides`` maps ``SECTION.NAME`` to values given as text; bad ones raise :class:`UserError`."""
     sections = dict(sections)
+    expanded = {}
     for key, value in (overrides or {}).items():
+        section, _, name = key.partition(".")
+        if section == "codec":  # an encoder/decoder setting: every model gets it (a fair contrast)
+            from .models.codec import CodecConfig
+
+            if not hasattr(CodecConfig, name):
+                raise UserError(f"--set {key}: unknown setting (codec settings: {', '.join(_codec_fields())})")
+            for sec, target in sections.items():
+                if isinstance(target, CodecConfig):
+                    expanded[f"{sec}.{name}"] = value
+        else:
+            expanded[key] = value
+    for key, value in expanded.items():
         section, _, name = key.partition(".")
         target = sections.get(section)
         if target is None or not hasattr(target, name):
-            raise UserError(f"--set {key}: unknown setting (use {'|'.join(sections)}.NAME)")
+            raise UserError(f"--set {key}: unknown setting (use {'|'.join(['codec', *sections])}.NAME)")
         current = getattr(target, name)
         try:
             if isinstance(current, bool):
@@ -151,6 +166,14 @@ def apply_overrides(sections: dict, overrides: dict | None) -> dict:
         except (ValueError, UserError) as e:
             raise UserError(f"--set {key}={value}: {e}") from None
     return sections
+
+
+def _codec_fields() -> list[str]:
+    from dataclasses import fields
+
+    from .models.codec import CodecConfig
+
+    return [f.name for f in fields(CodecConfig)]
 
 
 def _boolean(text) -> bool:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .compare import goals_label
 from .errors import UserError
 from .io import write_json, write_text
 from .pipeline import (
@@ -100,7 +101,7 @@ def _fmt4(values) -> str:
 def markdown_table(result: dict) -> str:
     lines = [
         f"Sweep on `{result['env']}` ({result['preset']} preset), {result['seeds']} training seeds, data seed "
-        f"{result.get('data_seed', DATA_SEED)}, control goals seed {result.get('control_seed', CONTROL_SEED)}"
+        f"{result.get('data_seed', DATA_SEED)}, scored on {goals_label(result.get('control_seed', CONTROL_SEED))}"
         + (f", settings {result['overrides']}" if result["overrides"] else ", default settings"),
         "",
         "| seed | correlation (axis: coordinate) | cubic-fit R^2 | folded | latent std | A | B | C | action response "

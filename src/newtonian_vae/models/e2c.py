@@ -33,8 +33,12 @@ from .codec import CodecConfig, PixelCodec, batch_health, gaussian_kl
 @dataclass
 class E2CConfig(CodecConfig):
     latent_per_action: int = 2
-    #: Hidden units of the transition network ``h``.
-    transition_hidden: int = 64
+    #: Hidden units of the transition network ``h`` (Appendix B: two layers of 16 for every model).
+    transition_hidden: int = 16
+    #: Steps of prediction in the loss: 1 is Watter et al.'s; 2 is Appendix B's setting for every
+    #: temporal model (the second step starts from the first one's sample, its ``Q^`` covariance
+    #: propagated through both transitions).
+    horizon: int = 2
     #: ``lambda``: weight of the transition KL.
     transition_kl: float = 1.0
     #: Transition noise ``sigma_w``.
@@ -44,6 +48,8 @@ class E2CConfig(CodecConfig):
         super().__post_init__()
         if self.latent_per_action < 1:
             raise ValueError(f"model.latent_per_action must be at least 1, got {self.latent_per_action}")
+        if self.horizon < 1:
+            raise ValueError(f"model.horizon must be at least 1, got {self.horizon}")
         if not self.transition_std > 0:
             raise ValueError(f"model.transition_std must be positive, got {self.transition_std}")
 
@@ -106,22 +112,34 @@ class E2C(PixelCodec):
     def loss(self, batch: Batch, kl_weight: float) -> tuple[torch.Tensor, dict[str, float]]:
         c = self.config
         mean, std, images = self.encode_windows(batch.frames)
+        length, h = batch.frames.shape[1], c.horizon
+        if length < 1 + h:
+            raise ValueError(f"windows need at least {1 + h} frames, got {length}")
         z = mean + std * torch.randn_like(mean)
-        z_t, u_t = z[:, :-1].flatten(0, 1), batch.actions.flatten(0, 1)
-        a, b, cvec = self.transition(z_t)
-        z_next = _mv(a, z_t) + _mv(b, u_t) + cvec + c.transition_std * torch.randn_like(z_t)
         recon_t = self.log_likelihood(z.flatten(0, 1), images.flatten(0, 1)).mean()
-        recon_next = self.log_likelihood(z_next, images[:, 1:].flatten(0, 1)).mean()
         kl_prior = gaussian_kl(mean, std, torch.zeros_like(mean), torch.ones_like(std)).mean()
-        # Q^: the transition applied to q(z_t) (A from the sample, as in Watter et al.).
-        mu_t, var_t = mean[:, :-1].flatten(0, 1), std[:, :-1].flatten(0, 1) ** 2
-        m_hat = _mv(a, mu_t) + _mv(b, u_t) + cvec
         eye = torch.eye(self.latent_dim, device=z.device)
-        cov_hat = a @ (var_t.unsqueeze(-1) * a.transpose(-1, -2)) + c.transition_std**2 * eye
-        kl_trans = kl_full_to_diag(m_hat, cov_hat, mean[:, 1:].flatten(0, 1), std[:, 1:].flatten(0, 1)).mean()
-        loss = -(recon_t + recon_next) + kl_weight * (kl_prior + c.transition_kl * kl_trans)
+        n = length - h  # predictions start at t = 0 .. n - 1
+        z_cur = z[:, :n].flatten(0, 1)
+        # Q^: the transition applied to q(z_t) (A from the sample, as in Watter et al.).
+        m_hat = mean[:, :n].flatten(0, 1)
+        cov_hat = torch.diag_embed(std[:, :n].flatten(0, 1) ** 2)
+        recon_next, kl_trans = [], []
+        for k in range(h):
+            target = slice(1 + k, n + 1 + k)  # frames t + 1 + k
+            u_k = batch.actions[:, k : n + k].flatten(0, 1)
+            a, b, cvec = self.transition(z_cur)
+            z_cur = _mv(a, z_cur) + _mv(b, u_k) + cvec + c.transition_std * torch.randn_like(z_cur)
+            m_hat = _mv(a, m_hat) + _mv(b, u_k) + cvec
+            cov_hat = a @ cov_hat @ a.transpose(-1, -2) + c.transition_std**2 * eye
+            recon_next.append(self.log_likelihood(z_cur, images[:, target].flatten(0, 1)).mean())
+            kl_trans.append(
+                kl_full_to_diag(m_hat, cov_hat, mean[:, target].flatten(0, 1), std[:, target].flatten(0, 1)).mean()
+            )
+        recon_next_t, kl_trans_t = torch.stack(recon_next).mean(), torch.stack(kl_trans).mean()
+        loss = -(recon_t + recon_next_t) + kl_weight * (kl_prior + c.transition_kl * kl_trans_t)
         metrics = {
-            "loss": loss.item(), "recon": (recon_t + recon_next).item() / 2, "kl": kl_trans.item(),
+            "loss": loss.item(), "recon": (recon_t + recon_next_t).item() / 2, "kl": kl_trans_t.item(),
             "kl_weight": kl_weight, "prior_kl": kl_prior.item(), "posterior_std": std.mean().item(),
             **batch_health(mean),
         }  # fmt: skip

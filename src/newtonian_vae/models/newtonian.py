@@ -122,16 +122,16 @@ class Transition(nn.Module):
 class FullTransition(nn.Module):
     """Full-NewtonianVAE: ``f(x, v, u) -> (A, B, C)``, each ``(N, D, D)``, unconstrained."""
 
-    def __init__(self, dim: int, hidden: int = 16):
+    def __init__(self, dim: int, hidden: int = 16, c_init: float = 1.0):
         super().__init__()
         self.dim = dim
         out = 3 * dim * dim
         self.f = nn.Sequential(
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, out)
         )  # fmt: skip
-        with torch.no_grad():  # start near the diagonal model's initial C = 1, B = -1
+        with torch.no_grad():  # start where the diagonal model starts: C = c_init I, B = -I
             eye = torch.eye(dim).flatten()
-            self.f[-1].bias.copy_(torch.cat([torch.zeros(dim * dim), -eye, eye]))
+            self.f[-1].bias.copy_(torch.cat([torch.zeros(dim * dim), -eye, c_init * eye]))
 
     def matrices(self, x, v, u) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         d = self.dim
@@ -178,8 +178,9 @@ class NewtonianVAE(PixelCodec):
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2
             self.transition = FixedTransition(action_dim, gain / self.config.dt**2)
-        else:
-            self.transition = FullTransition(action_dim, self.config.transition_hidden)
+        else:  # the same initial action scale as the diagonal model (a fair contrast)
+            c_init = self.config.action_gain_init / self.config.dt**2 if self.config.action_gain_init > 0 else 1.0
+            self.transition = FullTransition(action_dim, self.config.transition_hidden, c_init)
 
     def predict(self, x_prev: torch.Tensor, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """Prior mean of ``x_{t+1}`` from ``x_{t-1}, x_t, u_t`` (``v_t`` by finite difference)."""
@@ -245,7 +246,9 @@ class NewtonianVAE(PixelCodec):
         v = (z[:, 1 : length - c.horizon] - z[:, : length - 1 - c.horizon]) / c.dt
         for k in range(c.horizon):
             t_next = slice(2 + k, length - (c.horizon - 1) + k)  # indices of x_{t+1+k}
-            mp, _ = self.transition(x_cur, v, u[:, 1 + k : length - c.horizon + k], c.dt)
+            u_k = u[:, 1 + k : length - c.horizon + k]
+            last = (x_cur, v, u_k)  # the inputs of this prediction, for the logged A, B, C
+            mp, _ = self.transition(x_cur, v, u_k, c.dt)
             x_hat = mp + c.transition_std * torch.randn_like(mp)
             recon.append(self.log_likelihood(x_hat.flatten(0, 1), images[:, t_next].flatten(0, 1)))
             kl.append(gaussian_kl(mean[:, t_next], std[:, t_next], mp, sp[:, None]).flatten())
@@ -257,7 +260,8 @@ class NewtonianVAE(PixelCodec):
         if c.standard_normal_kl > 0:
             loss = loss + c.standard_normal_kl * prior_kl
         with torch.no_grad():
-            a, b, cc = (_diagonal(m) for m in self.transition.matrices(x_cur[:, 0], v[:, 0], u[:, 1]))
+            # A, B, C of the last prediction from the first window position, with its own action u_{t+horizon}.
+            a, b, cc = (_diagonal(m) for m in self.transition.matrices(*(z[:, 0] for z in last)))
         metrics = {
             "loss": loss.item(),
             "recon": recon_t.item(),
