@@ -505,9 +505,7 @@ def dmp(args: argparse.Namespace) -> int:
             raise UserError(f"--dims must be comma-separated latent coordinates, got {args.dims!r}") from None
     run_cfg = load_run_config(Path(args.run))
     if run_cfg.env not in PATH_SETTINGS:
-        raise UserError(
-            f"{args.run}: a run on {run_cfg.env}; paths are defined for {', '.join(PATH_SETTINGS)}"
-        )
+        raise UserError(f"{args.run}: a run on {run_cfg.env}; paths are defined for {', '.join(PATH_SETTINGS)}")
     if args.demo_episodes is not None and args.demo != "visual":
         raise UserError("--demo-episodes goes with --demo visual")
     out = Path(args.out)

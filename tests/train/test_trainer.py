@@ -47,8 +47,8 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes):
     train(straight, tiny_episodes, _cfg(tiny_episodes, 3), progress=False)
     train(split, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
     train(split, tiny_episodes, _cfg(tiny_episodes, 3), progress=False)
-    a = torch.load(straight / "checkpoint.pt", weights_only=False)
-    b = torch.load(split / "checkpoint.pt", weights_only=False)
+    a = torch.load(straight / "checkpoint.pt", weights_only=True)
+    b = torch.load(split / "checkpoint.pt", weights_only=True)
     assert a["epoch"] == b["epoch"] == 3
     for k in a["model"]:
         assert torch.equal(a["model"][k], b["model"][k]), k
@@ -65,7 +65,7 @@ def test_resumed_run_takes_the_learning_rate_of_its_config(tmp_path, tiny_episod
     cfg = _cfg(tiny_episodes, 2)
     cfg.train.lr = 5e-5  # e.g. a fine-tuning phase set in the run's config.json
     train(run, tiny_episodes, cfg, progress=False)
-    state = torch.load(run / "checkpoint.pt", weights_only=False)
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
     assert [g["lr"] for g in state["optimizer"]["param_groups"]] == [5e-5]
 
 
@@ -89,6 +89,32 @@ def test_checkpoint_holds_model_optimizer_config_and_latent_range(tmp_path, tiny
     assert all(lo < hi for lo, hi in zip(stats["low"], stats["high"], strict=True))
     assert json.loads((run / "config.json").read_text())["kind"] == "newtonian_vae.run"
     assert (run / "tensorboard").is_dir()
+
+
+class _Payload:
+    """Pickled, it would call ``os.system`` when loaded."""
+
+    def __reduce__(self):
+        import os
+
+        return (os.system, ("echo pwned > /dev/null",))
+
+
+def test_a_checkpoint_carrying_a_pickled_payload_is_refused_in_one_line(tmp_path, tiny_episodes, capsys):
+    from newtonian_vae.cli import main
+    from newtonian_vae.errors import UserError
+
+    run = tmp_path / "run"
+    run.mkdir()
+    train(run, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
+    state["latent_stats"]["extra"] = _Payload()
+    torch.save(state, run / "checkpoint.pt")
+    with pytest.raises(UserError, match="refused: holds objects other than tensors and plain data"):
+        load_model(run)
+    assert main(["control", str(run), "--episodes", "1", "--steps", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "refused" in err and len(err.splitlines()) == 1
 
 
 def test_latent_stats_correlates_each_controlled_axis_with_its_coordinate():
@@ -154,8 +180,8 @@ def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_p
     assert summary["restarts"] == [{"seed": 0, "epoch": 1, "reasons": ["forced failure"]}]
     monkeypatch.setattr(trainer, "early_failures", lambda row, flips=True, dt=None, weak_ratio=None: [])
     train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=trainer.attempt_seed(0, 1)), progress=False)
-    a = torch.load(run / "checkpoint.pt", weights_only=False)
-    b = torch.load(ref / "checkpoint.pt", weights_only=False)
+    a = torch.load(run / "checkpoint.pt", weights_only=True)
+    b = torch.load(ref / "checkpoint.pt", weights_only=True)
     assert a["attempt"] == 1 and a["epoch"] == 2
     for k in a["model"]:
         assert torch.equal(a["model"][k], b["model"][k]), k
@@ -164,7 +190,7 @@ def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_p
     assert [r["epoch"] for r in failed] == [1] and [r["epoch"] for r in kept] == [1, 2]
     assert trainer.run_train_seconds(run) == pytest.approx(sum(r["seconds"] for r in failed + kept))
     train(run, tiny_episodes, cfg, progress=False)  # resuming the finished run changes nothing
-    assert torch.load(run / "checkpoint.pt", weights_only=False)["restarts"] == a["restarts"]
+    assert torch.load(run / "checkpoint.pt", weights_only=True)["restarts"] == a["restarts"]
 
 
 def test_recon_gain_is_zero_for_a_decoder_that_ignores_the_latent_and_positive_when_it_uses_it(tiny_episodes):

@@ -168,13 +168,30 @@ def load_model(run: Path, device: str = "cpu") -> tuple[LatentModel, RunConfig, 
     if not path.exists():
         raise UserError(f"{path}: no checkpoint (train this run first)")
     try:
-        state = torch.load(path, map_location=device, weights_only=False)
+        state = read_checkpoint(path, device)
         model = build_model(cfg).to(device)
         model.load_state_dict(state["model"])
     except (RuntimeError, KeyError, EOFError, OSError) as e:
         raise UserError(f"{path}: unreadable checkpoint ({type(e).__name__})") from None
     model.eval()
     return model, cfg, state
+
+
+def read_checkpoint(path: Path, device="cpu") -> dict:
+    """A checkpoint's tensors and plain data, loaded with ``weights_only=True``: a file that holds
+    anything else (a pickled object, which could run code when loaded) is refused."""
+    import pickle
+
+    try:
+        return torch.load(path, map_location=device, weights_only=True)
+    except pickle.UnpicklingError as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise UserError(
+            f"{path}: refused: holds objects other than tensors and plain data, which could run code when "
+            f"loaded ({first[:160]})"
+        ) from None
+    except (RuntimeError, EOFError, OSError, ValueError) as e:
+        raise UserError(f"{path}: unreadable checkpoint ({type(e).__name__})") from None
 
 
 def attempt_seed(seed: int, attempt: int) -> int:
@@ -286,7 +303,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     t_cfg = cfg.train
     device = torch.device(t_cfg.device)
     ckpt = run / "checkpoint.pt"
-    state = torch.load(ckpt, map_location=device, weights_only=False) if ckpt.exists() else None
+    state = read_checkpoint(ckpt, device) if ckpt.exists() else None
     restarts = list(state.get("restarts", [])) if state else []
     reflected = list(state.get("reflected", [])) if state else []
     model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
