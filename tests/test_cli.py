@@ -1,6 +1,7 @@
 """End-to-end runs of the ``nvae`` commands with tiny budgets, and their error handling."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -84,7 +85,8 @@ def test_bad_input_gives_one_line_errors(tmp_path, capsys, trained):
     assert "no such data file" in _error(capsys, "train", tmp_path / "missing.npz", "--out", tmp_path / "r")
     corrupt = tmp_path / "corrupt.npz"
     corrupt.write_bytes(b"garbage")
-    assert "not a readable episodes file" in _error(capsys, "train", corrupt, "--out", tmp_path / "r")
+    message = _error(capsys, "train", corrupt, "--out", tmp_path / "r")
+    assert "not an episodes file" in message and "allow_pickle" not in message
     assert not (tmp_path / "r").exists() and corrupt.read_bytes() == b"garbage"
     other = tmp_path / "other"
     other.mkdir()
@@ -127,6 +129,16 @@ def test_training_resumes_an_existing_run(trained, capsys):
     assert nvae("train", root / "data", "--out", run, "--epochs", 2, "--no-progress", "--seed", 1) == 0
     assert "resuming" in capsys.readouterr().out
     assert len((run / "metrics.jsonl").read_text().splitlines()) == before + 1
+
+
+def test_help_states_each_default_once(capsys):
+    from newtonian_vae.cli import main
+
+    for command in ("train", "sweep", "dmp", "imitate"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert "(default: None)" not in text and not re.search(r"\(default:[^)]*\) \(default:", text), command
 
 
 def test_console_script_help():

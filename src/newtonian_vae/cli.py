@@ -13,14 +13,24 @@ from pathlib import Path
 from .errors import UserError
 
 
+class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
+    """Adds ``(default: X)`` only where the help does not state its default and there is one."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or action.default in (None, argparse.SUPPRESS) or action.default is False:
+            return text
+        return super()._get_help_string(action)
+
+
 def _add_seed(p: argparse.ArgumentParser, default: int = 0) -> None:
-    p.add_argument("--seed", type=int, default=default, help="random seed (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=default, help="random seed")
 
 
 def _parser() -> argparse.ArgumentParser:
     from .envs import names
 
-    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fmt = _Defaults
     p = argparse.ArgumentParser(prog="nvae", description=__doc__.splitlines()[0], formatter_class=fmt)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 

@@ -116,8 +116,14 @@ def test_validation_errors_name_the_field(tmp_path, tiny_episodes, change, messa
 def test_corrupt_and_missing_files(tmp_path):
     bad = tmp_path / "corrupt.npz"
     bad.write_bytes(b"not a zip file at all")
-    with pytest.raises(UserError, match="not a readable episodes file"):
+    with pytest.raises(UserError, match="not an episodes file"):
         load(bad)
+    import pickle
+
+    pickled = tmp_path / "pickled.npz"
+    pickled.write_bytes(pickle.dumps({"frames": 1}))
+    with pytest.raises(UserError, match=r"not an episodes file \(not a numpy .npz archive\)$"):
+        load(pickled)
     with pytest.raises(UserError, match="no such data file"):
         load(tmp_path / "absent.npz")
 

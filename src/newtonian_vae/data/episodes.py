@@ -143,7 +143,9 @@ def load(path: str | os.PathLike) -> Episodes:
     except UserError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
-        raise UserError(f"{path}: not a readable episodes file ({type(e).__name__}: {e})") from None
+        # numpy's own message for a non-archive suggests unsafe loading; it is not an episodes file.
+        kind = "not a numpy .npz archive" if isinstance(e, ValueError) else type(e).__name__
+        raise UserError(f"{path}: not an episodes file ({kind})") from None
     ep = Episodes(
         frames=raw["frames"], actions=raw["actions"], states=raw["states"], dt=raw["dt"][()],
         env=raw["env"][()], seed=raw["seed"][()], demonstration=raw["demonstration"], version=raw["version"][()],
