@@ -160,6 +160,19 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_seed(i)
 
+    im = sub.add_parser("import", help="recorded episodes (frames and actions, no true state) into DATA",
+                        formatter_class=fmt)  # fmt: skip
+    im.add_argument(
+        "src", type=Path,
+        help="folder with meta.json ({\"dt\": seconds}) and one subfolder per episode holding frames/ "
+        "(images sorted by name, T+1) and actions.npy or actions.csv (T rows)",
+    )  # fmt: skip
+    im.add_argument("--out", type=Path, required=True, help="data directory to write episodes.npz into")
+    im.add_argument("--crop", help="x0,y0,x1,y1: crop every frame to this box (pixels) before the resize to 64x64")
+    im.add_argument("--length", type=int, help="cut episodes into consecutive pieces of this many steps")
+    im.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
+    _add_seed(im)
+
     m = sub.add_parser("dmp", help="path following with a DMP in the latent space, from pixels (Fig. 7)",
                        formatter_class=fmt)  # fmt: skip
     m.add_argument("run", type=Path, help="a trained point_mass or fetch run directory")
@@ -268,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     from . import commands
 
     try:
-        return getattr(commands, args.command)(args) or 0
+        return getattr(commands, "import_" if args.command == "import" else args.command)(args) or 0
     except UserError as e:
         print(f"nvae {args.command}: error: {e}", file=sys.stderr)
         return 2

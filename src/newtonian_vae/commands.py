@@ -18,6 +18,13 @@ from .io import write_json
 
 
 def _make_env(name: str) -> envs.Env:
+    from .data.importer import RECORDED
+
+    if name == RECORDED:
+        raise UserError(
+            "this run's data are recorded episodes (nvae import): no simulator and no true state, which this "
+            "command needs; train and segmentation work on them"
+        )
     try:
         return envs.make(name)
     except envs.UnknownEnvironment as e:
@@ -547,4 +554,24 @@ def dmp(args: argparse.Namespace) -> int:
               f"RMS {100 * row['rms_m_mean']:.2f} cm (max {100 * row['rms_m_max']:.2f}), final error "
               f"{100 * row['final_error_m_mean']:.2f} cm")  # fmt: skip
     print("figures: " + ", ".join(result["figures"]))
+    return 0
+
+
+# ---------------------------------------------------------------- import
+def import_(args: argparse.Namespace) -> int:
+    from .data.importer import import_folder, parse_crop
+
+    out = Path(args.out)
+    target = out / "episodes.npz"
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    if target.exists() and not args.overwrite:
+        raise UserError(f"--out {out}: already holds episodes.npz (pass --overwrite to replace it)")
+    crop = parse_crop(args.crop)
+    t0 = time.time()
+    episodes = import_folder(Path(args.src), crop, args.length)
+    episodes.save(target)
+    n, t = episodes.frames.shape[:2]
+    print(f"wrote {target}: {n} episodes x {t - 1} steps, {episodes.action_dim}-D actions, dt {episodes.dt:g} s, "
+          f"frames {episodes.image_size}x{episodes.image_size}, no true state ({time.time() - t0:.1f} s)")  # fmt: skip
     return 0

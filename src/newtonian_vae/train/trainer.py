@@ -218,7 +218,7 @@ def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray
     idx = torch.linspace(0, len(frames) - 1, min(max_frames, len(frames))).long()
     x = model.encode_mean(frames[idx]).cpu()
     q = torch.quantile(x, torch.tensor([0.01, 0.99]), dim=0)
-    if model.designated_position:
+    if model.designated_position or positions.shape[1] == 0:  # no true state (recorded data): every axis
         axes, signs = list(range(model.latent_dim)), [1] * model.latent_dim
     else:
         axes, signs = select_axes(x.numpy(), positions[idx.numpy()])
@@ -318,7 +318,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         _truncate_jsonl(run / "metrics.jsonl", start_epoch)
         log(f"resuming {run} from epoch {start_epoch}")
     all_frames = torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device)
-    positions = episodes.states[..., : episodes.action_dim].reshape(-1, episodes.action_dim)
+    positions = episodes.states[..., : episodes.action_dim].reshape(len(all_frames), -1)  # (M, 0): no true state
     if start_epoch == 0:
         model.prepare(all_frames)
     write_json(run / "config.json", cfg.to_dict())

@@ -1,0 +1,112 @@
+"""``nvae import``: recorded episodes from a folder, and what commands say about data without true state."""
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from newtonian_vae.cli import main
+from newtonian_vae.data.episodes import load
+from newtonian_vae.data.importer import to_frame
+
+
+def nvae(*args) -> int:
+    return main([str(a) for a in args])
+
+
+def _recorded(root, episodes=2, steps=10, size=(90, 120), csv=False, seed=0):
+    rng = np.random.default_rng(seed)
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "meta.json").write_text(json.dumps({"dt": 0.2}))
+    images, actions = [], []
+    for e in range(episodes):
+        d = root / f"episode_{e:02d}"
+        (d / "frames").mkdir(parents=True)
+        ims = [rng.integers(0, 256, (*size, 3), dtype=np.uint8) for _ in range(steps + 1)]
+        for t, im in enumerate(ims):
+            Image.fromarray(im).save(d / "frames" / f"{t:05d}.png")
+        u = rng.uniform(-1, 1, (steps, 3)).astype(np.float32)
+        if csv:
+            np.savetxt(d / "actions.csv", u, delimiter=",", fmt="%.9g")
+        else:
+            np.save(d / "actions.npy", u)
+        images.append(ims)
+        actions.append(u)
+    return images, actions
+
+
+@pytest.mark.parametrize("csv", [False, True])
+def test_import_round_trips_frames_after_the_resize_and_actions_bit_for_bit(tmp_path, csv):
+    images, actions = _recorded(tmp_path / "src", csv=csv)
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data", "--crop", "10,5,100,85") == 0
+    ep = load(tmp_path / "data")
+    assert ep.frames.shape == (2, 11, 64, 64, 3) and ep.states.shape == (2, 11, 0) and ep.dt == 0.2
+    assert ep.env == "recorded"
+    for e in range(2):
+        expected = np.stack([to_frame(Image.fromarray(im), 64, (10, 5, 100, 85)) for im in images[e]])
+        assert np.array_equal(ep.frames[e], expected)
+        assert np.array_equal(ep.actions[e], actions[e])
+
+
+def test_length_cuts_episodes_into_pieces(tmp_path):
+    _recorded(tmp_path / "src", episodes=1, steps=10)
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data", "--length", 4) == 0
+    ep = load(tmp_path / "data")
+    assert ep.frames.shape[:2] == (2, 5) and ep.actions.shape[:2] == (2, 4)
+
+
+def test_training_works_on_recorded_data_and_state_commands_say_why_not(tmp_path, capsys):
+    _recorded(tmp_path / "src", episodes=3, steps=10, size=(64, 64))
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 0
+    run = tmp_path / "run"
+    assert nvae("train", tmp_path / "data", "--out", run, "--epochs", 1, "--batch-size", 4, "--window", 5,
+                "--no-progress") == 0  # fmt: skip
+    assert (run / "checkpoint.pt").exists()
+    capsys.readouterr()
+    for command in ("eval", "control"):
+        assert nvae(command, run) == 2
+        err = capsys.readouterr().err.strip()
+        assert "no simulator and no true state" in err and len(err.splitlines()) == 1
+
+
+def _break(root, how):
+    ep = root / "episode_00"
+    if how == "no actions":
+        (ep / "actions.npy").unlink()
+    elif how == "lengths":
+        (ep / "frames" / "00010.png").unlink()
+    elif how == "not an image":
+        (ep / "frames" / "00003.png").write_text("hello")
+    elif how == "no dt":
+        (root / "meta.json").write_text("{}")
+    elif how == "no meta":
+        (root / "meta.json").unlink()
+
+
+@pytest.mark.parametrize(
+    "how, message",
+    [
+        ("no actions", "no actions.npy or actions.csv"),
+        ("lengths", "10 frames and 10 actions"),
+        ("not an image", "00003.png: not an image file"),
+        ("no dt", "needs a positive number 'dt'"),
+        ("no meta", "meta.json: missing"),
+    ],
+)
+def test_bad_folders_give_one_line_errors_and_write_nothing(tmp_path, capsys, how, message):
+    _recorded(tmp_path / "src", size=(32, 32))
+    _break(tmp_path / "src", how)
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "data" / "episodes.npz").exists()
+
+
+def test_an_existing_data_set_is_not_overwritten(tmp_path, capsys):
+    _recorded(tmp_path / "src", size=(32, 32))
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 0
+    before = (tmp_path / "data" / "episodes.npz").read_bytes()
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data", "--crop", "0,0,99,99") == 2
+    assert "already holds episodes.npz" in capsys.readouterr().err
+    assert (tmp_path / "data" / "episodes.npz").read_bytes() == before
