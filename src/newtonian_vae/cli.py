@@ -59,6 +59,12 @@ def _parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train (or resume) a model on collected episodes", formatter_class=fmt)
     t.add_argument("data", type=Path, help="episodes.npz, or a directory holding one")
     t.add_argument("--out", required=True, type=Path, help="run directory; an existing run is resumed")
+    t.add_argument(
+        "--preset", choices=["small-data"],
+        help="small-data: Appendix B's PR2 settings (fixed transition A = 0, B = 0, C = 1, KL(q || N(0, 1)) at "
+        "weight 1, batches of 20 frames, the last 100 + 100 frames of every episode held out for validation "
+        "and test, 300 epochs); flags given explicitly win",
+    )  # fmt: skip
     _add_train_args(t)
 
     e = sub.add_parser("eval", help="latent-space figures and correlations on held-out rollouts", formatter_class=fmt)
@@ -271,6 +277,10 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         help="first prediction's v_t from posterior samples (the paper) or means",
     )  # fmt: skip
     t.add_argument("--standard-normal-kl", type=float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))")
+    t.add_argument("--val-frames", type=int, default=tc.val_frames,
+                   help="frames at the end of every episode held out for a validation ELBO each epoch")  # fmt: skip
+    t.add_argument("--test-frames", type=int, default=tc.test_frames,
+                   help="frames after the validation frames left out of training for scoring")  # fmt: skip
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_seed(t)

@@ -84,6 +84,21 @@ def collect(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------- train
+#: ``nvae train --preset small-data`` (Appendix B, PR2): what it sets where the flag was left at its default.
+SMALL_DATA = {"model": "fixed-newtonian", "standard_normal_kl": 1.0, "batch_size": 5, "window": 4, "epochs": 300,
+              "val_frames": 100, "test_frames": 100}  # fmt: skip
+
+
+def _apply_small_data(args, episodes: Episodes, nc, tc) -> None:
+    defaults = {"model": "newtonian", "standard_normal_kl": nc.standard_normal_kl, "batch_size": tc.batch_size,
+                "window": tc.window, "epochs": tc.epochs, "val_frames": tc.val_frames, "test_frames": tc.test_frames}
+    for name, value in SMALL_DATA.items():  # batches of 5 windows x 4 frames: the paper's 20 frames
+        if getattr(args, name) == defaults[name]:
+            setattr(args, name, value)
+    if args.action_gain_init is None:  # C = 1: dt^2 C = dt^2 latent units per unit action per step
+        args.action_gain_init = episodes.dt**2
+
+
 def _train_config_from_args(args, episodes: Episodes):
     from .models import E2CConfig, VAEConfig
     from .models.newtonian import NewtonianConfig
@@ -91,6 +106,8 @@ def _train_config_from_args(args, episodes: Episodes):
     from .train.trainer import RunConfig, TrainConfig
 
     nc, tc = NewtonianConfig(), TrainConfig()
+    if getattr(args, "preset", None) == "small-data":
+        _apply_small_data(args, episodes, nc, tc)
 
     def given(flag: str, default):
         value = getattr(args, flag)
@@ -112,6 +129,7 @@ def _train_config_from_args(args, episodes: Episodes):
         kl_start=args.kl_start, kl_end=args.kl_end, kl_low=given("kl_low", tc.kl_low),
         restarts=given("restarts", tc.restarts), restart_epoch=args.restart_epoch,
         restart_weak_ratio=given("restart_weak_ratio", tc.restart_weak_ratio),
+        val_frames=args.val_frames, test_frames=args.test_frames,
         reflect_flipped=given("reflect_flipped", tc.reflect_flipped), seed=args.seed,
         device=_device(args.device),
     )  # fmt: skip

@@ -110,3 +110,32 @@ def test_an_existing_data_set_is_not_overwritten(tmp_path, capsys):
     assert nvae("import", tmp_path / "src", "--out", tmp_path / "data", "--crop", "0,0,99,99") == 2
     assert "already holds episodes.npz" in capsys.readouterr().err
     assert (tmp_path / "data" / "episodes.npz").read_bytes() == before
+
+
+def test_the_small_data_preset_is_appendix_bs_pr2_setting(tmp_path):
+    import torch
+
+    from newtonian_vae.train.trainer import load_model, split_frames
+
+    rng = np.random.default_rng(1)
+    root = tmp_path / "src"
+    (root / "ep0" / "frames").mkdir(parents=True)
+    (root / "meta.json").write_text(json.dumps({"dt": 0.1}))
+    for t in range(241):
+        frame = rng.integers(0, 256, (64, 64, 3), dtype=np.uint8)
+        Image.fromarray(frame).save(root / "ep0" / "frames" / f"{t:04d}.png")
+    np.save(root / "ep0" / "actions.npy", rng.uniform(-1, 1, (240, 4)).astype(np.float32))
+    assert nvae("import", root, "--out", tmp_path / "data") == 0
+    run = tmp_path / "run"
+    assert nvae("train", tmp_path / "data", "--out", run, "--preset", "small-data", "--epochs", 1, "--no-progress") == 0
+    model, cfg, _ = load_model(run)
+    assert cfg.model == "fixed-newtonian" and cfg.newtonian.standard_normal_kl == 1.0
+    assert cfg.train.batch_size * cfg.train.window == 20 and (cfg.train.val_frames, cfg.train.test_frames) == (100, 100)
+    x, v, u = torch.randn(3, 4), torch.randn(3, 4), torch.rand(3, 4) * 2 - 1
+    pred = model.imagine(x - 0.1 * v, x, u[:, None])[:, 0]
+    assert torch.allclose(pred, x + 0.1 * v + 0.1**2 * u, atol=1e-6)  # A = 0, B = 0, C = 1
+    row = json.loads((run / "metrics.jsonl").read_text().splitlines()[0])
+    assert {"val_loss", "val_recon", "val_kl"} <= set(row)
+    train_part, val_part = split_frames(load(tmp_path / "data"), 100, 100)
+    assert train_part.frames.shape[1] == 41 and val_part.frames.shape[1] == 100
+    assert np.array_equal(val_part.frames[0, 0], load(tmp_path / "data").frames[0, 41])

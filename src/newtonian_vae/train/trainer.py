@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +73,11 @@ class TrainConfig:
     #: At the early check, also restart when the action moves an axis less than this fraction of
     #: its strongest axis (``0``: off; see :func:`~newtonian_vae.train.collapse.early_failures`).
     restart_weak_ratio: float = 0.0
+    #: Frames at the end of every episode held out from training: ``val_frames`` for a
+    #: validation ELBO logged each epoch (``val_loss``), then ``test_frames`` left for scoring
+    #: (the PR2 setting of Appendix B: 636 / 100 / 100 frames).
+    val_frames: int = 0
+    test_frames: int = 0
     seed: int = 0
     device: str = "cpu"
 
@@ -91,6 +96,8 @@ class TrainConfig:
             raise UserError(f"--restarts must not be negative, got {self.restarts}")
         if not 0 <= self.restart_weak_ratio < 1:
             raise UserError(f"--restart-weak-ratio must be in [0, 1), got {self.restart_weak_ratio}")
+        if self.val_frames < 0 or self.test_frames < 0:
+            raise UserError("--val-frames and --test-frames must not be negative")
         if self.restart_epoch < 1:
             raise UserError(f"--restart-epoch must be at least 1, got {self.restart_epoch}")
         if self.kl_end < self.kl_start:
@@ -192,6 +199,43 @@ def read_checkpoint(path: Path, device="cpu") -> dict:
         ) from None
     except (RuntimeError, EOFError, OSError, ValueError) as e:
         raise UserError(f"{path}: unreadable checkpoint ({type(e).__name__})") from None
+
+
+def split_frames(episodes, val_frames: int, test_frames: int):
+    """``(train, validation)`` parts of every episode in time: the first frames train, the next
+    ``val_frames`` validate, the last ``test_frames`` are left out (``validation`` is ``None``
+    without ``val_frames``)."""
+    held = val_frames + test_frames
+    if held == 0:
+        return episodes, None
+    t1 = episodes.frames.shape[1]
+    if t1 - held < 4:
+        raise UserError(f"--val-frames {val_frames} and --test-frames {test_frames} leave {t1 - held} of the "
+                        f"episodes' {t1} frames to train on")  # fmt: skip
+
+    def part(a: int, b: int):
+        return replace(episodes, frames=episodes.frames[:, a:b], actions=episodes.actions[:, a : b - 1],
+                       states=episodes.states[:, a:b])  # fmt: skip
+
+    train_end = t1 - held
+    return part(0, train_end), (part(train_end, train_end + val_frames) if val_frames else None)
+
+
+@torch.no_grad()
+def validation_loss(model: LatentModel, episodes, t_cfg: TrainConfig, device) -> dict[str, float]:
+    """The ELBO terms at full KL weight over every window of the held-out frames (fixed noise)."""
+    state = torch.random.get_rng_state()
+    torch.manual_seed(0)
+    length = min(t_cfg.window, episodes.frames.shape[1])
+    sampler = WindowSampler(episodes, length, t_cfg.batch_size, device)
+    sums, n = {}, 0
+    for batch in sampler.epoch(np.random.default_rng(0)):
+        _, metrics = model.loss(batch, 1.0)
+        for k in ("loss", "recon", "kl"):
+            sums[k] = sums.get(k, 0.0) + metrics[k]
+        n += 1
+    torch.random.set_rng_state(state)
+    return {f"val_{k}": v / max(n, 1) for k, v in sums.items()}
 
 
 def attempt_seed(seed: int, attempt: int) -> int:
@@ -317,6 +361,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         monitor.load_state_dict(state.get("monitor", {"warnings": state.get("warnings", [])}))
         _truncate_jsonl(run / "metrics.jsonl", start_epoch)
         log(f"resuming {run} from epoch {start_epoch}")
+    episodes, val_episodes = split_frames(episodes, t_cfg.val_frames, t_cfg.test_frames)
     all_frames = torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device)
     positions = episodes.states[..., : episodes.action_dim].reshape(len(all_frames), -1)  # (M, 0): no true state
     if start_epoch == 0:
@@ -357,6 +402,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         row.update(epoch=epoch + 1, frames_per_s=fps, seconds=time.time() - t_epoch)
         model.eval()
         row.update(response_row(model, episodes, device), recon_gain=recon_gain(model, all_frames))
+        if val_episodes is not None:
+            row.update(validation_loss(model, val_episodes, t_cfg, device))
         row["attempt"] = len(restarts)
         check = epoch + 1 == t_cfg.restart_epoch
         if check and t_cfg.reflect_flipped and _signed_axes(model):
