@@ -173,6 +173,10 @@ def _parser() -> argparse.ArgumentParser:
         help="folder with meta.json ({\"dt\": seconds}) and one subfolder per episode holding frames/ "
         "(images sorted by name, T+1) and actions.npy or actions.csv (T rows)",
     )  # fmt: skip
+    im.add_argument(
+        "--minari", action="store_true", help="SRC is a Minari dataset (local id or folder) of RGB image observations"
+    )
+    im.add_argument("--dt", type=float, help="with --minari: seconds between frames (Minari stores none)")
     im.add_argument("--out", type=Path, required=True, help="data directory to write episodes.npz into")
     im.add_argument("--crop", help="x0,y0,x1,y1: crop every frame to this box (pixels) before the resize to 64x64")
     im.add_argument("--length", type=int, help="cut episodes into consecutive pieces of this many steps")

@@ -90,8 +90,15 @@ SMALL_DATA = {"model": "fixed-newtonian", "standard_normal_kl": 1.0, "batch_size
 
 
 def _apply_small_data(args, episodes: Episodes, nc, tc) -> None:
-    defaults = {"model": "newtonian", "standard_normal_kl": nc.standard_normal_kl, "batch_size": tc.batch_size,
-                "window": tc.window, "epochs": tc.epochs, "val_frames": tc.val_frames, "test_frames": tc.test_frames}
+    defaults = {
+        "model": "newtonian",
+        "standard_normal_kl": nc.standard_normal_kl,
+        "batch_size": tc.batch_size,
+        "window": tc.window,
+        "epochs": tc.epochs,
+        "val_frames": tc.val_frames,
+        "test_frames": tc.test_frames,
+    }
     for name, value in SMALL_DATA.items():  # batches of 5 windows x 4 frames: the paper's 20 frames
         if getattr(args, name) == defaults[name]:
             setattr(args, name, value)
@@ -577,7 +584,7 @@ def dmp(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------- import
 def import_(args: argparse.Namespace) -> int:
-    from .data.importer import import_folder, parse_crop
+    from .data.importer import import_folder, import_minari, parse_crop
 
     out = Path(args.out)
     target = out / "episodes.npz"
@@ -587,7 +594,12 @@ def import_(args: argparse.Namespace) -> int:
         raise UserError(f"--out {out}: already holds episodes.npz (pass --overwrite to replace it)")
     crop = parse_crop(args.crop)
     t0 = time.time()
-    episodes = import_folder(Path(args.src), crop, args.length)
+    if args.minari:
+        episodes = import_minari(str(args.src), args.dt, crop, args.length)
+    else:
+        if args.dt is not None:
+            raise UserError("--dt goes with --minari (a folder gives dt in its meta.json)")
+        episodes = import_folder(Path(args.src), crop, args.length)
     episodes.save(target)
     n, t = episodes.frames.shape[:2]
     print(f"wrote {target}: {n} episodes x {t - 1} steps, {episodes.action_dim}-D actions, dt {episodes.dt:g} s, "

@@ -139,3 +139,57 @@ def test_the_small_data_preset_is_appendix_bs_pr2_setting(tmp_path):
     train_part, val_part = split_frames(load(tmp_path / "data"), 100, 100)
     assert train_part.frames.shape[1] == 41 and val_part.frames.shape[1] == 100
     assert np.array_equal(val_part.frames[0, 0], load(tmp_path / "data").frames[0, 41])
+
+
+def _minari(root, monkeypatch, name, observations, actions, space):
+    import gymnasium as gym
+    import minari
+    from minari.data_collector.episode_buffer import EpisodeBuffer
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    n = len(actions)
+    buffer = [EpisodeBuffer(id=0, observations=observations, actions=actions, rewards=np.zeros(n),
+                            terminations=np.zeros(n, bool), truncations=np.zeros(n, bool), infos={})]  # fmt: skip
+    with pytest.warns(UserWarning):  # no environment spec: recorded data
+        minari.create_dataset_from_buffers(
+            name, buffer, observation_space=space, action_space=gym.spaces.Box(-1, 1, actions.shape[1:], np.float32)
+        )
+    return root / name
+
+
+def test_import_from_a_minari_dataset_round_trips_frames_and_actions(tmp_path, monkeypatch):
+    import gymnasium as gym
+
+    rng = np.random.default_rng(2)
+    obs = rng.integers(0, 256, (13, 80, 96, 3), dtype=np.uint8)
+    act = rng.uniform(-1, 1, (12, 4)).astype(np.float32)
+    path = _minari(tmp_path / "minari", monkeypatch, "standin/test-v0", obs, act,
+                   gym.spaces.Box(0, 255, obs.shape[1:], np.uint8))  # fmt: skip
+    import minari
+
+    # Minari's HDF5 storage keeps images as JPEG: the import must reproduce what the dataset holds.
+    stored = np.asarray(next(minari.load_dataset("standin/test-v0").iterate_episodes()).observations)
+    assert stored.shape == obs.shape and np.abs(stored.astype(int) - obs).mean() > 1
+    for source in ("standin/test-v0", path):
+        out = tmp_path / f"data_{len(str(source))}"
+        assert nvae("import", source, "--minari", "--dt", 0.25, "--out", out) == 0
+        ep = load(out)
+        assert ep.dt == 0.25 and ep.states.shape == (1, 13, 0)
+        assert np.array_equal(ep.frames[0], np.stack([to_frame(Image.fromarray(o)) for o in stored]))
+        assert np.array_equal(ep.actions[0], act)
+
+
+def test_minari_without_images_or_dt_gives_one_line_errors(tmp_path, monkeypatch, capsys):
+    import gymnasium as gym
+
+    rng = np.random.default_rng(3)
+    obs = rng.normal(size=(11, 6)).astype(np.float32)
+    act = rng.uniform(-1, 1, (10, 2)).astype(np.float32)
+    path = _minari(tmp_path / "minari", monkeypatch, "standin/vector-v0", obs, act,
+                   gym.spaces.Box(-np.inf, np.inf, (6,), np.float32))  # fmt: skip
+    for flags, message in [(["--dt", 0.1], "not RGB images"), ([], "a Minari dataset stores no time step"),
+                           (["--dt", 0.1, "--crop", "1,2"], "--crop must be x0,y0,x1,y1")]:  # fmt: skip
+        assert nvae("import", path, "--minari", "--out", tmp_path / "data", *flags) == 2
+        err = capsys.readouterr().err.strip()
+        assert message in err and len(err.splitlines()) == 1
+        assert not (tmp_path / "data" / "episodes.npz").exists()

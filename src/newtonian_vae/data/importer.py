@@ -121,6 +121,10 @@ def import_folder(src: Path, crop=None, length: int | None = None, size: int = 6
                 f"{folder}: {len(frames)} frames and {len(actions)} actions; an episode of T actions has T + 1 frames"
             )
         episodes.append((frames, actions))
+    return _assemble(episodes, dt, length, src)
+
+
+def _assemble(episodes: list, dt: float, length: int | None, src) -> Episodes:
     dims = {a.shape[1] for _, a in episodes}
     if len(dims) > 1:
         raise UserError(f"{src}: episodes have actions of different sizes {sorted(dims)}")
@@ -144,6 +148,52 @@ def import_folder(src: Path, crop=None, length: int | None = None, size: int = 6
     actions = np.stack([a for _, a in episodes])
     states = np.zeros((*frames.shape[:2], 0))
     return Episodes(frames, actions, states, dt, RECORDED, 0)
+
+
+def _minari_dataset(source: str):
+    import minari
+    from minari.dataset.minari_dataset import MinariDataset
+
+    path = Path(source)
+    if path.is_dir():
+        data = path / "data" if (path / "data").is_dir() else path
+        try:
+            return MinariDataset(str(data))
+        except (FileNotFoundError, ValueError, KeyError, OSError) as e:
+            raise UserError(f"{source}: not a Minari dataset ({type(e).__name__})") from None
+    try:
+        return minari.load_dataset(source)
+    except (FileNotFoundError, ValueError) as e:
+        raise UserError(f"--minari {source}: no such local Minari dataset ({str(e).splitlines()[0][:120]})") from None
+
+
+def import_minari(source: str, dt: float | None, crop=None, length: int | None = None, size: int = 64) -> Episodes:
+    """Every episode of a Minari dataset (a local id or a dataset folder) whose observations are
+    RGB images ``(H, W, 3)``; Minari stores no time step, so ``dt`` is given."""
+    from PIL import Image
+
+    if dt is None or not (np.isfinite(dt) and dt > 0):
+        raise UserError("--dt: a Minari dataset stores no time step; give the seconds between frames, e.g. --dt 0.1")
+    dataset = _minari_dataset(source)
+    space = dataset.observation_space
+    shape, dtype = getattr(space, "shape", None), getattr(space, "dtype", None)
+    if shape is None or len(shape) != 3 or shape[-1] != 3 or dtype != np.uint8:
+        raise UserError(f"{source}: observations are {space}, not RGB images (H, W, 3) of uint8")
+    episodes = []
+    for ep in dataset.iterate_episodes():
+        obs, actions = np.asarray(ep.observations), np.asarray(ep.actions, dtype=np.float32)
+        if actions.ndim == 1:
+            actions = actions[:, None]
+        if len(obs) != len(actions) + 1:
+            raise UserError(f"{source}: episode {ep.id} has {len(obs)} observations and {len(actions)} actions")
+        try:
+            frames = np.stack([to_frame(Image.fromarray(o), size, crop) for o in obs])
+        except ValueError as e:
+            raise UserError(f"{source}: {e}") from None
+        episodes.append((frames, actions))
+    if not episodes:
+        raise UserError(f"{source}: holds no episodes")
+    return _assemble(episodes, dt, length, source)
 
 
 def has_true_state(episodes: Episodes) -> bool:
