@@ -103,3 +103,19 @@ def test_config_rejects_bad_settings():
         MDNConfig(gate="tree")
     with pytest.raises(ValueError, match="diagonal"):
         MixtureOfPControllers(3, 2, 2, gain="diagonal")
+
+
+def test_entropy_term_matches_its_formula_on_a_known_pi():
+    m = MixtureOfPControllers(1, 1, 3)
+    p = torch.tensor([0.5, 0.3, 0.2])
+    z = torch.cat([-torch.ones(40, 1), torch.ones(60, 1)])
+    with torch.no_grad():
+        m.gate.weight.zero_()
+        m.gate.bias.copy_(p.log())
+        assert float(m.entropy_term(z)) == pytest.approx(float(-p.log().mean()), rel=1e-5)
+        # pi depends on x: component 0 for the first 40 frames, component 1 for the other 60.
+        m.gate.weight.copy_(torch.tensor([[-50.0], [50.0], [0.0]]))
+        m.gate.bias.copy_(torch.tensor([0.0, 0.0, -50.0]))
+        batch_mean = torch.tensor([0.4, 0.6, 0.0])
+        expected = -torch.log(batch_mean + 1e-12).mean()
+        assert float(m.entropy_term(z)) == pytest.approx(float(expected), rel=1e-4)
