@@ -73,7 +73,7 @@ def export_minari(frames, actions, root: Path, dataset_id: str) -> None:
     import minari
     from minari.data_collector.episode_buffer import EpisodeBuffer
 
-    os.environ["MINARI_DATASETS_PATH"] = str(root)
+    os.environ["MINARI_DATASETS_PATH"] = str(root.resolve())
     n = len(actions)
     buffer = [EpisodeBuffer(id=0, observations=frames, actions=actions, rewards=np.zeros(n),
                             terminations=np.zeros(n, bool), truncations=np.zeros(n, bool), infos={})]  # fmt: skip

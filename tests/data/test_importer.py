@@ -170,7 +170,8 @@ def test_import_from_a_minari_dataset_round_trips_frames_and_actions(tmp_path, m
     # Minari's HDF5 storage keeps images as JPEG: the import must reproduce what the dataset holds.
     stored = np.asarray(next(minari.load_dataset("standin/test-v0").iterate_episodes()).observations)
     assert stored.shape == obs.shape and np.abs(stored.astype(int) - obs).mean() > 1
-    for source in ("standin/test-v0", path):
+    monkeypatch.chdir(tmp_path)
+    for source in ("standin/test-v0", path, "minari/standin/test-v0"):  # an id, a folder, a relative folder
         out = tmp_path / f"data_{len(str(source))}"
         assert nvae("import", source, "--minari", "--dt", 0.25, "--out", out) == 0
         ep = load(out)

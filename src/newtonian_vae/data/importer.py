@@ -154,7 +154,7 @@ def _minari_dataset(source: str):
     import minari
     from minari.dataset.minari_dataset import MinariDataset
 
-    path = Path(source)
+    path = Path(source).resolve()  # minari joins a relative folder to itself
     if path.is_dir():
         data = path / "data" if (path / "data").is_dir() else path
         try:
