@@ -166,6 +166,19 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_seed(i)
 
+    x = sub.add_parser("export", help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",
+                       formatter_class=fmt)  # fmt: skip
+    x.add_argument("run", type=Path, help="a trained run directory")
+    x.add_argument("--out", type=Path, required=True, help="policy folder to write (encoder + policy.json)")
+    x.add_argument("--format", default="onnx", choices=["onnx", "torchscript"], help="encoder format")
+    x.add_argument("--gains", default="8,2,0.5", help="PID gains K_p[,K_i,K_d] stored in policy.json")
+    x.add_argument(
+        "--benchmark", action="store_true", help="time frame -> action on one thread for --seconds, on rendered frames"
+    )
+    x.add_argument("--seconds", type=float, default=10.0, help="length of the benchmark loop")
+    x.add_argument("--json", type=Path, help="write the check and benchmark here")
+    _add_seed(x)
+
     im = sub.add_parser("import", help="recorded episodes (frames and actions, no true state) into DATA",
                         formatter_class=fmt)  # fmt: skip
     im.add_argument(

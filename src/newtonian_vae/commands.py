@@ -605,3 +605,50 @@ def import_(args: argparse.Namespace) -> int:
     print(f"wrote {target}: {n} episodes x {t - 1} steps, {episodes.action_dim}-D actions, dt {episodes.dt:g} s, "
           f"frames {episodes.image_size}x{episodes.image_size}, no true state ({time.time() - t0:.1f} s)")  # fmt: skip
     return 0
+
+
+# ---------------------------------------------------------------- export
+def export(args: argparse.Namespace) -> int:
+    from .control.pid import PIDGains
+    from .export.write import benchmark, export_policy
+    from .train.trainer import load_model
+
+    try:
+        gains = PIDGains.parse(args.gains)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    if not args.seconds > 0:
+        raise UserError(f"--seconds must be positive, got {args.seconds}")
+    out = Path(args.out)
+    if out.exists() and not (out / "policy.json").exists():
+        raise UserError(f"--out {out}: exists and is not an exported policy folder")
+    model, run_cfg, state = load_model(Path(args.run))
+    torch.set_num_threads(1)
+    frames = None
+    try:
+        env = _make_env(run_cfg.env)
+    except UserError:  # recorded data: no simulator to render probe frames with
+        env = None
+    if env is not None:
+        try:
+            rng = np.random.default_rng(args.seed)
+            frames = np.stack([env.reset(rng) for _ in range(100)])
+        finally:
+            env.close()
+    try:
+        check = export_policy(model, run_cfg, state, out, args.format, gains, frames)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    result = {"policy": str(out), "format": args.format, **check}
+    error = check["max_abs_error_vs_pytorch"]
+    print(f"wrote {out}: encoder.{'onnx' if args.format == 'onnx' else 'pt'} + policy.json "
+          f"(max |difference| to PyTorch {error:.1e} on {check['frames_checked']} frames)")  # fmt: skip
+    if args.benchmark:
+        if frames is None:
+            raise UserError("--benchmark renders frames of the run's environment; recorded data has none")
+        result.update(benchmark(out, frames, args.seconds))
+        print(f"frame -> action on one thread: median {result['median_ms']:.3f} ms, p99 {result['p99_ms']:.3f} ms, "
+              f"loop {result['loop_hz']:.0f} Hz over {result['seconds']:.1f} s")  # fmt: skip
+    if args.json:
+        write_json(args.json, result)
+    return 0
