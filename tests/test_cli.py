@@ -69,6 +69,18 @@ def test_demo_tiny_preset(tmp_path, capsys):
     summary = json.loads((tmp_path / "s.json").read_text())
     assert set(summary["success"]) == {"P", "PID"} and len(summary["correlations"]) == 2
     assert "PID control" in capsys.readouterr().out
+    demo = tmp_path / "demo"
+    assert json.loads((demo / "summary.json").read_text())["success"] == summary["success"]
+    assert (demo / "summary.md").read_text().startswith("# NewtonianVAE demo on point_mass")
+    # Again on the finished run: reused as it is, every phase counted.
+    config = (demo / "run" / "config.json").read_bytes()
+    logs = sorted((demo / "run" / "tensorboard").iterdir())
+    assert nvae("demo", "point_mass", "--preset", "tiny", "--out", demo) == 0
+    out = capsys.readouterr().out
+    assert "training a NewtonianVAE" not in out and "resuming" not in out and "reused the finished run" in out
+    assert "eval" in out.split("wall time")[1] and "control" in out.split("wall time")[1]
+    assert (demo / "run" / "config.json").read_bytes() == config
+    assert sorted((demo / "run" / "tensorboard").iterdir()) == logs
 
 
 def _error(capsys, *args) -> str:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from .io import write_json, write_text
 from .pipeline import collect_or_reuse, get_preset, run_config, train_eval_control
 
 
@@ -15,22 +16,46 @@ def run_demo(env: str, out: Path | None, preset: str, seed: int, device: str = "
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
     t_collect = time.time() - t0
-    log(f"training a NewtonianVAE for {p.epochs} epochs")
+    if not _finished(out / "run", p.epochs):
+        log(f"training a NewtonianVAE for {p.epochs} epochs")
     cfg = run_config(episodes, data_path, p, seed, device)
     result = train_eval_control(out / "run", episodes, cfg, p, seed + 12345, seed + 777, log)
     wall = time.time() - t0
-    summary = {"env": env, "preset": preset, "wall_seconds": wall, "collect_seconds": t_collect, **result}
+    summary = {"env": env, "preset": preset, "seed": seed, "wall_seconds": wall, "collect_seconds": t_collect,
+               **result}  # fmt: skip
+    lines = _summary_lines(summary, p, out)
     log("")
-    log(f"NewtonianVAE demo on {env} ({preset}), seed {seed}")
+    for line in lines:
+        log(line)
+    write_json(out / "summary.json", summary)
+    write_text(out / "summary.md", "# " + lines[0] + "\n\n" + "\n".join(f"-{line[1:]}" for line in lines[1:]) + "\n")
+    return summary
+
+
+def _finished(run: Path, epochs: int) -> bool:
+    from .train.trainer import is_run, read_checkpoint
+
+    path = run / "checkpoint.pt"
+    return is_run(run) and path.exists() and read_checkpoint(path).get("epoch", 0) >= epochs
+
+
+def _summary_lines(summary: dict, p, out: Path) -> list[str]:
+    env, preset, seed, result = summary["env"], summary["preset"], summary["seed"], summary
+    lines = [f"NewtonianVAE demo on {env} ({preset}), seed {seed}"]
     for m in result["correlations"]:
-        log(f"  latent axis {m['axis']} <-> true {m['coordinate']}: correlation {m['correlation']:+.4f}")
+        lines.append(f"  latent axis {m['axis']} <-> true {m['coordinate']}: correlation {m['correlation']:+.4f}")
     for k, rate in result["success"].items():
-        log(
+        lines.append(
             f"  {k:<3} control: {100 * rate:.0f}% of {p.control_episodes} episodes within {result['threshold']:g} "
             f"of the goal (mean final distance {result['mean_final_distance'][k]:.4f})"
         )
-    log(f"  wall time {wall / 60:.1f} min (collect {t_collect:.0f} s, train {result['train_seconds']:.0f} s)")
+    trained = "reused the finished run" if result["reused_run"] else f"train {result['call_seconds']:.0f} s"
+    lines.append(
+        f"  wall time {summary['wall_seconds'] / 60:.1f} min: collect {summary['collect_seconds']:.0f} s, {trained}, "
+        f"eval {result['eval_seconds']:.0f} s, control {result['control_seconds']:.0f} s "
+        f"(the run's training took {result['train_seconds']:.0f} s over all its sessions)"
+    )
     for w in result["warnings"]:
-        log(f"  warning: {w}")
-    log(f"  plots: {out / 'run' / 'eval'} and {out / 'run' / 'control'}")
-    return summary
+        lines.append(f"  warning: {w}")
+    lines.append(f"  plots: {out / 'run' / 'eval'} and {out / 'run' / 'control'}; summary: {out / 'summary.md'}")
+    return lines

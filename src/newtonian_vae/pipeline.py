@@ -230,15 +230,20 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
     _, train_summary = commands.run_training(run, episodes, cfg)
     t_train = time.time() - t0
     log("evaluating the latent space on held-out rollouts")
+    t0 = time.time()
     ev = commands.evaluate_run(run, preset.eval_episodes, preset.steps, eval_seed, cfg.train.device)
+    t_eval = time.time() - t0
     log(f"P and PID control, {preset.control_episodes} episodes")
     gains = [PIDGains(8.0, 0.0, 0.0), PIDGains()]
+    t0 = time.time()
     ctl = commands.control_run(
         run, gains, preset.control_episodes, preset.control_steps, control_seed, device=cfg.train.device
     )
+    t_control = time.time() - t0
     return {
         "run": str(run), "seed": cfg.train.seed, "train_seconds": train_summary["run_seconds"],
-        "call_seconds": t_train, "epochs": train_summary["epochs"],
+        "call_seconds": t_train, "eval_seconds": t_eval, "control_seconds": t_control,
+        "reused_run": bool(train_summary.get("reused")), "epochs": train_summary["epochs"],
         "train_frames_per_s": train_summary["frames_per_s"], "correlations": ev["axes"],
         "min_abs_correlation": ev["min_abs_correlation"], "latent_std": ev["latent_std"],
         "linear_fit_rmse": ev["linear_fit_rmse"], "cubic_fit_r2": ev["cubic_fit_r2"], "fold": ev.get("fold"),

@@ -360,6 +360,15 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         start_epoch = state["epoch"]
         monitor.load_state_dict(state.get("monitor", {"warnings": state.get("warnings", [])}))
         _truncate_jsonl(run / "metrics.jsonl", start_epoch)
+        if start_epoch >= t_cfg.epochs:  # finished: reuse it as it is (no config rewrite, no new log files)
+            log(f"reusing {run}: trained to epoch {start_epoch} of {t_cfg.epochs}")
+            rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines() if x]
+            model.eval()
+            return model, {
+                "epochs": start_epoch, "frames_per_s": rows[-1]["frames_per_s"] if rows else None,
+                "last": rows[-1] if rows else None, "seconds": 0.0, "run_seconds": run_train_seconds(run),
+                "warnings": list(monitor.warnings), "restarts": restarts, "reflected": reflected, "reused": True,
+            }  # fmt: skip
         log(f"resuming {run} from epoch {start_epoch}")
     episodes, val_episodes = split_frames(episodes, t_cfg.val_frames, t_cfg.test_frames)
     all_frames = torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device)
