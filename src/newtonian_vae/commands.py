@@ -167,7 +167,7 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg) -> tuple[object, bool]
     return cfg, False
 
 
-def run_training(out: Path, episodes: Episodes, fresh_cfg, progress: bool = True) -> tuple[object, dict]:
+def run_training(out: Path, episodes: Episodes, fresh_cfg, progress: bool = True, rank: int = 0) -> tuple[object, dict]:
     """Train or resume ``out``; a new run that fails before its first checkpoint leaves nothing."""
     from .train.trainer import train
 
@@ -176,7 +176,7 @@ def run_training(out: Path, episodes: Episodes, fresh_cfg, progress: bool = True
     try:
         return train(out, episodes, cfg, progress=progress)
     except BaseException:
-        if is_new and not (out / "checkpoint.pt").exists():
+        if rank == 0 and is_new and not (out / "checkpoint.pt").exists():
             if existed:
                 for child in out.iterdir():
                     shutil.rmtree(child) if child.is_dir() else child.unlink()
@@ -185,11 +185,41 @@ def run_training(out: Path, episodes: Episodes, fresh_cfg, progress: bool = True
         raise
 
 
+def _distributed(device: str) -> tuple[int, int]:
+    """Join the process group that ``torchrun`` describes in the environment (gloo on CPU, NCCL on
+    GPUs, one GPU per local rank); ``(rank, world size)``, ``(0, 1)`` without torchrun."""
+    import os
+
+    import torch.distributed as dist
+
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world == 1 or dist.is_initialized():
+        return (dist.get_rank(), dist.get_world_size()) if dist.is_initialized() else (0, 1)
+    dist.init_process_group("nccl" if device.startswith("cuda") else "gloo")
+    return dist.get_rank(), world
+
+
 def train(args: argparse.Namespace) -> int:
     episodes = load(args.data)
     fresh = _train_config_from_args(args, episodes)
+    rank, world = _distributed(fresh.train.device)
+    if world > 1 and fresh.train.device.startswith("cuda"):
+        import os
+        from dataclasses import replace
+
+        fresh = replace(fresh, train=replace(fresh.train, device=f"cuda:{os.environ.get('LOCAL_RANK', '0')}"))
     out = Path(args.out)
-    model, summary = run_training(out, episodes, fresh, progress=not args.no_progress)
+    try:
+        model, summary = run_training(out, episodes, fresh, progress=not args.no_progress and rank == 0, rank=rank)
+    finally:
+        if world > 1:
+            import torch.distributed as dist
+
+            dist.destroy_process_group()
+    if rank != 0:
+        return 0
+    if world > 1:
+        print(f"trained on {world} processes (torch.distributed, {'nccl' if 'cuda' in fresh.train.device else 'gloo'})")
     print(model.describe())
     fps = summary["frames_per_s"]
     print(

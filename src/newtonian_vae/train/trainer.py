@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import nn
 from tqdm.auto import tqdm
 
 from ..control.axes import cross_correlation, select_axes
@@ -28,7 +29,7 @@ from ..errors import UserError
 from ..eval.latent import action_response, local_action_response, scattered_fold_fraction, weak_response_fraction
 from ..io import atomic_path, write_json
 from ..models import E2CConfig, VAEConfig, build_model
-from ..models.base import LatentModel
+from ..models.base import Batch, LatentModel
 from ..models.codec import to_float_images
 from ..models.newtonian import NewtonianConfig, NewtonianVAE
 from .collapse import CollapseMonitor, early_failures, flipped_axes
@@ -333,6 +334,43 @@ def _save_checkpoint(
         )  # fmt: skip
 
 
+def _world() -> tuple[int, int]:
+    """``(rank, world size)`` under ``torchrun`` (``torch.distributed`` initialised), else ``(0, 1)``."""
+    import torch.distributed as dist
+
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def _broadcast(value):
+    import torch.distributed as dist
+
+    shared = [value]
+    dist.broadcast_object_list(shared, src=0)
+    return shared[0]
+
+
+class _Loss(nn.Module):
+    """The model's loss as ``forward``, so that DistributedDataParallel averages its gradients."""
+
+    def __init__(self, model: LatentModel):
+        super().__init__()
+        self.model = model
+
+    def forward(self, frames: torch.Tensor, actions: torch.Tensor, beta: float):
+        return self.model.loss(Batch(frames, actions), beta)
+
+
+def _loss_fn(model: LatentModel, world: int):
+    if world == 1:
+        return lambda batch, beta: model.loss(batch, beta)
+    from torch.nn.parallel import DistributedDataParallel
+
+    ddp = DistributedDataParallel(_Loss(model))
+    return lambda batch, beta: ddp(batch.frames, batch.actions, beta)
+
+
 def _fresh(cfg: RunConfig, seed: int, device):
     torch.manual_seed(seed)
     model = build_model(cfg).to(device)
@@ -346,8 +384,15 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     """
     t_cfg = cfg.train
     device = torch.device(t_cfg.device)
+    rank, world = _world()
+    if rank != 0:  # one writer: rank 0 logs, writes metrics and checkpoints; every rank trains the same model
+        log, progress = (lambda *_: None), False
     ckpt = run / "checkpoint.pt"
     state = read_checkpoint(ckpt, device) if ckpt.exists() else None
+    if world > 1:  # every rank has read the run before rank 0 writes to it
+        import torch.distributed as dist
+
+        dist.barrier()
     restarts = list(state.get("restarts", [])) if state else []
     reflected = list(state.get("reflected", [])) if state else []
     model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
@@ -375,10 +420,12 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     positions = episodes.states[..., : episodes.action_dim].reshape(len(all_frames), -1)  # (M, 0): no true state
     if start_epoch == 0:
         model.prepare(all_frames)
-    write_json(run / "config.json", cfg.to_dict())
+    if rank == 0:
+        write_json(run / "config.json", cfg.to_dict())
 
     sampler = WindowSampler(episodes, t_cfg.window, t_cfg.batch_size, device)
-    writer = _tensorboard(run)
+    writer = _tensorboard(run) if rank == 0 else None
+    loss_fn = _loss_fn(model, world)
     t0 = time.time()
     summary = {"epochs": start_epoch, "frames_per_s": None}
     epoch = start_epoch
@@ -392,7 +439,9 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         model.train()
         for i, batch in enumerate(sampler.epoch(rng)):
             beta = kl_weight(epoch + i / n_batches, t_cfg.kl_start, t_cfg.kl_end, t_cfg.kl_low, t_cfg.kl_high)
-            loss, metrics = model.loss(batch, beta)
+            if world > 1:  # this rank's share of the batch: the averaged gradient is the whole batch's
+                batch = Batch(batch.frames[rank::world], batch.actions[rank::world])
+            loss, metrics = loss_fn(batch, beta)
             if not torch.isfinite(loss):
                 raise RuntimeError(f"non-finite loss at epoch {epoch + 1}, batch {i + 1}")
             opt.zero_grad(set_to_none=True)
@@ -407,12 +456,21 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             bar.set_postfix(loss=f"{metrics['loss']:.1f}", kl=f"{metrics['kl']:.2f}", fps=f"{fps:.0f}")
             bar.update()
         bar.close()
+        if world > 1:  # the epoch's metrics over every rank's share of the batches
+            import torch.distributed as dist
+
+            keys = sorted(sums)
+            total = torch.tensor([sums[k] for k in keys], dtype=torch.float64)
+            dist.all_reduce(total)
+            sums = {k: float(v) / world for k, v in zip(keys, total, strict=True)}
         row = {k: v / n_batches for k, v in sums.items()}
         row.update(epoch=epoch + 1, frames_per_s=fps, seconds=time.time() - t_epoch)
         model.eval()
         row.update(response_row(model, episodes, device), recon_gain=recon_gain(model, all_frames))
         if val_episodes is not None:
             row.update(validation_loss(model, val_episodes, t_cfg, device))
+        if world > 1:  # rank 0's row (its share of the batches) drives every rank's decisions
+            row = _broadcast(row)
         row["attempt"] = len(restarts)
         check = epoch + 1 == t_cfg.restart_epoch
         if check and t_cfg.reflect_flipped and _signed_axes(model):
@@ -430,7 +488,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         for w in monitor.update(row):
             log(f"warning: {w}")
         row["warnings"] = len(monitor.warnings)
-        _append_jsonl(run / "metrics.jsonl", row)
+        if rank == 0:
+            _append_jsonl(run / "metrics.jsonl", row)
         if writer is not None:
             for k, v in row.items():
                 writer.add_scalar(f"train/{k}", v, epoch + 1)
@@ -441,6 +500,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             if check and t_cfg.restarts > 0
             else []
         )
+        if world > 1 and check:  # every rank follows rank 0's decision
+            reasons = _broadcast(reasons)
         if reasons and len(restarts) == t_cfg.restarts:
             monitor.warnings.append(
                 f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
@@ -452,15 +513,19 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                 f"restart {len(restarts)}/{t_cfg.restarts}: seed {seed} failed the check after epoch {epoch + 1} "
                 f"({'; '.join(reasons)}); starting again with seed {attempt_seed(t_cfg.seed, len(restarts))}"
             )
-            (run / "metrics.jsonl").replace(run / f"metrics_attempt{len(restarts) - 1}.jsonl")
+            if rank == 0:
+                (run / "metrics.jsonl").replace(run / f"metrics_attempt{len(restarts) - 1}.jsonl")
             model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
             model.prepare(all_frames)
+            loss_fn = _loss_fn(model, world)
             epoch = 0
-            _save_checkpoint(
-                run, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts, reflected
-            )  # fmt: skip
+            if rank == 0:
+                _save_checkpoint(
+                    run, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts, reflected
+                )  # fmt: skip
             continue
-        _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected)
+        if rank == 0:
+            _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected)
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
         if progress:
             log(
@@ -469,7 +534,10 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                 + " ".join(f"{row[f'spread_{j}']:.3f}" for j in range(model.latent_dim))
                 + f"  {fps:.0f} frames/s"
             )
-        if t_cfg.minutes is not None and time.time() - t0 > 60 * t_cfg.minutes:
+        out_of_time = t_cfg.minutes is not None and time.time() - t0 > 60 * t_cfg.minutes
+        if world > 1:
+            out_of_time = _broadcast(out_of_time)
+        if out_of_time:
             log(f"stopping after epoch {epoch + 1}: the {t_cfg.minutes} minute budget is spent")
             break
         epoch += 1
