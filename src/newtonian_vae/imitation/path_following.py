@@ -12,8 +12,9 @@ positions at the same step after the best delay of the executed path (0 to ``ext
 the rollout runs ``extra`` steps past the demonstration's length), and ``final_error_m``, the
 distance between the rollout's last position and the demonstration's. For the latent
 demonstration the demonstrated positions are the true-space image of the drawn path: each
-drawn latent is mapped to a configuration by an affine fit to the 9 nearest points of a grid
-of rendered configurations in the path's plane, encoded (:class:`LatentToTrue`).
+drawn latent is mapped to a configuration by an affine fit, in the two drawn coordinates, to the 9
+nearest points of a grid of rendered configurations in the path's plane, encoded
+(:class:`LatentToTrue`).
 """
 
 from __future__ import annotations
@@ -96,19 +97,24 @@ class LatentToTrue:
     nearest in latent space, over a grid of rendered configurations in the path's plane (the
     other coordinates at ``base``)."""
 
-    def __init__(self, model, env, base: np.ndarray, dims, n: int, scale: np.ndarray, k: int = 9):
+    def __init__(self, model, env, base: np.ndarray, dims, n: int, scale: np.ndarray, k: int = 9,
+                 latent_dims=(0, 1)):  # fmt: skip
         low, high = env.position_range
         axes = np.meshgrid(*[np.linspace(low[i], high[i], n) for i in dims], indexing="ij")
         self.configs = np.repeat(np.asarray(base, float)[None], n ** len(dims), axis=0)
         for j, i in enumerate(dims):
             self.configs[:, i] = axes[j].ravel()
         frames = np.stack([env.render_position(c) for c in self.configs])
-        self.latents = model.encode_mean(torch.from_numpy(frames)).numpy().astype(np.float64)
-        self.scale, self.k = np.asarray(scale, float), k
+        self.latent_dims = list(latent_dims)
+        latents = model.encode_mean(torch.from_numpy(frames)).numpy().astype(np.float64)
+        # Only the drawn coordinates: the grid spans a 2-D sheet of the latent, and an affine fit in
+        # all its coordinates is ill-conditioned off that sheet (Fetch: a 4-D latent).
+        self.latents = latents[:, self.latent_dims]
+        self.scale, self.k = np.asarray(scale, float)[self.latent_dims], k
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         out = []
-        for xi in np.atleast_2d(x):
+        for xi in np.atleast_2d(x)[:, self.latent_dims]:
             dist = np.linalg.norm((self.latents - xi) / self.scale, axis=1)
             near = np.argsort(dist)[: self.k]
             design = np.concatenate([(self.latents[near] - xi) / self.scale, np.ones((len(near), 1))], 1)
