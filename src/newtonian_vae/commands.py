@@ -287,8 +287,9 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     colors = plots.red_green(positions, low, high)
     shown = tuple(m["axis"] for m in summary["axes"][:2])
     plots.latent_scatter(
-        x, colors, out / "latent_space.png", f"{cfg.model} latent, coloured by true ({names[0]}, {names[1]})", shown
-    )
+        x, colors, out / "latent_space.png", f"{cfg.model} latent, coloured by true ({names[0]}, {names[1]})", shown,
+        names=names,
+    )  # fmt: skip
     plots.latent_vs_true(x, positions, summary["axes"], names, out / "latent_vs_true.png")
     # Reconstructions and one-step predictions of held-out episode 0.
     ep_frames = frames.view(*held_out.frames.shape)[0]
@@ -374,7 +375,7 @@ def control_run(
     finally:
         env.close()
     out = run / "control"
-    plots.convergence(results, threshold, out / "convergence.png", "true distance to goal")
+    plots.convergence(results, threshold, out / "convergence.png", f"true distance to goal ({env.distance_unit})")
     figures = [str(out / "convergence.png")]
     for label, res in results.items():
         path = out / f"trajectories_{label.split()[0]}.png"

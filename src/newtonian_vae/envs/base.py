@@ -25,6 +25,8 @@ class Env(abc.ABC):
     image_size: int = 64
     #: Goal distance (in :meth:`goal_distance` units) under which control counts as a success.
     success_threshold: float
+    #: Unit of :meth:`goal_distance`, for plots.
+    distance_unit: str = "m"
 
     @property
     def action_low(self) -> np.ndarray:

@@ -127,6 +127,7 @@ class Reacher(MujocoEnv):
     position_names = ("theta1", "theta2")
     #: Success: every joint within 5% of its range of the goal angle (see :meth:`goal_distance`).
     success_threshold = 0.05
+    distance_unit = "largest joint error / joint range"
 
     def __init__(self, image_size: int = 64, renders: bool = True):
         super().__init__(*_model_xml(), image_size, renders)

@@ -26,8 +26,11 @@ def red_green(positions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.nd
     return np.stack([p[:, 0], p[:, 1], np.zeros(len(p))], 1)
 
 
-def latent_scatter(x: np.ndarray, colors: np.ndarray, path: Path, title: str, axes=(0, 1)) -> None:
-    fig, ax = plt.subplots(figsize=(4.2, 4))
+def latent_scatter(x: np.ndarray, colors: np.ndarray, path: Path, title: str, axes=(0, 1), names=None) -> None:
+    """The latent coloured by true position (``red_green``), with a key: red grows with the first
+    true coordinate, green with the second."""
+    fig = plt.figure(figsize=(5.2, 4))
+    ax = fig.add_axes([0.13, 0.12, 0.6, 0.78])
     if x.shape[1] == 1:
         ax.scatter(x[:, 0], np.zeros(len(x)), c=colors, s=4)
     else:
@@ -35,6 +38,15 @@ def latent_scatter(x: np.ndarray, colors: np.ndarray, path: Path, title: str, ax
         ax.set_ylabel(f"x[{axes[1]}]")
     ax.set_xlabel(f"x[{axes[0]}]")
     ax.set_title(title, fontsize=9)
+    key = fig.add_axes([0.78, 0.55, 0.18, 0.24])
+    r, g = np.meshgrid(np.linspace(0, 1, 32), np.linspace(0, 1, 32))
+    key.imshow(np.stack([r, g, np.zeros_like(r)], -1), origin="lower", extent=(0, 1, 0, 1))
+    names = list(names or ["coordinate 0", "coordinate 1"])
+    key.set_xlabel(f"true {names[0]}", fontsize=7)
+    key.set_ylabel(f"true {names[1] if len(names) > 1 else ''}", fontsize=7)
+    key.set_xticks([0, 1], ["low", "high"], fontsize=6)
+    key.set_yticks([0, 1], ["low", "high"], fontsize=6)
+    key.set_title("colour key", fontsize=7)
     _save(fig, path)
 
 
@@ -82,16 +94,18 @@ def frame_grid(frames: np.ndarray, path: Path, cols: int = 10) -> None:
 def convergence(results: dict[str, dict], threshold: float, path: Path, ylabel: str) -> None:
     """Mean and interquartile range of the true distance to the goal per step, per controller."""
     fig, ax = plt.subplots(figsize=(5, 3.4))
-    for label, res in results.items():
+    styles = ["-", "--", "-.", ":"]
+    for k, (label, res) in enumerate(results.items()):  # line styles: curves that coincide stay visible
         d = np.array([e["distances"] for e in res["episodes"]])
         steps = np.arange(d.shape[1])
-        ax.plot(steps, d.mean(0), label=f"{label} ({100 * res['success_rate']:.0f}% < {threshold:g})")
-        ax.fill_between(steps, np.percentile(d, 25, 0), np.percentile(d, 75, 0), alpha=0.2)
+        ax.plot(steps, d.mean(0), styles[k % len(styles)], lw=1.6 if k == 0 else 1.2,
+                label=f"{label} ({100 * res['success_rate']:.0f}% < {threshold:g})")  # fmt: skip
+        ax.fill_between(steps, np.percentile(d, 25, 0), np.percentile(d, 75, 0), alpha=0.15)
     ax.axhline(threshold, color="k", ls=":", lw=1)
     ax.set_xlabel("control step")
     ax.set_ylabel(ylabel)
     ax.legend(fontsize=8)
-    ax.set_title(f"convergence over {d.shape[0]} episodes", fontsize=9)
+    ax.set_title(f"convergence over {d.shape[0]} episodes (mean, band: 25-75%)", fontsize=9)
     _save(fig, path)
 
 
@@ -107,9 +121,14 @@ def latent_trajectories(result: dict, path: Path, n: int = 6) -> None:
         ax.plot(x[:, i0], y, "-", color=color, lw=1)
         ax.plot(x[0, i0], y[0], "o", color=color)
         ax.plot(g[i0], gy, "*", color=color, ms=12)
+    ax.plot([], [], "ko", label="start")
+    ax.plot([], [], "k*", ms=10, label="goal (encoded goal image)")
+    ax.legend(fontsize=7, loc="best")
     ax.set_xlabel(f"x[{i0}]")
     ax.set_ylabel(f"x[{i1}]")
-    ax.set_title(f"{result['controller']} trajectories in latent space", fontsize=9)
+    shown = min(n, len(result["episodes"]))
+    ax.set_title(f"{result['controller']} trajectories in latent space: {shown} of {len(result['episodes'])} episodes",
+                 fontsize=9)  # fmt: skip
     _save(fig, path)
 
 
