@@ -200,7 +200,7 @@ def _distributed(device: str) -> tuple[int, int]:
 
 
 def train(args: argparse.Namespace) -> int:
-    episodes = load(args.data)
+    episodes = load(args.data, mmap=True)  # frames read in place: data sets larger than memory
     fresh = _train_config_from_args(args, episodes)
     rank, world = _distributed(fresh.train.device)
     if world > 1 and fresh.train.device.startswith("cuda"):

@@ -138,3 +138,14 @@ def test_failed_save_leaves_existing_file(tmp_path, tiny_episodes):
         broken.save(path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["ep.npz"]
+
+
+def test_frames_can_be_memory_mapped_from_the_file(tmp_path, tiny_episodes):
+    path = tmp_path / "episodes.npz"
+    tiny_episodes.save(path)
+    before = path.read_bytes()
+    ep = load(path, mmap=True)
+    assert isinstance(ep.frames, np.memmap) and np.array_equal(ep.frames, tiny_episodes.frames)
+    assert np.array_equal(ep.actions, tiny_episodes.actions) and ep.env == tiny_episodes.env
+    ep.frames[0, 0, 0, 0] = 7  # copy-on-write: the file is never changed
+    assert path.read_bytes() == before

@@ -127,8 +127,37 @@ def validate(ep: Episodes, source: str) -> None:
         raise UserError(f"{source}: field 'version' is {int(ep.version)}; this release reads version {FORMAT_VERSION}")
 
 
-def load(path: str | os.PathLike) -> Episodes:
-    """Read and validate a data set; never modifies the file."""
+def _mapped(path: Path, name: str) -> np.ndarray | None:
+    """Member ``name.npy`` of an uncompressed ``.npz`` as a read-only memory map (``None`` when the
+    member is compressed): ``np.savez`` stores members contiguously, so the array's bytes sit at a
+    fixed offset in the file."""
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo(f"{name}.npy")
+    if info.compress_type != zipfile.ZIP_STORED:
+        return None
+    with open(path, "rb") as f:
+        f.seek(info.header_offset)
+        local = f.read(30)
+        if local[:4] != b"PK\x03\x04":
+            return None
+        name_len, extra_len = int.from_bytes(local[26:28], "little"), int.from_bytes(local[28:30], "little")
+        start = info.header_offset + 30 + name_len + extra_len
+        f.seek(start)
+        version = np.lib.format.read_magic(f)
+        read_header = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+        if version not in read_header:
+            return None
+        shape, fortran, dtype = read_header[version](f)
+        offset = f.tell()
+    if fortran or dtype.hasobject:
+        return None
+    # copy-on-write: writable for torch.from_numpy, and nothing is ever written back to the file
+    return np.memmap(path, dtype=dtype, mode="c", offset=offset, shape=shape)
+
+
+def load(path: str | os.PathLike, mmap: bool = False) -> Episodes:
+    """Read and validate a data set; never modifies the file. With ``mmap``, the frames are a
+    read-only memory map of the file (data sets larger than memory; training reads them in place)."""
     path = Path(path)
     if path.is_dir():
         path = path / "episodes.npz"
@@ -139,7 +168,13 @@ def load(path: str | os.PathLike) -> Episodes:
             missing = [k for k in _FIELDS if k not in z.files]
             if missing:
                 raise UserError(f"{path}: missing field '{missing[0]}'")
-            raw = {k: z[k] for k in _FIELDS}
+            raw = {k: z[k] for k in _FIELDS if not (mmap and k == "frames")}
+        if mmap:
+            mapped = _mapped(path, "frames")
+            if mapped is None:
+                with np.load(path, allow_pickle=False) as z:
+                    mapped = z["frames"]
+            raw["frames"] = mapped
     except UserError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as e:
