@@ -203,6 +203,7 @@ def markdown(r: dict) -> str:
             lines.append(
                 f"| {h['epoch']} | {h['train_minutes']:.1f} | {h['min_abs_corr']:.3f} | {100 * h['pid_success']:.0f}% |"
             )
+    lines += scale_section()
     lines += [
         "",
         "For scale, the largest public implementation, run on this kind of machine with its point-mass",
@@ -211,6 +212,36 @@ def markdown(r: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def scale_section() -> list[str]:
+    """The entries of ``benchmarks/scale_results.json`` (``benchmarks/scale.py``), each with its machine."""
+    path = Path(__file__).with_name("scale_results.json")
+    if not path.exists():
+        return []
+    r = json.loads(path.read_text())
+    lines = ["", "Deployment and scale-out (`python benchmarks/scale.py latency|ddp|memory ...`):", "",
+             "| measure | value | command | measured on |", "|---|---|---|---|"]  # fmt: skip
+
+    def on(entry):
+        m = entry["machine"]
+        return f"{m['cpu']}, {m['cores']} cores, {m['date']}" + (f"; {entry['note']}" if entry.get("note") else "")
+
+    if "export_latency" in r:
+        e = r["export_latency"]
+        value = f"{e['median_ms']:.3f} / {e['p99_ms']:.3f} ms ({e['loop_hz']:.0f} Hz loop)"
+        lines.append(f"| frame -> action, exported {e['format']} policy, one thread: median / p99 | {value} "
+                     f"| `{e['command']}` | {on(e)} |")  # fmt: skip
+    if "ddp" in r:
+        e = r["ddp"]
+        cells = ", ".join(f"{k} process{'es' if k != '1' else ''}: {v['epoch_seconds']:.0f} s of epochs"
+                          for k, v in e["processes"].items())  # fmt: skip
+        lines.append(f"| point-mass training, 200 x 100 frames, `torchrun` | {cells} | `{e['command']}` | {on(e)} |")
+    if "memory" in r:
+        e = r["memory"]
+        lines.append(f"| peak RSS, one training epoch on {e['frames']:,} point-mass frames (memory-mapped) | "
+                     f"{e['peak_rss_gib']:.2f} GiB | `{e['command']}` | {on(e)} |")  # fmt: skip
+    return lines
 
 
 def main() -> None:
