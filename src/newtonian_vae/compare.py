@@ -40,15 +40,15 @@ def goals_label(control_seed: int) -> str:
 
 
 def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, device, log) -> tuple[dict, dict]:
-    from . import commands
+    from . import workflow
     from .control.cem import CEMConfig
     from .control.pid import PIDGains
 
     log(f"{name} seed {seed}: training {p.epochs} epochs")
-    _, summary = commands.run_training(run, episodes, run_config(episodes, data_path, p, seed, device, model=name))
-    ev = commands.evaluate_run(run, p.eval_episodes, p.steps, EVAL_SEED, device)
+    _, summary = workflow.run_training(run, episodes, run_config(episodes, data_path, p, seed, device, model=name))
+    ev = workflow.evaluate_run(run, p.eval_episodes, p.steps, EVAL_SEED, device)
     log(f"{name} seed {seed}: P, PID{' and MPC' if name in MPC_MODELS else ''} control, {p.control_episodes} episodes")
-    ctl = commands.control_run(
+    ctl = workflow.control_run(
         run, [PIDGains(8.0, 0.0, 0.0), PIDGains()], p.control_episodes, p.control_steps, control_seed,
         device=device, mpc=CEMConfig() if name in MPC_MODELS else None,
     )  # fmt: skip

@@ -90,7 +90,7 @@ def env_settings(env: str) -> dict[str, str]:
 
 
 def get_preset(env: str, name: str) -> Preset:
-    from .commands import _make_env
+    from .workflow import make_env as _make_env
 
     if env not in PRESETS:
         _make_env(env)  # an unknown name gets the registry's message
@@ -101,9 +101,9 @@ def get_preset(env: str, name: str) -> Preset:
 
 
 def collect_or_reuse(env: str, path: Path, preset: Preset, seed: int, log=print):
-    from .commands import _make_env
     from .data.collect import random_rollouts
     from .data.episodes import load
+    from .workflow import make_env as _make_env
 
     if path.exists():
         log(f"reusing {path}")
@@ -223,20 +223,20 @@ def task_cell(row: dict, controller: str = "PID") -> str:
 
 def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int, control_seed: int, log=print):
     """Train ``run`` (or resume it), evaluate it and run P and PID control; return a summary."""
-    from . import commands
+    from . import workflow
     from .control.pid import PIDGains
 
     t0 = time.time()
-    _, train_summary = commands.run_training(run, episodes, cfg)
+    _, train_summary = workflow.run_training(run, episodes, cfg)
     t_train = time.time() - t0
     log("evaluating the latent space on held-out rollouts")
     t0 = time.time()
-    ev = commands.evaluate_run(run, preset.eval_episodes, preset.steps, eval_seed, cfg.train.device)
+    ev = workflow.evaluate_run(run, preset.eval_episodes, preset.steps, eval_seed, cfg.train.device)
     t_eval = time.time() - t0
     log(f"P and PID control, {preset.control_episodes} episodes")
     gains = [PIDGains(8.0, 0.0, 0.0), PIDGains()]
     t0 = time.time()
-    ctl = commands.control_run(
+    ctl = workflow.control_run(
         run, gains, preset.control_episodes, preset.control_steps, control_seed, device=cfg.train.device
     )
     t_control = time.time() - t0

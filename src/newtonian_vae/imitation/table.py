@@ -166,8 +166,8 @@ def _row(method, n, noise, steps, rollouts, seconds, **extra) -> dict:
 
 def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progress: bool = True, log=print) -> dict:
     """Everything of Table 1 for one trained run and one set of demonstrations."""
-    from ..commands import _make_env
     from ..train.trainer import load_model
+    from ..workflow import make_env as _make_env
     from .gail import train_gail
     from .lstm import LSTMPolicy, fit_lstm
 

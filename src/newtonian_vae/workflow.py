@@ -1,0 +1,190 @@
+"""The steps every pipeline is made of, below the CLI: make an environment, train (or resume) a
+run, evaluate its latent on held-out rollouts, run P/PID/MPC control from pixels. ``commands``
+(the CLI), ``pipeline``, ``compare``, ``sweep``, ``demo`` and ``imitation`` call these; nothing
+here imports them."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from . import envs
+from .data.collect import random_rollouts
+from .data.episodes import Episodes
+from .errors import UserError
+
+
+def make_env(name: str) -> envs.Env:
+    from .data.importer import RECORDED
+
+    if name == RECORDED:
+        raise UserError(
+            "this run's data are recorded episodes (nvae import): no simulator and no true state, which this "
+            "command needs; train and segmentation work on them"
+        )
+    try:
+        return envs.make(name)
+    except envs.UnknownEnvironment as e:
+        raise UserError(str(e)) from None
+
+
+def prepare_run(out: Path, episodes: Episodes, fresh_cfg) -> tuple[object, bool]:
+    """Resolve the config of run ``out``: a new run takes ``fresh_cfg``; an existing run keeps
+    its own settings except the budget (``epochs``, ``minutes``). Returns (config, is_new)."""
+    from .train.trainer import is_run, load_run_config
+
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()) and not is_run(out):
+        raise UserError(f"--out {out}: exists, is not empty and is not a run directory")
+    if not is_run(out):
+        return fresh_cfg, True
+    cfg = load_run_config(out)
+    if cfg.env != episodes.env or cfg.action_dim != episodes.action_dim or cfg.image_size != episodes.image_size:
+        raise UserError(f"--out {out}: this run was trained on {cfg.env} data, not on this {episodes.env} data")
+    cfg.train.epochs, cfg.train.minutes = fresh_cfg.train.epochs, fresh_cfg.train.minutes
+    return cfg, False
+
+
+def run_training(out: Path, episodes: Episodes, fresh_cfg, progress: bool = True, rank: int = 0) -> tuple[object, dict]:
+    """Train or resume ``out``; a new run that fails before its first checkpoint leaves nothing."""
+    from .train.trainer import train
+
+    cfg, is_new = prepare_run(out, episodes, fresh_cfg)
+    existed = out.exists()
+    try:
+        return train(out, episodes, cfg, progress=progress)
+    except BaseException:
+        if rank == 0 and is_new and not (out / "checkpoint.pt").exists():
+            if existed:
+                for child in out.iterdir():
+                    shutil.rmtree(child) if child.is_dir() else child.unlink()
+            else:
+                shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+#: Grid points per coordinate of the fold map (``eval/fold_map.png``).
+FOLD_GRID = 33
+
+
+def _position_grid(env: envs.Env, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frames ``(n * n, H, W, 3)`` rendered over the first two position coordinates (row-major,
+    the others at the middle of their range), with the two coordinates' grid values."""
+    low, high = (np.asarray(b, float) for b in env.position_range)
+    g0, g1 = np.linspace(low[0], high[0], n), np.linspace(low[1], high[1], n)
+    mid = (low + high) / 2
+    frames = np.stack([env.render_position(np.concatenate([[a, b], mid[2:]])) for a in g0 for b in g1])
+    return g0, g1, frames
+
+
+def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
+    from .eval import latent as lat
+    from .eval import plots
+    from .train.trainer import load_model
+
+    model, cfg, _ = load_model(run, device)
+    env = make_env(cfg.env)
+    try:
+        held_out = random_rollouts(env, episodes, steps, seed, progress=False)
+        low, high = env.position_range
+        names = env.position_names
+        g0, g1, grid_frames = _position_grid(env, FOLD_GRID)
+    finally:
+        env.close()
+    frames = torch.from_numpy(held_out.frames.reshape(-1, *held_out.frames.shape[2:])).to(device)
+    x = model.encode_mean(frames).cpu().numpy()
+    positions = held_out.states[..., : len(names)].reshape(-1, len(names))
+    summary = lat.latent_summary(x, positions, names)
+    x_episodes = x.reshape(*held_out.frames.shape[:2], -1)
+    response = lat.action_response(x_episodes, held_out.actions)
+    summary["action_response"] = response.tolist()
+    summary["axes_against_action"] = lat.axes_against_action(response)
+    if model.designated_position and x.shape[1] == held_out.action_dim:
+        rel = lat.local_action_response(x_episodes, held_out.actions)
+        summary["weak_response"] = lat.weak_response_fraction(rel)
+    out = run / "eval"
+    figures = ["latent_space.png", "latent_vs_true.png", "reconstructions.png"]
+    by_coordinate = {m["coordinate"]: m["axis"] for m in summary["axes"]}
+    pair = [by_coordinate.get(n) for n in names[:2]]
+    if None not in pair:
+        xg = model.encode_mean(torch.from_numpy(grid_frames).to(device)).cpu().numpy()
+        rel = lat.fold_map(xg[:, pair].reshape(len(g0), len(g1), 2), g0, g1)
+        summary["fold"] = {"axes": pair, "grid": [len(g0), len(g1)], **lat.fold_summary(rel)}
+        plots.fold_map(
+            rel, g0, g1, names, out / "fold_map.png",
+            f"{cfg.model}: x[{pair[0]}], x[{pair[1]}] folded on {summary['fold']['folded_fraction']:.1%} of the grid",
+        )  # fmt: skip
+        figures.append("fold_map.png")
+    colors = plots.red_green(positions, low, high)
+    shown = tuple(m["axis"] for m in summary["axes"][:2])
+    plots.latent_scatter(
+        x, colors, out / "latent_space.png", f"{cfg.model} latent, coloured by true ({names[0]}, {names[1]})", shown,
+        names=names,
+    )  # fmt: skip
+    plots.latent_vs_true(x, positions, summary["axes"], names, out / "latent_vs_true.png")
+    # Reconstructions and one-step predictions of held-out episode 0.
+    ep_frames = frames.view(*held_out.frames.shape)[0]
+    with torch.no_grad():
+        xs = model.encode_mean(ep_frames)
+        recon = model.decode(xs)
+        u = torch.from_numpy(held_out.actions[0]).to(device)
+        try:  # x_{t+1} predicted from x_{t-1}, x_t and u_t, for t >= 1
+            pred = model.decode(model.imagine(xs[:-2], xs[1:-1], u[1:, None])[:, 0])
+        except NotImplementedError:
+            pred = None
+    t = np.arange(2, min(12, len(ep_frames)))
+    to_u8 = lambda im: (im.clamp(0, 1).movedim(-3, -1) * 255).round().byte().cpu().numpy()  # noqa: E731
+    rows = [("real I_t", ep_frames[t].cpu().numpy()), ("reconstruction", to_u8(recon[t]))]
+    if pred is not None:
+        rows.append(("one-step prediction", to_u8(pred[t - 2])))
+    plots.frame_rows(rows, out / "reconstructions.png")
+    summary.update(
+        run=str(run), env=cfg.env, model=cfg.model, held_out={"episodes": episodes, "steps": steps, "seed": seed},
+        figures=[str(out / f) for f in figures],
+    )  # fmt: skip
+    summary["transition"] = model.dynamics_summary(xs, u)
+    return summary
+
+
+def control_run(
+    run: Path, gains_list, episodes: int, steps: int, seed: int, anti_windup: bool = True, units: str = "range",
+    device: str = "cpu", mpc=None,
+) -> dict:  # fmt: skip
+    """PID/P control for every gains in ``gains_list``, plus MPC when ``mpc`` (a
+    :class:`CEMConfig`) is given and the model has latent dynamics."""
+    from .control.evaluate import ControlConfig, run_control
+    from .eval import plots
+    from .train.trainer import load_model
+
+    model, cfg, state = load_model(run, device)
+    env = make_env(cfg.env)
+    results = {}
+    try:
+        for gains in gains_list:
+            ccfg = ControlConfig(episodes, steps, gains=gains, anti_windup=anti_windup, units=units, seed=seed)
+            label = gains.label()
+            if label in results:
+                label = f"{label} K_p={gains.K_p:g},K_i={gains.K_i:g},K_d={gains.K_d:g}"
+            results[label] = run_control(model, env, ccfg, state.get("latent_stats"))
+        if mpc is not None:
+            ccfg = ControlConfig(episodes, steps, units=units, seed=seed, controller="mpc", cem=mpc)
+            try:
+                results["MPC"] = run_control(model, env, ccfg, state.get("latent_stats"))
+            except NotImplementedError as e:
+                if len(gains_list) == 0:
+                    raise UserError(f"--mpc: {e}") from None
+        threshold = env.success_threshold
+    finally:
+        env.close()
+    out = run / "control"
+    plots.convergence(results, threshold, out / "convergence.png", f"true distance to goal ({env.distance_unit})")
+    figures = [str(out / "convergence.png")]
+    for label, res in results.items():
+        path = out / f"trajectories_{label.split()[0]}.png"
+        plots.latent_trajectories(res, path)
+        figures.append(str(path))
+    return {"run": str(run), "env": cfg.env, "threshold": threshold, "controllers": results, "figures": figures}

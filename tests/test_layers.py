@@ -1,0 +1,31 @@
+"""Data flows one way: no module below the CLI imports ``commands``, and the workflow steps import
+none of the layers composed on top of them."""
+
+import ast
+from pathlib import Path
+
+import newtonian_vae
+
+ROOT = Path(newtonian_vae.__file__).parent
+
+
+def _imports(path: Path) -> set[str]:
+    """Modules of the package that ``path`` imports (relative imports resolved to top-level names)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level > 0:
+            parts = path.relative_to(ROOT).with_suffix("").parts[: -node.level] if node.level > 1 else ()
+            base = ".".join([*parts, *(node.module.split(".") if node.module else [])])
+            names = [base] if node.module else [a.name for a in node.names]
+            out |= {n.split(".")[0] for n in names if n}
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("newtonian_vae."):
+            out.add(node.module.split(".")[1])
+    return out
+
+
+def test_only_the_cli_imports_commands_and_workflow_imports_no_composition_layer():
+    for path in ROOT.rglob("*.py"):
+        if path.name in ("cli.py", "commands.py"):
+            continue
+        assert "commands" not in _imports(path), path
+    assert not _imports(ROOT / "workflow.py") & {"commands", "pipeline", "compare", "sweep", "demo", "cli"}
