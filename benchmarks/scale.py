@@ -86,7 +86,8 @@ def memory(data: Path) -> None:
         rss_kb = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", done.stderr).group(1))
     from newtonian_vae.data.episodes import load
 
-    frames = int(load(data, mmap=True).frames.shape[0] * load(data, mmap=True).frames.shape[1])
+    shape = load(data, mmap=True).frames.shape
+    frames = int(shape[0] * shape[1])
     _save("memory", {"command": f"/usr/bin/time -v nvae train {data} --out RUN --epochs 1",
                      "frames": frames, "peak_rss_gib": rss_kb / 2**20})  # fmt: skip
 

@@ -32,6 +32,29 @@ def tiny_data_file(tmp_path_factory, tiny_episodes):
     return path
 
 
+@pytest.fixture(scope="session")
+def tiny_pm_run(tmp_path_factory):
+    """A point-mass run trained for one epoch on 4 episodes of 10 steps (through the CLI)."""
+    from newtonian_vae.cli import main
+
+    root = tmp_path_factory.mktemp("tiny_pm_run")
+    collect = [
+        "collect",
+        "point_mass",
+        "--episodes",
+        "4",
+        "--steps",
+        "10",
+        "--out",
+        str(root / "data"),
+        "--no-progress",
+    ]
+    assert main(collect) == 0
+    assert main(["train", str(root / "data"), "--out", str(root / "run"), "--epochs", "1", "--batch-size", "4",
+                 "--window", "5", "--no-progress"]) == 0  # fmt: skip
+    return root / "run"
+
+
 def assert_frames_close(a: np.ndarray, b: np.ndarray) -> None:
     assert a.shape == b.shape and a.dtype == b.dtype
     assert np.array_equal(a, b)

@@ -17,6 +17,17 @@ from .workflow import FOLD_GRID, control_run, evaluate_run, prepare_run, run_tra
 from .workflow import make_env as _make_env
 
 
+def _data_target(args) -> Path:
+    """``--out DIR``'s ``episodes.npz``, refusing a non-directory and, without ``--overwrite``, existing data."""
+    out = Path(args.out)
+    target = out / "episodes.npz"
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    if target.exists() and not args.overwrite:
+        raise UserError(f"--out {out}: already holds episodes.npz (pass --overwrite to replace it)")
+    return target
+
+
 def _check_positive(**values) -> None:
     for name, v in values.items():
         if v is not None and v < 1:
@@ -36,12 +47,7 @@ def collect(args: argparse.Namespace) -> int:
     _check_positive(episodes=args.episodes, steps=args.steps, demos=args.demos, action_hold=args.action_hold)
     if args.limit_margin < 0:
         raise UserError(f"--limit-margin must not be negative, got {args.limit_margin}")
-    out = Path(args.out)
-    target = out / "episodes.npz"
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
-    if target.exists() and not args.overwrite:
-        raise UserError(f"--out {out}: already holds episodes.npz (pass --overwrite to replace it)")
+    target = _data_target(args)
     env = _make_env(args.env)
     try:
         t0 = time.time()
@@ -64,8 +70,8 @@ def collect(args: argparse.Namespace) -> int:
     if args.demos:
         from .eval.plots import frame_grid
 
-        frame_grid(episodes.frames[0], out / "demonstration_0.png")
-        print(f"first demonstration as a frame grid: {out / 'demonstration_0.png'}")
+        frame_grid(episodes.frames[0], target.parent / "demonstration_0.png")
+        print(f"first demonstration as a frame grid: {target.parent / 'demonstration_0.png'}")
     return 0
 
 
@@ -444,12 +450,7 @@ def dmp(args: argparse.Namespace) -> int:
 def import_(args: argparse.Namespace) -> int:
     from .data.importer import import_folder, import_minari, parse_crop
 
-    out = Path(args.out)
-    target = out / "episodes.npz"
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
-    if target.exists() and not args.overwrite:
-        raise UserError(f"--out {out}: already holds episodes.npz (pass --overwrite to replace it)")
+    target = _data_target(args)
     crop = parse_crop(args.crop)
     t0 = time.time()
     if args.minari:
@@ -490,7 +491,7 @@ def export(args: argparse.Namespace) -> int:
     if env is not None:
         try:
             rng = np.random.default_rng(args.seed)
-            frames = np.stack([env.reset(rng) for _ in range(100)])
+            frames = np.stack([env.reset(rng) for _ in range(100 if args.benchmark else 16)])  # 16 to check
         finally:
             env.close()
     try:

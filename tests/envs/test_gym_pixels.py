@@ -25,15 +25,10 @@ def test_registered_pixel_envs_pass_the_gymnasium_checker(env_id):
         env.close()
 
 
-def test_a_latent_pid_policy_drives_the_gymnasium_point_mass(tmp_path):
+def test_a_latent_pid_policy_drives_the_gymnasium_point_mass(tmp_path, tiny_pm_run):
     from newtonian_vae.export.runtime import LatentPIDPolicy
 
-    args = ["collect", "point_mass", "--episodes", 4, "--steps", 10, "--out", tmp_path / "data", "--no-progress"]
-    assert main([str(a) for a in args]) == 0
-    args = ["train", tmp_path / "data", "--out", tmp_path / "run", "--epochs", 1, "--batch-size", 4, "--window", 5,
-            "--no-progress"]  # fmt: skip
-    assert main([str(a) for a in args]) == 0
-    assert main(["export", str(tmp_path / "run"), "--out", str(tmp_path / "policy")]) == 0
+    assert main(["export", str(tiny_pm_run), "--out", str(tmp_path / "policy")]) == 0
     env = gym.make("NewtonianVAE/PointMass-v0")
     obs, info = env.reset(seed=0)
     policy = LatentPIDPolicy(tmp_path / "policy", goal_frame=info["goal_frame"])

@@ -107,18 +107,9 @@ def test_path_error_finds_the_delay():
     assert score["lag_steps"] == 3 and score["rms_m"] == 0.0 and score["final_error_m"] == 0.0
 
 
-@pytest.fixture(scope="module")
-def pm_run(tmp_path_factory):
-    root = tmp_path_factory.mktemp("dmp")
-    assert nvae("collect", "point_mass", "--episodes", 4, "--steps", 10, "--out", root / "data", "--no-progress") == 0
-    assert nvae("train", root / "data", "--out", root / "run", "--epochs", 1, "--batch-size", 4, "--window", 5,
-                "--no-progress") == 0  # fmt: skip
-    return root
-
-
 @pytest.mark.parametrize("demo", ["visual", "latent"])
-def test_tiny_dmp_runs_end_to_end_and_is_reproducible(pm_run, tmp_path, demo):
-    args = ["dmp", pm_run / "run", "--demo", demo, "--preset", "tiny", "--rollouts", 2, "--start-offsets", "0,0.05",
+def test_tiny_dmp_runs_end_to_end_and_is_reproducible(tiny_pm_run, tmp_path, demo):
+    args = ["dmp", tiny_pm_run, "--demo", demo, "--preset", "tiny", "--rollouts", 2, "--start-offsets", "0,0.05",
             "--seed", 4]  # fmt: skip
     assert nvae(*args, "--out", tmp_path / "a", "--json", tmp_path / "a.json") == 0
     result = json.loads((tmp_path / "a.json").read_text())
@@ -135,7 +126,7 @@ def test_tiny_dmp_runs_end_to_end_and_is_reproducible(pm_run, tmp_path, demo):
     assert again["rollouts"] == result["rollouts"]
 
 
-def test_bad_input_gives_one_line_errors(pm_run, tmp_path, capsys, tiny_episodes):
+def test_bad_input_gives_one_line_errors(tiny_pm_run, tmp_path, capsys, tiny_episodes):
     from dataclasses import replace
 
     other = tmp_path / "other.npz"
@@ -153,7 +144,7 @@ def test_bad_input_gives_one_line_errors(pm_run, tmp_path, capsys, tiny_episodes
     ]
     for flags, message in cases:
         out = tmp_path / "out"
-        assert nvae("dmp", pm_run / "run", "--preset", "tiny", "--out", out, *flags) == 2
+        assert nvae("dmp", tiny_pm_run, "--preset", "tiny", "--out", out, *flags) == 2
         err = capsys.readouterr().err.strip()
         assert message in err and len(err.splitlines()) == 1, (flags, err)
         assert not (out / "dmp.json").exists()

@@ -194,7 +194,3 @@ def import_minari(source: str, dt: float | None, crop=None, length: int | None =
     if not episodes:
         raise UserError(f"{source}: holds no episodes")
     return _assemble(episodes, dt, length, source)
-
-
-def has_true_state(episodes: Episodes) -> bool:
-    return episodes.states.shape[-1] > 0

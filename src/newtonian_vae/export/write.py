@@ -86,8 +86,8 @@ def export_policy(model, run_cfg, state: dict, out: Path, fmt: str = "onnx", gai
         (tmp / "policy.json").write_text(json.dumps(meta, indent=1))
         from .runtime import Encoder
 
-        got = Encoder(tmp)(probe.numpy())
-        single = Encoder(tmp)(probe.numpy()[:1])
+        encoder = Encoder(tmp)
+        got, single = encoder(probe.numpy()), encoder(probe.numpy()[:1])
         error = float(max(np.abs(got - expected).max(), np.abs(single - expected[:1]).max()))
         check = {"max_abs_error_vs_pytorch": error, "frames_checked": int(len(probe))}
         if not error <= 1e-5:

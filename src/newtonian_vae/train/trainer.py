@@ -500,8 +500,6 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             if check and t_cfg.restarts > 0
             else []
         )
-        if world > 1 and check:  # every rank follows rank 0's decision
-            reasons = _broadcast(reasons)
         if reasons and len(restarts) == t_cfg.restarts:
             monitor.warnings.append(
                 f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
