@@ -101,6 +101,7 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("env", help=f"environment: {', '.join(names())}")
     d.add_argument("--out", type=Path, default=None, help="demo directory (default: runs/demo_ENV)")
     d.add_argument("--preset", default="default", help="default or tiny (seconds-long, for tests)")
+    d.add_argument("--epochs", type=int, default=None, help="training epochs in place of the preset's")
     d.add_argument("--json", type=Path, help="write the summary here")
     d.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(d)
@@ -113,6 +114,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("env", help=f"environment: {', '.join(names())}")
     m.add_argument("--out", type=Path, default=None, help="report directory (default: runs/compare_ENV)")
     m.add_argument("--preset", default="default", help="default or tiny")
+    m.add_argument("--epochs", type=int, default=None, help="training epochs in place of the preset's")
+    m.add_argument("--episodes", type=int, default=None,
+                   help="random training episodes in place of the preset's (the paper: 1000)")  # fmt: skip
     m.add_argument("--models", nargs="+", default=list(MODELS), choices=ALL_MODELS, help="models to compare")
     m.add_argument("--seeds", type=int, default=1, help="training seeds per model: --seed, --seed + 1, ...")
     m.add_argument(
@@ -165,6 +169,17 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--json", type=Path, help="also write the results here")
     i.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_seed(i)
+
+    r = sub.add_parser(
+        "reproduce", help="every figure and table of the paper, run or reused, in one report", formatter_class=fmt
+    )  # fmt: skip
+    r.add_argument("--budget", default="quick", choices=["quick", "full", "tiny"],
+                   help="quick: about 45 min on a 2-core CPU; full: every model on every environment at the "
+                   "demo budgets (many hours); tiny: seconds, for tests")  # fmt: skip
+    r.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="report directory")
+    r.add_argument("--report-only", action="store_true",
+                   help="write the report from the steps finished so far, run none")  # fmt: skip
+    _add_seed(r)
 
     x = sub.add_parser("export", help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",
                        formatter_class=fmt)  # fmt: skip

@@ -263,7 +263,7 @@ def control(args: argparse.Namespace) -> int:
 def demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
-    summary = run_demo(args.env, args.out, args.preset, args.seed, _device(args.device))
+    summary = run_demo(args.env, args.out, args.preset, args.seed, _device(args.device), epochs=args.epochs)
     if args.json:
         write_json(args.json, summary)
     return 0
@@ -277,7 +277,7 @@ def compare(args: argparse.Namespace) -> int:
     out = Path(args.out or f"runs/compare_{args.env}")
     result = run_compare(
         args.env, out, args.preset, args.seed, args.models, _device(args.device), seeds=args.seeds,
-        control_seed=args.control_seed,
+        control_seed=args.control_seed, epochs=args.epochs, episodes=args.episodes,
     )  # fmt: skip
     print((out / "report.md").read_text())
     if args.json:
@@ -510,4 +510,17 @@ def export(args: argparse.Namespace) -> int:
               f"loop {result['loop_hz']:.0f} Hz over {result['seconds']:.1f} s")  # fmt: skip
     if args.json:
         write_json(args.json, result)
+    return 0
+
+
+# ---------------------------------------------------------------- reproduce
+def reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import run_reproduce
+
+    report = run_reproduce(args.out, args.budget, args.seed, report_only=args.report_only)
+    failed = [name for name, r in report["steps"].items() if r["status"] == "failed"]
+    if failed:
+        raise UserError(
+            f"steps failed: {', '.join(failed)} (logs in {args.out / 'logs'}); the report says what is missing"
+        )
     return 0

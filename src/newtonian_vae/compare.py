@@ -96,13 +96,13 @@ def aggregate(per_seed: list[dict]) -> dict:
 
 def run_compare(
     env: str, out: Path, preset: str, seed: int, models, device: str = "cpu", log=print, seeds: int = 1,
-    control_seed: int = CONTROL_SEED,
+    control_seed: int = CONTROL_SEED, epochs: int | None = None, episodes: int | None = None,
 ) -> dict:  # fmt: skip
     """Every model in ``models`` trained on seeds ``seed .. seed + seeds - 1`` on the same data
     (collected with ``seed``), with the same budget and codec, scored on the same goals."""
     from .eval import plots
 
-    p = get_preset(env, preset)
+    p = get_preset(env, preset, epochs, episodes)
     out = Path(out)
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
@@ -128,8 +128,9 @@ def run_compare(
     result = {
         "env": env, "preset": preset, "seed": seed, "seeds": train_seeds, "control_seed": control_seed,
         "goals": goals_label(control_seed), "threshold": threshold, "models": rows,
-        "command": f"nvae compare {env} --preset {preset} --seed {seed} --seeds {seeds} --control-seed {control_seed}"
-        f" --out {out}",
+        "command": f"nvae compare {env} --preset {preset}" + (f" --epochs {epochs}" if epochs else "")
+        + (f" --episodes {episodes}" if episodes else "")
+        + f" --models {' '.join(models)} --seed {seed} --seeds {seeds} --control-seed {control_seed} --out {out}",
     }  # fmt: skip
     write_json(out / "report.json", result)
     write_text(out / "report.md", markdown(result))

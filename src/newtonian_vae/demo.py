@@ -9,8 +9,10 @@ from .io import write_json, write_text
 from .pipeline import collect_or_reuse, get_preset, run_config, train_eval_control
 
 
-def run_demo(env: str, out: Path | None, preset: str, seed: int, device: str = "cpu", log=print) -> dict:
-    p = get_preset(env, preset)
+def run_demo(
+    env: str, out: Path | None, preset: str, seed: int, device: str = "cpu", log=print, epochs: int | None = None
+) -> dict:
+    p = get_preset(env, preset, epochs)
     out = Path(out or f"runs/demo_{env}")
     t0 = time.time()
     data_path = out / "data" / "episodes.npz"

@@ -89,7 +89,8 @@ def env_settings(env: str) -> dict[str, str]:
     return dict(ENV_SETTINGS.get(env, {}))
 
 
-def get_preset(env: str, name: str) -> Preset:
+def get_preset(env: str, name: str, epochs: int | None = None, episodes: int | None = None) -> Preset:
+    """The budget ``name`` of ``env``, with ``epochs`` and ``episodes`` in place of its own where given."""
     from .workflow import make_env as _make_env
 
     if env not in PRESETS:
@@ -97,7 +98,13 @@ def get_preset(env: str, name: str) -> Preset:
         raise UserError(f"no preset for environment {env!r} yet; presets exist for: {', '.join(sorted(PRESETS))}")
     if name not in PRESETS[env]:
         raise UserError(f"--preset must be one of {', '.join(PRESETS[env])}, got {name!r}")
-    return PRESETS[env][name]
+    p = PRESETS[env][name]
+    for flag, value in (("epochs", epochs), ("episodes", episodes)):
+        if value is not None:
+            if value < 1:
+                raise UserError(f"--{flag} must be positive, got {value}")
+            p = replace(p, **{flag: value})
+    return p
 
 
 def collect_or_reuse(env: str, path: Path, preset: Preset, seed: int, log=print):

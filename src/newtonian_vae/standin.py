@@ -1,0 +1,232 @@
+"""A labelled stand-in for the paper's PR2 experiment (Appendix B, Fig. 6), end to end.
+
+Fetch's arm is driven through six reach targets in a hexagon by a scripted P-law, ~836 frames in
+one episode; the frames and actions are exported as a Minari dataset **without states**, then
+imported (``nvae import --minari``), trained with the small-data preset (``nvae train --preset
+small-data``: A = 0, B = 0, C = 1, KL to N(0, 1); the last 100 + 100 frames held out), and
+segmented by the mixture of P-controllers with the batch-wise entropy term (6 components). The
+true gripper positions, targets and segment labels are kept aside for scoring only:
+
+* ``goal_errors_m``: for each goal (matched one to one to the targets), the distance from the
+  true gripper position of the training frame whose latent is nearest the goal to its target;
+* ``segment_accuracy``: the share of the 100 test frames whose most responsible component
+  (given the frame's latent and action) is the one matched to the target being approached.
+
+    python benchmarks/recorded_standin.py --seed S --json PATH [--epochs E] [--out DIR]
+
+(``benchmarks/recorded_standin.py`` calls :func:`main`; ``nvae reproduce`` calls :func:`run_standin`.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .io import write_json
+
+#: The demonstrator is a P-law on the gripper position, ``u = KP (target - p)`` (``KV`` damps with the
+#: hidden speed of Fetch's target integrator). With ``KP 8, KV 2`` the first 2-3 actions of every
+#: segment were not a P-law in position (the hidden speed term), and the segmentation of seed 0
+#: put them in the previous segment (79%); ``KP 4, KV 0`` reaches each target in 12 steps.
+RADIUS, FRAMES, KP, KV = 0.10, 836, 4.0, 0.0
+#: A target counts as reached within this distance; the arm then dwells there for DWELL steps.
+REACHED, DWELL, MAX_SEGMENT = 0.012, 3, 40
+
+
+def hexagon(center: np.ndarray, phase: float) -> np.ndarray:
+    angles = phase + np.arange(6) * np.pi / 3
+    return center[None, :3] + RADIUS * np.stack([np.cos(angles), np.sin(angles), np.zeros(6)], 1)
+
+
+def scripted_episode(seed: int):
+    """Frames ``(FRAMES, 64, 64, 3)``, actions ``(FRAMES - 1, 4)``, true gripper positions, the
+    label (target being approached) of every action, and the targets."""
+    from .envs import make
+
+    rng = np.random.default_rng(seed)
+    env = make("fetch")
+    try:
+        targets = hexagon(env.center, rng.uniform(0, np.pi / 3))
+        start = np.concatenate([targets[0], [0.05]])
+        frames, positions = [env.set_state(np.concatenate([start, np.zeros(4)]))], [env.position()]
+        actions, labels = [], []
+        k, steps_in_segment, dwell = 1, 0, 0
+        while len(frames) < FRAMES:
+            s = env.state()
+            u = np.zeros(4)
+            u[:3] = np.clip(KP * (targets[k] - s[:3]) - KV * s[4:7], -1, 1)
+            actions.append(u)
+            labels.append(k)
+            frames.append(env.step(u))
+            positions.append(env.position())
+            steps_in_segment += 1
+            if np.linalg.norm(env.position()[:3] - targets[k]) < REACHED or steps_in_segment >= MAX_SEGMENT:
+                dwell += 1
+            if dwell > DWELL:
+                k, steps_in_segment, dwell = (k + 1) % 6, 0, 0
+    finally:
+        env.close()
+    return np.asarray(frames), np.asarray(actions, np.float32), np.asarray(positions), np.asarray(labels), targets
+
+
+def export_minari(frames, actions, root: Path, dataset_id: str) -> None:
+    import gymnasium as gym
+    import minari
+    from minari.data_collector.episode_buffer import EpisodeBuffer
+
+    os.environ["MINARI_DATASETS_PATH"] = str(root.resolve())
+    n = len(actions)
+    buffer = [EpisodeBuffer(id=0, observations=frames, actions=actions, rewards=np.zeros(n),
+                            terminations=np.zeros(n, bool), truncations=np.zeros(n, bool), infos={})]  # fmt: skip
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # no environment spec: recorded data
+        minari.create_dataset_from_buffers(
+            dataset_id, buffer, observation_space=gym.spaces.Box(0, 255, frames.shape[1:], np.uint8),
+            action_space=gym.spaces.Box(-1, 1, actions.shape[1:], np.float32),
+            description="Fetch arm moving between six targets in a hexagon (scripted); frames and actions only",
+        )  # fmt: skip
+
+
+def score(run: Path, data: Path, positions, labels, targets, seed: int, entropy_weight: float, out: Path) -> dict:
+    import torch
+    from scipy.optimize import linear_sum_assignment
+
+    from .data.episodes import load
+    from .imitation.demos import latent_frame
+    from .imitation.mdn import MDNConfig, fit_mdn
+    from .train.trainer import load_model
+
+    model, cfg, state = load_model(run)
+    episodes = load(data)
+    torch.set_num_threads(1)
+    x = model.encode_mean(torch.from_numpy(episodes.frames[0])).numpy().astype(np.float64)
+    u = episodes.actions[0].astype(np.float64)
+    center, scale = latent_frame(state["latent_stats"])
+    n_train = len(x) - cfg.train.val_frames - cfg.train.test_frames
+    fit_end = n_train + cfg.train.val_frames  # the MDN is fitted on the frames the model trained and validated on
+    z = (x - center) / scale
+    speed = np.linalg.norm(np.diff(z, axis=0, prepend=z[:1]), axis=1)
+    t0 = time.time()
+    mdn = fit_mdn(z[: fit_end - 1], u[: fit_end - 1], speed[: fit_end - 1],
+                  MDNConfig(components=6, entropy_weight=entropy_weight, seed=seed), center, scale)  # fmt: skip
+    fit_seconds = time.time() - t0
+    goals = mdn.goals_latent()
+    # Each goal stands for the true position of the training frame whose latent is nearest to it.
+    nearest = [int(np.argmin(np.linalg.norm((x[:n_train] - g) / scale, axis=1))) for g in goals]
+    stand_for = positions[nearest, :3]
+    cost = np.linalg.norm(stand_for[:, None] - targets[None], axis=-1)
+    rows, cols = linear_sum_assignment(cost)
+    target_of = dict(zip(rows.tolist(), cols.tolist(), strict=True))
+    goal_errors = [float(cost[r, target_of[r]]) for r in range(6)]
+    test = np.arange(fit_end, len(x) - 1)
+    resp = mdn.responsibilities(x[test], u[test])
+    predicted = np.array([target_of[c] for c in resp.argmax(1)])
+    accuracy = float(np.mean(predicted == labels[test]))
+    figure = _figure(out / "standin_segmentation.png", model, goals, target_of, predicted, labels[test],
+                     episodes.frames[0][test])  # fmt: skip
+    return {"goal_errors_m": [goal_errors[r] for r in sorted(target_of, key=target_of.get)],
+            "segment_accuracy": accuracy, "test_frames": len(test), "mdn_fit_seconds": fit_seconds,
+            "goal_components_by_target": [r for r in sorted(target_of, key=target_of.get)],
+            "figure": str(figure)}  # fmt: skip
+
+
+def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import torch
+
+    colors = ["#d62728", "#2ca02c", "#1f77b4", "#ff7f0e", "#9467bd", "#8c564b"]
+    with torch.no_grad():
+        images = model.decode(torch.as_tensor(goals, dtype=torch.float32)).clamp(0, 1).movedim(1, -1).numpy()
+    fig = plt.figure(figsize=(12, 4.2))
+    for n in range(6):
+        ax = fig.add_axes([0.02 + n * 0.16, 0.5, 0.14, 0.42])
+        t = target_of[n]
+        ax.imshow(images[n])
+        ax.set_title(f"goal of target {t}", fontsize=9, color=colors[t])
+        ax.axis("off")
+    ax = fig.add_axes([0.05, 0.1, 0.9, 0.28])
+    ax.scatter(np.arange(len(true)), true, c=[colors[t] for t in true], s=30, marker="s", label="true target")
+    ax.scatter(np.arange(len(true)), predicted + 0.25, c=[colors[t] for t in predicted], s=12, label="segmented")
+    ax.set_xlabel("held-out test frame")
+    ax.set_ylabel("target")
+    ax.legend(fontsize=8, loc="upper right")
+    ax.set_title(f"segmentation of the test frames: {100 * np.mean(predicted == true):.0f}% agree", fontsize=9)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float = 1.0, log=print) -> dict | None:
+    """Record, export, import, train and segment in ``out / f"seed_{seed}"``; each finished phase
+    is reused. Returns the result (``None`` if a ``nvae`` step failed; it printed why)."""
+    from .cli import main as nvae
+
+    out = Path(out) / f"seed_{seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    seconds = {}
+    t0 = time.time()
+    frames, actions, positions, labels, targets = scripted_episode(seed)
+    labels = np.concatenate([labels, labels[-1:]])
+    np.savez(out / "truth.npz", positions=positions, labels=labels, targets=targets)  # scoring only
+    seconds["record"] = time.time() - t0
+    t0 = time.time()
+    dataset = f"standin/fetch-hexagon-seed{seed}-v0"
+    root = out / "minari"
+    if not (root / dataset).exists():
+        export_minari(frames, actions, root, dataset)
+    data = out / "data"
+    if not (data / "episodes.npz").exists():
+        if nvae(["import", str(root / dataset), "--minari", "--dt", "0.1", "--out", str(data)]) != 0:
+            return None
+    seconds["export_import"] = time.time() - t0
+    t0 = time.time()
+    run = out / "run"
+    log(f"training the small-data model for {epochs} epochs on {len(frames)} frames")
+    if nvae(["train", str(data), "--out", str(run), "--preset", "small-data", "--epochs", str(epochs),
+             "--seed", str(seed), "--no-progress"]) != 0:  # fmt: skip
+        return None
+    seconds["train"] = time.time() - t0
+    t0 = time.time()
+    result = score(run, data, positions, labels, targets, seed, entropy_weight, out)
+    seconds["segment"] = time.time() - t0
+    return {"frames": int(len(frames)), **result, "seed": seed, "epochs": epochs,
+            "entropy_weight": entropy_weight, "seconds": seconds,
+            "machine": {"platform": platform.platform(), "processor": platform.processor(),
+                        "cpus": os.cpu_count(), "python": sys.version.split()[0]}}  # fmt: skip
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seed", type=int, default=0, help="seed of the targets' placement, training and the fit")
+    p.add_argument("--json", type=Path, required=True, help="where to write the result")
+    p.add_argument("--out", type=Path, default=Path("runs/standin"), help="working directory")
+    p.add_argument("--epochs", type=int, default=300, help="training epochs (the paper: 300)")
+    p.add_argument("--entropy-weight", type=float, default=1.0, help="weight of L^ENT in the MDN fit")
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    result = run_standin(args.seed, args.out, args.epochs, args.entropy_weight)
+    if result is None:
+        return 1
+    write_json(args.json, result)
+    print(json.dumps({k: result[k] for k in ("frames", "goal_errors_m", "segment_accuracy", "seconds")}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
