@@ -29,3 +29,7 @@ def test_only_the_cli_imports_commands_and_workflow_imports_no_composition_layer
             continue
         assert "commands" not in _imports(path), path
     assert not _imports(ROOT / "workflow.py") & {"commands", "pipeline", "compare", "sweep", "demo", "cli"}
+
+
+def test_reproduce_runs_the_cli_as_child_processes_and_imports_no_command():
+    assert not _imports(ROOT / "reproduce.py") & {"commands", "cli", "compare", "demo", "pipeline", "standin"}

@@ -54,6 +54,8 @@ def test_report_has_every_section_and_a_second_call_reuses_everything(tmp_path, 
     for key in ("Table 1", "Fig. 5", "Fig. 6"):  # not part of this budget: said so, no figure
         assert by[key]["verdict"] == "not run" and not by[key]["rows"] and not by[key]["figures"]
         assert any("not part of this budget" in n for n in by[key]["notes"])
+    compare_command = json.loads((out / "point_mass" / "report.json").read_text())["command"]
+    assert "--epochs 1 --models newtonian --seed 0" in compare_command  # the budget it ran with
     md = (out / "report.md").read_text()
     assert all(f"## {t}" in md for t in TITLES) and "nvae compare point_mass" in md
     page = (out / "report.html").read_text()

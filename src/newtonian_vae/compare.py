@@ -103,6 +103,7 @@ def run_compare(
     from .eval import plots
 
     p = get_preset(env, preset, epochs, episodes)
+    budget = (f" --epochs {epochs}" if epochs else "") + (f" --episodes {episodes}" if episodes else "")
     out = Path(out)
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
@@ -128,9 +129,8 @@ def run_compare(
     result = {
         "env": env, "preset": preset, "seed": seed, "seeds": train_seeds, "control_seed": control_seed,
         "goals": goals_label(control_seed), "threshold": threshold, "models": rows,
-        "command": f"nvae compare {env} --preset {preset}" + (f" --epochs {epochs}" if epochs else "")
-        + (f" --episodes {episodes}" if episodes else "")
-        + f" --models {' '.join(models)} --seed {seed} --seeds {seeds} --control-seed {control_seed} --out {out}",
+        "command": f"nvae compare {env} --preset {preset}{budget} --models {' '.join(models)} --seed {seed}"
+        f" --seeds {seeds} --control-seed {control_seed} --out {out}",
     }  # fmt: skip
     write_json(out / "report.json", result)
     write_text(out / "report.md", markdown(result))
