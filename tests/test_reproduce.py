@@ -46,7 +46,10 @@ def _small(out):
 
 def test_report_has_every_section_and_a_second_call_reuses_everything(tmp_path, monkeypatch):
     out = tmp_path / "rep"
-    report = reproduce.run_reproduce(out, seed=0, log=lambda *_: None, steps=_small(out))
+    monkeypatch.setattr(reproduce, "HEARTBEAT_S", 1.0)
+    lines = []
+    report = reproduce.run_reproduce(out, seed=0, log=lines.append, steps=_small(out))
+    assert any(" min in (about " in line for line in lines)  # progress while a step runs
     assert [s["title"].split(":")[0] for s in report["sections"]] == list(TITLES)
     by = {s["title"].split(":")[0]: s for s in report["sections"]}
     assert by["Fig. 2"]["rows"] and by["Fig. 2"]["rows"][0][:2] == ["point_mass", "newtonian"]
@@ -64,7 +67,7 @@ def test_report_has_every_section_and_a_second_call_reuses_everything(tmp_path, 
     def no_child(*args, **kwargs):
         raise AssertionError("a finished step ran again")
 
-    monkeypatch.setattr(subprocess, "call", no_child)
+    monkeypatch.setattr(subprocess, "Popen", no_child)
     again = reproduce.run_reproduce(out, seed=0, log=lambda *_: None, steps=_small(out))
     assert again["sections"] == report["sections"]
     partial = reproduce.budget("tiny", out)  # the same two steps plus four never run

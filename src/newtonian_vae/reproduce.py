@@ -166,7 +166,7 @@ def run_steps(out: Path, b: Budget, log=print, run: bool = True) -> dict[str, di
         log(f"    about {step.minutes:.0f} min for this step, {left:.0f} min left in all; output: {log_path}")
         t0 = time.time()
         with open(log_path, "w") as f:
-            rc = subprocess.call([sys.executable, "-m", step.module, *step.argv], stdout=f, stderr=subprocess.STDOUT)
+            rc = _run_child(step, f, log_path, t0, log)
         seconds = time.time() - t0
         left -= step.minutes
         if rc == 0 and "--json" in step.argv and not Path(step.argv[step.argv.index("--json") + 1]).exists():
@@ -181,6 +181,34 @@ def run_steps(out: Path, b: Budget, log=print, run: bool = True) -> dict[str, di
             log(f"    failed (exit {rc}) after {seconds / 60:.1f} min: {tail[0][:200]}")
         records[step.name] = record
     return records
+
+
+#: Seconds between the progress lines printed while a step runs.
+HEARTBEAT_S = 120.0
+
+
+def _last_line(path: Path) -> str:
+    """The last line of a child's output, progress bars included (they end in carriage returns)."""
+    with open(path, "rb") as f:
+        f.seek(max(0, path.stat().st_size - 4096))
+        tail = f.read().decode(errors="replace")
+    lines = [line.strip() for line in tail.replace("\r", "\n").splitlines() if line.strip()]
+    return lines[-1][:110] if lines else ""
+
+
+def _run_child(step: Step, f, log_path: Path, t0: float, log) -> int:
+    child = subprocess.Popen([sys.executable, "-m", step.module, *step.argv], stdout=f, stderr=subprocess.STDOUT)
+    while True:
+        try:
+            return child.wait(timeout=HEARTBEAT_S)
+        except subprocess.TimeoutExpired:
+            minutes = (time.time() - t0) / 60
+            log(f"    {minutes:.0f} min in (about {max(step.minutes - minutes, 0):.0f} min left in this step): "
+                f"{_last_line(log_path)}")  # fmt: skip
+        except BaseException:
+            child.terminate()  # an interrupt stops the step too; the next call resumes it
+            child.wait()
+            raise
 
 
 def run_reproduce(
@@ -491,9 +519,10 @@ def markdown(report: dict, out: Path) -> str:
         f"# NewtonianVAE: the paper's evidence ({PAPER}), `{budget_name}` budget",
         "",
         f"Regenerate: `{report['command']}` (a second call reuses every finished step). Steps took "
-        f"{report['step_seconds'] / 60:.1f} min in all. Numbers are on seeds no setting was chosen on.",
+        f"{report['step_seconds'] / 60:.1f} min in all (a step two items share counts in both rows). Numbers are on "
+        "seeds no setting was chosen on.",
         "",
-        "| item | verdict | wall time |",
+        "| item | verdict | wall time of its steps |",
         "|---|---|---|",
     ]
     for s in report["sections"]:
