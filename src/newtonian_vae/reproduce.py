@@ -77,9 +77,9 @@ def _first_run(out: Path, env: str, model: str, seed: int, seeds: int) -> Path:
 
 
 def budget(name: str, out: Path, seed: int = 0, preset: str = "default") -> Budget:
-    """The steps of budget ``quick`` (about 45 minutes here), ``full`` (the demo budgets on every
-    environment and model, the paper's 1,000 sequences on the point mass and the reacher: many
-    hours), or ``tiny`` (seconds, for tests)."""
+    """The steps of budget ``quick`` (45 minutes on an idle 2-core CPU, from a fresh clone), ``full``
+    (the demo budgets on every environment and model, the paper's 1,000 sequences on the point mass
+    and the reacher: many hours), or ``tiny`` (seconds, for tests)."""
     out = Path(out)
     if name not in ("quick", "full", "tiny"):
         raise UserError(f"--budget must be quick or full, got {name!r}")
@@ -94,8 +94,8 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default") -> Budg
         b.dmp_env, seeds_pm = "fetch", 3
     else:
         epochs_pm, epochs_reacher = (1, 1) if tiny else (10, 20)
-        contrast = [_compare("point_mass", out, seed, 18, all_models, epochs=epochs_pm),
-                    _compare("reacher", out, seed, 8, ("newtonian",), epochs=epochs_reacher)]  # fmt: skip
+        contrast = [_compare("point_mass", out, seed, 26, all_models, epochs=epochs_pm),
+                    _compare("reacher", out, seed, 14, ("newtonian",), epochs=epochs_reacher)]  # fmt: skip
         demos, counts, methods, rollouts, standin_epochs = 10, "1,10", "switching-p,lstm", 20, 100
         if tiny:
             demos, counts, rollouts, standin_epochs = 2, "1,2", 2, 1
@@ -112,18 +112,18 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default") -> Budg
                "--rollouts", str(rollouts), "--seed", str(TEST_ROLLOUT_SEED + seed), "--out", str(out / "table1"),
                "--json", str(out / "results" / "table1.json"), "--no-progress"]  # fmt: skip
     imitate += ["--preset", "tiny"] if tiny else []
-    b.steps.append(Step("table1", tuple(imitate), 0.3 if tiny else (15 if name == "full" else 4),
+    b.steps.append(Step("table1", tuple(imitate), 0.3 if tiny else (15 if name == "full" else 2),
                         needs=("contrast_reacher", "reacher_demos")))  # fmt: skip
     b.steps.append(Step("standin", ("--seed", str(STANDIN_TEST_SEED + seed), "--epochs", str(standin_epochs),
                                     "--out", str(out / "standin"), "--json", str(out / "results" / "standin.json")),
-                        0.3 if tiny else standin_epochs * 0.06, module="newtonian_vae.standin"))  # fmt: skip
+                        0.3 if tiny else standin_epochs * 0.035, module="newtonian_vae.standin"))  # fmt: skip
     dmp_run = _first_run(out, b.dmp_env, "newtonian", seed, seeds_pm if b.dmp_env == "point_mass" else 1)
     for demo in ("visual", "latent") if name == "full" else ("visual",):
         argv = ["dmp", str(dmp_run), "--demo", demo, "--path", "g", "--start-offsets", "0,0.05",
                 "--rollouts", "2" if tiny else "10", "--seed", str(seed), "--out", str(out / f"dmp_{demo}"),
                 "--json", str(out / "results" / f"dmp_{demo}.json")]  # fmt: skip
         argv += ["--preset", "tiny"] if tiny else []
-        b.steps.append(Step(f"dmp_{demo}", tuple(argv), 0.2 if tiny else 2, needs=(f"contrast_{b.dmp_env}",)))
+        b.steps.append(Step(f"dmp_{demo}", tuple(argv), 0.2 if tiny else 1, needs=(f"contrast_{b.dmp_env}",)))
     return b
 
 
