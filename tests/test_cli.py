@@ -184,7 +184,7 @@ def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):
     )
 
 
-def test_compare_tiny_preset_end_to_end(tmp_path):
+def test_compare_tiny_preset_end_to_end(tmp_path, monkeypatch):
     out = tmp_path / "cmp"
     assert nvae("compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "newtonian", "e2c", "vae") == 0
     report = json.loads((out / "report.json").read_text())
@@ -194,6 +194,18 @@ def test_compare_tiny_preset_end_to_end(tmp_path):
     assert (out / "latent_spaces.png").exists() and (out / "convergence_PID.png").exists()
     assert "| e2c | 0 |" in (out / "report.md").read_text()
     assert "validation goals (seed 777" in (out / "report.md").read_text()
+
+    from newtonian_vae import workflow
+
+    def no_control(*a, **k):
+        raise AssertionError("control ran again on a finished run")
+
+    monkeypatch.setattr(workflow, "control_run", no_control)  # a second call reuses every result
+    assert nvae("compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "newtonian", "e2c", "vae") == 0
+    again = json.loads((out / "report.json").read_text())
+    assert again["models"] == report["models"]
+    with pytest.raises(AssertionError, match="control ran again"):  # other goals: control runs
+        nvae("compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "vae", "--control-seed", "5")
 
 
 def test_compare_over_training_seeds_reports_mean_and_spread(tmp_path):

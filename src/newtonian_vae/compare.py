@@ -14,6 +14,8 @@ the same starts and goals, and writes a report directory::
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from pathlib import Path
 
 import matplotlib
@@ -47,11 +49,25 @@ def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, devic
     log(f"{name} seed {seed}: training {p.epochs} epochs")
     _, summary = workflow.run_training(run, episodes, run_config(episodes, data_path, p, seed, device, model=name))
     ev = workflow.evaluate_run(run, p.eval_episodes, p.steps, EVAL_SEED, device)
-    log(f"{name} seed {seed}: P, PID{' and MPC' if name in MPC_MODELS else ''} control, {p.control_episodes} episodes")
-    ctl = workflow.control_run(
-        run, [PIDGains(8.0, 0.0, 0.0), PIDGains()], p.control_episodes, p.control_steps, control_seed,
-        device=device, mpc=CEMConfig() if name in MPC_MODELS else None,
-    )  # fmt: skip
+    gains, mpc = [PIDGains(8.0, 0.0, 0.0), PIDGains()], CEMConfig() if name in MPC_MODELS else None
+    key = {
+        "version": 1,
+        "epochs": summary["epochs"],
+        "episodes": p.control_episodes,
+        "steps": p.control_steps,
+        "seed": control_seed,
+        "gains": [g.label() for g in gains],
+        "mpc": None if mpc is None else vars(mpc),
+    }
+    ctl = _cached_control(run, key)
+    if ctl is None:
+        log(f"{name} seed {seed}: P, PID{' and MPC' if mpc else ''} control, {p.control_episodes} episodes")
+        ctl = workflow.control_run(
+            run, gains, p.control_episodes, p.control_steps, control_seed, device=device, mpc=mpc
+        )
+        _cache_control(run, key, ctl)
+    else:
+        log(f"{name} seed {seed}: reusing its control results ({run / 'control' / CONTROL_CACHE})")
     first = next(iter(ctl["controllers"].values()))
     row = {
         "seed": seed, "correlations": ev["axes"], "min_abs_correlation": ev["min_abs_correlation"],
@@ -71,6 +87,34 @@ def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, devic
         ],
     }  # fmt: skip
     return row, ctl["controllers"]
+
+
+#: P/PID/MPC results of a trained run, keyed by its epochs and the control settings: a second
+#: ``nvae compare`` over finished runs (a resumed multi-seed contrast) does not run control again.
+CONTROL_CACHE = "compare_control.json"
+
+
+def _cached_control(run: Path, key: dict) -> dict | None:
+    path = run / "control" / CONTROL_CACHE
+    if not path.exists():
+        return None
+    try:
+        cached = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return cached["result"] if cached.get("key") == json.loads(json.dumps(key)) else None
+
+
+def _cache_control(run: Path, key: dict, ctl: dict) -> None:
+    def plain(o):
+        if dataclasses.is_dataclass(o):
+            return dataclasses.asdict(o)
+        if isinstance(o, np.generic | np.ndarray):
+            return o.tolist()
+        raise TypeError(type(o).__name__)
+
+    with atomic_path(run / "control" / CONTROL_CACHE) as tmp:
+        tmp.write_text(json.dumps({"key": key, "result": ctl}, default=plain))
 
 
 def _mean_sd(values) -> dict | None:
