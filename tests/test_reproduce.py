@@ -41,7 +41,7 @@ def _small(out):
     i = argv.index("--models")
     argv[i + 1 : i + 5] = ["newtonian"]
     dmp = next(s for s in full.steps if s.name == "dmp_visual")
-    return reproduce.Budget("tiny", [reproduce.Step(contrast.name, tuple(argv), 0.1), dmp], ("point_mass",))
+    return reproduce.Budget("tiny", [reproduce.Step(contrast.name, tuple(argv), 0.1), dmp])
 
 
 def test_report_has_every_section_and_a_second_call_reuses_everything(tmp_path, monkeypatch):
@@ -80,9 +80,7 @@ def test_a_failed_step_leaves_no_marker_and_its_dependents_are_skipped(tmp_path)
     out = tmp_path / "rep"
     bad = reproduce.Step("contrast_point_mass", ("compare", "nowhere", "--json", str(out / "x.json")), 0.1)
     dmp = reproduce.Step("dmp_visual", ("dmp", str(out / "missing")), 0.1, needs=("contrast_point_mass",))
-    report = reproduce.run_reproduce(
-        out, log=lambda *_: None, steps=reproduce.Budget("tiny", [bad, dmp], ("point_mass",))
-    )
+    report = reproduce.run_reproduce(out, log=lambda *_: None, steps=reproduce.Budget("tiny", [bad, dmp]))
     assert report["steps"]["contrast_point_mass"]["status"] == "failed"
     assert report["steps"]["dmp_visual"]["status"] == "skipped"
     assert not (out / "steps").exists()

@@ -14,7 +14,6 @@ the same starts and goals, and writes a report directory::
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -106,15 +105,7 @@ def _cached_control(run: Path, key: dict) -> dict | None:
 
 
 def _cache_control(run: Path, key: dict, ctl: dict) -> None:
-    def plain(o):
-        if dataclasses.is_dataclass(o):
-            return dataclasses.asdict(o)
-        if isinstance(o, np.generic | np.ndarray):
-            return o.tolist()
-        raise TypeError(type(o).__name__)
-
-    with atomic_path(run / "control" / CONTROL_CACHE) as tmp:
-        tmp.write_text(json.dumps({"key": key, "result": ctl}, default=plain))
+    write_json(run / "control" / CONTROL_CACHE, {"key": key, "result": ctl})  # what ``nvae control --json`` writes
 
 
 def _mean_sd(values) -> dict | None:

@@ -57,10 +57,13 @@ class Step:
 class Budget:
     name: str
     steps: list[Step] = field(default_factory=list)
-    #: Environments of the controllability contrast, each an ``nvae compare`` report in OUT/ENV.
-    contrast: tuple[str, ...] = ()
-    #: The step whose run the DMP uses, and that run's environment.
+    #: The environment of the run the DMP uses (its ``contrast_ENV`` step's NewtonianVAE).
     dmp_env: str = "point_mass"
+
+    @property
+    def contrast(self) -> tuple[str, ...]:
+        """Environments of the controllability contrast, each an ``nvae compare`` report in OUT/ENV."""
+        return tuple(s.name.removeprefix("contrast_") for s in self.steps if s.name.startswith("contrast_"))
 
 
 def _compare(env: str, out: Path, seed: int, minutes: float, models=(), epochs=None, seeds=1, episodes=None) -> Step:
@@ -102,7 +105,6 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default") -> Budg
         seeds_pm = 1
     if tiny:
         contrast = [Step(s.name, (*s.argv, "--preset", "tiny"), 0.2) for s in contrast]
-    b.contrast = tuple(s.argv[1] for s in contrast)
     b.steps += contrast
     reacher_run = _first_run(out, "reacher", "newtonian", seed, 1)
     b.steps.append(Step("reacher_demos", ("collect", "reacher", "--demos", str(demos), "--steps", "100",
@@ -288,24 +290,21 @@ def _contrast_rows(result: dict, env: str) -> list[list[str]]:
     return rows
 
 
-def _contrast_verdict(results: dict[str, dict], key) -> tuple[str, list[str]]:
-    """``key(aggregate, model) -> number``: reproduced where the NewtonianVAE passes its bar in every
-    environment and beats every baseline by the margin; partly where it is the best but misses the
-    bar or the margin, or passes the bar with no baseline run; not otherwise."""
+def _contrast_verdict(results: dict[str, dict], metric, bar: float, margin: float) -> tuple[str, list[str]]:
+    """``metric(aggregate) -> number or None``: reproduced where the NewtonianVAE reaches ``bar`` in
+    every environment and beats every baseline by ``margin``; partly where it is the best but misses
+    the bar or the margin, or reaches the bar with no baseline run; not otherwise."""
     verdicts, notes = [], []
     for env, r in results.items():
-        own = key(r["models"]["newtonian"]["aggregate"], "newtonian")
-        others = {m: key(v["aggregate"], m) for m, v in r["models"].items() if m != "newtonian"}
-        others = {m: v for m, v in others.items() if v is not None}
+        own = metric(r["models"]["newtonian"]["aggregate"])
+        others = [metric(v["aggregate"]) for m, v in r["models"].items() if m != "newtonian"]
+        best = max((v for v in others if v is not None), default=None)
         if own is None:
             verdicts.append("not")
-            continue
-        if not others:
+        elif best is None:
             notes.append(f"{env}: no baseline at this budget (`--budget full` runs them)")
-        best = max(others.values(), default=None)
-        if best is None:
-            verdicts.append("partly" if own >= key.bar else "not")
-        elif own >= key.bar and own - best >= key.margin:
+            verdicts.append("partly" if own >= bar else "not")
+        elif own >= bar and own - best >= margin:
             verdicts.append("reproduced")
         else:
             verdicts.append("partly" if own > best else "not")
@@ -316,20 +315,12 @@ def _contrast_verdict(results: dict[str, dict], key) -> tuple[str, list[str]]:
     return ("not" if all(v == "not" for v in verdicts) else "partly"), notes
 
 
-class _Key:
-    def __init__(self, fn, bar: float, margin: float):
-        self.fn, self.bar, self.margin = fn, bar, margin
-
-    def __call__(self, aggregate, model):
-        return self.fn(aggregate, model)
+def _min_corr(a: dict) -> float | None:
+    return (a["min_abs_correlation"] or {}).get("mean")
 
 
-def _corr_key():
-    return _Key(lambda a, m: (a["min_abs_correlation"] or {}).get("mean"), bar=0.95, margin=0.03)
-
-
-def _pid_key():
-    return _Key(lambda a, m: (a["success"].get("PID") or {}).get("mean"), bar=0.9, margin=0.2)
+def _pid_success(a: dict) -> float | None:
+    return (a["success"].get("PID") or {}).get("mean")
 
 
 def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
@@ -346,7 +337,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         "(point mass, reacher-2D, fetch-3D); E2C and the VAE mix or fold the coordinates.", records, names,
         columns=columns[:4], rows=[r[:4] for r in rows],
     )  # fmt: skip
-    fig2["verdict"], fig2["notes"] = _contrast_verdict(measured, _corr_key())
+    fig2["verdict"], fig2["notes"] = _contrast_verdict(measured, _min_corr, bar=0.95, margin=0.03)
     fig2["figures"] = [str(out / env / "latent_spaces.png") for env in measured]
     if not_here:
         fig2["notes"].append(f"{', '.join(not_here)}: not part of the {b.name} budget")
@@ -360,7 +351,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         "and not for the baselines; MPC with CEM is the contrast.", records, names,
         columns=columns[:2] + columns[4:], rows=[r[:2] + r[4:] for r in rows],
     )  # fmt: skip
-    fig4["verdict"], fig4["notes"] = _contrast_verdict(measured, _pid_key())
+    fig4["verdict"], fig4["notes"] = _contrast_verdict(measured, _pid_success, bar=0.9, margin=0.2)
     for env, r in measured.items():
         seeds = len(r["seeds"])
         fig4["figures"] += [str(out / env / "convergence_PID.png")]
@@ -398,9 +389,7 @@ def _imitation_sections(out: Path, records: dict) -> list[dict]:
             s["verdict"] = "not run"
             s["notes"].append("not measured: " + _missing(records, names))
         return [t1, f5]
-    cells = {}
-    for row in r["rows"]:
-        cells[(row["demos"], row["method"], row["noise"] > 0)] = row
+    cells = {(row["demos"], row["method"], row["noise"] > 0): row for row in r["rows"]}
     paper = r.get("paper", {})
     for n in r["config"]["demos"]:
         for method in r["config"]["methods"]:
@@ -485,7 +474,7 @@ def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
             s["rows"].append([row["demo"], f"{100 * row['start_offset']:g}", str(row["rollouts"]),
                               f"{100 * row['rms_m_mean']:.2f}", f"{100 * row['final_error_m_mean']:.2f}"])  # fmt: skip
             worst = max(worst, row["rms_m_mean"])
-        s["figures"] += [f for f in r["figures"]]
+        s["figures"] += r["figures"]
         env = r["env"]
     if not found:
         s["verdict"] = "not run"
