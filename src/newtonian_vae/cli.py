@@ -276,6 +276,14 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         "--restart-epoch", type=int, default=tc.restart_epoch, help="epoch after which the early check runs"
     )  # fmt: skip
     t.add_argument(
+        "--starts", type=int, default=None,
+        help="train this many starts to --select-epoch and continue the one whose decoder uses its latent most "
+        f"(no true state needed; default: the environment's setting, else {tc.starts}: one run)",
+    )  # fmt: skip
+    t.add_argument(
+        "--select-epoch", type=int, default=tc.select_epoch, help="epoch at which one of the --starts is chosen"
+    )  # fmt: skip
+    t.add_argument(
         "--restart-weak-ratio", type=float, default=None,
         help="at the early check, restart when the action moves an axis less than this fraction of the strongest "
         f"axis (default: the environment's setting, else {tc.restart_weak_ratio}: off)",

@@ -128,6 +128,7 @@ def _train_config_from_args(args, episodes: Episodes):
         kl_start=args.kl_start, kl_end=args.kl_end, kl_low=given("kl_low", tc.kl_low),
         restarts=given("restarts", tc.restarts), restart_epoch=args.restart_epoch,
         restart_weak_ratio=given("restart_weak_ratio", tc.restart_weak_ratio),
+        starts=given("starts", tc.starts), select_epoch=args.select_epoch,
         val_frames=args.val_frames, test_frames=args.test_frames,
         reflect_flipped=given("reflect_flipped", tc.reflect_flipped), seed=args.seed,
         device=_device(args.device),

@@ -88,7 +88,14 @@ def _seed(r: dict) -> str:
     restarts = r.get("restarts", [])
     if restarts:
         failed = ", ".join(f"{x['seed']} at epoch {x['epoch']}" for x in restarts)
-        notes.append(f"restarted: {failed} failed; kept {attempt_seed(r['seed'], len(restarts))}")
+        notes.append(f"restarted: {failed} failed")
+    starts = r.get("starts", [])
+    if starts:
+        gains = ", ".join(f"{c['seed']} {c['recon_gain']:.0f}" for c in starts)
+        kept = next(c["seed"] for c in starts if c["start"] == r.get("selected"))
+        notes.append(f"starts by recon gain: {gains}; kept {kept}")
+    elif restarts:
+        notes.append(f"kept {attempt_seed(r['seed'], len(restarts))}")
     for m in r.get("reflected", []):
         notes.append(f"axis {m['axis']} of {m['seed']} mirrored at epoch {m['epoch']}")
     return str(r["seed"]) + (f" ({'; '.join(notes)})" if notes else "")

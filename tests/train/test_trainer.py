@@ -177,7 +177,7 @@ def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_p
     run.mkdir(), ref.mkdir()
     _, summary = train(run, tiny_episodes, cfg, progress=False)
     assert calls == [0, 1]  # checked once per attempt, after epoch 1
-    assert summary["restarts"] == [{"seed": 0, "epoch": 1, "reasons": ["forced failure"]}]
+    assert summary["restarts"] == [{"seed": 0, "epoch": 1, "reasons": ["forced failure"], "start": 0}]
     monkeypatch.setattr(trainer, "early_failures", lambda row, flips=True, dt=None, weak_ratio=None: [])
     train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=trainer.attempt_seed(0, 1)), progress=False)
     a = torch.load(run / "checkpoint.pt", weights_only=True)
@@ -191,6 +191,53 @@ def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_p
     assert trainer.run_train_seconds(run) == pytest.approx(sum(r["seconds"] for r in failed + kept))
     train(run, tiny_episodes, cfg, progress=False)  # resuming the finished run changes nothing
     assert torch.load(run / "checkpoint.pt", weights_only=True)["restarts"] == a["restarts"]
+
+
+def test_several_starts_continue_the_one_with_the_largest_recon_gain(tmp_path, tiny_episodes, monkeypatch):
+    """Start 1 of 3 wins at the selection epoch: the run is exactly the run of its seed, the others'
+    epochs stay on record, no start checkpoint is left and an interrupted run resumes to the same."""
+    from dataclasses import replace
+
+    from newtonian_vae.train import trainer
+
+    gains = iter([1.0, 5.0, 2.0] + [0.0] * 10)
+    monkeypatch.setattr(trainer, "recon_gain", lambda model, frames: next(gains))
+    cfg = _cfg(tiny_episodes, 2)
+    cfg = replace(cfg, train=replace(cfg.train, starts=3, select_epoch=1))
+    run, ref = tmp_path / "run", tmp_path / "ref"
+    run.mkdir(), ref.mkdir()
+    _, summary = train(run, tiny_episodes, cfg, progress=False)
+    assert [c["seed"] for c in summary["starts"]] == [0, 1_000_000, 2_000_000] and summary["selected"] == 1
+    train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=trainer.attempt_seed(0, 0, 1)), progress=False)
+    a = torch.load(run / "checkpoint.pt", weights_only=True)
+    b = torch.load(ref / "checkpoint.pt", weights_only=True)
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], b["model"][k]), k
+    assert not list(run.glob("start*.pt"))
+    others = [[json.loads(x) for x in (run / f"metrics_start{j}.jsonl").read_text().splitlines()] for j in (0, 2)]
+    kept = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [len(o) for o in others] == [1, 1] and [r["epoch"] for r in kept] == [1, 2] and kept[0]["recon_gain"] == 5.0
+    assert trainer.run_train_seconds(run) == pytest.approx(sum(r["seconds"] for r in others[0] + others[1] + kept))
+
+    def stop_at_third(model, frames, calls=[]):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return [1.0, 5.0][len(calls) - 1]
+
+    split = tmp_path / "split"
+    split.mkdir()
+    monkeypatch.setattr(trainer, "recon_gain", stop_at_third)
+    with pytest.raises(KeyboardInterrupt):
+        train(split, tiny_episodes, cfg, progress=False)
+    assert (split / "start0.pt").exists() and (split / "start1.pt").exists()
+    gains = iter([2.0, 0.0])
+    monkeypatch.setattr(trainer, "recon_gain", lambda model, frames: next(gains))
+    train(split, tiny_episodes, cfg, progress=False)
+    c = torch.load(split / "checkpoint.pt", weights_only=True)
+    assert c["starts"]["selected"] == 1
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], c["model"][k]), k
 
 
 def test_recon_gain_is_zero_for_a_decoder_that_ignores_the_latent_and_positive_when_it_uses_it(tiny_episodes):

@@ -5,6 +5,8 @@ A run directory holds::
     RUN/config.json       resolved run config (data, environment, dt, model and training settings)
     RUN/checkpoint.pt     model + optimizer + epoch + config, written atomically after every epoch
     RUN/metrics.jsonl     one JSON line per epoch (means over its batches)
+    RUN/metrics_attempt{k}.jsonl, RUN/metrics_start{j}.jsonl
+                          the epochs of restarted attempts and of starts not selected
     RUN/tensorboard/      the same metrics for TensorBoard
 
 Every epoch re-seeds its random numbers from ``(seed, epoch)``, so a run stopped after any
@@ -74,6 +76,11 @@ class TrainConfig:
     #: At the early check, also restart when the action moves an axis less than this fraction of
     #: its strongest axis (``0``: off; see :func:`~newtonian_vae.train.collapse.early_failures`).
     restart_weak_ratio: float = 0.0
+    #: Train this many starts (start ``j`` has seed ``seed + 1,000,000 j``, each with its own early
+    #: check) to epoch ``select_epoch``, then continue the one whose decoder uses its latent most
+    #: (``recon_gain``, read without the true state). ``1``: the paper's single run.
+    starts: int = 1
+    select_epoch: int = 6
     #: Frames at the end of every episode held out from training: ``val_frames`` for a
     #: validation ELBO logged each epoch (``val_loss``), then ``test_frames`` left for scoring
     #: (the PR2 setting of Appendix B: 636 / 100 / 100 frames).
@@ -99,6 +106,10 @@ class TrainConfig:
             raise UserError(f"--restart-weak-ratio must be in [0, 1), got {self.restart_weak_ratio}")
         if self.val_frames < 0 or self.test_frames < 0:
             raise UserError("--val-frames and --test-frames must not be negative")
+        if self.starts < 1:
+            raise UserError(f"--starts must be at least 1, got {self.starts}")
+        if self.select_epoch < 1:
+            raise UserError(f"--select-epoch must be at least 1, got {self.select_epoch}")
         if self.restart_epoch < 1:
             raise UserError(f"--restart-epoch must be at least 1, got {self.restart_epoch}")
         if self.kl_end < self.kl_start:
@@ -239,9 +250,14 @@ def validation_loss(model: LatentModel, episodes, t_cfg: TrainConfig, device) ->
     return {f"val_{k}": v / max(n, 1) for k, v in sums.items()}
 
 
-def attempt_seed(seed: int, attempt: int) -> int:
-    """Seed of attempt ``attempt`` (0 is the first) of a run with seed ``seed``."""
-    return seed + 10_000 * attempt
+def attempt_seed(seed: int, attempt: int, start: int = 0) -> int:
+    """Seed of attempt ``attempt`` (0 is the first) of start ``start`` of a run with seed ``seed``."""
+    return seed + 10_000 * attempt + 1_000_000 * start
+
+
+def _attempts(restarts: list[dict], start: int) -> int:
+    """Restarts so far within start ``start`` (entries without a start are start 0's)."""
+    return sum(1 for r in restarts if r.get("start", 0) == start)
 
 
 def _seed_epoch(seed: int, epoch: int) -> np.random.Generator:
@@ -320,18 +336,38 @@ def recon_gain(model: LatentModel, frames: torch.Tensor, n: int = 256) -> float:
     return (model.log_likelihood(x, images) - model.log_likelihood(x[perm], images)).mean().item()
 
 
+@dataclass
+class _Starts:
+    """Where a run with several starts stands: the current start, the finished candidates and,
+    once chosen, the selected start."""
+
+    start: int = 0
+    candidates: list[dict] = field(default_factory=list)
+    selected: int | None = None
+
+    def seed(self, t_cfg: TrainConfig, restarts: list[dict]) -> int:
+        if self.selected is not None:
+            return next(c["seed"] for c in self.candidates if c["start"] == self.selected)
+        return attempt_seed(t_cfg.seed, _attempts(restarts, self.start), self.start)
+
+
 def _save_checkpoint(
-    run: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor, stats, restarts: list[dict],
-    reflected: list[dict],
+    path: Path, model, opt, epoch: int, cfg: RunConfig, monitor: CollapseMonitor, stats, restarts: list[dict],
+    reflected: list[dict], starts: _Starts,
 ) -> None:  # fmt: skip
-    with atomic_path(run / "checkpoint.pt") as tmp:
+    with atomic_path(path) as tmp:
         torch.save(
             {"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
              "config": cfg.to_dict(), "warnings": monitor.warnings, "monitor": monitor.state_dict(),
              "latent_stats": stats, "attempt": len(restarts), "restarts": restarts,
-             "reflected": reflected},
+             "reflected": reflected, "starts": asdict(starts)},
             tmp,
         )  # fmt: skip
+
+
+def _copy_text(src: Path, dst: Path) -> None:
+    with atomic_path(dst) as tmp:
+        tmp.write_text(src.read_text() if src.exists() else "")
 
 
 def _world() -> tuple[int, int]:
@@ -395,7 +431,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         dist.barrier()
     restarts = list(state.get("restarts", [])) if state else []
     reflected = list(state.get("reflected", [])) if state else []
-    model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
+    starts = _Starts(**state["starts"]) if state and "starts" in state else _Starts()
+    model, opt, monitor = _fresh(cfg, starts.seed(t_cfg, restarts), device)
     start_epoch = 0
     if state is not None:
         model.load_state_dict(state["model"])
@@ -412,7 +449,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             return model, {
                 "epochs": start_epoch, "frames_per_s": rows[-1]["frames_per_s"] if rows else None,
                 "last": rows[-1] if rows else None, "seconds": 0.0, "run_seconds": run_train_seconds(run),
-                "warnings": list(monitor.warnings), "restarts": restarts, "reflected": reflected, "reused": True,
+                "warnings": list(monitor.warnings), "restarts": restarts, "reflected": reflected,
+                "starts": starts.candidates, "selected": starts.selected, "reused": True,
             }  # fmt: skip
         log(f"resuming {run} from epoch {start_epoch}")
     episodes, val_episodes = split_frames(episodes, t_cfg.val_frames, t_cfg.test_frames)
@@ -430,7 +468,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     summary = {"epochs": start_epoch, "frames_per_s": None}
     epoch = start_epoch
     while epoch < t_cfg.epochs:
-        seed = attempt_seed(t_cfg.seed, len(restarts))
+        seed = starts.seed(t_cfg, restarts)
         rng = _seed_epoch(seed, epoch)
         sums: dict[str, float] = {}
         n_batches = sampler.batches_per_epoch()
@@ -500,30 +538,77 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             if check and t_cfg.restarts > 0
             else []
         )
-        if reasons and len(restarts) == t_cfg.restarts:
+        if reasons and _attempts(restarts, starts.start) == t_cfg.restarts:
             monitor.warnings.append(
                 f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
             )
             log(f"warning: {monitor.warnings[-1]}")
         elif reasons:
-            restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons})
+            restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons, "start": starts.start})
             log(
-                f"restart {len(restarts)}/{t_cfg.restarts}: seed {seed} failed the check after epoch {epoch + 1} "
-                f"({'; '.join(reasons)}); starting again with seed {attempt_seed(t_cfg.seed, len(restarts))}"
+                f"restart {_attempts(restarts, starts.start)}/{t_cfg.restarts}: seed {seed} failed the check after "
+                f"epoch {epoch + 1} ({'; '.join(reasons)}); starting again with seed {starts.seed(t_cfg, restarts)}"
             )
             if rank == 0:
                 (run / "metrics.jsonl").replace(run / f"metrics_attempt{len(restarts) - 1}.jsonl")
-            model, opt, monitor = _fresh(cfg, attempt_seed(t_cfg.seed, len(restarts)), device)
+            model, opt, monitor = _fresh(cfg, starts.seed(t_cfg, restarts), device)
             model.prepare(all_frames)
             loss_fn = _loss_fn(model, world)
             epoch = 0
             if rank == 0:
                 _save_checkpoint(
-                    run, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts, reflected
+                    ckpt, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts, reflected,
+                    starts,
                 )  # fmt: skip
             continue
+        if t_cfg.starts > 1 and starts.selected is None and epoch + 1 == min(t_cfg.select_epoch, t_cfg.epochs):
+            starts.candidates.append({"start": starts.start, "seed": seed, "recon_gain": row["recon_gain"]})
+            log(f"start {starts.start + 1}/{t_cfg.starts} (seed {seed}): recon gain {row['recon_gain']:.1f} "
+                f"nats/frame at epoch {epoch + 1}")  # fmt: skip
+            if len(starts.candidates) < t_cfg.starts:  # keep this start aside and begin the next
+                if rank == 0:
+                    _save_checkpoint(
+                        run / f"start{starts.start}.pt", model, opt, epoch + 1, cfg, monitor, stats, restarts,
+                        reflected, starts,
+                    )  # fmt: skip
+                    _copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
+                starts.start += 1
+                model, opt, monitor = _fresh(cfg, starts.seed(t_cfg, restarts), device)
+                model.prepare(all_frames)
+                loss_fn = _loss_fn(model, world)
+                epoch = 0
+                if rank == 0:
+                    _save_checkpoint(
+                        ckpt, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts,
+                        reflected, starts,
+                    )  # fmt: skip
+                    (run / "metrics.jsonl").unlink(missing_ok=True)
+                continue
+            best = max(starts.candidates, key=lambda c: c["recon_gain"])
+            starts.selected = best["start"]
+            log(f"selected start {best['start'] + 1} (seed {best['seed']}, recon gain {best['recon_gain']:.1f})")
+            if best["start"] != starts.start:
+                if world > 1:
+                    import torch.distributed as dist
+
+                    dist.barrier()
+                kept = read_checkpoint(run / f"start{best['start']}.pt", device)
+                model.load_state_dict(kept["model"])
+                opt.load_state_dict(kept["optimizer"])
+                monitor.load_state_dict(kept["monitor"])
+                stats = kept["latent_stats"]
+                rows = (run / f"metrics_start{best['start']}.jsonl").read_text().splitlines()
+                row = json.loads(rows[-1])
+                if rank == 0:
+                    _copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
+                    _save_checkpoint(ckpt, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected, starts)
+                    _copy_text(run / f"metrics_start{best['start']}.jsonl", run / "metrics.jsonl")
+                    (run / f"metrics_start{best['start']}.jsonl").unlink()
+            if rank == 0:
+                for c in starts.candidates:
+                    (run / f"start{c['start']}.pt").unlink(missing_ok=True)
         if rank == 0:
-            _save_checkpoint(run, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected)
+            _save_checkpoint(ckpt, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected, starts)
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
         if progress:
             log(
@@ -543,16 +628,17 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         writer.close()
     summary.update(
         seconds=time.time() - t0, run_seconds=run_train_seconds(run), warnings=list(monitor.warnings),
-        restarts=restarts, reflected=reflected,
+        restarts=restarts, reflected=reflected, starts=starts.candidates, selected=starts.selected,
     )  # fmt: skip
     model.eval()
     return model, summary
 
 
 def run_train_seconds(run: Path) -> float:
-    """Training time of ``run`` over all its epochs, resumed sessions and restarted attempts
-    included (from ``metrics.jsonl`` and ``metrics_attempt*.jsonl``)."""
-    paths = [*sorted(Path(run).glob("metrics_attempt*.jsonl")), Path(run) / "metrics.jsonl"]
+    """Training time of ``run`` over all its epochs, resumed sessions, restarted attempts and
+    starts not selected included (from ``metrics*.jsonl``)."""
+    paths = [*sorted(Path(run).glob("metrics_attempt*.jsonl")), *sorted(Path(run).glob("metrics_start*.jsonl"))]
+    paths.append(Path(run) / "metrics.jsonl")
     return float(
         sum(json.loads(line)["seconds"] for p in paths if p.exists() for line in p.read_text().splitlines() if line)
     )
