@@ -11,8 +11,8 @@ from newtonian_vae.cli import main
 
 def test_two_processes_match_one_and_leave_a_run_a_single_process_resumes(tmp_path, tiny_data_file):
     bin_dir = Path(sys.executable).parent
-    args = ["train", str(tiny_data_file), "--epochs", "1", "--batch-size", "4", "--window", "5", "--no-progress",
-            "--starts", "1"]
+    args = ["train", str(tiny_data_file), "--epochs", "1", "--batch-size", "4", "--window", "5", "--no-progress"]
+    args += ["--starts", "1"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     done = subprocess.run(
         [str(bin_dir / "torchrun"), "--nproc-per-node", "2", "--no-python", str(bin_dir / "nvae"), *args,

@@ -219,7 +219,9 @@ def test_several_starts_continue_the_one_with_the_largest_recon_gain(tmp_path, t
     assert [len(o) for o in others] == [1, 1] and [r["epoch"] for r in kept] == [1, 2] and kept[0]["recon_gain"] == 5.0
     assert trainer.run_train_seconds(run) == pytest.approx(sum(r["seconds"] for r in others[0] + others[1] + kept))
 
-    def stop_at_third(model, frames, calls=[]):
+    calls = []
+
+    def stop_at_third(model, frames):
         calls.append(1)
         if len(calls) == 3:
             raise KeyboardInterrupt
