@@ -80,7 +80,8 @@ def _first_run(out: Path, env: str, model: str, seed: int, seeds: int) -> Path:
 
 
 def budget(name: str, out: Path, seed: int = 0, preset: str = "default") -> Budget:
-    """The steps of budget ``quick`` (45 minutes on an idle 2-core CPU, from a fresh clone), ``full``
+    """The steps of budget ``quick`` (about 75 minutes on an idle 2-core CPU, from a fresh clone: 44.9
+    measured before the point mass trained 3 starts per run), ``full``
     (the demo budgets on every environment and model, the paper's 1,000 sequences on the point mass
     and the reacher: many hours), or ``tiny`` (seconds, for tests)."""
     out = Path(out)
@@ -97,7 +98,7 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default") -> Budg
         b.dmp_env, seeds_pm = "fetch", 3
     else:
         epochs_pm, epochs_reacher = (1, 1) if tiny else (10, 20)
-        contrast = [_compare("point_mass", out, seed, 26, all_models, epochs=epochs_pm),
+        contrast = [_compare("point_mass", out, seed, 57, all_models, epochs=epochs_pm),
                     _compare("reacher", out, seed, 14, ("newtonian",), epochs=epochs_reacher)]  # fmt: skip
         demos, counts, methods, rollouts, standin_epochs = 10, "1,10", "switching-p,lstm", 20, 100
         if tiny:
