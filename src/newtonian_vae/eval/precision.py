@@ -8,7 +8,7 @@ error while the true one is large limits precision by its encoding; a latent sti
 limits it by the controller (gains, steps). ``moving``: the distance covered over the last 5 steps,
 which is large where more steps would have helped.
 
-    python -m newtonian_vae.eval.precision CONTROL.json [--controller PID] [--json OUT]
+    python -m newtonian_vae.eval.precision CONTROL.json [--controller PID] [--dims N] [--json OUT]
 """
 
 from __future__ import annotations
@@ -30,21 +30,28 @@ def affine_map(positions: np.ndarray, latents: np.ndarray) -> tuple[np.ndarray, 
     return coef[:-1], coef[-1]
 
 
-def error_budget(result: dict, tail: int = 5) -> dict:
-    """Per-episode and summary split of the final error of one controller's ``result``."""
+def error_budget(result: dict, dims: int | None = None, tail: int = 5) -> dict:
+    """Per-episode and summary split of the final error of one controller's ``result``, on the first
+    ``dims`` position coordinates (default: all; Fetch: 3, its gripper opening does not count)."""
     episodes = result["episodes"]
     axes, threshold = result["axes"], result["threshold"]
     d = len(episodes[0]["goal"])
-    pos = np.concatenate([np.asarray(e["positions"])[:, :d] for e in episodes])
+    k = d if dims is None else dims
+    pos = np.concatenate([np.asarray(e["positions"])[:, :k] for e in episodes])
     lat = np.concatenate([np.asarray(e["latents"])[:, axes] for e in episodes])
     W, _ = affine_map(pos, lat)
     to_position = np.linalg.pinv(W)  # latent differences -> position differences
     rows = []
     for e in episodes:
-        p = np.asarray(e["positions"])[:, :d]
+        p = np.asarray(e["positions"])[:, :k]
         x = np.asarray(e["latents"])[:, axes]
-        true = p[-1] - np.asarray(e["goal"])
+        true = p[-1] - np.asarray(e["goal"])[:k]
         seen = (x[-1] - np.asarray(e["x_goal"])[axes]) @ to_position
+        if "final_distance" in e and not np.isclose(np.linalg.norm(true), e["final_distance"], atol=1e-6):
+            raise UserError(
+                f"the environment's final distance ({e['final_distance']:.4g}) is not the norm of the first {k} "
+                "position coordinates: pass --dims"
+            )  # fmt: skip
         rows.append({"true": float(np.linalg.norm(true)), "seen": float(np.linalg.norm(seen)),
                      "unseen": float(np.linalg.norm(true - seen)),
                      "moving": float(np.linalg.norm(p[-1] - p[-1 - tail]))})  # fmt: skip
@@ -84,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m newtonian_vae.eval.precision", description=__doc__.split("\n")[0])
     ap.add_argument("control_json", type=Path, help="written by nvae control RUN --json PATH")
     ap.add_argument("--controller", default=None, help="label of the controller (default: every one)")
+    ap.add_argument("--dims", type=int, default=None, help="position coordinates the distance counts (Fetch: 3)")
     ap.add_argument("--json", type=Path, help="also write the split here")
     args = ap.parse_args(argv)
     try:
@@ -96,12 +104,12 @@ def main(argv: list[str] | None = None) -> int:
         missing = [c for c in labels if c not in controllers]
         if missing:
             raise UserError(f"--controller {missing[0]}: not in {args.control_json} ({', '.join(controllers)})")
+        out = {label: error_budget({**controllers[label], "threshold": result["threshold"]}, args.dims)
+               for label in labels}  # fmt: skip
     except UserError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    out = {}
     for label in labels:
-        out[label] = error_budget({**controllers[label], "threshold": result["threshold"]})
         print(markdown(out[label]))
     if args.json:
         from ..io import write_json
