@@ -77,11 +77,11 @@ _ACTION_DRIVEN = {"codec.decoder_std": "0.3", "newtonian.action_gain_min": "0.5"
 #: moves the wrong way: on data of seed 1999 the first attempt had axis 0 at -0.21 after epoch 3
 #: and, trained on, ended at x +0.61 with PID 28%; mirroring it instead ended mixed (x +0.61, or
 #: +0.78 / PID 86% with a floor on C); the restarted run (seed 11999) reached x +0.996, y +0.999,
-#: PID 100% (docs/reliability.md, section 5). Runs that pass that check can still fold later
+#: PID 100% (docs/reliability.md, section 4). Runs that pass that check can still fold later
 #: (4 of 13 on three data sets); at epoch 6 each of them had a decoder gaining 737-864 nats per
 #: frame from its latent (``recon_gain``), every good run 1,302-1,911, so the point mass trains
 #: 3 starts to epoch 6 and continues the one with the largest gain (``train.starts``;
-#: docs/reliability.md, section 6).
+#: docs/reliability.md, section 5).
 ENV_SETTINGS: dict[str, dict[str, str]] = {
     "point_mass": {"train.restarts": "3", "train.restart_weak_ratio": "0.25", "train.starts": "3"},
     "reacher": {**_ACTION_DRIVEN, "train.restarts": "3", "train.reflect_flipped": "true"},
