@@ -464,6 +464,16 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     sampler = WindowSampler(episodes, t_cfg.window, t_cfg.batch_size, device)
     writer = _tensorboard(run) if rank == 0 else None
     loss_fn = _loss_fn(model, world)
+
+    def begin():
+        """A fresh attempt of the current start, checkpointed at epoch 0."""
+        fresh, fresh_opt, fresh_monitor = _fresh(cfg, starts.seed(t_cfg, restarts), device)
+        fresh.prepare(all_frames)
+        if rank == 0:
+            stats0 = latent_stats(fresh, all_frames, positions)
+            _save_checkpoint(ckpt, fresh, fresh_opt, 0, cfg, fresh_monitor, stats0, restarts, reflected, starts)
+        return fresh, fresh_opt, fresh_monitor, _loss_fn(fresh, world)
+
     t0 = time.time()
     summary = {"epochs": start_epoch, "frames_per_s": None}
     epoch = start_epoch
@@ -551,15 +561,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             )
             if rank == 0:
                 (run / "metrics.jsonl").replace(run / f"metrics_attempt{len(restarts) - 1}.jsonl")
-            model, opt, monitor = _fresh(cfg, starts.seed(t_cfg, restarts), device)
-            model.prepare(all_frames)
-            loss_fn = _loss_fn(model, world)
+            model, opt, monitor, loss_fn = begin()
             epoch = 0
-            if rank == 0:
-                _save_checkpoint(
-                    ckpt, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts, reflected,
-                    starts,
-                )  # fmt: skip
             continue
         if t_cfg.starts > 1 and starts.selected is None and epoch + 1 == min(t_cfg.select_epoch, t_cfg.epochs):
             starts.candidates.append({"start": starts.start, "seed": seed, "recon_gain": row["recon_gain"]})
@@ -573,15 +576,9 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                     )  # fmt: skip
                     _copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
                 starts.start += 1
-                model, opt, monitor = _fresh(cfg, starts.seed(t_cfg, restarts), device)
-                model.prepare(all_frames)
-                loss_fn = _loss_fn(model, world)
+                model, opt, monitor, loss_fn = begin()
                 epoch = 0
                 if rank == 0:
-                    _save_checkpoint(
-                        ckpt, model, opt, 0, cfg, monitor, latent_stats(model, all_frames, positions), restarts,
-                        reflected, starts,
-                    )  # fmt: skip
                     (run / "metrics.jsonl").unlink(missing_ok=True)
                 continue
             best = max(starts.candidates, key=lambda c: c["recon_gain"])
