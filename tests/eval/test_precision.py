@@ -43,3 +43,15 @@ def test_the_command_reads_control_json_and_names_a_missing_controller(tmp_path,
     assert main([str(path), "--controller", "P"]) == 2
     assert "--controller P" in capsys.readouterr().err
     assert main([str(tmp_path / "missing.json")]) == 2
+
+
+def test_a_final_position_at_the_lowest_or_highest_visited_coordinate_counts_at_the_edge():
+    result = _result(bias=0.0, still=True)
+    pos = np.concatenate([np.asarray(e["positions"]) for e in result["episodes"]])
+    inside = error_budget(result)
+    pinned = result["episodes"][0]
+    pinned["positions"][-1][1] = float(pos[:, 1].max())  # the last step at the top of the visited y range
+    pinned["latents"][-1] = (2 * np.asarray(pinned["positions"][-1]) + 1).tolist()
+    edged = error_budget(result)
+    assert edged["per_episode"][0]["at_edge"] and edged["failures_at_edge"] == inside["failures_at_edge"] + 1
+    assert edged["share_at_edge"] == pytest.approx(inside["share_at_edge"] + 1 / 6)

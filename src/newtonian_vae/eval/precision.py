@@ -6,7 +6,9 @@ on every step of every episode) and the part it does not see (the encoder puts t
 the goal image at different positions than the true ones differ by). A latent that reports a small
 error while the true one is large limits precision by its encoding; a latent still far from its goal
 limits it by the controller (gains, steps). ``moving``: the distance covered over the last 5 steps,
-which is large where more steps would have helped.
+which is large where more steps would have helped. ``at_edge``: the final position lies within 1% of
+the visited range of a coordinate's lowest or highest value over all episodes' steps (the arm pinned
+at a workspace bound, where random rollouts spend time that the action does not move it).
 
     python -m newtonian_vae.eval.precision CONTROL.json [--controller PID] [--dims N] [--json OUT]
 """
@@ -30,7 +32,7 @@ def affine_map(positions: np.ndarray, latents: np.ndarray) -> tuple[np.ndarray, 
     return coef[:-1], coef[-1]
 
 
-def error_budget(result: dict, dims: int | None = None, tail: int = 5) -> dict:
+def error_budget(result: dict, dims: int | None = None, tail: int = 5, edge: float = 0.01) -> dict:
     """Per-episode and summary split of the final error of one controller's ``result``, on the first
     ``dims`` position coordinates (default: all; Fetch: 3, its gripper opening does not count)."""
     episodes = result["episodes"]
@@ -40,6 +42,8 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5) -> dict:
     pos = np.concatenate([np.asarray(e["positions"])[:, :k] for e in episodes])
     lat = np.concatenate([np.asarray(e["latents"])[:, axes] for e in episodes])
     W, _ = affine_map(pos, lat)
+    lo, hi = pos.min(0), pos.max(0)
+    margin = edge * (hi - lo)
     to_position = np.linalg.pinv(W)  # latent differences -> position differences
     rows = []
     for e in episodes:
@@ -54,11 +58,13 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5) -> dict:
             )  # fmt: skip
         rows.append({"true": float(np.linalg.norm(true)), "seen": float(np.linalg.norm(seen)),
                      "unseen": float(np.linalg.norm(true - seen)),
-                     "moving": float(np.linalg.norm(p[-1] - p[-1 - tail]))})  # fmt: skip
+                     "moving": float(np.linalg.norm(p[-1] - p[-1 - tail])),
+                     "at_edge": bool(np.any((p[-1] <= lo + margin) | (p[-1] >= hi - margin)))})  # fmt: skip
     true = np.array([r["true"] for r in rows])
     seen = np.array([r["seen"] for r in rows])
     unseen = np.array([r["unseen"] for r in rows])
     moving = np.array([r["moving"] for r in rows])
+    at_edge = np.array([r["at_edge"] for r in rows])
     fail = true >= threshold
     return {
         "controller": result["controller"], "episodes": len(rows), "threshold": threshold,
@@ -70,6 +76,9 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5) -> dict:
         "failures_seen_close": int((fail & (seen < threshold / 2)).sum()),
         # ... or it is still moving by more than half the threshold over the last steps (too few steps)
         "failures_still_moving": int((fail & (moving >= threshold / 2)).sum()),
+        # ... or it ended pinned at the edge of the visited workspace (against all episodes' share there)
+        "failures_at_edge": int((fail & at_edge).sum()),
+        "share_at_edge": float(at_edge.mean()),
         "fit_rmse": float(np.sqrt(np.mean((lat - lat.mean(0) - (pos - pos.mean(0)) @ W) ** 2))),
         "per_episode": rows,
     }  # fmt: skip
@@ -83,7 +92,9 @@ def markdown(budget: dict, unit: str = "") -> str:
         f"median final error: true {m['true']:.4f}, reported by the latent {m['seen']:.4f}, not seen by it "
         f"{m['unseen']:.4f}; moved over the last 5 steps {m['moving']:.4f}",
         f"failures: {budget['failures']}; of them the latent reports < half the threshold: "
-        f"{budget['failures_seen_close']}; still moving > half the threshold: {budget['failures_still_moving']}",
+        f"{budget['failures_seen_close']}; still moving > half the threshold: {budget['failures_still_moving']}; "
+        f"ended at the edge of the visited workspace: {budget['failures_at_edge']} "
+        f"(all episodes: {100 * budget['share_at_edge']:.0f}%)",
     ])  # fmt: skip
 
 

@@ -533,8 +533,10 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             row["folded"] = stats["folded"]
         for i, c in enumerate(stats["corr"] or []):
             row[f"corr_{i}"] = c
+        # a start still being compared says whose warning it is (it is dropped if the start is)
+        tag = f"start {starts.start + 1}/{t_cfg.starts}: " if t_cfg.starts > 1 and starts.selected is None else ""
         for w in monitor.update(row):
-            log(f"warning: {w}")
+            log(f"{tag}warning: {w}")
         row["warnings"] = len(monitor.warnings)
         if rank == 0:
             _append_jsonl(run / "metrics.jsonl", row)
@@ -552,7 +554,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             monitor.warnings.append(
                 f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
             )
-            log(f"warning: {monitor.warnings[-1]}")
+            log(f"{tag}warning: {monitor.warnings[-1]}")
         elif reasons:
             restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons, "start": starts.start})
             log(
