@@ -78,7 +78,8 @@ def test_demo_tiny_preset(tmp_path, capsys):
     assert nvae("demo", "point_mass", "--preset", "tiny", "--out", demo) == 0
     out = capsys.readouterr().out
     assert "training a NewtonianVAE" not in out and "resuming" not in out and "reused the finished run" in out
-    assert "eval" in out.split("wall time")[1] and "control" in out.split("wall time")[1]
+    assert "eval and control reused" in out.split("wall time")[1]
+    assert json.loads((demo / "summary.json").read_text())["success"] == summary["success"]
     assert (demo / "run" / "config.json").read_bytes() == config
     assert sorted((demo / "run" / "tensorboard").iterdir()) == logs
 
@@ -170,6 +171,14 @@ def test_sweep_tiny_preset_end_to_end(tmp_path):
     a, b = (json.loads((out / f"seed_{s}" / "config.json").read_text()) for s in (0, 1))
     assert a["data"] == b["data"] and a["train"]["seed"] != b["train"]["seed"]
     assert result["data_seed"] == 0 and "data seed 0" in table
+    # run again: finished seeds are neither trained nor evaluated again, and give the same rows;
+    # other control goals evaluate again
+    assert nvae("sweep", "point_mass", "--seeds", 2, "--preset", "tiny", "--out", out) == 0
+    again = json.loads((out / "sweep.json").read_text())
+    assert all(r["reused_row"] for r in again["runs"])
+    assert [r["success"] for r in again["runs"]] == [r["success"] for r in result["runs"]]
+    assert nvae("sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--control-seed", 5) == 0
+    assert not json.loads((out / "sweep.json").read_text())["runs"][0]["reused_row"]
 
 
 def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):

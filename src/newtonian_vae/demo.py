@@ -52,9 +52,13 @@ def _summary_lines(summary: dict, p, out: Path) -> list[str]:
             f"of the goal (mean final distance {result['mean_final_distance'][k]:.4f})"
         )
     trained = "reused the finished run" if result["reused_run"] else f"train {result['call_seconds']:.0f} s"
+    if result.get("reused_row"):
+        phases = "eval and control reused"
+    else:
+        phases = f"eval {result['eval_seconds']:.0f} s, control {result['control_seconds']:.0f} s"
     lines.append(
         f"  wall time {summary['wall_seconds'] / 60:.1f} min: collect {summary['collect_seconds']:.0f} s, {trained}, "
-        f"eval {result['eval_seconds']:.0f} s, control {result['control_seconds']:.0f} s "
+        f"{phases} "
         f"(the run's training took {result['train_seconds']:.0f} s over all its sessions)"
     )
     for w in result["warnings"]:

@@ -232,26 +232,63 @@ def task_cell(row: dict, controller: str = "PID") -> str:
     return f"{100 * t['mean_end_effector_error']:.1f} cm, {100 * t['reward_condition_share']:.0f}%"
 
 
+#: The summary of a finished run's eval and control, keyed by its checkpoint's digest and the
+#: eval and control settings: a resumed sweep (or a rerun demo) does not evaluate a finished seed
+#: again, and the rows of an interrupted sweep's finished seeds stay readable.
+ROW_CACHE = "pipeline_row.json"
+
+
+def _row_key(run: Path, preset: Preset, eval_seed: int, control_seed: int, gains) -> dict:
+    import hashlib
+
+    digest = hashlib.sha256((run / "checkpoint.pt").read_bytes()).hexdigest()
+    return {
+        "version": 1, "checkpoint_sha256": digest, "eval_episodes": preset.eval_episodes, "steps": preset.steps,
+        "eval_seed": eval_seed, "control_episodes": preset.control_episodes,
+        "control_steps": preset.control_steps, "control_seed": control_seed, "gains": [g.label() for g in gains],
+    }  # fmt: skip
+
+
+def _cached_row(run: Path, key: dict) -> dict | None:
+    import json
+
+    try:
+        cached = json.loads((run / ROW_CACHE).read_text())
+    except (OSError, ValueError):
+        return None
+    return cached.get("row") if isinstance(cached, dict) and cached.get("key") == key else None
+
+
 def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int, control_seed: int, log=print):
-    """Train ``run`` (or resume it), evaluate it and run P and PID control; return a summary."""
+    """Train ``run`` (or resume it), evaluate it and run P and PID control; return a summary.
+
+    A run already trained to the end with the same settings returns the summary written the
+    first time (``RUN/pipeline_row.json``, with ``reused_row`` true) instead of evaluating again."""
     from . import workflow
     from .control.pid import PIDGains
+    from .io import write_json
 
     t0 = time.time()
     _, train_summary = workflow.run_training(run, episodes, cfg)
     t_train = time.time() - t0
+    gains = [PIDGains(8.0, 0.0, 0.0), PIDGains()]
+    key = _row_key(run, preset, eval_seed, control_seed, gains)
+    cached = _cached_row(run, key) if train_summary.get("reused") else None
+    if cached is not None:
+        log(f"reusing the eval and control results of {run} ({ROW_CACHE})")
+        return {**cached, "call_seconds": t_train, "eval_seconds": 0.0, "control_seconds": 0.0,
+                "reused_run": True, "reused_row": True}  # fmt: skip
     log("evaluating the latent space on held-out rollouts")
     t0 = time.time()
     ev = workflow.evaluate_run(run, preset.eval_episodes, preset.steps, eval_seed, cfg.train.device)
     t_eval = time.time() - t0
     log(f"P and PID control, {preset.control_episodes} episodes")
-    gains = [PIDGains(8.0, 0.0, 0.0), PIDGains()]
     t0 = time.time()
     ctl = workflow.control_run(
         run, gains, preset.control_episodes, preset.control_steps, control_seed, device=cfg.train.device
     )
     t_control = time.time() - t0
-    return {
+    row = {
         "run": str(run), "seed": cfg.train.seed, "train_seconds": train_summary["run_seconds"],
         "call_seconds": t_train, "eval_seconds": t_eval, "control_seconds": t_control,
         "reused_run": bool(train_summary.get("reused")), "epochs": train_summary["epochs"],
@@ -267,4 +304,7 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
         "restarts": train_summary.get("restarts", []), "reflected": train_summary.get("reflected", []),
         "starts": train_summary.get("starts", []), "selected": train_summary.get("selected"),
         "figures": ev["figures"] + ctl["figures"],
+        "reused_row": False,
     }  # fmt: skip
+    write_json(run / ROW_CACHE, {"key": key, "row": row})
+    return row
