@@ -181,6 +181,22 @@ def test_sweep_tiny_preset_end_to_end(tmp_path):
     assert not json.loads((out / "sweep.json").read_text())["runs"][0]["reused_row"]
 
 
+def test_sweep_trains_the_model_named_and_refuses_a_transition_setting(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert "the transition is chosen by the model" in _error(
+        capsys, "sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out,
+        "--set", "newtonian.transition=fixed",
+    )  # fmt: skip
+    assert not out.exists()
+    args = ("sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--model", "fixed-newtonian")
+    assert nvae(*args) == 0
+    result = json.loads((out / "sweep.json").read_text())
+    assert result["model"] == "fixed-newtonian" and "`fixed-newtonian`" in (out / "sweep.md").read_text()
+    tr = result["runs"][0]["transition"]
+    assert tr["A"] == [0.0, 0.0] and tr["B"] == [0.0, 0.0]
+    assert json.loads((out / "seed_0" / "config.json").read_text())["model"] == "fixed-newtonian"
+
+
 def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):
     out = tmp_path / "sweep"
     assert nvae("sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--data-seed", 5,

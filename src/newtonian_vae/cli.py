@@ -139,6 +139,10 @@ def _parser() -> argparse.ArgumentParser:
         "--set", action="append", default=[], metavar="SECTION.NAME=VALUE",
         help="override a setting for every seed, e.g. newtonian.decoder=deconv or train.kl_start=0",
     )  # fmt: skip
+    w.add_argument(
+        "--model", default="newtonian", choices=ALL_MODELS,
+        help="the model every seed trains (fixed-newtonian: A = 0, B = 0, constant C)",
+    )  # fmt: skip
     w.add_argument("--json", type=Path, help="also write the table's data here")
     w.add_argument("--device", default="cpu", help="cpu or cuda")
 

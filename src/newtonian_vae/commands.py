@@ -300,7 +300,7 @@ def sweep(args: argparse.Namespace) -> int:
     out = Path(args.out or f"runs/sweep_{args.env}")
     result = run_sweep(
         args.env, args.seeds, out, args.preset, overrides, _device(args.device), args.first_seed,
-        data_seed=args.data_seed, control_seed=args.control_seed,
+        data_seed=args.data_seed, control_seed=args.control_seed, model=args.model,
     )  # fmt: skip
     print((out / "sweep.md").read_text())
     if args.json:

@@ -161,6 +161,11 @@ def apply_overrides(sections: dict, overrides: dict | None) -> dict:
             expanded[key] = value
     for key, value in expanded.items():
         section, _, name = key.partition(".")
+        if key == "newtonian.transition":  # the model name decides it (models.build_model)
+            raise UserError(
+                f"--set {key}: the transition is chosen by the model (--model newtonian, full-newtonian or "
+                "fixed-newtonian), not by a setting"
+            )  # fmt: skip
         target = sections.get(section)
         if target is None or not hasattr(target, name):
             raise UserError(f"--set {key}: unknown setting (use {'|'.join(['codec', *sections])}.NAME)")

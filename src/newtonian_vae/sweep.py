@@ -30,6 +30,7 @@ DATA_SEED, EVAL_SEED, CONTROL_SEED = 0, 12345, 777
 def run_sweep(
     env: str, seeds: int, out: Path, preset: str = "default", overrides: dict | None = None, device: str = "cpu",
     first_seed: int = 0, log=print, data_seed: int = DATA_SEED, control_seed: int = CONTROL_SEED,
+    model: str = "newtonian",
 ) -> dict:  # fmt: skip
     p = get_preset(env, preset)
     check_overrides(p, overrides, device)
@@ -42,10 +43,11 @@ def run_sweep(
     t0 = time.time()
     for seed in range(first_seed, first_seed + seeds):
         log(f"seed {seed}: training")
-        cfg = run_config(episodes, data_path, p, seed, device, overrides)
+        cfg = run_config(episodes, data_path, p, seed, device, overrides, model=model)
         rows.append(train_eval_control(out / f"seed_{seed}", episodes, cfg, p, EVAL_SEED, control_seed, log))
     result = {
-        "env": env, "preset": preset, "seeds": seeds, "overrides": overrides or {}, "data_seed": data_seed,
+        "env": env, "preset": preset, "model": model, "seeds": seeds, "overrides": overrides or {},
+        "data_seed": data_seed,
         "control_seed": control_seed,
         "threshold": rows[0]["threshold"], "wall_seconds": time.time() - t0, "runs": rows, "spread": spread(rows),
     }  # fmt: skip
@@ -107,7 +109,8 @@ def _fmt4(values) -> str:
 
 def markdown_table(result: dict) -> str:
     lines = [
-        f"Sweep on `{result['env']}` ({result['preset']} preset), {result['seeds']} training seeds, data seed "
+        f"Sweep of `{result.get('model', 'newtonian')}` on `{result['env']}` ({result['preset']} preset), "
+        f"{result['seeds']} training seeds, data seed "
         f"{result.get('data_seed', DATA_SEED)}, scored on {goals_label(result.get('control_seed', CONTROL_SEED))}"
         + (f", settings {result['overrides']}" if result["overrides"] else ", default settings"),
         "",
