@@ -14,7 +14,6 @@ the same starts and goals, and writes a report directory::
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import matplotlib
@@ -24,7 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.image as mpimg  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .io import atomic_path, write_json, write_text  # noqa: E402
+from .io import atomic_path, read_keyed, write_json, write_keyed, write_text  # noqa: E402
 from .pipeline import collect_or_reuse, folded_percent, get_preset, run_config, task_cell  # noqa: E402
 
 EVAL_SEED, CONTROL_SEED = 12345, 777
@@ -94,18 +93,11 @@ CONTROL_CACHE = "compare_control.json"
 
 
 def _cached_control(run: Path, key: dict) -> dict | None:
-    path = run / "control" / CONTROL_CACHE
-    if not path.exists():
-        return None
-    try:
-        cached = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    return cached["result"] if cached.get("key") == json.loads(json.dumps(key)) else None
+    return read_keyed(run / "control" / CONTROL_CACHE, key)
 
 
 def _cache_control(run: Path, key: dict, ctl: dict) -> None:
-    write_json(run / "control" / CONTROL_CACHE, {"key": key, "result": ctl})  # what ``nvae control --json`` writes
+    write_keyed(run / "control" / CONTROL_CACHE, key, ctl)  # what ``nvae control --json`` writes
 
 
 def _mean_sd(values) -> dict | None:

@@ -35,3 +35,19 @@ def write_json(path: str | os.PathLike, obj) -> None:
 def write_text(path: str | os.PathLike, text: str) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+
+
+def read_keyed(path: str | os.PathLike, key: dict):
+    """The value :func:`write_keyed` stored at ``path`` under ``key``; ``None`` when there is none, it is
+    unreadable, or it was stored under another key (a cache of results keyed by what produced them)."""
+    try:
+        stored = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(stored, dict) or stored.get("key") != json.loads(json.dumps(key)):
+        return None
+    return stored.get("result")
+
+
+def write_keyed(path: str | os.PathLike, key: dict, value) -> None:
+    write_json(path, {"key": key, "result": value})

@@ -254,16 +254,6 @@ def _row_key(run: Path, preset: Preset, eval_seed: int, control_seed: int, gains
     }  # fmt: skip
 
 
-def _cached_row(run: Path, key: dict) -> dict | None:
-    import json
-
-    try:
-        cached = json.loads((run / ROW_CACHE).read_text())
-    except (OSError, ValueError):
-        return None
-    return cached.get("row") if isinstance(cached, dict) and cached.get("key") == key else None
-
-
 def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int, control_seed: int, log=print):
     """Train ``run`` (or resume it), evaluate it and run P and PID control; return a summary.
 
@@ -271,14 +261,14 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
     first time (``RUN/pipeline_row.json``, with ``reused_row`` true) instead of evaluating again."""
     from . import workflow
     from .control.pid import PIDGains
-    from .io import write_json
+    from .io import read_keyed, write_keyed
 
     t0 = time.time()
     _, train_summary = workflow.run_training(run, episodes, cfg)
     t_train = time.time() - t0
     gains = [PIDGains(8.0, 0.0, 0.0), PIDGains()]
     key = _row_key(run, preset, eval_seed, control_seed, gains)
-    cached = _cached_row(run, key) if train_summary.get("reused") else None
+    cached = read_keyed(run / ROW_CACHE, key) if train_summary.get("reused") else None
     if cached is not None:
         log(f"reusing the eval and control results of {run} ({ROW_CACHE})")
         return {**cached, "call_seconds": t_train, "eval_seconds": 0.0, "control_seconds": 0.0,
@@ -311,5 +301,5 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
         "figures": ev["figures"] + ctl["figures"],
         "reused_row": False,
     }  # fmt: skip
-    write_json(run / ROW_CACHE, {"key": key, "row": row})
+    write_keyed(run / ROW_CACHE, key, row)
     return row

@@ -47,8 +47,7 @@ def run_sweep(
         rows.append(train_eval_control(out / f"seed_{seed}", episodes, cfg, p, EVAL_SEED, control_seed, log))
     result = {
         "env": env, "preset": preset, "model": model, "seeds": seeds, "overrides": overrides or {},
-        "data_seed": data_seed,
-        "control_seed": control_seed,
+        "data_seed": data_seed, "control_seed": control_seed,
         "threshold": rows[0]["threshold"], "wall_seconds": time.time() - t0, "runs": rows, "spread": spread(rows),
     }  # fmt: skip
     write_json(out / "sweep.json", result)
