@@ -6,9 +6,11 @@ on every step of every episode) and the part it does not see (the encoder puts t
 the goal image at different positions than the true ones differ by). A latent that reports a small
 error while the true one is large limits precision by its encoding; a latent still far from its goal
 limits it by the controller (gains, steps). ``moving``: the distance covered over the last 5 steps,
-which is large where more steps would have helped. ``at_edge``: the final position lies within 1% of
-the visited range of a coordinate's lowest or highest value over all episodes' steps (the arm pinned
-at a workspace bound, where random rollouts spend time that the action does not move it).
+which is large where more steps would have helped. ``failure_error_per_coordinate``: the failures'
+mean absolute final error along each coordinate (which direction the misses lie in). ``at_edge``:
+the final position lies within 1% of the visited range of a coordinate's lowest or highest value
+over all episodes' steps (the arm pinned at a workspace bound, where random rollouts spend time that
+the action does not move it).
 
     python -m newtonian_vae.eval.precision CONTROL.json [--controller PID] [--dims N] [--json OUT]
 """
@@ -45,7 +47,7 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5, edge: flo
     lo, hi = pos.min(0), pos.max(0)
     margin = edge * (hi - lo)
     to_position = np.linalg.pinv(W)  # latent differences -> position differences
-    rows = []
+    rows, errors = [], []
     for e in episodes:
         p = np.asarray(e["positions"])[:, :k]
         x = np.asarray(e["latents"])[:, axes]
@@ -56,6 +58,7 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5, edge: flo
                 f"the environment's final distance ({e['final_distance']:.4g}) is not the norm of the first {k} "
                 "position coordinates: pass --dims"
             )  # fmt: skip
+        errors.append(true)
         rows.append({"true": float(np.linalg.norm(true)), "seen": float(np.linalg.norm(seen)),
                      "unseen": float(np.linalg.norm(true - seen)),
                      "moving": float(np.linalg.norm(p[-1] - p[-1 - tail])),
@@ -66,6 +69,7 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5, edge: flo
     moving = np.array([r["moving"] for r in rows])
     at_edge = np.array([r["at_edge"] for r in rows])
     fail = true >= threshold
+    errors = np.abs(np.array(errors))
     return {
         "controller": result["controller"], "episodes": len(rows), "threshold": threshold,
         "success_rate": float((~fail).mean()),
@@ -79,6 +83,7 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5, edge: flo
         # ... or it ended pinned at the edge of the visited workspace (against all episodes' share there)
         "failures_at_edge": int((fail & at_edge).sum()),
         "share_at_edge": float(at_edge.mean()),
+        "failure_error_per_coordinate": errors[fail].mean(0).tolist() if fail.any() else [0.0] * k,
         "fit_rmse": float(np.sqrt(np.mean((lat - lat.mean(0) - (pos - pos.mean(0)) @ W) ** 2))),
         "per_episode": rows,
     }  # fmt: skip
@@ -95,6 +100,8 @@ def markdown(budget: dict, unit: str = "") -> str:
         f"{budget['failures_seen_close']}; still moving > half the threshold: {budget['failures_still_moving']}; "
         f"ended at the edge of the visited workspace: {budget['failures_at_edge']} "
         f"(all episodes: {100 * budget['share_at_edge']:.0f}%)",
+        "failures' mean |final error| per coordinate: "
+        + ", ".join(f"{i}: {v:.4f}" for i, v in enumerate(budget["failure_error_per_coordinate"])),
     ])  # fmt: skip
 
 
