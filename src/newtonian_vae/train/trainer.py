@@ -598,6 +598,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                 stats = kept["latent_stats"]
                 rows = (run / f"metrics_start{best['start']}.jsonl").read_text().splitlines()
                 row = json.loads(rows[-1])
+                if world > 1:  # every rank has read the kept start before rank 0 removes its files
+                    dist.barrier()
                 if rank == 0:
                     _copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
                     _save_checkpoint(ckpt, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected, starts)
