@@ -131,7 +131,7 @@ def markdown_table(result: dict) -> str:
     s = result["spread"]
     lines += [
         "",
-        f"min |correlation| over axes: mean {s['min_abs_correlation']['mean']:.4f}, "
+        f"min |correlation| over the goal's coordinates: mean {s['min_abs_correlation']['mean']:.4f}, "
         f"worst seed {s['min_abs_correlation']['min']:.4f}; "
         f"PID success: mean {100 * s['PID_success']['mean']:.0f}%, worst seed {100 * s['PID_success']['min']:.0f}%; "
         f"P success: mean {100 * s['P_success']['mean']:.0f}%, worst seed {100 * s['P_success']['min']:.0f}% "

@@ -91,14 +91,14 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     try:
         held_out = random_rollouts(env, episodes, steps, seed, progress=False)
         low, high = env.position_range
-        names = env.position_names
+        names, goal_names = env.position_names, env.goal_names
         g0, g1, grid_frames = _position_grid(env, FOLD_GRID)
     finally:
         env.close()
     frames = torch.from_numpy(held_out.frames.reshape(-1, *held_out.frames.shape[2:])).to(device)
     x = model.encode_mean(frames).cpu().numpy()
     positions = held_out.states[..., : len(names)].reshape(-1, len(names))
-    summary = lat.latent_summary(x, positions, names)
+    summary = lat.latent_summary(x, positions, names, goal_names)
     x_episodes = x.reshape(*held_out.frames.shape[:2], -1)
     response = lat.action_response(x_episodes, held_out.actions)
     summary["action_response"] = response.tolist()

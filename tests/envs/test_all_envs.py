@@ -77,3 +77,14 @@ def test_goal_frames_render_a_given_position(env):
     assert np.array_equal(fa, env.render_position(a))
     assert not np.array_equal(fa, env.render_position(b))
     assert env.goal_distance(a, a) == 0 and env.goal_distance(a, b) > 0
+
+
+def test_goal_distance_ignores_exactly_the_coordinates_outside_goal_names(env):
+    low, high = env.position_range
+    goal = (low + high) / 2
+    counted = env.goal_names or env.position_names
+    assert set(counted) <= set(env.position_names)
+    for i, name in enumerate(env.position_names):
+        moved = goal.copy()
+        moved[i] += 0.1 * (high[i] - low[i])
+        assert (env.goal_distance(moved, goal) > 0) == (name in counted), name

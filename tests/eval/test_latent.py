@@ -123,3 +123,14 @@ def test_local_action_response_sees_a_folded_axis_without_the_true_state():
     assert weak[0] < 0.05
     # near the fold a neighbourhood mixes both sheets, so it reads part of the reversed share
     assert weak[1] > 0.5 * reversed_share > 0.1
+
+
+def test_min_abs_correlation_counts_only_the_goal_coordinates():
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(-1, 1, (400, 3))
+    x = np.stack([pos[:, 0], -pos[:, 1], rng.normal(size=400)], 1)
+    names = ("x", "y", "opening")
+    assert latent_summary(x, pos, names)["min_abs_correlation"] < 0.2
+    counted = latent_summary(x, pos, names, goal_names=("x", "y"))
+    assert counted["min_abs_correlation"] > 0.999
+    assert [m["coordinate"] for m in counted["axes"]] == ["x", "y", "opening"]

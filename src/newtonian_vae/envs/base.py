@@ -22,6 +22,8 @@ class Env(abc.ABC):
     action_dim: int
     #: Names of the configuration coordinates (what the latent ``x`` should recover).
     position_names: tuple[str, ...]
+    #: The coordinates :meth:`goal_distance` counts; ``None``: all of ``position_names``.
+    goal_names: tuple[str, ...] | None = None
     image_size: int = 64
     #: Goal distance (in :meth:`goal_distance` units) under which control counts as a success.
     success_threshold: float

@@ -54,6 +54,7 @@ class Fetch(Env):
     dt = CONTROL_TIMESTEP
     action_dim = 4
     position_names = ("x", "y", "z", "opening")
+    goal_names = ("x", "y", "z")
     #: Success: gripper within 2 cm of the goal position (opening not counted).
     success_threshold = 0.02
 

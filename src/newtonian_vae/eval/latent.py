@@ -76,11 +76,16 @@ def axes_against_action(response: np.ndarray) -> list[int]:
     return [i for i in range(len(response)) if response[i, i] <= 0]
 
 
-def latent_summary(x: np.ndarray, positions: np.ndarray, names: tuple[str, ...]) -> dict:
+def latent_summary(
+    x: np.ndarray, positions: np.ndarray, names: tuple[str, ...], goal_names: tuple[str, ...] | None = None
+) -> dict:
+    """``min_abs_correlation`` is over the coordinates in ``goal_names`` (default: all), those the
+    task's goal distance counts: Fetch's gripper opening is matched and reported but not in it."""
     matches = match_axes(x, positions, names)
+    counted = [m for m in matches if goal_names is None or m["coordinate"] in goal_names]
     return {
         "axes": matches,
-        "min_abs_correlation": float(min(abs(m["correlation"]) for m in matches)),
+        "min_abs_correlation": float(min(abs(m["correlation"]) for m in counted)),
         "latent_std": x.std(0).tolist(),
         "latent_range": [x.min(0).tolist(), x.max(0).tolist()],
         "linear_fit_rmse": linear_fit_error(x, positions),
