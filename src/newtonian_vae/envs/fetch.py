@@ -146,8 +146,9 @@ class Fetch(Env):
         return self._renderer.render(self.data)
 
     def goal_distance(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Euclidean distance of the gripper positions (the opening is not counted)."""
-        return np.linalg.norm(np.asarray(position)[..., :3] - np.asarray(goal)[..., :3], axis=-1)
+        """Euclidean distance of the gripper positions (``goal_names``: the opening is not counted)."""
+        d = len(self.goal_names)
+        return np.linalg.norm(np.asarray(position)[..., :d] - np.asarray(goal)[..., :d], axis=-1)
 
     def close(self) -> None:
         self._renderer.close()
