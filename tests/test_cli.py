@@ -2,6 +2,7 @@
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 
@@ -233,11 +234,18 @@ def test_compare_tiny_preset_end_to_end(tmp_path, monkeypatch):
         nvae("compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "vae", "--control-seed", "5")
 
 
-def test_compare_over_training_seeds_reports_mean_and_spread(tmp_path):
+def test_compare_over_training_seeds_reports_mean_and_spread_and_two_jobs_give_the_same_runs(tmp_path):
+    import torch
+
     out = tmp_path / "cmp"
-    args = ["compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "newtonian", "vae", "--seeds", 2,
+    args = ["compare", "point_mass", "--preset", "tiny", "--models", "newtonian", "vae", "--seeds", 2,
             "--control-seed", 4711]  # fmt: skip
-    assert nvae(*args) == 0
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # what each --jobs worker runs on
+    try:
+        assert nvae(*args, "--out", out) == 0
+    finally:
+        torch.set_num_threads(threads)
     report = json.loads((out / "report.json").read_text())
     assert report["seeds"] == [0, 1] and report["control_seed"] == 4711
     for name in ("newtonian", "vae"):
@@ -249,6 +257,17 @@ def test_compare_over_training_seeds_reports_mean_and_spread(tmp_path):
     text = (out / "report.md").read_text()
     assert "test goals (seed 4711" in text and "Mean ± sample sd over 2 training seeds" in text
     assert "| vae | 1 |" in text
+
+    (tmp_path / "two" / "data").mkdir(parents=True)
+    shutil.copy(out / "data" / "episodes.npz", tmp_path / "two" / "data" / "episodes.npz")
+    assert nvae(*args, "--out", tmp_path / "two", "--jobs", 2) == 0
+    two = json.loads((tmp_path / "two" / "report.json").read_text())
+    keep = ("seed", "correlations", "min_abs_correlation", "fold", "success", "mean_final_distance", "epochs")
+    for name in ("newtonian", "vae"):
+        assert [{k: r[k] for k in keep} for r in two["models"][name]["per_seed"]] == [
+            {k: r[k] for k in keep} for r in report["models"][name]["per_seed"]
+        ]
+    assert nvae(*args, "--out", tmp_path / "bad", "--jobs", 0) == 2 and not (tmp_path / "bad").exists()
 
 
 def test_pipeline_commands_reject_unknown_envs_and_settings(tmp_path, capsys):

@@ -125,6 +125,7 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
+    m.add_argument("--jobs", type=int, default=1, help="runs at a time, each in a process of its own on one thread")
     _add_seed(m)
 
     w = sub.add_parser("sweep", help="train K seeds on the same data; table of quality per seed", formatter_class=fmt)
@@ -145,6 +146,7 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     w.add_argument("--json", type=Path, help="also write the table's data here")
     w.add_argument("--device", default="cpu", help="cpu or cuda")
+    w.add_argument("--jobs", type=int, default=1, help="runs at a time, each in a process of its own on one thread")
 
     i = sub.add_parser(
         "imitate", help="imitation from demonstrations: switching P-controllers, LSTM, GAIL (Table 1)",

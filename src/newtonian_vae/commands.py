@@ -274,11 +274,11 @@ def demo(args: argparse.Namespace) -> int:
 def compare(args: argparse.Namespace) -> int:
     from .compare import run_compare
 
-    _check_positive(seeds=args.seeds)
+    _check_positive(seeds=args.seeds, jobs=args.jobs)
     out = Path(args.out or f"runs/compare_{args.env}")
     result = run_compare(
         args.env, out, args.preset, args.seed, args.models, _device(args.device), seeds=args.seeds,
-        control_seed=args.control_seed, epochs=args.epochs, episodes=args.episodes,
+        control_seed=args.control_seed, epochs=args.epochs, episodes=args.episodes, jobs=args.jobs,
     )  # fmt: skip
     print((out / "report.md").read_text())
     if args.json:
@@ -290,7 +290,7 @@ def compare(args: argparse.Namespace) -> int:
 def sweep(args: argparse.Namespace) -> int:
     from .sweep import run_sweep
 
-    _check_positive(seeds=args.seeds)
+    _check_positive(seeds=args.seeds, jobs=args.jobs)
     overrides = {}
     for item in args.set:
         key, sep, value = item.partition("=")
@@ -300,7 +300,7 @@ def sweep(args: argparse.Namespace) -> int:
     out = Path(args.out or f"runs/sweep_{args.env}")
     result = run_sweep(
         args.env, args.seeds, out, args.preset, overrides, _device(args.device), args.first_seed,
-        data_seed=args.data_seed, control_seed=args.control_seed, model=args.model,
+        data_seed=args.data_seed, control_seed=args.control_seed, model=args.model, jobs=args.jobs,
     )  # fmt: skip
     print((out / "sweep.md").read_text())
     if args.json:

@@ -24,6 +24,7 @@ import matplotlib.image as mpimg  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
 from .io import atomic_path, read_keyed, write_json, write_keyed, write_text  # noqa: E402
+from .jobs import map_runs  # noqa: E402
 from .pipeline import collect_or_reuse, folded_percent, get_preset, run_config, task_cell  # noqa: E402
 
 EVAL_SEED, CONTROL_SEED = 12345, 777
@@ -45,7 +46,9 @@ def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, devic
     from .control.pid import PIDGains
 
     log(f"{name} seed {seed}: training {p.epochs} epochs")
-    _, summary = workflow.run_training(run, episodes, run_config(episodes, data_path, p, seed, device, model=name))
+    _, summary = workflow.run_training(
+        run, episodes, run_config(episodes, data_path, p, seed, device, model=name), log=log
+    )
     ev = workflow.evaluate_run(run, p.eval_episodes, p.steps, EVAL_SEED, device)
     gains, mpc = [PIDGains(8.0, 0.0, 0.0), PIDGains()], CEMConfig() if name in MPC_MODELS else None
     key = {
@@ -123,10 +126,11 @@ def aggregate(per_seed: list[dict]) -> dict:
 
 def run_compare(
     env: str, out: Path, preset: str, seed: int, models, device: str = "cpu", log=print, seeds: int = 1,
-    control_seed: int = CONTROL_SEED, epochs: int | None = None, episodes: int | None = None,
+    control_seed: int = CONTROL_SEED, epochs: int | None = None, episodes: int | None = None, jobs: int = 1,
 ) -> dict:  # fmt: skip
     """Every model in ``models`` trained on seeds ``seed .. seed + seeds - 1`` on the same data
-    (collected with ``seed``), with the same budget and codec, scored on the same goals."""
+    (collected with ``seed``), with the same budget and codec, scored on the same goals; ``jobs``
+    runs at a time (``jobs.map_runs``)."""
     from .eval import plots
 
     p = get_preset(env, preset, epochs, episodes)
@@ -135,12 +139,17 @@ def run_compare(
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
     train_seeds = [seed + k for k in range(seeds)]
+    tasks = [
+        (f"{name} seed {s}", (name, out / name if seeds == 1 else out / name / f"seed_{s}"),
+         {"data_path": data_path, "p": p, "seed": s, "control_seed": control_seed, "device": device})
+        for name in models for s in train_seeds
+    ]  # fmt: skip
+    results = iter(map_runs(_one, tasks, episodes, data_path, jobs, log))
     rows, controls = {}, {}
     for name in models:
         per_seed = []
         for s in train_seeds:
-            run = out / name if seeds == 1 else out / name / f"seed_{s}"
-            row, ctl = _one(name, run, episodes, data_path, p, s, control_seed, device, log)
+            row, ctl = next(results)
             per_seed.append(row)
             if s == seed:
                 controls[name] = ctl

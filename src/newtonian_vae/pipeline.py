@@ -264,7 +264,7 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
     from .io import read_keyed, write_keyed
 
     t0 = time.time()
-    _, train_summary = workflow.run_training(run, episodes, cfg)
+    _, train_summary = workflow.run_training(run, episodes, cfg, log=log)
     t_train = time.time() - t0
     gains = [PIDGains(8.0, 0.0, 0.0), PIDGains()]
     key = _row_key(run, preset, eval_seed, control_seed, gains)

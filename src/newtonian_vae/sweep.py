@@ -14,6 +14,7 @@ import numpy as np
 from .compare import goals_label
 from .errors import UserError
 from .io import write_json, write_text
+from .jobs import map_runs
 from .pipeline import (
     check_overrides,
     collect_or_reuse,
@@ -30,8 +31,9 @@ DATA_SEED, EVAL_SEED, CONTROL_SEED = 0, 12345, 777
 def run_sweep(
     env: str, seeds: int, out: Path, preset: str = "default", overrides: dict | None = None, device: str = "cpu",
     first_seed: int = 0, log=print, data_seed: int = DATA_SEED, control_seed: int = CONTROL_SEED,
-    model: str = "newtonian",
+    model: str = "newtonian", jobs: int = 1,
 ) -> dict:  # fmt: skip
+    """Seeds ``first_seed ..`` trained on one data set, ``jobs`` at a time (``jobs.map_runs``)."""
     p = get_preset(env, preset)
     check_overrides(p, overrides, device)
     out = Path(out)
@@ -39,12 +41,15 @@ def run_sweep(
     episodes = collect_or_reuse(env, data_path, p, data_seed, log)
     if episodes.seed != data_seed:
         raise UserError(f"{data_path}: collected with seed {episodes.seed}, not --data-seed {data_seed}")
-    rows = []
     t0 = time.time()
-    for seed in range(first_seed, first_seed + seeds):
-        log(f"seed {seed}: training")
-        cfg = run_config(episodes, data_path, p, seed, device, overrides, model=model)
-        rows.append(train_eval_control(out / f"seed_{seed}", episodes, cfg, p, EVAL_SEED, control_seed, log))
+    tasks = [
+        (f"seed {seed}", (out / f"seed_{seed}",), {
+            "cfg": run_config(episodes, data_path, p, seed, device, overrides, model=model), "preset": p,
+            "eval_seed": EVAL_SEED, "control_seed": control_seed,
+        })
+        for seed in range(first_seed, first_seed + seeds)
+    ]  # fmt: skip
+    rows = map_runs(_seed_run, tasks, episodes, data_path, jobs, log)
     result = {
         "env": env, "preset": preset, "model": model, "seeds": seeds, "overrides": overrides or {},
         "data_seed": data_seed, "control_seed": control_seed,
@@ -53,6 +58,11 @@ def run_sweep(
     write_json(out / "sweep.json", result)
     write_text(out / "sweep.md", markdown_table(result))
     return result
+
+
+def _seed_run(run: Path, episodes, cfg, preset, eval_seed: int, control_seed: int, log=print) -> dict:
+    log(f"seed {cfg.train.seed}: training")
+    return train_eval_control(run, episodes, cfg, preset, eval_seed, control_seed, log)
 
 
 def spread(rows: list[dict]) -> dict:

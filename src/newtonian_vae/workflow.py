@@ -49,14 +49,16 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg) -> tuple[object, bool]
     return cfg, False
 
 
-def run_training(out: Path, episodes: Episodes, fresh_cfg, progress: bool = True, rank: int = 0) -> tuple[object, dict]:
+def run_training(
+    out: Path, episodes: Episodes, fresh_cfg, progress: bool = True, rank: int = 0, log=print
+) -> tuple[object, dict]:
     """Train or resume ``out``; a new run that fails before its first checkpoint leaves nothing."""
     from .train.trainer import train
 
     cfg, is_new = prepare_run(out, episodes, fresh_cfg)
     existed = out.exists()
     try:
-        return train(out, episodes, cfg, progress=progress)
+        return train(out, episodes, cfg, progress=progress, log=log)
     except BaseException:
         if rank == 0 and is_new and not (out / "checkpoint.pt").exists():
             if existed:
