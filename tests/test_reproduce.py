@@ -28,6 +28,22 @@ def test_every_step_of_every_budget_is_a_valid_command(name, tmp_path):
         assert b.contrast == ("point_mass", "reacher", "fetch") and "dmp_latent" in names
 
 
+def test_jobs_reach_every_compare_step_and_do_not_stop_a_finished_step_being_reused(tmp_path):
+    one, two = reproduce.budget("quick", tmp_path), reproduce.budget("quick", tmp_path, jobs=2)
+    for a, b in zip(one.steps, two.steps, strict=True):
+        if a.name.startswith("contrast_"):
+            assert "--jobs" not in a.argv and b.argv[b.argv.index("--jobs") + 1] == "2"
+            _parser().parse_args(list(b.argv))
+        else:
+            assert a == b
+    step = one.steps[0]
+    (tmp_path / "steps").mkdir()
+    (tmp_path / "steps" / f"{step.name}.json").write_text(json.dumps({"command": step.command(), "seconds": 1.0}))
+    assert reproduce._done(tmp_path, two.steps[0]) is not None
+    other = reproduce.Step(step.name, (*step.argv, "--epochs", "3"), 1.0)
+    assert reproduce._done(tmp_path, other) is None
+
+
 def test_unknown_budget_is_a_user_error(tmp_path):
     with pytest.raises(UserError, match="--budget"):
         reproduce.budget("huge", tmp_path)

@@ -180,11 +180,12 @@ def _parser() -> argparse.ArgumentParser:
         "reproduce", help="every figure and table of the paper, run or reused, in one report", formatter_class=fmt
     )  # fmt: skip
     r.add_argument("--budget", default="quick", choices=["quick", "full", "tiny"],
-                   help="quick: about 45 min on a 2-core CPU; full: every model on every environment at the "
+                   help="quick: about 75 min on a 2-core CPU; full: every model on every environment at the "
                    "demo budgets (many hours); tiny: seconds, for tests")  # fmt: skip
     r.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="report directory")
     r.add_argument("--report-only", action="store_true",
                    help="write the report from the steps finished so far, run none")  # fmt: skip
+    r.add_argument("--jobs", type=int, default=1, help="runs at a time in each nvae compare step (its --jobs)")
     _add_seed(r)
 
     x = sub.add_parser("export", help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",

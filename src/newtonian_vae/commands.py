@@ -518,7 +518,8 @@ def export(args: argparse.Namespace) -> int:
 def reproduce(args: argparse.Namespace) -> int:
     from .reproduce import run_reproduce
 
-    report = run_reproduce(args.out, args.budget, args.seed, report_only=args.report_only)
+    _check_positive(jobs=args.jobs)
+    report = run_reproduce(args.out, args.budget, args.seed, report_only=args.report_only, jobs=args.jobs)
     failed = [name for name, r in report["steps"].items() if r["status"] == "failed"]
     if failed:
         raise UserError(

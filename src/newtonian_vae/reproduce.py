@@ -53,6 +53,16 @@ class Step:
         return " ".join([prog, *self.argv])
 
 
+def _same_results(command: str) -> str:
+    """A step's command less ``--jobs N``, which changes its wall time and its runs' thread count,
+    not its settings: a step finished with one number of jobs is reused with another."""
+    words = command.split()
+    for i in range(len(words) - 1, -1, -1):
+        if words[i] == "--jobs":
+            del words[i : i + 2]
+    return " ".join(words)
+
+
 @dataclass
 class Budget:
     name: str
@@ -66,8 +76,11 @@ class Budget:
         return tuple(s.name.removeprefix("contrast_") for s in self.steps if s.name.startswith("contrast_"))
 
 
-def _compare(env: str, out: Path, seed: int, minutes: float, models=(), epochs=None, seeds=1, episodes=None) -> Step:
+def _compare(
+    env: str, out: Path, seed: int, minutes: float, models=(), epochs=None, seeds=1, episodes=None, jobs: int = 1
+) -> Step:
     argv = ["compare", env, "--seed", str(seed), "--seeds", str(seeds), "--control-seed", str(TEST_CONTROL_SEED)]
+    argv += ["--jobs", str(jobs)] if jobs > 1 else []
     argv += ["--epochs", str(epochs)] if epochs else []
     argv += ["--episodes", str(episodes)] if episodes else []
     argv += ["--models", *models] if models else []
@@ -79,11 +92,12 @@ def _first_run(out: Path, env: str, model: str, seed: int, seeds: int) -> Path:
     return out / env / model if seeds == 1 else out / env / model / f"seed_{seed}"
 
 
-def budget(name: str, out: Path, seed: int = 0, preset: str = "default") -> Budget:
+def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: int = 1) -> Budget:
     """The steps of budget ``quick`` (about 75 minutes on an idle 2-core CPU, from a fresh clone: 44.9
     measured before the point mass trained 3 starts per run), ``full``
     (the demo budgets on every environment and model, the paper's 1,000 sequences on the point mass
-    and the reacher: many hours), or ``tiny`` (seconds, for tests)."""
+    and the reacher: many hours), or ``tiny`` (seconds, for tests). ``jobs``: runs at a time in each
+    ``nvae compare`` step (``--jobs``)."""
     out = Path(out)
     if name not in ("quick", "full", "tiny"):
         raise UserError(f"--budget must be quick or full, got {name!r}")
@@ -91,15 +105,15 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default") -> Budg
     b = Budget(name)
     all_models = ("newtonian", "full-newtonian", "e2c", "vae")
     if name == "full":
-        contrast = [_compare("point_mass", out, seed, 600, all_models, seeds=3, episodes=1000),
-                    _compare("reacher", out, seed, 900, all_models, episodes=1000),
-                    _compare("fetch", out, seed, 360, all_models)]  # fmt: skip
+        contrast = [_compare("point_mass", out, seed, 600, all_models, seeds=3, episodes=1000, jobs=jobs),
+                    _compare("reacher", out, seed, 900, all_models, episodes=1000, jobs=jobs),
+                    _compare("fetch", out, seed, 360, all_models, jobs=jobs)]  # fmt: skip
         demos, counts, methods, rollouts, standin_epochs = 100, "1,10,100", "switching-p,lstm,gail", 100, 300
         b.dmp_env, seeds_pm = "fetch", 3
     else:
         epochs_pm, epochs_reacher = (1, 1) if tiny else (10, 20)
-        contrast = [_compare("point_mass", out, seed, 57, all_models, epochs=epochs_pm),
-                    _compare("reacher", out, seed, 14, ("newtonian",), epochs=epochs_reacher)]  # fmt: skip
+        contrast = [_compare("point_mass", out, seed, 57, all_models, epochs=epochs_pm, jobs=jobs),
+                    _compare("reacher", out, seed, 14, ("newtonian",), epochs=epochs_reacher, jobs=jobs)]  # fmt: skip
         demos, counts, methods, rollouts, standin_epochs = 10, "1,10", "switching-p,lstm", 20, 100
         if tiny:
             demos, counts, rollouts, standin_epochs = 2, "1,2", 2, 1
@@ -138,7 +152,7 @@ def _done(out: Path, step: Step) -> dict | None:
     if not marker.exists():
         return None
     record = json.loads(marker.read_text())
-    return record if record.get("command") == step.command() else None
+    return record if _same_results(record.get("command", "")) == _same_results(step.command()) else None
 
 
 def run_steps(out: Path, b: Budget, log=print, run: bool = True) -> dict[str, dict]:
@@ -216,20 +230,21 @@ def _run_child(step: Step, f, log_path: Path, t0: float, log) -> int:
 
 def run_reproduce(
     out: Path, budget_name: str = "quick", seed: int = 0, log=print, steps: Budget | None = None,
-    report_only: bool = False,
+    report_only: bool = False, jobs: int = 1,
 ) -> dict:  # fmt: skip
     """Run or reuse the steps of budget ``budget_name`` (or ``steps``) and write the report; with
     ``report_only``, write it from the steps finished so far and run none."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
-    b = steps or budget(budget_name, out, seed)
+    b = steps or budget(budget_name, out, seed, jobs=jobs)
     budget_name = b.name
     t0 = time.time()
     log(f"reproducing the paper's figures and tables ({budget_name} budget) in {out}")
     records = run_steps(out, b, log, run=not report_only)
     sections = build_sections(out, b, records)
     command = f"nvae reproduce --budget {budget_name} --seed {seed} --out {out}"
+    command += f" --jobs {jobs}" if jobs > 1 else ""
     report = {"budget": budget_name, "seed": seed, "wall_seconds": time.time() - t0,
               "step_seconds": sum(r["seconds"] for r in records.values()), "steps": records,
               "sections": sections, "command": command}  # fmt: skip
