@@ -27,6 +27,10 @@ def _add_seed(p: argparse.ArgumentParser, default: int = 0) -> None:
     p.add_argument("--seed", type=int, default=default, help="random seed")
 
 
+def _add_jobs(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time, each in a process of its own on one thread")
+
+
 def _parser() -> argparse.ArgumentParser:
     from .envs import names
 
@@ -125,7 +129,7 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
-    m.add_argument("--jobs", type=int, default=1, help="runs at a time, each in a process of its own on one thread")
+    _add_jobs(m)
     _add_seed(m)
 
     w = sub.add_parser("sweep", help="train K seeds on the same data; table of quality per seed", formatter_class=fmt)
@@ -146,7 +150,7 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     w.add_argument("--json", type=Path, help="also write the table's data here")
     w.add_argument("--device", default="cpu", help="cpu or cuda")
-    w.add_argument("--jobs", type=int, default=1, help="runs at a time, each in a process of its own on one thread")
+    _add_jobs(w)
 
     i = sub.add_parser(
         "imitate", help="imitation from demonstrations: switching P-controllers, LSTM, GAIL (Table 1)",

@@ -124,6 +124,10 @@ def aggregate(per_seed: list[dict]) -> dict:
     return out
 
 
+def _run_dir(out: Path, name: str, seeds: int, seed: int) -> Path:
+    return out / name if seeds == 1 else out / name / f"seed_{seed}"
+
+
 def run_compare(
     env: str, out: Path, preset: str, seed: int, models, device: str = "cpu", log=print, seeds: int = 1,
     control_seed: int = CONTROL_SEED, epochs: int | None = None, episodes: int | None = None, jobs: int = 1,
@@ -140,7 +144,7 @@ def run_compare(
     episodes = collect_or_reuse(env, data_path, p, seed, log)
     train_seeds = [seed + k for k in range(seeds)]
     tasks = [
-        (f"{name} seed {s}", (name, out / name if seeds == 1 else out / name / f"seed_{s}"),
+        (f"{name} seed {s}", (name, _run_dir(out, name, seeds, s)),
          {"data_path": data_path, "p": p, "seed": s, "control_seed": control_seed, "device": device})
         for name in models for s in train_seeds
     ]  # fmt: skip
@@ -160,7 +164,7 @@ def run_compare(
         if label == "PID":
             curves.update({f"{m} MPC": c["MPC"] for m, c in controls.items() if "MPC" in c})
         plots.convergence(curves, threshold, out / f"convergence_{label}.png", "true distance to goal")
-    first_runs = [out / m if seeds == 1 else out / m / f"seed_{seed}" for m in models]
+    first_runs = [_run_dir(out, m, seeds, seed) for m in models]
     _tile([r / "eval" / "latent_space.png" for r in first_runs], list(models), out / "latent_spaces.png")
     result = {
         "env": env, "preset": preset, "seed": seed, "seeds": train_seeds, "control_seed": control_seed,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -23,13 +24,19 @@ def _worker_init() -> None:
     torch.set_num_threads(1)
 
 
-def _call(fn: Callable, data_path: str, tag: str, args: tuple, kwargs: dict):
+@lru_cache(maxsize=1)
+def _episodes(data_path: str):
+    """The data file, read once per worker however many of its tasks the worker runs."""
     from .data.episodes import load
 
+    return load(Path(data_path))
+
+
+def _call(fn: Callable, data_path: str, tag: str, args: tuple, kwargs: dict):
     def log(message: str) -> None:
         print(f"[{tag}] {message}", flush=True)
 
-    return fn(*args, episodes=load(Path(data_path)), log=log, **kwargs)
+    return fn(*args, episodes=_episodes(data_path), log=log, **kwargs)
 
 
 def map_runs(fn: Callable, tasks: Sequence[tuple[str, tuple, dict]], episodes, data_path: Path, jobs: int, log=print):
