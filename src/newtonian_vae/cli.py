@@ -320,6 +320,11 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         help=f"floor on dt^2 C (default: the environment's setting, else {nc.action_gain_min}: none)",
     )  # fmt: skip
     t.add_argument(
+        "--action-gain-per", default=None, choices=["unit", "spread"],
+        help="units of --action-gain-init and --action-gain-min: latent units (unit, the paper) or fractions "
+        f"of each latent axis's running spread (default: the environment's setting, else {nc.action_gain_per})",
+    )  # fmt: skip
+    t.add_argument(
         "--damping-max", type=float, default=None,
         help=f"bound on dt |B| (default: the environment's setting, else {nc.damping_max}: none)",
     )  # fmt: skip

@@ -72,6 +72,46 @@ def test_action_gain_floor_bounds_c_and_keeps_the_initial_gain():
     assert (c >= 50.0).all() and c.max().item() == pytest.approx(50.0, rel=1e-3)
 
 
+def test_a_gain_per_spread_follows_the_latents_scale_and_never_falls_below_its_floor():
+    """``action_gain_per="spread"``: ``dt^2 C_i = s_i (floor + exp(f_C))``, with ``s_i`` the running
+    spread of axis i; the floor scales with the latent and cannot decay (issue 32)."""
+    torch.manual_seed(0)
+    dt, floor = 0.1, 0.01
+    cfg = NewtonianConfig(dt=dt, action_gain_per="spread", action_gain_init=0.03, action_gain_min=floor)
+    tr = NewtonianVAE(2, cfg).transition
+    x, v, u = (torch.randn(200, 2) for _ in range(3))
+    tr.observe(torch.stack([torch.randn(500) * 4.0, torch.randn(500) * 0.5], 1))  # first batch: taken as is
+    s = tr.spread.clone()
+    assert s[0].item() == pytest.approx(4.0, rel=0.1) and s[1].item() == pytest.approx(0.5, rel=0.1)
+    gain = dt**2 * tr.matrices(x, v, u)[2]
+    assert torch.allclose(gain.mean(0), 0.03 * s, rtol=0.2)  # the initial gain per unit of spread
+    for bias in (-50.0, 50.0):  # log C driven to either clamp: the floor holds, the gain stays relative
+        with torch.no_grad():
+            tr.f[-1].bias[4:] = bias
+        gain = dt**2 * tr.matrices(x, v, u)[2]
+        assert (gain >= floor * s * (1 - 1e-6)).all()
+    tr.observe(torch.randn(500, 2) * 40.0)  # later batches move it by the momentum
+    assert torch.allclose(tr.spread, 0.95 * s + 0.05 * torch.tensor([40.0, 40.0]), rtol=0.1)
+    with torch.no_grad():
+        tr.f[-1].bias[4:] = -50.0
+    assert torch.allclose(dt**2 * tr.matrices(x, v, u)[2], floor * tr.spread.expand(200, 2), rtol=1e-3)
+
+
+def test_a_gain_per_spread_is_updated_in_training_only_and_saved_with_the_model():
+    torch.manual_seed(0)
+    cfg = NewtonianConfig(dt=0.1, action_gain_per="spread", action_gain_init=0.03, action_gain_min=0.01)
+    model = NewtonianVAE(2, cfg)
+    batch = _batch()
+    model.eval()
+    model.loss(batch, 1.0)
+    assert not bool(model.transition.observed)
+    model.train()
+    model.loss(batch, 1.0)
+    assert bool(model.transition.observed)
+    assert {"transition.spread", "transition.observed"} <= set(model.state_dict())
+    assert "transition.spread" not in NewtonianVAE(2, NewtonianConfig(dt=0.1)).state_dict()
+
+
 def test_damping_bound_keeps_dt_b_within_the_bound_and_starts_at_minus_one():
     torch.manual_seed(0)
     dt = 0.1

@@ -10,10 +10,10 @@ from newtonian_vae.train.trainer import RunConfig, TrainConfig, load_model, trai
 from newtonian_vae.train.windows import WindowSampler
 
 
-def _cfg(episodes, epochs, seed=0):
+def _cfg(episodes, epochs, seed=0, **newtonian):
     return RunConfig(
         data="tiny", env=episodes.env, dt=episodes.dt, action_dim=2, image_size=64,
-        newtonian=NewtonianConfig(channels=8, dt=episodes.dt),
+        newtonian=NewtonianConfig(channels=8, dt=episodes.dt, **newtonian),
         train=TrainConfig(epochs=epochs, batch_size=4, window=5, kl_start=0.5, kl_end=1.5, seed=seed),
     )  # fmt: skip
 
@@ -41,12 +41,14 @@ def test_windows_are_aligned_slices(tiny_episodes):
             assert torch.equal(actions[n, t : t + 4], b.actions[w])
 
 
-def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes):
+@pytest.mark.parametrize("newtonian", [{}, {"action_gain_per": "spread", "action_gain_init": 0.03,
+                                             "action_gain_min": 0.01}], ids=["unit", "spread"])  # fmt: skip
+def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes, newtonian):
     straight, split = tmp_path / "straight", tmp_path / "split"
     straight.mkdir(), split.mkdir()
-    train(straight, tiny_episodes, _cfg(tiny_episodes, 3), progress=False)
-    train(split, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
-    train(split, tiny_episodes, _cfg(tiny_episodes, 3), progress=False)
+    train(straight, tiny_episodes, _cfg(tiny_episodes, 3, **newtonian), progress=False)
+    train(split, tiny_episodes, _cfg(tiny_episodes, 1, **newtonian), progress=False)
+    train(split, tiny_episodes, _cfg(tiny_episodes, 3, **newtonian), progress=False)
     a = torch.load(straight / "checkpoint.pt", weights_only=True)
     b = torch.load(split / "checkpoint.pt", weights_only=True)
     assert a["epoch"] == b["epoch"] == 3

@@ -56,6 +56,16 @@ class NewtonianConfig(CodecConfig):
     #: ``dt |B| > 1`` eq. (nvae_trans) reverses the velocity every step, which no damped body
     #: does; every failed reacher seed sat there (``dt B`` near -1.8, docs/reacher.md).
     damping_max: float = 0.0
+    #: Units of ``action_gain_init`` and ``action_gain_min``: ``unit`` (latent units per unit
+    #: action per step, the paper's parametrisation) or ``spread``: fractions of each latent
+    #: axis's own spread, ``dt^2 C_i = s_i (action_gain_min + exp(f_C))`` with ``s_i`` a running
+    #: (detached) std of the batch's posterior means (a departure, issue 32). A floor in latent
+    #: units forces a step the fresh latent does not make, and ``dt B -> -2`` cancels it
+    #: (``eval/dynamics.py``); a floor on the gain relative to the spread can neither decay nor
+    #: sit above the latent's own scale by more than its factor.
+    action_gain_per: str = "unit"
+    #: Momentum of the running spread (``action_gain_per = "spread"``), per training batch.
+    spread_momentum: float = 0.95
     #: ``samples``: the first prediction's ``v_t`` is the difference of posterior samples (the
     #: paper); ``means``: of posterior means, so the samples' noise does not pass into the
     #: prior's velocity (a departure; one reacher run, docs/reacher.md session 10).
@@ -67,6 +77,10 @@ class NewtonianConfig(CodecConfig):
         super().__post_init__()
         if self.transition not in ("diagonal", "full", "fixed"):
             raise ValueError(f"model.transition must be 'diagonal', 'full' or 'fixed', got {self.transition!r}")
+        if self.action_gain_per not in ("unit", "spread"):
+            raise ValueError(f"model.action_gain_per must be 'unit' or 'spread', got {self.action_gain_per!r}")
+        if not 0 <= self.spread_momentum < 1:
+            raise ValueError(f"model.spread_momentum must be in [0, 1), got {self.spread_momentum}")
         if self.velocity_from not in ("samples", "means"):
             raise ValueError(f"model.velocity_from must be 'samples' or 'means', got {self.velocity_from!r}")
         if self.horizon < 1:
@@ -86,12 +100,18 @@ class Transition(nn.Module):
     """``f(x, v, u) -> (A, B, C)``, each ``(N, D)`` (the diagonals), with B < 0 < C.
 
     ``f`` gives ``[A, log(-B), log(C - c_min)]``; with ``b_max > 0`` its second part is
-    ``logit(-B / b_max)`` instead, so that ``-b_max < B < 0``.
+    ``logit(-B / b_max)`` instead, so that ``-b_max < B < 0``. With ``relative``, ``C`` and
+    ``c_min`` are per unit of the running spread ``s`` of each latent axis:
+    ``C = s (c_min + exp(f_C))`` (``observe`` updates ``s`` in training).
     """
 
-    def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0, c_min: float = 0.0, b_max: float = 0.0):
+    def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0, c_min: float = 0.0, b_max: float = 0.0,
+                 relative: bool = False, momentum: float = 0.95):  # fmt: skip
         super().__init__()
-        self.c_min, self.b_max = c_min, b_max
+        self.c_min, self.b_max, self.relative, self.momentum = c_min, b_max, relative, momentum
+        if relative:  # the running spread per axis, and whether it has seen a batch yet
+            self.register_buffer("spread", torch.ones(dim))
+            self.register_buffer("observed", torch.zeros((), dtype=torch.bool))
         self.f = nn.Sequential(
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 3 * dim)
         )  # fmt: skip
@@ -103,11 +123,25 @@ class Transition(nn.Module):
 
     #: Bound on log(-B) and log(C), so the signs stay strict in floating point.
     LOG_LIMIT = 8.0
+    #: Smallest running spread (a latent of a constant still gets a positive gain).
+    MIN_SPREAD = 1e-4
+
+    @torch.no_grad()
+    def observe(self, mean: torch.Tensor) -> None:
+        """Update the running spread from posterior means ``(..., D)`` of a training batch."""
+        s = mean.flatten(0, -2).std(0).clamp_min(self.MIN_SPREAD)
+        if not bool(self.observed):
+            self.spread.copy_(s)
+            self.observed.fill_(True)
+        else:
+            self.spread.mul_(self.momentum).add_((1 - self.momentum) * s)
 
     def matrices(self, x, v, u) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         a, log_neg_b, log_c = self.f(torch.cat([x, v, u], -1)).chunk(3, dim=-1)
         lim = self.LOG_LIMIT
         c = self.c_min + log_c.clamp(-lim, lim).exp()
+        if self.relative:
+            c = self.spread * c
         if self.b_max > 0:
             return a, -self.b_max * torch.sigmoid(log_neg_b.clamp(-2 * lim, 2 * lim)), c
         return a, -log_neg_b.clamp(-lim, lim).exp(), c
@@ -174,7 +208,8 @@ class NewtonianVAE(PixelCodec):
             c_init = self.config.action_gain_init / self.config.dt**2
             c_min = self.config.action_gain_min / self.config.dt**2
             b_max = self.config.damping_max / self.config.dt
-            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max)
+            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max,
+                                         self.config.action_gain_per == "spread", self.config.spread_momentum)  # fmt: skip
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2
             self.transition = FixedTransition(action_dim, gain / self.config.dt**2)
@@ -237,6 +272,8 @@ class NewtonianVAE(PixelCodec):
         if length < 2 + c.horizon:
             raise ValueError(f"windows need at least {2 + c.horizon} frames, got {length}")
         mean, std, images = self.encode_windows(batch.frames)
+        if self.training and getattr(self.transition, "relative", False):
+            self.transition.observe(mean)
         x = mean + std * torch.randn_like(mean)
         sp = torch.full_like(mean[:, 0], c.transition_std)
 
