@@ -16,8 +16,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from newtonian_vae.data.episodes import load
 from newtonian_vae.eval.dynamics import damping_by_scale
 
@@ -40,10 +38,10 @@ def main(argv=None) -> int:
     for j in range(ep.action_dim):
         q, u = ep.states[:n, :, j], ep.actions[:n, :, j]
         spread = q.std()
-        for label, floor_of in (("none", lambda k: 0.0), (f"abs {a.floor}", lambda k: a.floor),
-                                (f"rel {a.relative_floor}", lambda k: a.relative_floor * max(k * spread, a.noise))):
+        for label in ("none", f"abs {a.floor}", f"rel {a.relative_floor}"):
             for k in SCALES:
-                r = damping_by_scale(q, u, ep.dt, [k], a.noise, floor_of(k), a.seed)[0]
+                floor = {"n": 0.0, "a": a.floor, "r": a.relative_floor * max(k * spread, a.noise)}[label[0]]
+                r = damping_by_scale(q, u, ep.dt, [k], a.noise, floor, a.seed)[0]
                 rows.append({"joint": j, "floor": label, **r})
     print(f"{a.data}: dt {ep.dt}, {n} episodes; per-step motion per unit action / spread of each joint:")
     for j in range(ep.action_dim):

@@ -208,8 +208,10 @@ class NewtonianVAE(PixelCodec):
             c_init = self.config.action_gain_init / self.config.dt**2
             c_min = self.config.action_gain_min / self.config.dt**2
             b_max = self.config.damping_max / self.config.dt
-            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max,
-                                         self.config.action_gain_per == "spread", self.config.spread_momentum)  # fmt: skip
+            relative = self.config.action_gain_per == "spread"
+            self.transition = Transition(
+                action_dim, self.config.transition_hidden, c_init, c_min, b_max, relative, self.config.spread_momentum
+            )
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2
             self.transition = FixedTransition(action_dim, gain / self.config.dt**2)
