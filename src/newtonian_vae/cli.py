@@ -307,6 +307,11 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     t.add_argument("--transition-std", type=float, default=nc.transition_std, help="std of the transition prior")
     t.add_argument(
+        "--transition-std-per", default=None, choices=["unit", "spread"],
+        help="units of --transition-std: latent units (unit, the paper) or a fraction of each latent axis's running "
+        f"spread (default: the environment's setting, else {nc.transition_std_per})",
+    )  # fmt: skip
+    t.add_argument(
         "--horizon", type=int, default=nc.horizon,
         help=f"prediction steps in the ELBO (default: {nc.horizon}, Appendix B; needs --window >= 2 + horizon)",
     )  # fmt: skip

@@ -119,6 +119,7 @@ def _train_config_from_args(args, episodes: Episodes):
             standard_normal_kl=args.standard_normal_kl, action_gain_init=given("action_gain_init", nc.action_gain_init),
             action_gain_min=given("action_gain_min", nc.action_gain_min),
             action_gain_per=given("action_gain_per", nc.action_gain_per),
+            transition_std_per=given("transition_std_per", nc.transition_std_per),
             damping_max=given("damping_max", nc.damping_max), velocity_from=args.velocity_from, dt=episodes.dt,
         )  # fmt: skip
         e2c, vae = E2CConfig(**codec), VAEConfig(**codec)

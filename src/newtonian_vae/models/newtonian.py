@@ -64,7 +64,13 @@ class NewtonianConfig(CodecConfig):
     #: (``eval/dynamics.py``); a floor on the gain relative to the spread can neither decay nor
     #: sit above the latent's own scale by more than its factor.
     action_gain_per: str = "unit"
-    #: Momentum of the running spread (``action_gain_per = "spread"``), per training batch.
+    #: Units of ``transition_std``: ``unit`` (latent units, the paper) or ``spread``: a fraction of
+    #: each axis's running spread, ``sigma_i = transition_std * s_i`` (a departure, issue 32). With
+    #: both this and ``action_gain_per`` at ``spread`` the ELBO does not depend on the latent's scale:
+    #: a fixed ``sigma`` makes a small latent cheap to predict whatever its dynamics (the collapse),
+    #: and a large one the only way for the action's per-step effect to stand out of ``sigma``.
+    transition_std_per: str = "unit"
+    #: Momentum of the running spread (``*_per = "spread"``), per training batch.
     spread_momentum: float = 0.95
     #: ``samples``: the first prediction's ``v_t`` is the difference of posterior samples (the
     #: paper); ``means``: of posterior means, so the samples' noise does not pass into the
@@ -79,6 +85,10 @@ class NewtonianConfig(CodecConfig):
             raise ValueError(f"model.transition must be 'diagonal', 'full' or 'fixed', got {self.transition!r}")
         if self.action_gain_per not in ("unit", "spread"):
             raise ValueError(f"model.action_gain_per must be 'unit' or 'spread', got {self.action_gain_per!r}")
+        if self.transition_std_per not in ("unit", "spread"):
+            raise ValueError(f"model.transition_std_per must be 'unit' or 'spread', got {self.transition_std_per!r}")
+        if self.transition_std_per == "spread" and self.transition != "diagonal":
+            raise ValueError("model.transition_std_per 'spread' needs the diagonal transition")
         if not 0 <= self.spread_momentum < 1:
             raise ValueError(f"model.spread_momentum must be in [0, 1), got {self.spread_momentum}")
         if self.velocity_from not in ("samples", "means"):
@@ -106,10 +116,11 @@ class Transition(nn.Module):
     """
 
     def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0, c_min: float = 0.0, b_max: float = 0.0,
-                 relative: bool = False, momentum: float = 0.95):  # fmt: skip
+                 relative: bool = False, momentum: float = 0.95, track_spread: bool = False):  # fmt: skip
         super().__init__()
         self.c_min, self.b_max, self.relative, self.momentum = c_min, b_max, relative, momentum
-        if relative:  # the running spread per axis, and whether it has seen a batch yet
+        self.track_spread = relative or track_spread
+        if self.track_spread:  # the running spread per axis, and whether it has seen a batch yet
             self.register_buffer("spread", torch.ones(dim))
             self.register_buffer("observed", torch.zeros((), dtype=torch.bool))
         self.f = nn.Sequential(
@@ -210,7 +221,8 @@ class NewtonianVAE(PixelCodec):
             b_max = self.config.damping_max / self.config.dt
             relative = self.config.action_gain_per == "spread"
             self.transition = Transition(
-                action_dim, self.config.transition_hidden, c_init, c_min, b_max, relative, self.config.spread_momentum
+                action_dim, self.config.transition_hidden, c_init, c_min, b_max, relative, self.config.spread_momentum,
+                track_spread=self.config.transition_std_per == "spread",
             )
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2
@@ -274,10 +286,12 @@ class NewtonianVAE(PixelCodec):
         if length < 2 + c.horizon:
             raise ValueError(f"windows need at least {2 + c.horizon} frames, got {length}")
         mean, std, images = self.encode_windows(batch.frames)
-        if self.training and getattr(self.transition, "relative", False):
+        if self.training and getattr(self.transition, "track_spread", False):
             self.transition.observe(mean)
         x = mean + std * torch.randn_like(mean)
         sp = torch.full_like(mean[:, 0], c.transition_std)
+        if c.transition_std_per == "spread":
+            sp = sp * self.transition.spread
 
         recon, kl = [], []
         x_cur = x[:, 1 : length - c.horizon]
@@ -288,7 +302,7 @@ class NewtonianVAE(PixelCodec):
             u_k = u[:, 1 + k : length - c.horizon + k]
             last = (x_cur, v, u_k)  # the inputs of this prediction, for the logged A, B, C
             mp, _ = self.transition(x_cur, v, u_k, c.dt)
-            x_hat = mp + c.transition_std * torch.randn_like(mp)
+            x_hat = mp + sp[:, None] * torch.randn_like(mp)
             recon.append(self.log_likelihood(x_hat.flatten(0, 1), images[:, t_next].flatten(0, 1)))
             kl.append(gaussian_kl(mean[:, t_next], std[:, t_next], mp, sp[:, None]).flatten())
             v, x_cur = (x_hat - x_cur) / c.dt, x_hat
