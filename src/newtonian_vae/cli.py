@@ -190,6 +190,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--report-only", action="store_true",
                    help="write the report from the steps finished so far, run none")  # fmt: skip
     r.add_argument("--jobs", type=int, default=1, help="runs at a time in each nvae compare step (its --jobs)")
+    r.add_argument("--reuse-stale", action="store_true",
+                   help="reuse a step finished by other code (the report marks it stale), not rerun it")  # fmt: skip
     _add_seed(r)
 
     x = sub.add_parser("export", help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",

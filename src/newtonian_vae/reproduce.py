@@ -2,10 +2,14 @@
 
 Each step is one of the project's own commands (``nvae compare``, ``nvae collect``, ``nvae imitate``,
 ``nvae dmp``, the PR2 stand-in), run as a child process with ``--json``; a step that finished is
-recorded in ``OUT/steps/NAME.json`` and reused by the next call, and a step that stopped resumes
-where its command resumes (training resumes from its checkpoint). Then ``OUT/report.md`` and
+recorded in ``OUT/steps/NAME.json`` with a key (a hash of its command and the code version,
+:func:`step_key`) and reused by the next call with the same key, and a step that stopped resumes
+where its command resumes (training resumes from its checkpoint). A step made by other code is run
+again, or with ``reuse_stale`` reused and marked stale. Then ``OUT/report.md`` and
 ``OUT/report.html`` (figures inline, viewable offline) hold one section per paper item: the paper's
-claim, our figure beside it, the commands, the wall time and a verdict::
+claim, our figure beside it, the commands, the wall time and a verdict from the item's rule (the
+pure functions :func:`contrast_verdict`, :func:`table1_verdict`, :func:`goals_verdict`,
+:func:`standin_verdict`, :func:`dmp_verdict`), "incomplete" where anything the rule reads is missing::
 
     OUT/point_mass/ OUT/reacher/ OUT/fetch/   nvae compare reports (Figs. 2 and 4)
     OUT/reacher_demos/ OUT/table1/            demonstrations and nvae imitate (Table 1, Fig. 5)
@@ -27,6 +31,7 @@ from pathlib import Path
 
 from .errors import UserError
 from .io import write_json, write_text
+from .provenance import code_version, settings_key
 
 #: Goals no setting was chosen on (the validation goals are seed 777), and the demonstrations'
 #: seed of the reported Table 1 (settings were chosen on demonstrations of seed 100).
@@ -51,6 +56,17 @@ class Step:
     def command(self) -> str:
         prog = "nvae" if self.module == "newtonian_vae.cli" else f"python -m {self.module}"
         return " ".join([prog, *self.argv])
+
+    def flag(self, name: str) -> list[str] | None:
+        """The words after ``name`` in ``argv``, up to the next flag; ``None`` where it is not given."""
+        if name not in self.argv:
+            return None
+        words = []
+        for word in self.argv[self.argv.index(name) + 1 :]:
+            if word.startswith("--"):
+                break
+            words.append(word)
+        return words
 
 
 def _same_results(command: str) -> str:
@@ -147,36 +163,71 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
 # ---------------------------------------------------------------- running
 
 
-def _done(out: Path, step: Step) -> dict | None:
+def step_key(step: Step, version: dict) -> str:
+    """The key a finished step is reused on: its command less ``--jobs`` and the code version
+    (:func:`provenance.code_version`)."""
+    return settings_key({"command": _same_results(step.command())}, version)
+
+
+def _finished(out: Path, step: Step, key: str) -> tuple[dict | None, bool]:
+    """The record of ``step`` in ``OUT/steps`` and whether it is stale (the same command, other or
+    unrecorded code); ``(None, False)`` where there is none or it ran other settings."""
     marker = out / "steps" / f"{step.name}.json"
     if not marker.exists():
-        return None
+        return None, False
     record = json.loads(marker.read_text())
-    return record if _same_results(record.get("command", "")) == _same_results(step.command()) else None
+    if record.get("key") == key:
+        return record, False
+    if _same_results(record.get("command", "")) == _same_results(step.command()):
+        return record, True
+    return None, False
 
 
-def run_steps(out: Path, b: Budget, log=print, run: bool = True) -> dict[str, dict]:
+def _made_by(record: dict) -> str:
+    return (record.get("code") or {}).get("version") or "unrecorded code"
+
+
+def run_steps(
+    out: Path, b: Budget, log=print, run: bool = True, reuse_stale: bool = False, version: dict | None = None
+) -> dict[str, dict]:
     """Run (or reuse) every step of ``b``; returns ``{name: record}`` with ``status`` ok, failed,
-    skipped (a step it needs did not finish) or, with ``run=False``, "not run yet"."""
+    skipped (a step it needs did not finish) or, with ``run=False``, "not run yet" or "stale" (made by
+    other code, not reused). Every record holds the step's ``key`` and the ``code`` that made it
+    (``version``, default :func:`code_version`); a reused one has ``reused`` true and ``stale`` true
+    where other code made it (only with ``reuse_stale``)."""
+    version = version or code_version()
     records: dict[str, dict] = {}
-    todo = [s for s in b.steps if _done(out, s) is None]
-    left = sum(s.minutes for s in todo)
+    keys = {s.name: step_key(s, version) for s in b.steps}
+    found = {s.name: _finished(out, s, keys[s.name]) for s in b.steps}
+    usable = {n for n, (r, stale) in found.items() if r is not None and (reuse_stale or not stale)}
+    fresh = {"reused": False, "stale": False}
+    left = sum(s.minutes for s in b.steps if s.name not in usable)
     for k, step in enumerate(b.steps, 1):
         head = f"[{k}/{len(b.steps)}] {step.name}"
-        record = _done(out, step)
-        if record is not None:
-            log(f"{head}: reusing ({record['seconds'] / 60:.1f} min when it ran)")
-            records[step.name] = record
+        base = {"command": step.command(), "key": keys[step.name], "code": version}
+        record, stale = found[step.name]
+        if step.name in usable:
+            mark = f", stale: made by {_made_by(record)}, this is {version['version']}" if stale else ""
+            log(f"{head}: reusing ({record['seconds'] / 60:.1f} min when it ran{mark})")
+            records[step.name] = {**record, "reused": True, "stale": stale}
             continue
+        if record is not None:
+            action = "running it again" if run else "not reused"
+            log(f"{head}: made by {_made_by(record)}, this is {version['version']}: {action} (--reuse-stale reuses it)")
         if not run:
-            records[step.name] = {"command": step.command(), "status": "not run yet", "seconds": 0.0}
+            status = "stale" if record is not None else "not run yet"
+            records[step.name] = {**base, "status": status, "seconds": 0.0, **fresh}
+            if record is not None:
+                records[step.name]["made_by"] = record.get("code")
             continue
         missing = [n for n in step.needs if records.get(n, {}).get("status") != "ok"]
         if missing:
             log(f"{head}: skipped, it needs {', '.join(missing)}")
-            records[step.name] = {"command": step.command(), "status": "skipped", "needs": missing, "seconds": 0.0}
+            records[step.name] = {**base, "status": "skipped", "needs": missing, "seconds": 0.0, **fresh}
             left -= step.minutes
             continue
+        # A stale record goes before its step reruns: the rerun rewrites what it made, failed or not.
+        (out / "steps" / f"{step.name}.json").unlink(missing_ok=True)
         log_path = out / "logs" / f"{step.name}.log"
         log_path.parent.mkdir(parents=True, exist_ok=True)
         log(f"{head}: {step.command()}")
@@ -188,15 +239,15 @@ def run_steps(out: Path, b: Budget, log=print, run: bool = True) -> dict[str, di
         left -= step.minutes
         if rc == 0 and "--json" in step.argv and not Path(step.argv[step.argv.index("--json") + 1]).exists():
             rc = -1  # exited cleanly without its result
-        record = {"command": step.command(), "status": "ok" if rc == 0 else "failed", "seconds": seconds,
-                  "returncode": rc, "log": str(log_path)}  # fmt: skip
+        record = {**base, "status": "ok" if rc == 0 else "failed", "seconds": seconds, "returncode": rc,
+                  "log": str(log_path)}  # fmt: skip
         if rc == 0:
             write_json(out / "steps" / f"{step.name}.json", record)
             log(f"    done in {seconds / 60:.1f} min")
         else:
             tail = log_path.read_text().strip().splitlines()[-1:] or [""]
             log(f"    failed (exit {rc}) after {seconds / 60:.1f} min: {tail[0][:200]}")
-        records[step.name] = record
+        records[step.name] = {**record, **fresh}
     return records
 
 
@@ -230,24 +281,27 @@ def _run_child(step: Step, f, log_path: Path, t0: float, log) -> int:
 
 def run_reproduce(
     out: Path, budget_name: str = "quick", seed: int = 0, log=print, steps: Budget | None = None,
-    report_only: bool = False, jobs: int = 1,
+    report_only: bool = False, jobs: int = 1, reuse_stale: bool = False,
 ) -> dict:  # fmt: skip
     """Run or reuse the steps of budget ``budget_name`` (or ``steps``) and write the report; with
-    ``report_only``, write it from the steps finished so far and run none."""
+    ``report_only``, write it from the steps finished so far and run none; with ``reuse_stale``, reuse a
+    finished step made by other code (the report marks it) instead of running it again."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
     b = steps or budget(budget_name, out, seed, jobs=jobs)
     budget_name = b.name
+    version = code_version()
     t0 = time.time()
-    log(f"reproducing the paper's figures and tables ({budget_name} budget) in {out}")
-    records = run_steps(out, b, log, run=not report_only)
+    log(f"reproducing the paper's figures and tables ({budget_name} budget) in {out}, code {version['version']}")
+    records = run_steps(out, b, log, run=not report_only, reuse_stale=reuse_stale, version=version)
     sections = build_sections(out, b, records)
     command = f"nvae reproduce --budget {budget_name} --seed {seed} --out {out}"
     command += f" --jobs {jobs}" if jobs > 1 else ""
-    report = {"budget": budget_name, "seed": seed, "wall_seconds": time.time() - t0,
-              "step_seconds": sum(r["seconds"] for r in records.values()), "steps": records,
-              "sections": sections, "command": command}  # fmt: skip
+    command += " --reuse-stale" if reuse_stale else ""
+    report = {"budget": budget_name, "seed": seed, "code": version, "reuse_stale": reuse_stale,
+              "wall_seconds": time.time() - t0, "step_seconds": sum(r["seconds"] for r in records.values()),
+              "steps": records, "sections": sections, "command": command}  # fmt: skip
     write_json(out / "report.json", report)
     write_text(out / "report.md", markdown(report, out))
     write_text(out / "report.html", to_html(report, out))
@@ -255,6 +309,171 @@ def run_reproduce(
     for s in sections:
         log(f"  {s['title']}: {s['verdict']}")
     return report
+
+
+# ---------------------------------------------------------------- verdict rules
+#
+# One pure function per paper item: the parsed results in, ``(verdict, notes)`` out. A rule first
+# checks that everything it reads is there (the environments, models, methods and rows its budget
+# asked for); anything missing, including a result of a step that failed, gives "incomplete", never
+# a better verdict. docs/reproduce.md's verdict table states the same rules.
+
+INCOMPLETE, NOT_RUN = "incomplete", "not run"
+#: The environments of the paper's Figs. 2 and 4; a contrast on fewer is at best "partly".
+PAPER_ENVS = ("point_mass", "reacher", "fetch")
+#: Table 1's rule reads the rows of one demonstration (the paper's claim).
+ONE_DEMO = 1
+#: Fig. 5: a goal is at its ball when its P-law ends this close to it (the reward's radius).
+GOAL_RADIUS_M = 0.015
+#: Fig. 6: a goal is found when it lies this close to its target.
+STANDIN_GOAL_M = 0.03
+
+
+def contrast_verdict(
+    results: dict[str, dict | None], models: dict[str, tuple[str, ...]], metric, what: str, bar: float, margin: float
+) -> tuple[str, list[str]]:
+    """Figs. 2 and 4. ``models``: the environments the budget runs, each with the models its step
+    trains; ``results``: each one's ``nvae compare`` report, ``None`` where its step did not finish;
+    ``metric(aggregate) -> number or None`` (``what`` names it in the notes).
+
+    incomplete: an environment without a result, or a model (the NewtonianVAE always) or its number
+    missing from it. Else, per environment: reproduced where the NewtonianVAE reaches ``bar`` and
+    beats every baseline by ``margin``; partly where it is the best but misses the bar or the margin,
+    or reaches the bar with no baseline run; not otherwise. Overall: reproduced where every
+    environment is and they are all of the paper's; not where every environment is not; else partly."""
+    missing, notes = [], []
+    for env, wanted in models.items():
+        r = results.get(env)
+        if r is None:
+            missing.append(f"{env}: no result")
+            continue
+        for m in dict.fromkeys(("newtonian", *wanted)):
+            if m not in r["models"]:
+                missing.append(f"{env}: no {m} row")
+            elif metric(r["models"][m]["aggregate"]) is None:
+                missing.append(f"{env}: no {what} for {m}")
+    if not models:
+        missing.append("no environment run")
+    if missing:
+        return INCOMPLETE, missing
+    verdicts = []
+    for env in models:
+        r = results[env]["models"]
+        own = metric(r["newtonian"]["aggregate"])
+        best = max((metric(v["aggregate"]) for m, v in r.items() if m != "newtonian"), default=None)
+        if best is None:
+            notes.append(f"{env}: no baseline at this budget (`--budget full` runs them)")
+            verdicts.append("partly" if own >= bar else "not")
+        elif own >= bar and own - best >= margin:
+            verdicts.append("reproduced")
+        else:
+            verdicts.append("partly" if own > best else "not")
+    if all(v == "not" for v in verdicts):
+        return "not", notes
+    absent = [env for env in PAPER_ENVS if env not in models]
+    if all(v == "reproduced" for v in verdicts):
+        if not absent:
+            return "reproduced", notes
+        notes.append(f"reproduced where run; {', '.join(absent)} not run, so partly")
+    return "partly", notes
+
+
+def table1_verdict(result: dict | None, methods: tuple[str, ...]) -> tuple[str, list[str]]:
+    """Table 1. ``result``: the ``nvae imitate`` report, ``None`` where its step did not finish;
+    ``methods``: the methods the step was asked for.
+
+    incomplete: no result, or a row missing: switching-P clean and noisy and the LSTM clean from one
+    demonstration, and, where GAIL was asked for, a GAIL row. Else not: switching-P below 2.0 clean
+    from one; reproduced: ≥ 2.9 clean and ≥ 2.0 noisy from one, above the LSTM's clean from one, and
+    above every GAIL row; partly otherwise (GAIL not asked for included)."""
+    if result is None:
+        return INCOMPLETE, ["no result"]
+    cells = {(row["demos"], row["method"], row["noise"] > 0): row for row in result["rows"]}
+    gail = [row["mean"] for row in result["rows"] if row["method"] == "gail"]
+    needed = {
+        "switching-p clean": (ONE_DEMO, "switching-p", False),
+        "switching-p noisy": (ONE_DEMO, "switching-p", True),
+        "LSTM clean": (ONE_DEMO, "lstm", False),
+    }
+    missing = [f"no {name} row from {ONE_DEMO} demonstration" for name, key in needed.items() if key not in cells]
+    if "lstm" not in methods:
+        missing.append("no LSTM in this budget: nothing to be above")
+    if "gail" in methods and not gail:
+        missing.append("GAIL was asked for and has no row")
+    if missing:
+        return INCOMPLETE, missing
+    clean, noisy, lstm = (cells[key]["mean"] for key in needed.values())
+    notes = [] if "gail" in methods else ["GAIL and the 100-demonstration row are in `--budget full` only"]
+    if clean < 2.0:
+        return "not", notes
+    short = [why for bad, why in [(clean < 2.9, f"clean {clean:.2f} < 2.9"), (noisy < 2.0, f"noisy {noisy:.2f} < 2.0"),
+                                  (lstm >= clean, f"the LSTM's {lstm:.2f} is as good"),
+                                  (bool(gail) and max(gail) >= clean, "GAIL is as good"),
+                                  ("gail" not in methods, "no GAIL run")] if bad]  # fmt: skip
+    if short:
+        return "partly", notes + ["partly: " + "; ".join(short)]
+    return "reproduced", notes
+
+
+def goals_verdict(result: dict | None) -> tuple[str, list[str]]:
+    """Fig. 5. ``result``: the ``nvae imitate`` report, ``None`` where its step did not finish.
+
+    incomplete: no result, or no goal read from one demonstration. Else reproduced: the goals find all
+    three balls and every P-law ends within 0.015 of its ball; partly: two balls found; not: fewer."""
+    if result is None:
+        return INCOMPLETE, ["no result"]
+    goals = [g for g in result["goals"] if g["demos"] == ONE_DEMO]
+    if not goals:
+        return INCOMPLETE, [f"no goals read from {ONE_DEMO} demonstration"]
+    balls = {g["ball"] for g in goals}
+    if len(balls) == 3 and all(g["end_effector_error"] < GOAL_RADIUS_M for g in goals):
+        return "reproduced", []
+    return ("partly" if len(balls) >= 2 else "not"), []
+
+
+def standin_verdict(result: dict | None) -> tuple[str, list[str]]:
+    """Fig. 6. ``result``: the stand-in's report, ``None`` where its step did not finish.
+
+    incomplete: no result, or not six goal errors and a segmentation accuracy. Else reproduced: six
+    goals within 3 cm and ≥ 90% of held-out frames segmented right; partly: ≥ 4 goals or ≥ 70%; not."""
+    if result is None:
+        return INCOMPLETE, ["no result"]
+    errors, accuracy = result.get("goal_errors_m") or [], result.get("segment_accuracy")
+    if len(errors) != 6 or accuracy is None or any(e is None for e in errors):
+        return INCOMPLETE, [f"{len(errors)} goal errors of 6" + ("" if accuracy is not None else ", no segmentation")]
+    within = sum(e < STANDIN_GOAL_M for e in errors)
+    if within == 6 and accuracy >= 0.9:
+        return "reproduced", []
+    return ("partly" if within >= 4 or accuracy >= 0.7 else "not"), []
+
+
+def dmp_verdict(results: dict[str, dict | None], offsets: dict[str, tuple[float, ...]]) -> tuple[str, list[str]]:
+    """Fig. 7. ``offsets``: each ``nvae dmp`` step of the budget with the start offsets (m) it was
+    asked for; ``results``: each one's report, ``None`` where it did not finish.
+
+    incomplete: no step, a step without a result, or a summary without an RMS error for every start
+    asked for (an empty summary included). Else reproduced: every RMS path error < 2 cm, on Fetch;
+    partly: every one < 2 cm on another environment; not: one ≥ 2 cm."""
+    missing = [] if offsets else ["no DMP step"]
+    for name, wanted in offsets.items():
+        r = results.get(name)
+        if r is None:
+            missing.append(f"`{name}`: no result")
+            continue
+        have = [row["start_offset"] for row in r["summary"] if row.get("rms_m_mean") is not None]
+        missing += [f"`{name}`: no RMS error from a start moved {100 * o:g} cm" for o in wanted
+                    if not any(abs(h - o) < 1e-9 for h in have)]  # fmt: skip
+        if not r["summary"]:
+            missing.append(f"`{name}`: empty summary")
+    if missing:
+        return INCOMPLETE, missing
+    worst = max(row["rms_m_mean"] for name in offsets for row in results[name]["summary"])
+    envs = {results[name]["env"] for name in offsets}
+    if worst >= PATH_TOLERANCE_M:
+        return "not", []
+    if envs == {"fetch"}:
+        return "reproduced", []
+    return "partly", [f"on the {', '.join(sorted(envs))} at this budget (the paper's is fetch-3D: `--budget full`)"]
 
 
 # ---------------------------------------------------------------- sections
@@ -273,15 +492,43 @@ def _missing(records: dict, names) -> str:
         r = records.get(n)
         if r is None:
             why.append(f"`{n}` is not part of this budget")
+        elif r["status"] == "stale":
+            why.append(f"`{n}` was made by {_made_by({'code': r.get('made_by')})}: rerun it, or `--reuse-stale`")
         elif r["status"] != "ok":
             why.append(f"`{n}` {r['status']}" + (f" (log: {r['log']})" if r.get("log") else ""))
     return "; ".join(why)
 
 
+def _not_run(records: dict, names) -> bool:
+    """Every one of ``names`` is outside the budget or has not run yet (none failed, was skipped or is stale)."""
+    return all(records.get(n, {}).get("status", "not run yet") == "not run yet" for n in names)
+
+
 def _section(title, claim, records, names, **kw) -> dict:
     steps = [records[n] for n in names if n in records]
-    return {"title": title, "claim": claim, "commands": [s["command"] for s in steps],
-            "seconds": sum(s["seconds"] for s in steps), "rows": [], "figures": [], "notes": [], **kw}  # fmt: skip
+    notes = [f"`{n}` is stale: made by {_made_by(records[n])}, reused with --reuse-stale"
+             for n in names if records.get(n, {}).get("stale")]  # fmt: skip
+    return {"title": title, "claim": claim, "needs": list(names), "commands": [s["command"] for s in steps],
+            "seconds": sum(s["seconds"] for s in steps), "rows": [], "figures": [], "notes": notes, **kw}  # fmt: skip
+
+
+def _judge(s: dict, records: dict, verdict: tuple[str, list[str]]) -> dict:
+    """Set the section's verdict: "not run" where none of its steps is in the budget or has run yet;
+    "incomplete" where one of them did not finish (a result reused from before it included); else the
+    rule's. The steps that did not finish are named."""
+    if _not_run(records, s["needs"]):
+        s["verdict"] = NOT_RUN
+    else:
+        finished = all(records.get(n, {}).get("status") == "ok" for n in s["needs"])
+        s["verdict"] = verdict[0] if finished else INCOMPLETE
+        s["notes"] += verdict[1]
+    if missing := _missing(records, s["needs"]):
+        s["notes"].append("not measured: " + missing)
+    return s
+
+
+def _cm(metres) -> str:
+    return "n/a" if metres is None else f"{100 * metres:.2f}"
 
 
 def _pct(x) -> str:
@@ -306,31 +553,6 @@ def _contrast_rows(result: dict, env: str) -> list[list[str]]:
     return rows
 
 
-def _contrast_verdict(results: dict[str, dict], metric, bar: float, margin: float) -> tuple[str, list[str]]:
-    """``metric(aggregate) -> number or None``: reproduced where the NewtonianVAE reaches ``bar`` in
-    every environment and beats every baseline by ``margin``; partly where it is the best but misses
-    the bar or the margin, or reaches the bar with no baseline run; not otherwise."""
-    verdicts, notes = [], []
-    for env, r in results.items():
-        own = metric(r["models"]["newtonian"]["aggregate"])
-        others = [metric(v["aggregate"]) for m, v in r["models"].items() if m != "newtonian"]
-        best = max((v for v in others if v is not None), default=None)
-        if own is None:
-            verdicts.append("not")
-        elif best is None:
-            notes.append(f"{env}: no baseline at this budget (`--budget full` runs them)")
-            verdicts.append("partly" if own >= bar else "not")
-        elif own >= bar and own - best >= margin:
-            verdicts.append("reproduced")
-        else:
-            verdicts.append("partly" if own > best else "not")
-    if not verdicts:
-        return "not run", notes
-    if all(v == "reproduced" for v in verdicts):
-        return "reproduced", notes
-    return ("not" if all(v == "not" for v in verdicts) else "partly"), notes
-
-
 def _min_corr(a: dict) -> float | None:
     return (a["min_abs_correlation"] or {}).get("mean")
 
@@ -339,11 +561,26 @@ def _pid_success(a: dict) -> float | None:
     return (a["success"].get("PID") or {}).get("mean")
 
 
+def _contrast_models(b: Budget) -> dict[str, tuple[str, ...]]:
+    """Each environment of the budget's contrast with the models its ``nvae compare`` step trains."""
+    out = {}
+    for st in b.steps:
+        if st.name.startswith("contrast_"):
+            models = st.flag("--models")
+            if models is None:
+                from .models import MODELS
+
+                models = list(MODELS)
+            out[st.name.removeprefix("contrast_")] = tuple(models)
+    return out
+
+
 def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
-    contrast = {env: _result(out, f"contrast_{env}", records) for env in ("point_mass", "reacher", "fetch")}
+    wanted = _contrast_models(b)
+    contrast = {env: _result(out, f"contrast_{env}", records) for env in wanted}
     measured = {env: r for env, r in contrast.items() if r is not None}
-    names = [f"contrast_{env}" for env in b.contrast]
-    not_here = [env for env in ("point_mass", "reacher", "fetch") if env not in b.contrast]
+    names = [f"contrast_{env}" for env in wanted]
+    not_here = [env for env in PAPER_ENVS if env not in wanted]
     columns = ["environment", "model", "min abs correlation", "folded", "P success", "PID success", "MPC success"]
     rows = [row for env, r in measured.items() for row in _contrast_rows(r, env)]
     sections = []
@@ -353,12 +590,10 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         "(point mass, reacher-2D, fetch-3D); E2C and the VAE mix or fold the coordinates.", records, names,
         columns=columns[:4], rows=[r[:4] for r in rows],
     )  # fmt: skip
-    fig2["verdict"], fig2["notes"] = _contrast_verdict(measured, _min_corr, bar=0.95, margin=0.03)
+    _judge(fig2, records, contrast_verdict(contrast, wanted, _min_corr, "min |correlation|", bar=0.95, margin=0.03))
     fig2["figures"] = [str(out / env / "latent_spaces.png") for env in measured]
     if not_here:
         fig2["notes"].append(f"{', '.join(not_here)}: not part of the {b.name} budget")
-    if missing := _missing(records, names):
-        fig2["notes"].append("not measured: " + missing)
     sections.append(fig2)
 
     fig4 = _section(
@@ -367,7 +602,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         "and not for the baselines; MPC with CEM is the contrast.", records, names,
         columns=columns[:2] + columns[4:], rows=[r[:2] + r[4:] for r in rows],
     )  # fmt: skip
-    fig4["verdict"], fig4["notes"] = _contrast_verdict(measured, _pid_success, bar=0.9, margin=0.2)
+    _judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", bar=0.9, margin=0.2))
     for env, r in measured.items():
         seeds = len(r["seeds"])
         fig4["figures"] += [str(out / env / "convergence_PID.png")]
@@ -376,18 +611,18 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         fig4["notes"].append(f"{env}: success = final true distance < {r['threshold']:g}, on {r['goals']}")
     if not_here:
         fig4["notes"].append(f"{', '.join(not_here)}: not part of the {b.name} budget")
-    if missing := _missing(records, names):
-        fig4["notes"].append("not measured: " + missing)
     sections.append(fig4)
 
-    sections += _imitation_sections(out, records)
+    sections += _imitation_sections(out, b, records)
     sections.append(_standin_section(out, records))
     sections.append(_dmp_section(out, b, records))
     return sections
 
 
-def _imitation_sections(out: Path, records: dict) -> list[dict]:
+def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     names = ["contrast_reacher", "reacher_demos", "table1"]
+    step = next((st for st in b.steps if st.name == "table1"), None)
+    methods = tuple(",".join(step.flag("--methods") or []).split(",")) if step else ()
     r = _result(out, "table1", records)
     t1 = _section(
         "Table 1: imitation from demonstrations (reacher, reward max 3.0)", "Switching P-controllers found by "
@@ -400,10 +635,9 @@ def _imitation_sections(out: Path, records: dict) -> list[dict]:
         "tile the latent space, one goal at each ball, and the FSM over them reproduces the task; "
         "the LSTM's rollouts drift.", records, names, columns=["demos", "component", "ball", "final finger error (cm)"],
     )  # fmt: skip
+    _judge(t1, records, table1_verdict(r, methods))
+    _judge(f5, records, goals_verdict(r))
     if r is None:
-        for s in (t1, f5):
-            s["verdict"] = "not run"
-            s["notes"].append("not measured: " + _missing(records, names))
         return [t1, f5]
     cells = {(row["demos"], row["method"], row["noise"] > 0): row for row in r["rows"]}
     paper = r.get("paper", {})
@@ -420,29 +654,16 @@ def _imitation_sections(out: Path, records: dict) -> list[dict]:
             t1["rows"].append([str(n), method] + [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a"
                                                   for c in (clean, noisy)]
                               + [p.get(f"{method} clean", ""), p.get(f"{method} noisy", "")])  # fmt: skip
-    one = cells.get((min(r["config"]["demos"]), "switching-p", False))
-    lstm_one = cells.get((min(r["config"]["demos"]), "lstm", False))
-    if one is None:
-        t1["verdict"] = "not run"
-    elif one["mean"] >= 2.9 and (lstm_one is None or lstm_one["mean"] < one["mean"]):
-        t1["verdict"] = "reproduced" if "gail" in r["config"]["methods"] else "partly"
-    else:
-        t1["verdict"] = "partly" if one["mean"] >= 2.0 else "not"
-    if "gail" not in r["config"]["methods"]:
-        t1["notes"].append("GAIL and the 100-demonstration row are in `--budget full` only")
     t1["notes"].append(
         f"{r['config']['rollouts']} rollouts per cell, ± 95% interval; demonstrations of seed "
         f"{TEST_DEMO_SEED} and rollouts of seed {TEST_ROLLOUT_SEED} (settings were chosen on seed 100)"
     )
     t1["figures"] = [f for f in r["figures"] if Path(f).name == "rollouts.png"]
-    goals = [g for g in r["goals"] if g["demos"] == min(r["config"]["demos"])]
+    goals = [g for g in r["goals"] if g["demos"] == ONE_DEMO]
     f5["rows"] = [[str(g["demos"]), str(g["component"]), str(g["ball"]), f"{100 * g['end_effector_error']:.2f}"]
                   for g in goals]  # fmt: skip
     f5["figures"] = [f for f in r["figures"] if Path(f).name in ("goals.png", "rollouts.png")]
-    balls = {g["ball"] for g in goals}
-    ok = len(balls) == 3 and all(g["end_effector_error"] < 0.015 for g in goals)
-    f5["verdict"] = "reproduced" if ok else ("partly" if len(balls) >= 2 else "not")
-    f5["notes"].append("a goal counts where its P-law ends within 0.015 of its ball (the reward's radius)")
+    f5["notes"].append(f"a goal counts where its P-law ends within {GOAL_RADIUS_M:g} of its ball (the reward's radius)")
     return [t1, f5]
 
 
@@ -456,54 +677,44 @@ def _standin_section(out: Path, records: dict) -> dict:
     )  # fmt: skip
     s["notes"].append("no PR2 recording is reachable here: Fetch's arm driven through six targets in a hexagon, "
                       "exported as a Minari dataset without states (docs/recorded.md)")  # fmt: skip
+    _judge(s, records, standin_verdict(r))
     if r is None:
-        s["verdict"] = "not run"
-        s["notes"].append("not measured: " + _missing(records, ["standin"]))
         return s
-    errors = r["goal_errors_m"]
-    s["rows"] = [[str(k), f"{100 * e:.1f}"] for k, e in enumerate(errors)]
-    s["rows"].append(["held-out frames segmented correctly", f"{100 * r['segment_accuracy']:.0f}%"])
-    within = sum(e < 0.03 for e in errors)
-    s["verdict"] = ("reproduced" if within == 6 and r["segment_accuracy"] >= 0.9
-                    else "partly" if within >= 4 or r["segment_accuracy"] >= 0.7 else "not")  # fmt: skip
+    errors = r.get("goal_errors_m") or []
+    s["rows"] = [[str(k), f"{100 * e:.1f}"] for k, e in enumerate(errors) if e is not None]
+    if r.get("segment_accuracy") is not None:
+        s["rows"].append(["held-out frames segmented correctly", f"{100 * r['segment_accuracy']:.0f}%"])
+    within = sum(e is not None and e < STANDIN_GOAL_M for e in errors)
     s["notes"].append(f"{within} of 6 goals within 3 cm of their targets; seed {r['seed']} (a test seed: the "
                       f"settings were chosen on seed 0), {r['epochs']} epochs")  # fmt: skip
-    s["figures"] = [r["figure"]]
+    s["figures"] = [r["figure"]] if r.get("figure") else []
     return s
 
 
 def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
-    names = [f"contrast_{b.dmp_env}"] + [st.name for st in b.steps if st.name.startswith("dmp_")]
+    dmp_steps = [st for st in b.steps if st.name.startswith("dmp_")]
+    names = [f"contrast_{b.dmp_env}"] + [st.name for st in dmp_steps]
     s = _section(
         "Fig. 7: DMP path following in the latent space", "A DMP fitted to a demonstration in the NewtonianVAE's "
         "latent space follows the path from pixels (fetch-3D), also from a moved start.", records, names,
         columns=["demonstration", "start moved (cm)", "rollouts", "RMS path error (cm)", "final error (cm)"],
     )  # fmt: skip
-    found = False
-    worst = 0.0
-    for st in b.steps:
-        r = _result(out, st.name, records) if st.name.startswith("dmp_") else None
+    offsets = {st.name: tuple(float(v) for v in ",".join(st.flag("--start-offsets") or ["0,0.05"]).split(",") if v)
+               for st in dmp_steps}  # fmt: skip
+    results = {name: _result(out, name, records) for name in offsets}
+    _judge(s, records, dmp_verdict(results, offsets))
+    for r in results.values():
         if r is None:
             continue
-        found = True
         for row in r["summary"]:
             s["rows"].append([row["demo"], f"{100 * row['start_offset']:g}", str(row["rollouts"]),
-                              f"{100 * row['rms_m_mean']:.2f}", f"{100 * row['final_error_m_mean']:.2f}"])  # fmt: skip
-            worst = max(worst, row["rms_m_mean"])
+                              _cm(row.get("rms_m_mean")), _cm(row.get("final_error_m_mean"))])  # fmt: skip
         s["figures"] += r["figures"]
-        env = r["env"]
-    if not found:
-        s["verdict"] = "not run"
-        s["notes"].append("not measured: " + _missing(records, names))
-        return s
-    s["verdict"] = ("reproduced" if env == "fetch" and worst < PATH_TOLERANCE_M
-                    else "partly" if worst < PATH_TOLERANCE_M else "not")  # fmt: skip
-    if env != "fetch":
-        s["notes"].append(f"on the {env} at this budget (the paper's is fetch-3D: `--budget full`)")
-    s["notes"].append(
-        f"a path counts as followed within {100 * PATH_TOLERANCE_M:g} cm RMS; the G path of "
-        "docs/dmp.md, drawn by a scripted tracker (visual) or in latent coordinates (latent)"
-    )
+    if any(r is not None for r in results.values()):
+        s["notes"].append(
+            f"a path counts as followed within {100 * PATH_TOLERANCE_M:g} cm RMS; the G path of "
+            "docs/dmp.md, drawn by a scripted tracker (visual) or in latent coordinates (latent)"
+        )
     return s
 
 
@@ -523,13 +734,17 @@ def markdown(report: dict, out: Path) -> str:
     lines = [
         f"# NewtonianVAE: the paper's evidence ({PAPER}), `{budget_name}` budget",
         "",
-        f"Regenerate: `{report['command']}` (a second call reuses every finished step). Steps took "
+        f"Regenerate: `{report['command']}` (a second call by the same code reuses every finished step). Steps took "
         f"{report['step_seconds'] / 60:.1f} min in all (a step two items share counts in both rows). Numbers are on "
         "seeds no setting was chosen on.",
         "",
+        f"Code: `{report['code']['version']}`" + (" (uncommitted changes to tracked files)"
+                                                 if report["code"].get("dirty") else "")
+        + "; the steps table at the end says the code that made each step.",
+        "",
         "| item | verdict | wall time of its steps |",
         "|---|---|---|",
-    ]
+    ]  # fmt: skip
     for s in report["sections"]:
         lines.append(f"| {s['title']} | {s['verdict']} | {s['seconds'] / 60:.1f} min |")
     for s in report["sections"]:
@@ -544,7 +759,21 @@ def markdown(report: dict, out: Path) -> str:
         for f in s["figures"]:
             if Path(f).exists():
                 lines += ["", f"![{Path(f).stem}]({_rel(f, out)})"]
+    lines += ["", "## Steps", "", "| step | status | made by code | key | minutes |", "|---|---|---|---|---|"]
+    lines += ["| " + " | ".join(row) + " |" for row in step_rows(report)]
     return "\n".join(lines) + "\n"
+
+
+def step_rows(report: dict) -> list[list[str]]:
+    """One row per step: name, status (reused or stale marked), the code that made it, key, minutes."""
+    rows = []
+    for name, r in report["steps"].items():
+        status = r["status"] + (" (reused, stale: other code, --reuse-stale)" if r.get("stale")
+                                else " (reused)" if r.get("reused") else "")  # fmt: skip
+        code = r.get("made_by") if r["status"] == "stale" else r.get("code")
+        rows.append([f"`{name}`", status, f"`{_made_by({'code': code})}`", f"`{r.get('key', '')}`",
+                     f"{r['seconds'] / 60:.1f}"])  # fmt: skip
+    return rows
 
 
 def _img(path: str) -> str:
@@ -559,7 +788,8 @@ def to_html(report: dict, out: Path) -> str:
         "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}"
         "td,th{border:1px solid #bbb;padding:3px 8px}code{background:#f3f3f3}</style></head><body>",
         f"<h1>NewtonianVAE: the paper's evidence ({e(PAPER)}), {e(report['budget'])} budget</h1>",
-        f"<p>Regenerate: <code>{e(report['command'])}</code>. Steps took {report['step_seconds'] / 60:.1f} min.</p>",
+        f"<p>Regenerate: <code>{e(report['command'])}</code>. Steps took {report['step_seconds'] / 60:.1f} min. "
+        f"Code: <code>{e(report['code']['version'])}</code>.</p>",
         "<table><tr><th>item</th><th>verdict</th><th>wall time</th></tr>",
     ]
     for s in report["sections"]:
@@ -576,5 +806,9 @@ def to_html(report: dict, out: Path) -> str:
         parts.append("<ul>" + "".join(f"<li>{e(n)}</li>" for n in items)
                      + "".join(f"<li><code>{e(c)}</code></li>" for c in s["commands"]) + "</ul>")  # fmt: skip
         parts += [_img(f) for f in s["figures"] if Path(f).exists()]
+    parts += ["<h2>Steps</h2>", "<table><tr><th>step</th><th>status</th><th>made by code</th><th>key</th>"
+              "<th>minutes</th></tr>"]  # fmt: skip
+    parts += ["<tr>" + "".join(f"<td>{e(c.strip('`'))}</td>" for c in row) + "</tr>" for row in step_rows(report)]
+    parts.append("</table>")
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"

@@ -1,0 +1,228 @@
+"""``nvae reproduce``'s verdict rules, one table per row of docs/reproduce.md's verdict table.
+
+Each case writes fake step records and result files (no training) and reads the verdict that
+``build_sections`` gives the item; the failure cases (a failed, skipped or missing step, a missing
+environment, model, row or cell, an empty summary) must read "incomplete", never a better verdict.
+"""
+
+import json
+
+import pytest
+
+from newtonian_vae import reproduce
+
+GOOD = {"newtonian": (0.99, 1.0), "full-newtonian": (0.80, 0.5), "e2c": (0.80, 0.5), "vae": (0.70, 0.4)}
+
+
+def _compare(env, models=None, **change):
+    """An ``nvae compare`` report: ``models`` maps each model to (min |correlation|, PID success), either
+    ``None`` for a missing number."""
+    models = dict(GOOD if models is None else models, **change)
+    rows = {}
+    for m, (corr, pid) in models.items():
+        success = {} if pid is None else {"P": {"mean": pid, "sd": 0.0}, "PID": {"mean": pid, "sd": 0.0}}
+        corr = None if corr is None else {"mean": corr, "sd": 0.0}
+        rows[m] = {
+            "per_seed": [{}],
+            "aggregate": {"min_abs_correlation": corr, "folded_fraction": None, "success": success},
+        }
+    return {"env": env, "seed": 0, "seeds": [0], "threshold": 0.05, "goals": "test goals", "models": rows}
+
+
+def _without(result, model):
+    return {**result, "models": {m: v for m, v in result["models"].items() if m != model}}
+
+
+FULL_CONTRAST = {f"contrast_{env}": _compare(env) for env in ("point_mass", "reacher", "fetch")}
+QUICK_CONTRAST = {
+    "contrast_point_mass": _compare("point_mass"),
+    "contrast_reacher": _compare("reacher", {"newtonian": GOOD["newtonian"]}),
+}
+
+
+def _but(base: dict, **steps) -> dict:
+    """``base`` with these steps' results (or statuses) replaced; ``None`` drops a step (not run yet)."""
+    return {k: v for k, v in {**base, **steps}.items() if v is not None}
+
+
+def _sections(tmp_path, budget, results):
+    """The sections of ``budget`` ("quick", "full", "two_envs": the point mass and the reacher with every
+    model) where ``results`` maps a step to its result (status ok), or to a status ("failed",
+    "skipped"); a step not named has not run yet."""
+    out = tmp_path
+    if budget == "two_envs":
+        models = ("newtonian", "full-newtonian", "e2c", "vae")
+        b = reproduce.Budget(
+            "quick", [reproduce._compare(env, out, 0, 1.0, models) for env in ("point_mass", "reacher")]
+        )
+    else:
+        b = reproduce.budget(budget, out)
+    records = {}
+    for st in b.steps:
+        r = results.get(st.name, "not run yet")
+        records[st.name] = {"command": st.command(), "status": "ok" if isinstance(r, dict) else r, "seconds": 1.0}
+        if isinstance(r, dict):
+            (out / "results").mkdir(exist_ok=True)
+            (out / "results" / f"{st.name}.json").write_text(json.dumps(r))
+    return {s["title"].split(":")[0]: s for s in reproduce.build_sections(out, b, records)}
+
+
+CONTRAST_CASES = {
+    "reproduced in all three environments": ("full", FULL_CONTRAST, "reproduced"),
+    "nothing run yet": ("full", {}, "not run"),
+    "a failed environment": ("full", _but(FULL_CONTRAST, contrast_fetch="failed"), "incomplete"),
+    "an environment not run yet": ("full", _but(FULL_CONTRAST, contrast_reacher=None), "incomplete"),
+    "a skipped environment": ("full", _but(FULL_CONTRAST, contrast_reacher="skipped"), "incomplete"),
+    "a baseline's row missing": ("full", _but(FULL_CONTRAST, contrast_fetch=_without(_compare("fetch"), "e2c")),
+                                 "incomplete"),
+    "the NewtonianVAE's numbers missing": ("full", _but(FULL_CONTRAST, contrast_reacher=_compare("reacher",
+                                           newtonian=(None, None))), "incomplete"),
+    "the quick budget's reacher failed": ("quick", _but(QUICK_CONTRAST, contrast_reacher="failed"), "incomplete"),
+    "the quick budget: no baseline on the reacher": ("quick", QUICK_CONTRAST, "partly"),
+    "every environment run passes, fetch not in the budget": ("two_envs", _but(FULL_CONTRAST, contrast_fetch=None),
+                                                              "partly"),
+}  # fmt: skip
+FIG2_CASES = {
+    **CONTRAST_CASES,
+    "best, below the 0.95 bar": ("full", _but(FULL_CONTRAST, contrast_point_mass=_compare("point_mass",
+                                 newtonian=(0.90, 1.0))), "partly"),
+    "a baseline as good everywhere": ("full", {k: _compare(v["env"], e2c=(0.99, 0.5))
+                                               for k, v in FULL_CONTRAST.items()}, "not"),
+}  # fmt: skip
+FIG4_CASES = {
+    **CONTRAST_CASES,
+    "best, below the 90% bar": ("full", _but(FULL_CONTRAST, contrast_fetch=_compare("fetch", newtonian=(0.99, 0.85))),
+                                "partly"),
+    "no PID cell for the NewtonianVAE": ("full", _but(FULL_CONTRAST, contrast_fetch=_compare("fetch",
+                                         newtonian=(0.99, None))), "incomplete"),
+    "a baseline as good everywhere": ("full", {k: _compare(v["env"], vae=(0.7, 1.0))
+                                               for k, v in FULL_CONTRAST.items()}, "not"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("budget, results, verdict", FIG2_CASES.values(), ids=FIG2_CASES.keys())
+def test_fig2_rule(tmp_path, budget, results, verdict):
+    assert _sections(tmp_path, budget, results)["Fig. 2"]["verdict"] == verdict
+
+
+@pytest.mark.parametrize("budget, results, verdict", FIG4_CASES.values(), ids=FIG4_CASES.keys())
+def test_fig4_rule(tmp_path, budget, results, verdict):
+    assert _sections(tmp_path, budget, results)["Fig. 4"]["verdict"] == verdict
+
+
+def _imitate(clean=3.0, noisy=2.2, lstm=0.8, gail=0.6, goals=((0, 0.004), (1, 0.004), (2, 0.01))):
+    """An ``nvae imitate`` report: rows from one demonstration (``None``: the row is missing), GAIL's
+    from 100, and the goals (ball, final finger error in m) read from one demonstration."""
+    rows = []
+    for method, noise, mean, n in [("switching-p", 0.0, clean, 1), ("switching-p", 0.3, noisy, 1),
+                                   ("lstm", 0.0, lstm, 1), ("gail", 0.0, gail, 100)]:  # fmt: skip
+        if mean is not None:
+            rows.append({"demos": n, "method": method, "noise": noise, "mean": mean, "ci95": 0.1})
+    goals = [{"demos": 1, "component": k, "ball": ball, "end_effector_error": e} for k, (ball, e) in enumerate(goals)]
+    config = {"demos": [1, 10, 100], "methods": ["switching-p", "lstm", "gail"], "rollouts": 2}
+    return {"rows": rows, "goals": goals, "figures": [], "config": config, "paper": {}}
+
+
+def _t1(result) -> dict:
+    """Steps for Table 1 and Fig. 5: the reacher's contrast and demonstrations finished, and ``result``."""
+    return {"contrast_reacher": _compare("reacher"), "reacher_demos": {}, "table1": result}
+
+
+TABLE1_CASES = {
+    "reproduced, GAIL run": ("full", _t1(_imitate()), "reproduced"),
+    "no GAIL at this budget": ("quick", _t1(_imitate(gail=None)), "partly"),
+    "GAIL asked for, no GAIL row": ("full", _t1(_imitate(gail=None)), "incomplete"),
+    "no LSTM row (full)": ("full", _t1(_imitate(lstm=None)), "incomplete"),
+    "no LSTM row (quick)": ("quick", _t1(_imitate(lstm=None, gail=None)), "incomplete"),
+    "no noisy cell": ("full", _t1(_imitate(noisy=None)), "incomplete"),
+    "no clean cell": ("full", _t1(_imitate(clean=None)), "incomplete"),
+    "noisy below 2.0": ("full", _t1(_imitate(noisy=1.5)), "partly"),
+    "the LSTM as good": ("full", _t1(_imitate(lstm=3.0)), "partly"),
+    "GAIL as good": ("full", _t1(_imitate(gail=3.0)), "partly"),
+    "below 2.0 clean": ("full", _t1(_imitate(clean=1.5)), "not"),
+    "the step failed": ("full", _t1("failed"), "incomplete"),
+    "a step it needs failed, its result reused": ("full", _but(_t1(_imitate()), reacher_demos="failed"), "incomplete"),
+}
+FIG5_CASES = {
+    "three balls, each goal within 1.5 cm": ("full", _t1(_imitate()), "reproduced"),
+    "three balls, one goal 2 cm off": ("full", _t1(_imitate(goals=((0, 0.004), (1, 0.004), (2, 0.02)))), "partly"),
+    "two balls": ("full", _t1(_imitate(goals=((0, 0.004), (1, 0.004), (1, 0.01)))), "partly"),
+    "one ball": ("full", _t1(_imitate(goals=((0, 0.004),))), "not"),
+    "no goals read": ("full", _t1(_imitate(goals=())), "incomplete"),
+    "the step failed": ("full", _t1("failed"), "incomplete"),
+}
+
+
+@pytest.mark.parametrize("budget, results, verdict", TABLE1_CASES.values(), ids=TABLE1_CASES.keys())
+def test_table1_rule(tmp_path, budget, results, verdict):
+    assert _sections(tmp_path, budget, results)["Table 1"]["verdict"] == verdict
+
+
+@pytest.mark.parametrize("budget, results, verdict", FIG5_CASES.values(), ids=FIG5_CASES.keys())
+def test_fig5_rule(tmp_path, budget, results, verdict):
+    assert _sections(tmp_path, budget, results)["Fig. 5"]["verdict"] == verdict
+
+
+def _standin(errors=(0.01,) * 6, accuracy=0.95):
+    return {"goal_errors_m": list(errors), "segment_accuracy": accuracy, "seed": 1, "epochs": 1, "figure": "none.png"}
+
+
+FIG6_CASES = {
+    "six goals, 95% segmented": (_standin(), "reproduced"),
+    "six goals, 80% segmented": (_standin(accuracy=0.8), "partly"),
+    "four goals, 50% segmented": (_standin(errors=(0.01,) * 4 + (0.05,) * 2, accuracy=0.5), "partly"),
+    "three goals, 50% segmented": (_standin(errors=(0.01,) * 3 + (0.05,) * 3, accuracy=0.5), "not"),
+    "five goal errors of six": (_standin(errors=(0.01,) * 5), "incomplete"),
+    "no segmentation": (_standin(accuracy=None), "incomplete"),
+    "the step failed": ("failed", "incomplete"),
+}
+
+
+@pytest.mark.parametrize("result, verdict", FIG6_CASES.values(), ids=FIG6_CASES.keys())
+def test_fig6_rule(tmp_path, result, verdict):
+    assert _sections(tmp_path, "full", {"standin": result})["Fig. 6"]["verdict"] == verdict
+
+
+def _dmp(env="fetch", demo="visual", rms=(0.01, 0.01)):
+    summary = [{"demo": demo, "start_offset": o, "rollouts": 2, "rms_m_mean": e, "final_error_m_mean": e}
+               for o, e in zip((0.0, 0.05), rms, strict=True)]  # fmt: skip
+    return {"env": env, "summary": summary, "figures": []}
+
+
+FULL_DMP = {"contrast_fetch": _compare("fetch"), "dmp_visual": _dmp(), "dmp_latent": _dmp(demo="latent")}
+QUICK_DMP = {"contrast_point_mass": _compare("point_mass"), "dmp_visual": _dmp("point_mass")}
+FIG7_CASES = {
+    "on Fetch, every start within 2 cm": ("full", FULL_DMP, "reproduced"),
+    "on the point mass, within 2 cm": ("quick", QUICK_DMP, "partly"),
+    "on Fetch, a start 3 cm off": ("full", _but(FULL_DMP, dmp_latent=_dmp(demo="latent", rms=(0.01, 0.03))), "not"),
+    "an empty summary": ("full", _but(FULL_DMP, dmp_latent={**_dmp(), "summary": []}), "incomplete"),
+    "an empty summary, the only DMP step": ("quick", _but(QUICK_DMP, dmp_visual={**_dmp("point_mass"), "summary": []}),
+                                            "incomplete"),
+    "the latent demonstration failed": ("full", _but(FULL_DMP, dmp_latent="failed"), "incomplete"),
+    "the latent demonstration not run yet": ("full", _but(FULL_DMP, dmp_latent=None), "incomplete"),
+    "the moved start missing": ("full", _but(FULL_DMP, dmp_visual={**_dmp(), "summary": _dmp()["summary"][:1]}),
+                                "incomplete"),
+    "its contrast run failed": ("full", _but(FULL_DMP, contrast_fetch="failed"), "incomplete"),
+    "nothing run yet": ("full", {}, "not run"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("budget, results, verdict", FIG7_CASES.values(), ids=FIG7_CASES.keys())
+def test_fig7_rule(tmp_path, budget, results, verdict):
+    assert _sections(tmp_path, budget, results)["Fig. 7"]["verdict"] == verdict
+
+
+def test_the_rules_are_pure_functions_of_parsed_results():
+    """No files, no records: the same inputs give the same verdict and notes, and missing inputs say what
+    is missing."""
+    models = {"point_mass": tuple(GOOD), "reacher": ("newtonian",)}
+    verdict, notes = reproduce.contrast_verdict({"point_mass": _compare("point_mass"), "reacher": None}, models,
+                                                reproduce._min_corr, "min |correlation|", 0.95, 0.03)  # fmt: skip
+    assert verdict == "incomplete" and notes == ["reacher: no result"]
+    assert reproduce.table1_verdict(_imitate(lstm=None), ("switching-p", "lstm"))[0] == "incomplete"
+    assert reproduce.table1_verdict(_imitate(), ("switching-p", "lstm", "gail")) == ("reproduced", [])
+    assert reproduce.goals_verdict(None) == ("incomplete", ["no result"])
+    assert reproduce.standin_verdict(_standin()) == ("reproduced", [])
+    assert reproduce.dmp_verdict({}, {}) == ("incomplete", ["no DMP step"])
+    verdict, notes = reproduce.dmp_verdict({"dmp_visual": {**_dmp(), "summary": []}}, {"dmp_visual": (0.0, 0.05)})
+    assert verdict == "incomplete" and "`dmp_visual`: empty summary" in notes
