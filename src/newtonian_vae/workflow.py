@@ -6,6 +6,7 @@ here imports them."""
 from __future__ import annotations
 
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,22 +32,56 @@ def make_env(name: str) -> envs.Env:
         raise UserError(str(e)) from None
 
 
-def prepare_run(out: Path, episodes: Episodes, fresh_cfg) -> tuple[object, bool]:
-    """Resolve the config of run ``out``: a new run takes ``fresh_cfg``; an existing run keeps
-    its own settings except the budget (``epochs``, ``minutes``). Returns (config, is_new)."""
-    from .train.trainer import is_run, load_run_config
+def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[object, bool]:
+    """Resolve the config of run ``out``: a new run takes ``fresh_cfg`` and the digest of
+    ``episodes``. An existing run resumes only on its own data (the same environment, action and
+    image size, and the same digest where it recorded one) and keeps its own settings except the
+    budget (``epochs``, ``minutes``) and a learning rate other than the default (the way past a
+    non-finite loss); one line names the other settings of ``fresh_cfg`` that differ from the
+    run's, which it ignores. Returns (config, is_new)."""
+    from .train.trainer import TrainConfig, check_same_data, data_digest, is_run, load_run_config
 
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
     if out.is_dir() and any(out.iterdir()) and not is_run(out):
         raise UserError(f"--out {out}: exists, is not empty and is not a run directory")
+    digest = data_digest(episodes)
     if not is_run(out):
-        return fresh_cfg, True
+        return replace(fresh_cfg, data_digest=digest), True
     cfg = load_run_config(out)
     if cfg.env != episodes.env or cfg.action_dim != episodes.action_dim or cfg.image_size != episodes.image_size:
         raise UserError(f"--out {out}: this run was trained on {cfg.env} data, not on this {episodes.env} data")
+    check_same_data(out, cfg.data, cfg.data_digest, fresh_cfg.data, digest)
+    cfg.data_digest = digest  # a run made before digests were recorded records the data it goes on with
     cfg.train.epochs, cfg.train.minutes = fresh_cfg.train.epochs, fresh_cfg.train.minutes
+    lr = fresh_cfg.train.lr
+    if lr != TrainConfig.lr and lr != cfg.train.lr:
+        log(f"--out {out}: --lr {lr:g} in place of the run's {cfg.train.lr:g}")
+        cfg.train.lr = lr
+    ignored = _ignored_settings(fresh_cfg, cfg)
+    if ignored:
+        log(f"--out {out}: the run keeps its own settings, so these are ignored: {', '.join(ignored)} (a resume "
+            "takes only --epochs, --minutes and a --lr other than the default)")  # fmt: skip
     return cfg, False
+
+
+#: Settings that come from the data, not from the command (compared by :func:`check_same_data`).
+_FROM_DATA = {"data", "data_digest", "env", "dt", "action_dim", "image_size", "kind", "newtonian.dt"}
+
+
+def _ignored_settings(fresh_cfg, cfg) -> list[str]:
+    """``--flag value (the run's: value)`` for each setting of the run's model and training whose
+    value in ``fresh_cfg`` differs from the run's ``cfg``."""
+    section = {"e2c": "e2c", "vae": "vae"}.get(cfg.model, "newtonian")  # the newtonian variants share one
+    fresh, run = fresh_cfg.to_dict(), cfg.to_dict()
+    keys = ["model", *(f"{sec}.{k}" for sec in ("train", section) for k in run[sec])]
+    out = []
+    for key in keys:
+        sec, _, name = key.rpartition(".")
+        a, b = (fresh[sec].get(name) if sec else fresh.get(name)), (run[sec][name] if sec else run[name])
+        if key not in _FROM_DATA and a != b:
+            out.append(f"--{name.replace('_', '-')} {a} (the run's: {b})")
+    return out
 
 
 def run_training(
@@ -55,7 +90,7 @@ def run_training(
     """Train or resume ``out``; a new run that fails before its first checkpoint leaves nothing."""
     from .train.trainer import train
 
-    cfg, is_new = prepare_run(out, episodes, fresh_cfg)
+    cfg, is_new = prepare_run(out, episodes, fresh_cfg, log=log if rank == 0 else (lambda *_: None))
     existed = out.exists()
     try:
         return train(out, episodes, cfg, progress=progress, log=log)

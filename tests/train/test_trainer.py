@@ -310,3 +310,144 @@ def test_only_the_diagonal_newtonian_vae_is_checked_for_flipped_axes(tiny_episod
     from newtonian_vae.train.trainer import _signed_axes
 
     assert _signed_axes(build_model(replace(_cfg(tiny_episodes, 1), model=name))) is signed
+
+
+def _cli_train(data, run, epochs, *extra):
+    """``nvae train`` on the tiny set: one start, no restarts (the point mass's own settings has 3 each)."""
+    from newtonian_vae.cli import main
+
+    return main(["train", str(data), "--out", str(run), "--epochs", str(epochs), "--batch-size", "4", "--window", "5",
+                 "--starts", "1", "--restarts", "0", "--no-progress", *extra])  # fmt: skip
+
+
+def test_a_resume_refuses_other_data_in_one_line_and_names_the_flags_it_ignores(
+    tmp_path, tiny_episodes, tiny_data_file, capsys
+):
+    from pathlib import Path
+
+    from newtonian_vae.train.trainer import data_digest
+
+    run, other = tmp_path / "run", tmp_path / "other.npz"
+    assert _cli_train(tiny_data_file, run, 1) == 0
+    tiny_episodes.subset(slice(0, 5)).save(other)  # the same environment, action and image size
+    capsys.readouterr()
+    assert _cli_train(other, run, 2) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert f"trained on {Path(tiny_data_file).resolve()}" in err and f"not on {other.resolve()}" in err
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
+    digest = data_digest(tiny_episodes)
+    assert state["epoch"] == 1 and state["config"]["data_digest"] == digest
+    assert json.loads((run / "config.json").read_text())["data_digest"] == digest
+    # its own data with other flags: one line names them, and the run's own settings train
+    assert _cli_train(tiny_data_file, run, 2, "--batch-size", "2", "--seed", "5", "--kl-start", "3") == 0
+    out = capsys.readouterr().out
+    (line,) = [x for x in out.splitlines() if "ignored" in x]
+    assert "--batch-size 2 (the run's: 4)" in line and "--seed 5 (the run's: 0)" in line
+    assert "--kl-start" not in line and "--epochs 2" not in line  # 3 is the run's; the budget is taken
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
+    assert state["epoch"] == 2 and state["config"]["train"]["batch_size"] == 4 and state["config"]["train"]["seed"] == 0
+
+
+def test_train_refuses_to_resume_on_changed_data_and_a_run_without_a_digest_resumes(tmp_path, tiny_episodes):
+    from newtonian_vae.errors import UserError
+    from newtonian_vae.train.trainer import data_digest
+    from newtonian_vae.workflow import run_training
+
+    run = tmp_path / "run"
+    run.mkdir()
+    train(run, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
+    with pytest.raises(UserError, match=r"tiny has changed since this run trained on it \(sha256 \w{12} then"):
+        train(run, tiny_episodes.subset(slice(1, 6)), _cfg(tiny_episodes, 2), progress=False)
+    # a run made before digests were recorded resumes, and records the digest of its data
+    config = json.loads((run / "config.json").read_text())
+    del config["data_digest"]
+    (run / "config.json").write_text(json.dumps(config))
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
+    del state["config"]["data_digest"]
+    torch.save(state, run / "checkpoint.pt")
+    run_training(run, tiny_episodes, _cfg(tiny_episodes, 2), progress=False)
+    assert torch.load(run / "checkpoint.pt", weights_only=True)["epoch"] == 2
+    assert json.loads((run / "config.json").read_text())["data_digest"] == data_digest(tiny_episodes)
+
+
+def test_a_non_finite_loss_stops_in_one_line_and_the_lower_lr_it_names_resumes(
+    tmp_path, tiny_data_file, monkeypatch, capsys
+):
+    import re
+
+    from newtonian_vae.train import trainer
+
+    run = tmp_path / "run"
+    real_loss_fn = trainer._loss_fn
+    monkeypatch.setattr(trainer, "_loss_fn", lambda model, world: lambda batch, beta: (torch.tensor(float("nan")), {}))
+    assert _cli_train(tiny_data_file, run, 1) == 2  # a new run: nothing is kept
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "epoch 1, batch 1, before the first checkpoint" in err
+    assert not run.exists()
+    monkeypatch.setattr(trainer, "_loss_fn", real_loss_fn)
+    assert _cli_train(tiny_data_file, run, 1) == 0
+    monkeypatch.setattr(trainer, "_loss_fn", lambda model, world: lambda batch, beta: (torch.tensor(float("nan")), {}))
+    capsys.readouterr()
+    assert _cli_train(tiny_data_file, run, 2) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "non-finite loss at epoch 2, batch 1" in err and "the last good checkpoint is epoch 1" in err
+    lr = re.search(r"\(e\.g\. --lr ([0-9.e-]+)\)", err).group(1)
+    assert float(lr) < 3e-4
+    monkeypatch.setattr(trainer, "_loss_fn", real_loss_fn)
+    assert _cli_train(tiny_data_file, run, 2, "--lr", lr) == 0  # the way out the message gives
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
+    assert state["epoch"] == 2 and [g["lr"] for g in state["optimizer"]["param_groups"]] == [float(lr)]
+    assert "--lr" in capsys.readouterr().out  # said in one line: "--lr X in place of the run's 0.0003"
+
+
+def test_resume_repairs_a_torn_last_metrics_line(tmp_path, tiny_episodes):
+    run = tmp_path / "run"
+    run.mkdir()
+    train(run, tiny_episodes, _cfg(tiny_episodes, 1), progress=False)
+    with open(run / "metrics.jsonl", "a") as f:  # epoch 2's row cut off as it was appended
+        f.write('{"epoch": 2, "loss": -11')
+    logs = []
+    train(run, tiny_episodes, _cfg(tiny_episodes, 2), progress=False, log=logs.append)
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in rows] == [1, 2]
+    assert [x for x in logs if "dropped a torn last line" in x]
+
+
+@pytest.mark.parametrize(
+    "select_epoch, restart_epoch", [(1, 2), (2, 1)], ids=["select-then-check", "check-then-select"]
+)
+def test_every_restart_takes_a_seed_not_tried_before(tmp_path, tiny_episodes, monkeypatch, select_epoch, restart_epoch):
+    """Two starts and two restarts; the early check fails twice. Selected first, the selected start's
+    restarts go on with its next attempt seeds (not its own seed again); checked first, each start's."""
+    import re
+    from dataclasses import replace
+
+    from newtonian_vae.train import trainer
+
+    gains = iter([1.0, 5.0])  # start 2 (seed 1,000,000) is selected
+    monkeypatch.setattr(trainer, "recon_gain", lambda model, frames: next(gains, 0.0))
+    failures = iter([["forced failure"]] * 2)
+    monkeypatch.setattr(trainer, "early_failures", lambda row, **_: next(failures, []))
+    cfg = _cfg(tiny_episodes, 2)
+    cfg = replace(cfg, train=replace(cfg.train, starts=2, select_epoch=select_epoch, restarts=2,
+                                     restart_epoch=restart_epoch))  # fmt: skip
+    run = tmp_path / "run"
+    run.mkdir()
+    logs = []
+    _, summary = train(run, tiny_episodes, cfg, progress=False, log=logs.append)
+    again = [int(s) for x in logs for s in re.findall(r"starting again with seed (\d+)", x)]
+    tried = [0, 1_000_000, *again]  # the first attempt of each start, then every restart's
+    assert len(again) == 2 and len(set(tried)) == len(tried), logs
+    assert len({r["seed"] for r in summary["restarts"]}) == 2
+    if select_epoch < restart_epoch:  # the run ends as the run of the selected start's third attempt seed
+        assert again == [trainer.attempt_seed(0, 1, 1), trainer.attempt_seed(0, 2, 1)]
+        ref = tmp_path / "ref"
+        ref.mkdir()
+        monkeypatch.setattr(trainer, "early_failures", lambda row, **_: [])
+        train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=again[-1]), progress=False)
+        a = torch.load(run / "checkpoint.pt", weights_only=True)
+        b = torch.load(ref / "checkpoint.pt", weights_only=True)
+        for k in a["model"]:
+            assert torch.equal(a["model"][k], b["model"][k]), k

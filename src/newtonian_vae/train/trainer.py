@@ -2,9 +2,9 @@
 
 A run directory holds::
 
-    RUN/config.json       resolved run config (data, environment, dt, model and training settings)
+    RUN/config.json       resolved run config (data and its digest, environment, dt, model and training settings)
     RUN/checkpoint.pt     model + optimizer + epoch + config, written atomically after every epoch
-    RUN/metrics.jsonl     one JSON line per epoch (means over its batches)
+    RUN/metrics.jsonl     one JSON line per epoch (means over its batches), rewritten atomically
     RUN/metrics_attempt{k}.jsonl, RUN/metrics_start{j}.jsonl
                           the epochs of restarted attempts and of starts not selected
     RUN/tensorboard/      the same metrics for TensorBoard
@@ -15,6 +15,7 @@ epoch and started again reaches the same state as one that never stopped.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -136,6 +137,9 @@ class RunConfig:
     vae: VAEConfig = field(default_factory=VAEConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     kind: str = RUN_MARKER
+    #: sha256 of the training episodes (:func:`data_digest`); a run resumes only on the same data.
+    #: ``None`` in runs made before it was recorded (they resume and record it).
+    data_digest: str | None = None
 
     def __post_init__(self):
         need = 2 + self.newtonian.horizon
@@ -178,6 +182,31 @@ def load_run_config(run: Path) -> RunConfig:
         return RunConfig.from_dict(json.loads((run / "config.json").read_text()))
     except (TypeError, KeyError, ValueError) as e:
         raise UserError(f"{run}/config.json: invalid run config ({e})") from None
+
+
+def data_digest(episodes: Episodes) -> str:
+    """sha256 of what a run trains on: the environment, ``dt`` and the arrays ``frames``,
+    ``actions`` and ``states`` (dtype, shape and bytes), read one episode at a time (memory-mapped
+    frames stay on disk). The same episodes saved twice give the same digest."""
+    h = hashlib.sha256(f"{episodes.env}|{float(episodes.dt)!r}".encode())
+    for a in (episodes.frames, episodes.actions, episodes.states):
+        h.update(f"|{a.dtype.str}{a.shape}".encode())
+        for episode in a:
+            h.update(np.ascontiguousarray(episode).data)
+    return h.hexdigest()
+
+
+def check_same_data(run: Path, run_data: str, run_digest: str | None, data: str, digest: str) -> None:
+    """Refuse to resume ``run`` (trained on ``run_data``, digest ``run_digest``) on ``data``
+    (digest ``digest``) unless they are the same episodes; a run without a digest (made before it
+    was recorded) passes."""
+    if run_digest is None or run_digest == digest:
+        return
+    if run_data == data:
+        raise UserError(f"--out {run}: {data} has changed since this run trained on it (sha256 {run_digest[:12]} "
+                        f"then, {digest[:12]} now); give a new --out to train on it")  # fmt: skip
+    raise UserError(f"--out {run}: this run was trained on {run_data} (sha256 {run_digest[:12]}), not on {data} "
+                    f"(sha256 {digest[:12]}); resume it on its own data or give a new --out")  # fmt: skip
 
 
 def load_model(run: Path, device: str = "cpu") -> tuple[LatentModel, RunConfig, dict]:
@@ -345,9 +374,18 @@ class _Starts:
     candidates: list[dict] = field(default_factory=list)
     selected: int | None = None
 
+    @property
+    def current(self) -> int:
+        """The start being trained: the selected one once chosen."""
+        return self.start if self.selected is None else self.selected
+
     def seed(self, t_cfg: TrainConfig, restarts: list[dict]) -> int:
+        """The seed of the current attempt. After the selection, the selected start's seed, then for
+        each restart after the selection (entries marked ``after_selection``) its next attempt seed:
+        never a seed tried before."""
         if self.selected is not None:
-            return next(c["seed"] for c in self.candidates if c["start"] == self.selected)
+            chosen = next(c["seed"] for c in self.candidates if c["start"] == self.selected)
+            return chosen + attempt_seed(0, sum(1 for r in restarts if r.get("after_selection")))
         return attempt_seed(t_cfg.seed, _attempts(restarts, self.start), self.start)
 
 
@@ -429,6 +467,10 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         import torch.distributed as dist
 
         dist.barrier()
+    cfg = replace(cfg, data_digest=cfg.data_digest or data_digest(episodes))
+    if state is not None:
+        recorded = state.get("config", {})
+        check_same_data(run, recorded.get("data"), recorded.get("data_digest"), cfg.data, cfg.data_digest)
     restarts = list(state.get("restarts", [])) if state else []
     reflected = list(state.get("reflected", [])) if state else []
     starts = _Starts(**state["starts"]) if state and "starts" in state else _Starts()
@@ -441,7 +483,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             group["lr"] = t_cfg.lr
         start_epoch = state["epoch"]
         monitor.load_state_dict(state.get("monitor", {"warnings": state.get("warnings", [])}))
-        _truncate_jsonl(run / "metrics.jsonl", start_epoch)
+        _truncate_jsonl(run / "metrics.jsonl", start_epoch, log)
         if start_epoch >= t_cfg.epochs:  # finished: reuse it as it is (no config rewrite, no new log files)
             log(f"reusing {run}: trained to epoch {start_epoch} of {t_cfg.epochs}")
             rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines() if x]
@@ -491,11 +533,13 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                 batch = Batch(batch.frames[rank::world], batch.actions[rank::world])
             loss, metrics = loss_fn(batch, beta)
             if not torch.isfinite(loss):
-                raise RuntimeError(f"non-finite loss at epoch {epoch + 1}, batch {i + 1}")
+                raise _non_finite("loss", epoch, i, ckpt, t_cfg.lr)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if t_cfg.grad_clip > 0:
-                torch.nn.utils.clip_grad_norm_(model.parameters(), t_cfg.grad_clip)
+                norm = torch.nn.utils.clip_grad_norm_(model.parameters(), t_cfg.grad_clip)
+                if not torch.isfinite(norm):  # the step would write NaN into every parameter it clips
+                    raise _non_finite("gradient", epoch, i, ckpt, t_cfg.lr)
             opt.step()
             for k, v in metrics.items():
                 sums[k] = sums.get(k, 0.0) + v
@@ -550,15 +594,17 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             if check and t_cfg.restarts > 0
             else []
         )
-        if reasons and _attempts(restarts, starts.start) == t_cfg.restarts:
+        if reasons and _attempts(restarts, starts.current) == t_cfg.restarts:
             monitor.warnings.append(
                 f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
             )
             log(f"{tag}warning: {monitor.warnings[-1]}")
         elif reasons:
-            restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons, "start": starts.start})
+            restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons, "start": starts.current})
+            if starts.selected is not None:  # the selected start fails a later check: its next seed, not its own
+                restarts[-1]["after_selection"] = True
             log(
-                f"restart {_attempts(restarts, starts.start)}/{t_cfg.restarts}: seed {seed} failed the check after "
+                f"restart {_attempts(restarts, starts.current)}/{t_cfg.restarts}: seed {seed} failed the check after "
                 f"epoch {epoch + 1} ({'; '.join(reasons)}); starting again with seed {starts.seed(t_cfg, restarts)}"
             )
             if rank == 0:
@@ -635,6 +681,19 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     return model, summary
 
 
+def _non_finite(what: str, epoch: int, batch: int, ckpt: Path, lr: float) -> UserError:
+    """The one-line error for a non-finite loss or gradient in batch ``batch`` of epoch ``epoch``
+    (both from 0). The checkpoint on disk is the one of the last finished epoch, ``epoch`` (a
+    resume replays the same batches, so only another learning rate gets past them)."""
+    lower = lr / 3 if f"{lr / 3:.2g}" != f"{TrainConfig.lr:.2g}" else lr / 4  # the default --lr is not taken
+    way_out = f"a lower --lr than the run's {lr:g} (e.g. --lr {lower:.2g})"
+    where = f"non-finite {what} at epoch {epoch + 1}, batch {batch + 1}"
+    if not ckpt.exists():
+        return UserError(f"{where}, before the first checkpoint (nothing is kept): train again with {way_out}")
+    return UserError(f"{where}: stopped; the last good checkpoint is epoch {epoch} ({ckpt}); run the same command "
+                     f"again with {way_out}: the run resumes from it at that rate")  # fmt: skip
+
+
 def run_train_seconds(run: Path) -> float:
     """Training time of ``run`` over all its epochs, resumed sessions, restarted attempts and
     starts not selected included (from ``metrics*.jsonl``)."""
@@ -645,17 +704,34 @@ def run_train_seconds(run: Path) -> float:
     )
 
 
-def _truncate_jsonl(path: Path, epoch: int) -> None:
-    """Drop rows past ``epoch`` (an epoch logged but interrupted before its checkpoint)."""
-    if path.exists():
-        rows = [line for line in path.read_text().splitlines() if json.loads(line)["epoch"] <= epoch]
-        with atomic_path(path) as tmp:
-            tmp.write_text("".join(r + "\n" for r in rows))
+def _truncate_jsonl(path: Path, epoch: int, log=print) -> None:
+    """Drop rows past ``epoch`` (an epoch logged but interrupted before its checkpoint) and a torn
+    last line (a row cut off as it was written, by a run that appended rows in place: its epoch
+    was never checkpointed, since a row is written before its checkpoint)."""
+    if not path.exists():
+        return
+    lines = [line for line in path.read_text().splitlines() if line.strip()]
+    rows = []
+    for n, line in enumerate(lines, 1):
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            if n < len(lines):
+                raise UserError(f"{path}: line {n} is not a JSON row (only a torn last line is repaired)") from None
+            log(f"{path}: dropped a torn last line ({len(line)} characters of a row cut off as it was written)")
+            continue
+        if row["epoch"] <= epoch:
+            rows.append(line)
+    with atomic_path(path) as tmp:
+        tmp.write_text("".join(r + "\n" for r in rows))
 
 
 def _append_jsonl(path: Path, row: dict) -> None:
-    with open(path, "a") as f:
-        f.write(json.dumps(row) + "\n")
+    """Add ``row`` as the last line, atomically: a run stopped as it writes leaves the file with or
+    without the row, never part of it."""
+    old = path.read_text() if path.exists() else ""
+    with atomic_path(path) as tmp:
+        tmp.write_text(old + json.dumps(row) + "\n")
 
 
 def _tensorboard(run: Path):
