@@ -1,0 +1,80 @@
+"""``standin.score``, Fig. 6's metric, on a synthetic segmentation whose answer is known: the latent
+is the true gripper position, and the fitted mixture is replaced by one with given goals and
+responsibilities."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from newtonian_vae import standin
+
+#: Frames of the episode; the last 20 + 20 are held out (validation, then test).
+T, VAL, TEST = 120, 20, 20
+#: Component ``c`` of the mixture stands for target ``PERM[c]``.
+PERM = np.array([3, 0, 5, 1, 4, 2])
+
+
+def _episode():
+    """Positions ``(T, 3)`` and labels ``(T,)``: the arm goes to targets 1, 2, ..., 5, 0, 1, ... in
+    segments of 6 frames, 3 on the way and 3 at the target's dwell point, which lies
+    ``0.005 (k + 1)`` m above target ``k``."""
+    targets = standin.hexagon(np.array([1.2, 0.7, 0.5]), 0.3)
+    offsets = 0.005 * np.arange(1, 7)
+    dwell = targets + offsets[:, None] * np.array([0.0, 0.0, 1.0])
+    positions, labels, here = [], [], dwell[0]
+    for n in range(T // 6):
+        k = (n + 1) % 6
+        positions += [here + s * (dwell[k] - here) for s in (0.25, 0.5, 0.75)] + [dwell[k]] * 3
+        labels += [k] * 6
+        here = dwell[k]
+    return np.array(positions), np.array(labels), targets, offsets, dwell
+
+
+def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentation(tmp_path, monkeypatch):
+    from newtonian_vae.data import episodes as episodes_module
+    from newtonian_vae.imitation import mdn as mdn_module
+    from newtonian_vae.train import trainer
+
+    positions, labels, targets, offsets, dwell = _episode()
+    inverse = np.argsort(PERM)  # the component of each target
+    test = np.arange(T - TEST, T - 1)  # the held-out frames that have an action
+    wrong = test[[0, 5, 11]]  # given to the next target's component
+    component = np.where(np.isin(test, wrong), inverse[(labels[test] + 1) % 6], inverse[labels[test]])
+
+    class Model:  # frames are frame indices; the latent is the true position
+        def encode_mean(self, frames):
+            return torch.from_numpy(positions[frames.numpy()])
+
+        def decode(self, x):
+            return torch.zeros(len(x), 3, 8, 8)
+
+    low, high = positions.min(0) - 0.1, positions.max(0) + 0.1
+    cfg = SimpleNamespace(train=SimpleNamespace(val_frames=VAL, test_frames=TEST))
+    state = {"latent_stats": {"low": low.tolist(), "high": high.tolist()}}
+    monkeypatch.setattr(trainer, "load_model", lambda run: (Model(), cfg, state))
+    episodes = SimpleNamespace(frames=np.arange(T)[None], actions=np.zeros((1, T - 1, 3), np.float32))
+    monkeypatch.setattr(episodes_module, "load", lambda data: episodes)
+    fitted = []
+
+    class Mixture:
+        def goals_latent(self):
+            return dwell[PERM]  # component c's goal: the dwell point of its target
+
+        def responsibilities(self, x, u):
+            assert np.array_equal(x, positions[test]) and u.shape == (len(test), 3)
+            return np.eye(6)[component]
+
+    def fit(z, u, speed, cfg, center, scale):
+        fitted.append((len(z), len(u), len(speed), cfg.components))
+        return Mixture()
+
+    monkeypatch.setattr(mdn_module, "fit_mdn", fit)
+    result = standin.score(tmp_path / "run", tmp_path / "data", positions, labels, targets, 0, 1.0, tmp_path)
+    assert fitted == [(T - TEST - 1,) * 3 + (6,)]  # fitted on the training and validation frames
+    assert result["goal_components_by_target"] == inverse.tolist()
+    assert result["goal_errors_m"] == pytest.approx(offsets)  # target k's goal stands for its dwell point
+    assert result["test_frames"] == len(test) == 19
+    assert result["segment_accuracy"] == pytest.approx(16 / 19)
+    assert (tmp_path / "standin_segmentation.png").exists()
