@@ -332,6 +332,11 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         f"of each latent axis's running spread (default: the environment's setting, else {nc.action_gain_per})",
     )  # fmt: skip
     t.add_argument(
+        "--latent-scale-init", default=None, action=argparse.BooleanOptionalAction,
+        help="rescale the fresh encoder so that its latent moves --action-gain-init per frame of the training "
+        f"episodes (default: the environment's setting, else {nc.latent_scale_init})",
+    )  # fmt: skip
+    t.add_argument(
         "--damping-max", type=float, default=None,
         help=f"bound on dt |B| (default: the environment's setting, else {nc.damping_max}: none)",
     )  # fmt: skip

@@ -112,6 +112,24 @@ def test_a_gain_per_spread_is_updated_in_training_only_and_saved_with_the_model(
     assert "transition.spread" not in NewtonianVAE(2, NewtonianConfig(dt=0.1)).state_dict()
 
 
+def test_latent_scale_init_makes_the_fresh_latent_move_the_initial_action_gain_per_frame():
+    frames = _batch().frames.flatten(0, 1)  # consecutive frames of a few episodes
+
+    def step_rms(model):
+        x = model.encode_mean(frames)
+        return 1.4826 * (x[1:] - x[:-1]).abs().median(0).values
+
+    torch.manual_seed(0)
+    plain = NewtonianVAE(2, NewtonianConfig(dt=0.1, action_gain_init=0.7))
+    torch.manual_seed(0)
+    scaled = NewtonianVAE(2, NewtonianConfig(dt=0.1, action_gain_init=0.7, latent_scale_init=True))
+    plain.prepare(frames), scaled.prepare(frames)
+    assert torch.allclose(step_rms(scaled), torch.full((2,), 0.7), rtol=1e-4)
+    assert not torch.allclose(step_rms(plain), torch.full((2,), 0.7), rtol=0.1)
+    # only the mean's rows change: the posterior std and the rest of the encoder are as before
+    assert torch.equal(plain.encode(frames)[1], scaled.encode(frames)[1])
+
+
 def test_damping_bound_keeps_dt_b_within_the_bound_and_starts_at_minus_one():
     torch.manual_seed(0)
     dt = 0.1

@@ -70,6 +70,11 @@ class NewtonianConfig(CodecConfig):
     #: a fixed ``sigma`` makes a small latent cheap to predict whatever its dynamics (the collapse),
     #: and a large one the only way for the action's per-step effect to stand out of ``sigma``.
     transition_std_per: str = "unit"
+    #: Rescale the fresh encoder's mean output in ``prepare`` so that its latent moves, per frame of
+    #: the training episodes, ``action_gain_init`` (a robust RMS per axis): the latent then starts at the
+    #: scale that the action's gain (and its floor) ask for, instead of far below it (a departure,
+    #: issue 32; with ``action_gain_per = "unit"`` only).
+    latent_scale_init: bool = False
     #: Momentum of the running spread (``*_per = "spread"``), per training batch.
     spread_momentum: float = 0.95
     #: ``samples``: the first prediction's ``v_t`` is the difference of posterior samples (the
@@ -138,9 +143,14 @@ class Transition(nn.Module):
     MIN_SPREAD = 1e-4
 
     @torch.no_grad()
-    def observe(self, mean: torch.Tensor) -> None:
-        """Update the running spread from posterior means ``(..., D)`` of a training batch."""
-        s = mean.flatten(0, -2).std(0).clamp_min(self.MIN_SPREAD)
+    def observe(self, mean: torch.Tensor, std: torch.Tensor | None = None) -> None:
+        """Update the running spread from the posterior ``N(mean, std^2)``, each ``(..., D)``, of a
+        training batch: the std of its samples, ``sqrt(var(mean) + E[std^2])`` (of the means alone
+        without ``std``), so that a posterior wider than its means' spread still sets the scale."""
+        var = mean.flatten(0, -2).var(0)
+        if std is not None:
+            var = var + std.flatten(0, -2).pow(2).mean(0)
+        s = var.sqrt().clamp_min(self.MIN_SPREAD)
         if not bool(self.observed):
             self.spread.copy_(s)
             self.observed.fill_(True)
@@ -220,16 +230,32 @@ class NewtonianVAE(PixelCodec):
             c_min = self.config.action_gain_min / self.config.dt**2
             b_max = self.config.damping_max / self.config.dt
             relative = self.config.action_gain_per == "spread"
-            self.transition = Transition(
-                action_dim, self.config.transition_hidden, c_init, c_min, b_max, relative, self.config.spread_momentum,
-                track_spread=self.config.transition_std_per == "spread",
-            )
+            spread = dict(relative=relative, momentum=self.config.spread_momentum,
+                          track_spread=self.config.transition_std_per == "spread")  # fmt: skip
+            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max, **spread)
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2
             self.transition = FixedTransition(action_dim, gain / self.config.dt**2)
         else:  # the same initial action scale as the diagonal model (a fair contrast)
             c_init = self.config.action_gain_init / self.config.dt**2 if self.config.action_gain_init > 0 else 1.0
             self.transition = FullTransition(action_dim, self.config.transition_hidden, c_init)
+
+    @torch.no_grad()
+    def prepare(self, frames: torch.Tensor, max_frames: int = 4096) -> None:
+        """The codec's input normalisation; with ``latent_scale_init``, also the encoder's scale
+        (frames ``(N, H, W, 3)`` in episode order: consecutive frames are consecutive steps)."""
+        super().prepare(frames, max_frames)
+        if not self.config.latent_scale_init or len(frames) < 2:
+            return
+        x = self.encode_mean(frames[: max_frames + 1])
+        # a robust RMS of the per-frame step: 1.4826 x the median |step|, which the few jumps at
+        # episode boundaries among the pairs do not move
+        step = (1.4826 * (x[1:] - x[:-1]).abs().median(0).values).clamp_min(1e-8)
+        factor = self.config.action_gain_init / step
+        out = self.encoder.head[-1]  # rows [mean, log std]: scale the mean's
+        d = self.latent_dim
+        out.weight[:d] *= factor[:, None]
+        out.bias[:d] *= factor
 
     def predict(self, x_prev: torch.Tensor, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """Prior mean of ``x_{t+1}`` from ``x_{t-1}, x_t, u_t`` (``v_t`` by finite difference)."""
@@ -287,7 +313,7 @@ class NewtonianVAE(PixelCodec):
             raise ValueError(f"windows need at least {2 + c.horizon} frames, got {length}")
         mean, std, images = self.encode_windows(batch.frames)
         if self.training and getattr(self.transition, "track_spread", False):
-            self.transition.observe(mean)
+            self.transition.observe(mean, std)
         x = mean + std * torch.randn_like(mean)
         sp = torch.full_like(mean[:, 0], c.transition_std)
         if c.transition_std_per == "spread":
