@@ -306,3 +306,17 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
     point_mass = Episodes(episodes.frames, episodes.actions, episodes.states, 0.5, "point_mass", 0)
     cfg = run_config(point_mass, tmp_path / "data.npz", get_preset("point_mass", "tiny"), 0, "cpu")
     assert cfg.newtonian.decoder_std == 0.1 and cfg.newtonian.action_gain_min == 0.0
+
+
+def test_no_flag_is_read_from_a_prefix_and_the_version_is_printed(capsys, tmp_path):
+    """argparse's prefix matching read `nvae sweep ENV --seed 3` as `--seeds 3` and started a sweep."""
+    with pytest.raises(SystemExit) as e:
+        nvae("sweep", "point_mass", "--seed", 3, "--out", tmp_path / "sweep")
+    assert e.value.code == 2 and "unrecognized arguments: --seed 3" in capsys.readouterr().err
+    assert not (tmp_path / "sweep").exists()
+    with pytest.raises(SystemExit) as e:
+        nvae("train", tmp_path, "--out", tmp_path / "run", "--epoch", 1)
+    assert e.value.code == 2 and "--epoch" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        nvae("--version")
+    assert e.value.code == 0 and capsys.readouterr().out.startswith("nvae ")

@@ -7,6 +7,7 @@ User errors print one line (``nvae: error: ...``) and exit with status 2.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
@@ -32,11 +33,16 @@ def _add_jobs(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from . import __version__
     from .envs import names
 
     fmt = _Defaults
-    p = argparse.ArgumentParser(prog="nvae", description=__doc__.splitlines()[0], formatter_class=fmt)
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    # no prefix matching anywhere: `nvae sweep ENV --seed 3` must not be read as `--seeds 3`
+    p = argparse.ArgumentParser(prog="nvae", description=__doc__.splitlines()[0], formatter_class=fmt,
+                                allow_abbrev=False)  # fmt: skip
+    p.add_argument("--version", action="version", version=f"nvae {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                           parser_class=functools.partial(argparse.ArgumentParser, allow_abbrev=False))  # fmt: skip
 
     c = sub.add_parser("collect", help="record random-action rollouts", formatter_class=fmt)
     c.add_argument("env", help=f"environment: {', '.join(names())}")

@@ -209,7 +209,7 @@ def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float =
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     p.add_argument("--seed", type=int, default=0, help="seed of the targets' placement, training and the fit")
     p.add_argument("--json", type=Path, required=True, help="where to write the result")
     p.add_argument("--out", type=Path, default=Path("runs/standin"), help="working directory")
