@@ -343,6 +343,11 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         f"episodes (default: the environment's setting, else {nc.latent_scale_init})",
     )  # fmt: skip
     t.add_argument(
+        "--transition-warmup", type=int, default=None,
+        help="epochs at the start during which A, B, C stay at 0, -1 and --action-gain-init / dt^2 "
+        f"(default: the environment's setting, else {nc.transition_warmup}: none)",
+    )  # fmt: skip
+    t.add_argument(
         "--damping-max", type=float, default=None,
         help=f"bound on dt |B| (default: the environment's setting, else {nc.damping_max}: none)",
     )  # fmt: skip

@@ -42,7 +42,8 @@ def test_windows_are_aligned_slices(tiny_episodes):
 
 
 @pytest.mark.parametrize("newtonian", [{}, {"action_gain_per": "spread", "action_gain_init": 0.03,
-                                             "action_gain_min": 0.01}], ids=["unit", "spread"])  # fmt: skip
+                                             "action_gain_min": 0.01}, {"transition_warmup": 2}],
+                         ids=["unit", "spread", "warmup"])  # fmt: skip
 def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes, newtonian):
     straight, split = tmp_path / "straight", tmp_path / "split"
     straight.mkdir(), split.mkdir()
@@ -451,3 +452,17 @@ def test_every_restart_takes_a_seed_not_tried_before(tmp_path, tiny_episodes, mo
         b = torch.load(ref / "checkpoint.pt", weights_only=True)
         for k in a["model"]:
             assert torch.equal(a["model"][k], b["model"][k]), k
+
+
+def test_the_transition_stays_at_its_constant_start_through_its_warmup_epochs(tmp_path, tiny_episodes):
+    """``transition_warmup``: A = 0, B = -1, dt^2 C = action_gain_init, whatever the input, for the
+    first epochs; then ``f`` trains."""
+    cfg = _cfg(tiny_episodes, 1, transition_warmup=1, action_gain_init=0.5)
+    model, _ = train(tmp_path / "a", tiny_episodes, cfg, progress=False)
+    x, v, u = (torch.randn(50, 2) * 10 for _ in range(3))
+    a, b, c = model.transition.matrices(x, v, u)
+    assert torch.equal(a, torch.zeros_like(a)) and torch.allclose(b, -torch.ones_like(b))
+    assert torch.allclose(tiny_episodes.dt**2 * c, torch.full_like(c, 0.5), rtol=1e-5)
+    model, _ = train(tmp_path / "a", tiny_episodes, _cfg(tiny_episodes, 2, transition_warmup=1,
+                                                           action_gain_init=0.5), progress=False)  # fmt: skip
+    assert model.transition.f[-1].weight.abs().max() > 0  # free from epoch 2

@@ -75,6 +75,11 @@ class NewtonianConfig(CodecConfig):
     #: scale that the action's gain (and its floor) ask for, instead of far below it (a departure,
     #: issue 32; with ``action_gain_per = "unit"`` only).
     latent_scale_init: bool = False
+    #: Epochs at the start of training during which ``f`` is frozen at a constant output, ``A = 0,
+    #: B = -1, dt^2 C = action_gain_init`` (its last layer starts at zero weights): the encoder has to
+    #: grow and orient the latent so that the action moves it before ``B`` can cancel the action's
+    #: step (``dt B -> -2``, ``eval/dynamics.py``). ``0``: none, the paper (a departure, issue 32).
+    transition_warmup: int = 0
     #: Momentum of the running spread (``*_per = "spread"``), per training batch.
     spread_momentum: float = 0.95
     #: ``samples``: the first prediction's ``v_t`` is the difference of posterior samples (the
@@ -94,6 +99,10 @@ class NewtonianConfig(CodecConfig):
             raise ValueError(f"model.transition_std_per must be 'unit' or 'spread', got {self.transition_std_per!r}")
         if self.transition_std_per == "spread" and self.transition != "diagonal":
             raise ValueError("model.transition_std_per 'spread' needs the diagonal transition")
+        if self.transition_warmup < 0:
+            raise ValueError(f"model.transition_warmup must not be negative, got {self.transition_warmup}")
+        if self.transition_warmup > 0 and self.transition != "diagonal":
+            raise ValueError("model.transition_warmup needs the diagonal transition")
         if not 0 <= self.spread_momentum < 1:
             raise ValueError(f"model.spread_momentum must be in [0, 1), got {self.spread_momentum}")
         if self.velocity_from not in ("samples", "means"):
@@ -121,7 +130,8 @@ class Transition(nn.Module):
     """
 
     def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0, c_min: float = 0.0, b_max: float = 0.0,
-                 relative: bool = False, momentum: float = 0.95, track_spread: bool = False):  # fmt: skip
+                 relative: bool = False, momentum: float = 0.95, track_spread: bool = False,
+                 constant_start: bool = False):  # fmt: skip
         super().__init__()
         self.c_min, self.b_max, self.relative, self.momentum = c_min, b_max, relative, momentum
         self.track_spread = relative or track_spread
@@ -132,6 +142,9 @@ class Transition(nn.Module):
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 3 * dim)
         )  # fmt: skip
         with torch.no_grad():
+            if constant_start:  # f's output starts constant: A = 0, log(-B) = 0, log C from its bias
+                self.f[-1].weight.zero_()
+                self.f[-1].bias[: 2 * dim] = 0.0
             if c_init > 0:  # start with C close to c_init on every axis
                 self.f[-1].bias[2 * dim :] = math.log(max(c_init - c_min, 1e-3 * c_init))
             if b_max > 1:  # start with B close to -1, as the unbounded form does
@@ -231,7 +244,8 @@ class NewtonianVAE(PixelCodec):
             b_max = self.config.damping_max / self.config.dt
             relative = self.config.action_gain_per == "spread"
             spread = dict(relative=relative, momentum=self.config.spread_momentum,
-                          track_spread=self.config.transition_std_per == "spread")  # fmt: skip
+                          track_spread=self.config.transition_std_per == "spread",
+                          constant_start=self.config.transition_warmup > 0)  # fmt: skip
             self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max, **spread)
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2

@@ -445,6 +445,14 @@ def _loss_fn(model: LatentModel, world: int):
     return lambda batch, beta: ddp(batch.frames, batch.actions, beta)
 
 
+def _freeze_transition(model: LatentModel, epoch: int) -> None:
+    """Hold the NewtonianVAE's ``f`` (A, B, C) fixed during its ``transition_warmup`` epochs:
+    its parameters get no gradient, so Adam leaves them and their state untouched."""
+    if isinstance(model, NewtonianVAE) and model.config.transition_warmup > 0:
+        for p in model.transition.parameters():
+            p.requires_grad_(epoch >= model.config.transition_warmup)
+
+
 def _fresh(cfg: RunConfig, seed: int, device):
     torch.manual_seed(seed)
     model = build_model(cfg).to(device)
@@ -527,6 +535,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         frames, t_epoch = 0, time.time()
         bar = tqdm(total=n_batches, desc=f"epoch {epoch + 1}/{t_cfg.epochs}", disable=not progress, leave=False)
         model.train()
+        _freeze_transition(model, epoch)
         for i, batch in enumerate(sampler.epoch(rng)):
             beta = kl_weight(epoch + i / n_batches, t_cfg.kl_start, t_cfg.kl_end, t_cfg.kl_low, t_cfg.kl_high)
             if world > 1:  # this rank's share of the batch: the averaged gradient is the whole batch's
