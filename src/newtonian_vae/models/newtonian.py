@@ -79,6 +79,7 @@ class NewtonianConfig(CodecConfig):
     #: B = -1, dt^2 C = action_gain_init`` (its last layer starts at zero weights): the encoder has to
     #: grow and orient the latent so that the action moves it before ``B`` can cancel the action's
     #: step (``dt B -> -2``, ``eval/dynamics.py``). ``0``: none, the paper (a departure, issue 32).
+    #: The Full-NewtonianVAE's ``f`` is held at its start the same way (``A = 0, B = -I, C = c I``).
     transition_warmup: int = 0
     #: Momentum of the running spread (``*_per = "spread"``), per training batch.
     spread_momentum: float = 0.95
@@ -101,8 +102,6 @@ class NewtonianConfig(CodecConfig):
             raise ValueError("model.transition_std_per 'spread' needs the diagonal transition")
         if self.transition_warmup < 0:
             raise ValueError(f"model.transition_warmup must not be negative, got {self.transition_warmup}")
-        if self.transition_warmup > 0 and self.transition != "diagonal":
-            raise ValueError("model.transition_warmup needs the diagonal transition")
         if not 0 <= self.spread_momentum < 1:
             raise ValueError(f"model.spread_momentum must be in [0, 1), got {self.spread_momentum}")
         if self.velocity_from not in ("samples", "means"):
@@ -190,7 +189,7 @@ class Transition(nn.Module):
 class FullTransition(nn.Module):
     """Full-NewtonianVAE: ``f(x, v, u) -> (A, B, C)``, each ``(N, D, D)``, unconstrained."""
 
-    def __init__(self, dim: int, hidden: int = 16, c_init: float = 1.0):
+    def __init__(self, dim: int, hidden: int = 16, c_init: float = 1.0, constant_start: bool = False):
         super().__init__()
         self.dim = dim
         out = 3 * dim * dim
@@ -200,6 +199,8 @@ class FullTransition(nn.Module):
         with torch.no_grad():  # start where the diagonal model starts: C = c_init I, B = -I
             eye = torch.eye(dim).flatten()
             self.f[-1].bias.copy_(torch.cat([torch.zeros(dim * dim), -eye, c_init * eye]))
+            if constant_start:  # exactly that start, whatever the input (``transition_warmup``)
+                self.f[-1].weight.zero_()
 
     def matrices(self, x, v, u) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         d = self.dim
@@ -252,7 +253,9 @@ class NewtonianVAE(PixelCodec):
             self.transition = FixedTransition(action_dim, gain / self.config.dt**2)
         else:  # the same initial action scale as the diagonal model (a fair contrast)
             c_init = self.config.action_gain_init / self.config.dt**2 if self.config.action_gain_init > 0 else 1.0
-            self.transition = FullTransition(action_dim, self.config.transition_hidden, c_init)
+            self.transition = FullTransition(
+                action_dim, self.config.transition_hidden, c_init, constant_start=self.config.transition_warmup > 0
+            )
 
     @torch.no_grad()
     def prepare(self, frames: torch.Tensor, max_frames: int = 4096) -> None:
