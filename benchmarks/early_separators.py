@@ -18,6 +18,8 @@ from pathlib import Path
 
 def rows(run: Path, epochs: set[int] | None) -> list[dict]:
     out = []
+    if not (run / "metrics.jsonl").exists():
+        return out
     for line in (run / "metrics.jsonl").read_text().splitlines():
         if not line.strip():
             continue

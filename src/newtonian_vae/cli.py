@@ -343,6 +343,11 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         f"episodes (default: the environment's setting, else {nc.latent_scale_init})",
     )  # fmt: skip
     t.add_argument(
+        "--action-gain-min-spread", type=float, default=None,
+        help="floor on dt^2 C as a fraction of each latent axis's running spread, added to --action-gain-min "
+        f"(default: the environment's setting, else {nc.action_gain_min_spread}: none)",
+    )  # fmt: skip
+    t.add_argument(
         "--transition-warmup", type=int, default=None,
         help="epochs at the start during which A, B, C stay at 0, -1 and --action-gain-init / dt^2 "
         f"(default: the environment's setting, else {nc.transition_warmup}: none)",

@@ -122,6 +122,7 @@ def _train_config_from_args(args, episodes: Episodes):
             transition_std_per=given("transition_std_per", nc.transition_std_per),
             latent_scale_init=given("latent_scale_init", nc.latent_scale_init),
             transition_warmup=given("transition_warmup", nc.transition_warmup),
+            action_gain_min_spread=given("action_gain_min_spread", nc.action_gain_min_spread),
             damping_max=given("damping_max", nc.damping_max), velocity_from=args.velocity_from, dt=episodes.dt,
         )  # fmt: skip
         e2c, vae = E2CConfig(**codec), VAEConfig(**codec)

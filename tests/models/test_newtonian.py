@@ -112,6 +112,21 @@ def test_a_gain_per_spread_is_updated_in_training_only_and_saved_with_the_model(
     assert "transition.spread" not in NewtonianVAE(2, NewtonianConfig(dt=0.1)).state_dict()
 
 
+def test_a_floor_per_spread_follows_each_axiss_scale_and_holds_whatever_f_gives():
+    torch.manual_seed(0)
+    dt, rho = 0.1, 0.01
+    tr = NewtonianVAE(2, NewtonianConfig(dt=dt, action_gain_min_spread=rho)).transition
+    x, v, u = (torch.randn(200, 2) for _ in range(3))
+    for scale in (0.3, 30.0):  # a small latent gets a small floor, a large one a large floor
+        tr.observe(torch.randn(2000, 2) * torch.tensor([scale, 2 * scale]))
+        with torch.no_grad():
+            tr.f[-1].bias[4:] = -50.0  # log C at its clamp: C sits on the floor
+        gain = dt**2 * tr.matrices(x, v, u)[2]
+        assert (gain >= rho * tr.spread * (1 - 1e-6)).all()
+        assert torch.allclose(gain.max(0).values, rho * tr.spread, rtol=0.01)
+        tr.observed.fill_(False)  # the next batch sets the spread afresh
+
+
 def test_latent_scale_init_makes_the_fresh_latent_move_the_initial_action_gain_per_frame():
     frames = _batch().frames.flatten(0, 1)  # consecutive frames of a few episodes
 

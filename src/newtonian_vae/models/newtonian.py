@@ -81,6 +81,11 @@ class NewtonianConfig(CodecConfig):
     #: step (``dt B -> -2``, ``eval/dynamics.py``). ``0``: none, the paper (a departure, issue 32).
     #: The Full-NewtonianVAE's ``f`` is held at its start the same way (``A = 0, B = -I, C = c I``).
     transition_warmup: int = 0
+    #: Floor on ``dt^2 C_i`` as a fraction ``rho`` of axis i's running spread ``s_i``, added to
+    #: ``action_gain_min`` (``0``: none). It follows the latent's scale, so it cannot force a step
+    #: far above the latent's own motion as a floor in latent units does once the latent is small
+    #: (``eval/dynamics.py``), nor let ``C`` decay below ``rho s_i`` (a departure, issue 32).
+    action_gain_min_spread: float = 0.0
     #: Momentum of the running spread (``*_per = "spread"``), per training batch.
     spread_momentum: float = 0.95
     #: ``samples``: the first prediction's ``v_t`` is the difference of posterior samples (the
@@ -100,6 +105,8 @@ class NewtonianConfig(CodecConfig):
             raise ValueError(f"model.transition_std_per must be 'unit' or 'spread', got {self.transition_std_per!r}")
         if self.transition_std_per == "spread" and self.transition != "diagonal":
             raise ValueError("model.transition_std_per 'spread' needs the diagonal transition")
+        if self.action_gain_min_spread < 0:
+            raise ValueError(f"model.action_gain_min_spread must not be negative, got {self.action_gain_min_spread}")
         if self.transition_warmup < 0:
             raise ValueError(f"model.transition_warmup must not be negative, got {self.transition_warmup}")
         if not 0 <= self.spread_momentum < 1:
@@ -130,10 +137,11 @@ class Transition(nn.Module):
 
     def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0, c_min: float = 0.0, b_max: float = 0.0,
                  relative: bool = False, momentum: float = 0.95, track_spread: bool = False,
-                 constant_start: bool = False):  # fmt: skip
+                 constant_start: bool = False, c_min_spread: float = 0.0):  # fmt: skip
         super().__init__()
         self.c_min, self.b_max, self.relative, self.momentum = c_min, b_max, relative, momentum
-        self.track_spread = relative or track_spread
+        self.c_min_spread = c_min_spread
+        self.track_spread = relative or track_spread or c_min_spread > 0
         if self.track_spread:  # the running spread per axis, and whether it has seen a batch yet
             self.register_buffer("spread", torch.ones(dim))
             self.register_buffer("observed", torch.zeros((), dtype=torch.bool))
@@ -175,6 +183,8 @@ class Transition(nn.Module):
         c = self.c_min + log_c.clamp(-lim, lim).exp()
         if self.relative:
             c = self.spread * c
+        if self.c_min_spread > 0:  # a floor that follows each axis's scale
+            c = c + self.c_min_spread * self.spread
         if self.b_max > 0:
             return a, -self.b_max * torch.sigmoid(log_neg_b.clamp(-2 * lim, 2 * lim)), c
         return a, -log_neg_b.clamp(-lim, lim).exp(), c
@@ -246,7 +256,8 @@ class NewtonianVAE(PixelCodec):
             relative = self.config.action_gain_per == "spread"
             spread = dict(relative=relative, momentum=self.config.spread_momentum,
                           track_spread=self.config.transition_std_per == "spread",
-                          constant_start=self.config.transition_warmup > 0)  # fmt: skip
+                          constant_start=self.config.transition_warmup > 0,
+                          c_min_spread=self.config.action_gain_min_spread / self.config.dt**2)  # fmt: skip
             self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max, **spread)
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2
