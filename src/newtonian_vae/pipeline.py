@@ -73,6 +73,11 @@ _ACTION_DRIVEN = {"codec.decoder_std": "0.3", "newtonian.action_gain_min": "0.5"
 #: settings alone 2 of 3 seeds fell into one of the two dead ends by epoch 3 and never left
 #: it. A 10x smaller action scale (``dt^2 C`` from 0.1, floor 0.05) learned faster at first
 #: but traced the shoulder as an arc at epoch 20 (docs/reliability.md).
+#: The reacher holds ``A, B, C`` at ``0, -1`` and ``dt^2 C = 1`` for its first 3 epochs
+#: (``newtonian.transition_warmup``): with the floor and a learned ``B`` from the start, ``dt B``
+#: went to about -2 by epoch 3 on every seed of data 31 (it cancels the forced step of a latent far
+#: smaller than the floor asks for, ``eval/dynamics.py``) and the decoder ignored the latent; held,
+#: the forced step makes the encoder grow and orient the latent first (docs/reliability.md, section 8).
 #: The point mass restarts (without mirroring) when the early check finds an axis the action
 #: moves the wrong way: on data of seed 1999 the first attempt had axis 0 at -0.21 after epoch 3
 #: and, trained on, ended at x +0.61 with PID 28%; mirroring it instead ended mixed (x +0.61, or
@@ -84,7 +89,8 @@ _ACTION_DRIVEN = {"codec.decoder_std": "0.3", "newtonian.action_gain_min": "0.5"
 #: docs/reliability.md, section 5).
 ENV_SETTINGS: dict[str, dict[str, str]] = {
     "point_mass": {"train.restarts": "3", "train.restart_weak_ratio": "0.25", "train.starts": "3"},
-    "reacher": {**_ACTION_DRIVEN, "train.restarts": "3", "train.reflect_flipped": "true"},
+    "reacher": {**_ACTION_DRIVEN, "train.restarts": "3", "train.reflect_flipped": "true",
+                "newtonian.transition_warmup": "3"},
     "fetch": dict(_ACTION_DRIVEN),
 }
 
