@@ -203,11 +203,15 @@ def _parser() -> argparse.ArgumentParser:
     x = sub.add_parser("export", help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",
                        formatter_class=fmt)  # fmt: skip
     x.add_argument("run", type=Path, help="a trained run directory")
-    x.add_argument("--out", type=Path, required=True, help="policy folder to write (encoder + policy.json)")
-    x.add_argument("--format", default="onnx", choices=["onnx", "torchscript"], help="encoder format")
+    x.add_argument("--out", type=Path, required=True,
+                   help="policy folder to write (encoder + policy.json); replaces only an empty folder or a complete "
+                   "earlier export, swapped in once the new one is checked")  # fmt: skip
+    x.add_argument("--format", default="onnx", choices=["onnx", "torchscript"],
+                   help="encoder format; a TorchScript encoder runs code from its file when loaded, so load one "
+                   "(LatentPIDPolicy(..., allow_torchscript=True)) only from a trusted source")  # fmt: skip
     x.add_argument("--gains", default="8,2,0.5", help="PID gains K_p[,K_i,K_d] stored in policy.json")
     x.add_argument(
-        "--benchmark", action="store_true", help="time frame -> action on one thread for --seconds, on rendered frames"
+        "--benchmark", action="store_true", help="time frame -> action on one thread for --seconds, on the run's frames"
     )
     x.add_argument("--seconds", type=float, default=10.0, help="length of the benchmark loop")
     x.add_argument("--json", type=Path, help="write the check and benchmark here")
@@ -218,7 +222,8 @@ def _parser() -> argparse.ArgumentParser:
     im.add_argument(
         "src", type=Path,
         help="folder with meta.json ({\"dt\": seconds}) and one subfolder per episode holding frames/ "
-        "(images sorted by name, T+1) and actions.npy or actions.csv (T rows)",
+        "(T+1 images of one size, in the order of the number in their names: 0.png, 1.png, ..., 10.png) and "
+        "actions.npy or actions.csv (T rows)",
     )  # fmt: skip
     im.add_argument(
         "--minari", action="store_true", help="SRC is a Minari dataset (local id or folder) of RGB image observations"

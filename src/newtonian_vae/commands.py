@@ -475,43 +475,49 @@ def import_(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------- export
 def export(args: argparse.Namespace) -> int:
     from .control.pid import PIDGains
-    from .export.write import benchmark, export_policy
+    from .export.write import benchmark, check_replaceable, export_policy, spread_frames
     from .train.trainer import load_model
 
+    # Every flag and the target are checked before anything is written.
     try:
         gains = PIDGains.parse(args.gains)
     except ValueError as e:
         raise UserError(str(e)) from None
-    if not args.seconds > 0:
-        raise UserError(f"--seconds must be positive, got {args.seconds}")
+    if not (np.isfinite(args.seconds) and args.seconds > 0):
+        raise UserError(f"--seconds must be a positive number of seconds, got {args.seconds}")
     out = Path(args.out)
-    if out.exists() and not (out / "policy.json").exists():
-        raise UserError(f"--out {out}: exists and is not an exported policy folder")
+    if args.json is not None:
+        js = Path(args.json).resolve()
+        if js.is_dir():
+            raise UserError(f"--json {args.json}: is a folder; give a file path")
+        if js == out.resolve() or out.resolve() in js.parents:
+            raise UserError(f"--json {args.json}: inside --out {out}, which holds the policy only")
+    check_replaceable(out)
     model, run_cfg, state = load_model(Path(args.run))
+    try:
+        episodes = load(run_cfg.data, mmap=True)
+    except UserError as e:
+        raise UserError(f"{e} (the run's data: export checks the encoder on its recorded frames)") from None
+    if (episodes.image_size, episodes.action_dim) != (run_cfg.image_size, run_cfg.action_dim):
+        raise UserError(
+            f"{run_cfg.data}: {episodes.image_size}x{episodes.image_size} frames and {episodes.action_dim}-D actions, "
+            f"but the run was trained on {run_cfg.image_size}x{run_cfg.image_size} and {run_cfg.action_dim}-D"
+        )
     torch.set_num_threads(1)
-    frames = None
     try:
-        env = _make_env(run_cfg.env)
-    except UserError:  # recorded data: no simulator to render probe frames with
-        env = None
-    if env is not None:
-        try:
-            rng = np.random.default_rng(args.seed)
-            frames = np.stack([env.reset(rng) for _ in range(100 if args.benchmark else 16)])  # 16 to check
-        finally:
-            env.close()
-    try:
-        check = export_policy(model, run_cfg, state, out, args.format, gains, frames)
+        check = export_policy(model, run_cfg, state, out, episodes, args.format, gains)
     except ValueError as e:
         raise UserError(str(e)) from None
+    except OSError as e:
+        raise UserError(f"--out {out}: {e.strerror or type(e).__name__} ({e.filename or out})") from None
     result = {"policy": str(out), "format": args.format, **check}
     error = check["max_abs_error_vs_pytorch"]
     print(f"wrote {out}: encoder.{'onnx' if args.format == 'onnx' else 'pt'} + policy.json "
-          f"(max |difference| to PyTorch {error:.1e} on {check['frames_checked']} frames)")  # fmt: skip
+          f"(max |difference| to PyTorch {error:.1e} on {check['frames_checked']} recorded frames)")  # fmt: skip
     if args.benchmark:
-        if frames is None:
-            raise UserError("--benchmark renders frames of the run's environment; recorded data has none")
-        result.update(benchmark(out, frames, args.seconds))
+        # the folder was just written by this command, so its TorchScript encoder is trusted
+        frames = spread_frames(episodes, 100)
+        result.update(benchmark(out, frames, args.seconds, allow_torchscript=args.format == "torchscript"))
         print(f"frame -> action on one thread: median {result['median_ms']:.3f} ms, p99 {result['p99_ms']:.3f} ms, "
               f"loop {result['loop_hz']:.0f} Hz over {result['seconds']:.1f} s")  # fmt: skip
     if args.json:

@@ -1,51 +1,231 @@
-"""``nvae export``: the ONNX / TorchScript encoder matches PyTorch and the standalone policy acts
-as the in-package PID does."""
+"""``nvae export``: the exported policy acts as the PyTorch policy does on the run's recorded
+frames; a TorchScript policy loads only when trusted; an existing export is swapped, never
+half-replaced; folders the tool did not write and bad flags are refused before anything is written."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
 
 from newtonian_vae.cli import main
 
+#: Actions of the exported policy and of the in-package PID on PyTorch's latents may differ by
+#: this much: the encoders agree to 1e-5 in ``x``, which the PID scales by ``K / h`` (``h`` the
+#: latent's half-range) before the bounds clip it.
+ACTION_TOLERANCE = 1e-4
+#: Small gains, so that the actions stay inside the bounds and the comparison is not only of clipping.
+GAINS = (0.05, 0.01, 0.005)
+
 
 def nvae(*args) -> int:
     return main([str(a) for a in args])
 
 
-@pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
-def test_exported_policy_matches_pytorch_and_the_in_package_pid(tiny_pm_run, tmp_path, fmt, point_mass):
+def _tree(root):
+    """Every file under ``root`` with its bytes (folders as ``None``): what a refused command must not change."""
+    return {str(p.relative_to(root)): p.read_bytes() if p.is_file() else None for p in sorted(root.rglob("*"))}
+
+
+def _pytorch_actions(run, frames, goal, gains=GAINS):
+    """The in-package PID on PyTorch's posterior means of ``frames`` (a sequence, so the integral and
+    derivative terms act too), with the environment's action bounds."""
     from newtonian_vae.control.evaluate import OnAxes, encode_frame, latent_half_range
     from newtonian_vae.control.pid import PID, PIDGains
-    from newtonian_vae.export.runtime import LatentPIDPolicy
+    from newtonian_vae.envs import make
     from newtonian_vae.train.trainer import load_model
 
-    out = tmp_path / "policy"
-    assert nvae("export", tiny_pm_run, "--out", out, "--format", fmt, "--json", tmp_path / "x.json") == 0
-    check = json.loads((tmp_path / "x.json").read_text())
-    assert check["max_abs_error_vs_pytorch"] <= 1e-5 and check["format"] == fmt
-    model, _, state = load_model(tiny_pm_run)
-    rng = np.random.default_rng(0)
-    goal = point_mass.render_position(point_mass.sample_position(rng))
-    frames = [point_mass.reset(rng) for _ in range(5)]
-    policy = LatentPIDPolicy(out, goal_frame=goal)
+    model, cfg, state = load_model(run)
+    env = make(cfg.env)
+    low, high = env.action_low, env.action_high
+    env.close()
     stats = state["latent_stats"]
-    pid = OnAxes(PID(PIDGains(), point_mass.dt, point_mass.action_low, point_mass.action_high,
-                     scale=latent_half_range(stats)[stats["axes"]]), stats["axes"], stats["signs"])  # fmt: skip
+    pid = OnAxes(PID(PIDGains(*gains), cfg.dt, low, high, scale=latent_half_range(stats)[stats["axes"]]),
+                 stats["axes"], stats["signs"])  # fmt: skip
     x_goal = encode_frame(model, goal)
-    for f in frames:  # a sequence, so the integral and derivative terms are exercised too
-        assert np.allclose(policy(f), pid(encode_frame(model, f), x_goal), atol=1e-4)
+    return np.stack([pid(encode_frame(model, f), x_goal) for f in frames]), low, high
 
 
-def test_export_benchmark_reports_latency_and_refuses_to_replace_other_folders(tiny_pm_run, tmp_path, capsys):
-    out, js = tmp_path / "policy", tmp_path / "bench.json"
-    assert nvae("export", tiny_pm_run, "--out", out, "--benchmark", "--seconds", 0.2, "--json", js) == 0
-    result = json.loads(js.read_text())
-    assert {"median_ms", "p99_ms", "loop_hz", "format"} <= set(result) and result["format"] == "onnx"
-    assert 0 < result["median_ms"] <= result["p99_ms"] and result["loop_hz"] > 0
-    other = tmp_path / "other"
-    other.mkdir()
-    (other / "keep.txt").write_text("mine")
-    assert nvae("export", tiny_pm_run, "--out", other) == 2
-    assert "is not an exported policy folder" in capsys.readouterr().err
-    assert (other / "keep.txt").read_text() == "mine"
+def _recorded_frames(run):
+    from newtonian_vae.data.episodes import load
+    from newtonian_vae.train.trainer import load_run_config
+
+    return load(load_run_config(run).data).frames
+
+
+@pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
+def test_exported_policy_acts_as_the_pytorch_policy_on_recorded_frames(tiny_pm_run, tmp_path, fmt):
+    from newtonian_vae.export.runtime import Encoder, LatentPIDPolicy
+    from newtonian_vae.train.trainer import load_model, load_run_config
+
+    out = tmp_path / "policy"
+    gains = ",".join(map(str, GAINS))
+    assert (
+        nvae("export", tiny_pm_run, "--out", out, "--format", fmt, "--gains", gains, "--json", tmp_path / "x.json") == 0
+    )
+    check = json.loads((tmp_path / "x.json").read_text())
+    assert check["format"] == fmt and check["frames_from"] == load_run_config(tiny_pm_run).data
+    trusted = fmt == "torchscript"
+    recorded = _recorded_frames(tiny_pm_run)
+    # The encoder on every recorded frame, not only the 16 export checked.
+    model, _, _ = load_model(tiny_pm_run)
+    import torch
+
+    frames = recorded.reshape(-1, *recorded.shape[2:])
+    with torch.no_grad():
+        expected = model.encode_mean(torch.from_numpy(frames)).numpy()
+    assert np.abs(Encoder(out, allow_torchscript=trusted)(frames) - expected).max() <= 1e-5
+    # The policy, frame by frame along each recorded episode, towards the last frame of another.
+    for e in range(len(recorded)):
+        goal = recorded[(e + 1) % len(recorded), -1]
+        policy = LatentPIDPolicy(out, goal_frame=goal, allow_torchscript=trusted)
+        actions = np.stack([policy(f) for f in recorded[e]])
+        reference, low, high = _pytorch_actions(tiny_pm_run, recorded[e], goal)
+        assert np.abs(actions - reference).max() <= ACTION_TOLERANCE
+        assert ((actions > low) & (actions < high)).mean() > 0.5  # mostly inside the bounds: not only clipping
+    # The check has teeth: the same comparison on a policy.json with its signs flipped fails.
+    tampered = tmp_path / "tampered"
+    shutil.copytree(out, tampered)
+    meta = json.loads((tampered / "policy.json").read_text())
+    (tampered / "policy.json").write_text(json.dumps({**meta, "signs": [-s for s in meta["signs"]]}))
+    goal = recorded[1, -1]
+    policy = LatentPIDPolicy(tampered, goal_frame=goal, allow_torchscript=trusted)
+    assert (
+        np.abs(np.stack([policy(f) for f in recorded[0]]) - _pytorch_actions(tiny_pm_run, recorded[0], goal)[0]).max()
+        > 1e-3
+    )
+
+
+def test_a_torchscript_policy_loads_only_when_trusted(tiny_pm_run, tmp_path):
+    from newtonian_vae.export.runtime import Encoder, LatentPIDPolicy
+
+    out = tmp_path / "policy"
+    assert nvae("export", tiny_pm_run, "--out", out, "--format", "torchscript") == 0
+    goal = _recorded_frames(tiny_pm_run)[0, 0]
+    for load in (lambda: Encoder(out), lambda: LatentPIDPolicy(out, goal_frame=goal)):
+        with pytest.raises(ValueError, match="runs code from its file when loaded.*trusted source"):
+            load()
+    assert LatentPIDPolicy(out, goal_frame=goal, allow_torchscript=True)(goal).shape == (2,)
+
+
+def test_exporting_again_swaps_the_new_policy_in_and_leaves_nothing_beside_it(tiny_pm_run, tmp_path):
+    out = tmp_path / "policies" / "policy"
+    assert nvae("export", tiny_pm_run, "--out", out, "--format", "torchscript", "--gains", "1") == 0
+    assert nvae("export", tiny_pm_run, "--out", out, "--gains", "2,0,0") == 0
+    meta = json.loads((out / "policy.json").read_text())
+    assert meta["format"] == "onnx" and meta["gains"] == {"K_p": 2.0, "K_i": 0.0, "K_d": 0.0}
+    assert {p.name for p in out.iterdir()} == {"policy.json", "encoder.onnx"}
+    assert [p.name for p in (tmp_path / "policies").iterdir()] == ["policy"]  # no temporary or old folder left
+
+
+def test_a_failed_rename_puts_the_old_policy_back(tmp_path, monkeypatch):
+    import os
+
+    from newtonian_vae.export import write
+
+    old, new = tmp_path / "policy", tmp_path / ".policy.new.abc"
+    old.mkdir()
+    new.mkdir()
+    (old / "policy.json").write_text("old")
+    (new / "policy.json").write_text("new")
+    calls = []
+
+    def rename(a, b):
+        calls.append((a, b))
+        if len(calls) == 2:  # the new folder's rename into place
+            raise OSError(28, "No space left on device")
+        os.replace(a, b)
+
+    monkeypatch.setattr(write.os, "rename", rename)
+    with pytest.raises(OSError):
+        write._swap_in(new, old)
+    assert (old / "policy.json").read_text() == "old" and (new / "policy.json").read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".policy.new.abc", "policy"]
+
+
+def test_a_failed_check_leaves_the_old_policy_untouched(tiny_pm_run, tmp_path, monkeypatch, capsys):
+    from newtonian_vae.export import runtime
+
+    out = tmp_path / "policy"
+    assert nvae("export", tiny_pm_run, "--out", out, "--format", "torchscript") == 0
+    before = _tree(tmp_path)
+    call = runtime.Encoder.__call__
+    monkeypatch.setattr(runtime.Encoder, "__call__", lambda self, frames: call(self, frames) + 1e-3)
+    capsys.readouterr()
+    assert nvae("export", tiny_pm_run, "--out", out, "--format", "torchscript") == 2
+    err = capsys.readouterr().err.strip()
+    assert "differs from PyTorch by 1.00e-03" in err and len(err.splitlines()) == 1
+    assert _tree(tmp_path) == before
+
+
+def _place(root, what):
+    """Something at ``root / "out"`` that export must refuse to replace (or ``None``: nothing there)."""
+    out = root / "out"
+    if what == "a user's folder":
+        out.mkdir()
+        (out / "keep.txt").write_text("mine")
+    elif what == "a policy.json without the tool's marker":
+        out.mkdir()
+        (out / "policy.json").write_text(json.dumps({"version": 1, "format": "onnx"}))
+        (out / "encoder.onnx").write_bytes(b"someone else's")
+    elif what == "unreadable policy.json":
+        out.mkdir()
+        (out / "policy.json").write_text("{")
+    elif what == "an export with another file in it":
+        out.mkdir()
+        (out / "policy.json").write_text(json.dumps({"kind": "newtonian_vae.policy", "format": "onnx"}))
+        (out / "encoder.onnx").write_bytes(b"x")
+        (out / "notes.txt").write_text("my notes")
+    elif what == "an export without its encoder":
+        out.mkdir()
+        (out / "policy.json").write_text(json.dumps({"kind": "newtonian_vae.policy", "format": "onnx"}))
+    elif what == "a file":
+        out.write_text("a file")
+    elif what == "a symbolic link":
+        (root / "target").mkdir()
+        out.symlink_to(root / "target")
+    elif what == "a folder":
+        (root / "a_folder").mkdir()
+    return out
+
+
+@pytest.mark.parametrize(
+    "what, flags, message",
+    [
+        ("a user's folder", [], "exists and is not an exported policy folder"),
+        ("a policy.json without the tool's marker", [], "exists and is not an exported policy folder"),
+        ("unreadable policy.json", [], "exists and is not an exported policy folder"),
+        ("an export with another file in it", [], "also holds notes.txt, so it is not a complete exported policy"),
+        ("an export without its encoder", [], "lacks encoder.onnx, so it is not a complete exported policy"),
+        ("a file", [], "exists and is not a folder"),
+        ("a symbolic link", [], "is a symbolic link"),
+        (None, ["--benchmark", "--seconds", "0"], "--seconds must be a positive number"),
+        (None, ["--benchmark", "--seconds", "inf"], "--seconds must be a positive number"),
+        (None, ["--benchmark", "--seconds", "nan"], "--seconds must be a positive number"),
+        (None, ["--gains", "1,x"], "--gains must be K_p[,K_i,K_d] numbers"),
+        (None, ["--gains", "1,2,3,4"], "--gains must be K_p[,K_i,K_d] numbers"),
+        ("a folder", ["--json", "{root}/a_folder"], "is a folder; give a file path"),
+        (None, ["--json", "{root}/out/check.json"], "inside --out"),
+    ],
+    ids=lambda v: (" ".join(v) or "-") if isinstance(v, list) else None,
+)
+def test_export_refuses_what_it_did_not_write_and_bad_flags_before_writing(tiny_pm_run, tmp_path, capsys, what,
+                                                                             flags, message):  # fmt: skip
+    out = _place(tmp_path, what)
+    before = _tree(tmp_path)
+    assert nvae("export", tiny_pm_run, "--out", out, *(f.format(root=tmp_path) for f in flags)) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert _tree(tmp_path) == before
+
+
+def test_export_refuses_a_run_whose_data_is_gone(tmp_path, capsys, tiny_episodes):
+    data, run = tmp_path / "data", tmp_path / "run"
+    tiny_episodes.save(data / "episodes.npz")
+    assert nvae("train", data, "--out", run, "--epochs", 1, "--batch-size", 4, "--window", 5, "--no-progress") == 0
+    shutil.rmtree(data)
+    capsys.readouterr()
+    assert nvae("export", run, "--out", tmp_path / "policy") == 2
+    err = capsys.readouterr().err.strip()
+    assert "no such data file" in err and "export checks the encoder on its recorded frames" in err
+    assert len(err.splitlines()) == 1 and not (tmp_path / "policy").exists()

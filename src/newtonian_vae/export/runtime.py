@@ -7,6 +7,11 @@ and the action bounds. :class:`LatentPIDPolicy` is eq. (1) on those coordinates:
 
     policy = LatentPIDPolicy("POLICY", goal_frame=goal_image)
     action = policy(frame)          # in any Gymnasium loop: obs (64, 64, 3) uint8 -> action
+
+ONNX is the default and the only format loaded unless asked: onnxruntime reads an ONNX file as
+data. A TorchScript encoder (``encoder.pt``, ``nvae export --format torchscript``) is code:
+``torch.jit.load`` runs what the file holds, so load one (``allow_torchscript=True``) only from
+a trusted source, e.g. a folder you exported yourself.
 """
 
 from __future__ import annotations
@@ -19,15 +24,29 @@ import numpy as np
 from ..control.pid import PID, PIDGains
 
 FORMAT_VERSION = 1
+#: ``policy.json``'s ``kind``: the folder was written by ``nvae export`` (which replaces only such folders).
+POLICY_MARKER = "newtonian_vae.policy"
+#: The encoder file of each format.
+ENCODER_FILES = {"onnx": "encoder.onnx", "torchscript": "encoder.pt"}
 
 
 class Encoder:
-    """The exported posterior mean, on one thread by default."""
+    """The exported posterior mean, on one thread by default. A TorchScript encoder runs code from
+    its file when loaded: it is refused unless ``allow_torchscript`` (a policy from a trusted source)."""
 
-    def __init__(self, policy_dir: str | Path, threads: int = 1):
+    def __init__(self, policy_dir: str | Path, threads: int = 1, allow_torchscript: bool = False):
         policy_dir = Path(policy_dir)
         meta = json.loads((policy_dir / "policy.json").read_text())
-        self.format = meta["format"]
+        self.format = meta.get("format")
+        if self.format not in ENCODER_FILES:
+            raise ValueError(
+                f"{policy_dir}/policy.json: format {self.format!r}, this runtime reads onnx or torchscript"
+            )
+        if self.format == "torchscript" and not allow_torchscript:
+            raise ValueError(
+                f"{policy_dir}: a TorchScript encoder runs code from its file when loaded; pass allow_torchscript=True "
+                "only for a policy from a trusted source (or export it as ONNX)"
+            )
         if self.format == "onnx":
             import onnxruntime as ort
 
@@ -55,16 +74,18 @@ class Encoder:
 
 
 class LatentPIDPolicy:
-    """PID in the latent from a goal image (or goal latent): ``obs -> action``."""
+    """PID in the latent from a goal image (or goal latent): ``obs -> action``. ``allow_torchscript``:
+    see :class:`Encoder` (only for a policy from a trusted source)."""
 
     def __init__(self, policy_dir: str | Path, goal_frame: np.ndarray | None = None,
-                 goal_latent: np.ndarray | None = None, gains: PIDGains | None = None, threads: int = 1):  # fmt: skip
+                 goal_latent: np.ndarray | None = None, gains: PIDGains | None = None, threads: int = 1,
+                 allow_torchscript: bool = False):  # fmt: skip
         policy_dir = Path(policy_dir)
         self.meta = json.loads((policy_dir / "policy.json").read_text())
         if self.meta.get("version") != FORMAT_VERSION:
             version = self.meta.get("version")
             raise ValueError(f"{policy_dir}/policy.json: version {version}, this runtime reads {FORMAT_VERSION}")
-        self.encoder = Encoder(policy_dir, threads)
+        self.encoder = Encoder(policy_dir, threads, allow_torchscript)
         self.axes = np.asarray(self.meta["axes"])
         self.signs = np.asarray(self.meta["signs"], float)
         g = gains or PIDGains(**self.meta["gains"])

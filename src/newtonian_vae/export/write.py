@@ -1,5 +1,13 @@
 """``nvae export``: the encoder of a run as ONNX (checked against PyTorch) or TorchScript, plus
-``policy.json``; and the one-thread frame -> action latency benchmark."""
+``policy.json``; and the one-thread frame -> action latency benchmark.
+
+An export never leaves a half-written or mixed folder at ``--out``: it is written to a fresh
+sibling folder and checked there (the encoder against PyTorch to 1e-5 on the run's recorded
+frames, the controller settings by acting on them), then swapped in: an existing export is renamed
+aside, the new one renamed in, and only then the old one removed. Only a complete policy folder
+written by this tool (``policy.json`` with ``kind`` :data:`POLICY_MARKER` and its one encoder
+file, nothing else) or an empty folder is replaced; anything else at ``--out`` is left untouched.
+"""
 
 from __future__ import annotations
 
@@ -15,9 +23,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..control.evaluate import latent_half_range
-from ..control.pid import PIDGains
-from .runtime import FORMAT_VERSION, LatentPIDPolicy
+from ..control.evaluate import OnAxes, latent_half_range
+from ..control.pid import PID, PIDGains
+from ..errors import UserError
+from .runtime import ENCODER_FILES, FORMAT_VERSION, POLICY_MARKER, LatentPIDPolicy
+
+#: Frames of the run's data the exported encoder is checked on.
+PROBE_FRAMES = 16
+#: Largest difference to PyTorch's posterior mean allowed on those frames.
+TOLERANCE = 1e-5
 
 
 class PosteriorMean(nn.Module):
@@ -31,81 +45,169 @@ class PosteriorMean(nn.Module):
         return self.model.encode(frames)[0]
 
 
-def export_policy(model, run_cfg, state: dict, out: Path, fmt: str = "onnx", gains: PIDGains | None = None,
-                  probe: np.ndarray | None = None) -> dict:  # fmt: skip
-    """Write ``out/encoder.onnx`` (or ``encoder.pt``) and ``out/policy.json`` atomically (a temporary
-    folder renamed into place); returns the check against PyTorch on ``probe`` frames (the run's
-    environment's; random pixels push the latent far outside its range, where float32 rounding
-    alone exceeds 1e-5)."""
+def spread_frames(episodes, count: int) -> np.ndarray:
+    """uint8 ``(<= count, H, W, 3)``: frames spread evenly over every episode and time step."""
+    n, t1 = episodes.frames.shape[:2]
+    index = np.unique(np.linspace(0, n * t1 - 1, count).round().astype(int))
+    return np.stack([np.asarray(episodes.frames[i // t1, i % t1]) for i in index])
+
+
+def action_bounds(run_cfg, episodes) -> tuple[list[float], list[float], str]:
+    """``(low (du,), high (du,), source)``: the environment's action bounds, or for recorded data
+    (no simulator) the smallest and largest recorded action per dimension."""
     from ..envs import make
 
-    model = model.eval()
-    wrapper = PosteriorMean(model).eval()
-    size = run_cfg.image_size
-    if probe is None:
-        g = torch.Generator().manual_seed(0)
-        probe = torch.randint(0, 256, (16, size, size, 3), dtype=torch.uint8, generator=g)
-    else:
-        probe = torch.from_numpy(np.ascontiguousarray(probe[:16], dtype=np.uint8))
-    stats = state["latent_stats"]
     try:
         env = make(run_cfg.env)
-        low, high = env.action_low.tolist(), env.action_high.tolist()
+    except ValueError:
+        actions = np.asarray(episodes.actions, np.float64).reshape(-1, episodes.action_dim)
+        return actions.min(0).tolist(), actions.max(0).tolist(), "recorded actions"
+    try:
+        return env.action_low.tolist(), env.action_high.tolist(), "environment"
+    finally:
         env.close()
-    except ValueError:  # recorded data: the bounds of the recorded actions
-        low, high = [-1.0] * run_cfg.action_dim, [1.0] * run_cfg.action_dim
+
+
+def check_replaceable(out: Path) -> None:
+    """Return if ``out`` is absent, an empty folder, or a complete policy folder written by ``nvae
+    export`` (``policy.json`` with its marker and the one encoder file of its format, nothing else);
+    else raise a one-line :class:`UserError` (the folder is not touched)."""
+    out = Path(out)
+    if out.is_symlink():
+        raise UserError(f"--out {out}: is a symbolic link; give the folder itself")
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a folder")
+    names = {p.name for p in out.iterdir()}
+    if not names:
+        return
+    try:
+        meta = json.loads((out / "policy.json").read_text())
+    except (OSError, ValueError):
+        meta = None
+    if not isinstance(meta, dict) or meta.get("kind") != POLICY_MARKER:
+        raise UserError(
+            f"--out {out}: exists and is not an exported policy folder (no policy.json written by nvae export); "
+            "not replacing it"
+        )
+    expected = {"policy.json", ENCODER_FILES.get(meta.get("format"), "encoder")}
+    if names != expected:
+        extra, missing = sorted(names - expected), sorted(expected - names)
+        what = f"also holds {', '.join(extra)}" if extra else f"lacks {', '.join(missing)}"
+        raise UserError(f"--out {out}: {what}, so it is not a complete exported policy; not replacing it")
+
+
+def _swap_in(new: Path, out: Path) -> None:
+    """Rename folder ``new`` to ``out``. An existing ``out`` is first renamed aside and removed only
+    once ``new`` is in place; if that rename fails, the old folder is renamed back."""
+    if not out.exists():
+        os.rename(new, out)
+        return
+    old = new.with_name(new.name.replace(".new.", ".old.", 1))
+    if old.exists():
+        raise UserError(f"{old}: exists; remove it (a previous export was interrupted) and export again")
+    os.rename(out, old)
+    try:
+        os.rename(new, out)
+    except BaseException:
+        os.rename(old, out)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _check(folder: Path, wrapper, probe: torch.Tensor, meta: dict, stats: dict, gains: PIDGains) -> dict:
+    """The written ``folder`` against PyTorch on ``probe`` frames: the encoder's posterior means
+    (a batch and a single frame) to :data:`TOLERANCE`, and the runtime policy's actions against the
+    in-package PID fed the same latents (so the axes, signs, scale, gains, ``dt`` and bounds in
+    ``policy.json`` are the run's). Raises ``ValueError`` on a difference."""
+    from .runtime import Encoder
+
+    with torch.no_grad():
+        expected = wrapper(probe).numpy()
+    frames = probe.numpy()
+    encoder = Encoder(folder, allow_torchscript=True)
+    got, single = encoder(frames), encoder(frames[:1])
+    error = float(max(np.abs(got - expected).max(), np.abs(single - expected[:1]).max()))
+    if not error <= TOLERANCE:
+        raise ValueError(f"the exported encoder differs from PyTorch by {error:.2e} (> {TOLERANCE:g})")
+    policy = LatentPIDPolicy(folder, goal_frame=frames[-1], allow_torchscript=True)
+    axes = stats.get("axes", list(range(got.shape[1])))
+    scale = latent_half_range(stats)[axes]
+    pid = OnAxes(PID(gains, meta["dt"], np.asarray(meta["action_low"]), np.asarray(meta["action_high"]),
+                     scale=scale), axes, stats.get("signs", [1] * len(axes)))  # fmt: skip
+    x_goal = encoder(frames[-1:])[0].astype(np.float64)
+    for frame in frames:  # one frame at a time, as the policy encodes them
+        action, reference = policy(frame), pid(encoder(frame[None])[0].astype(np.float64), x_goal)
+        if not np.allclose(action, reference, rtol=0, atol=1e-9):
+            raise ValueError(f"the exported policy acts {action} where the run's PID acts {reference}")
+    return {"max_abs_error_vs_pytorch": error, "frames_checked": int(len(probe))}
+
+
+def export_policy(model, run_cfg, state: dict, out: Path, episodes, fmt: str = "onnx",
+                  gains: PIDGains | None = None) -> dict:  # fmt: skip
+    """Write ``out/encoder.onnx`` (or ``encoder.pt``) and ``out/policy.json`` (see the module's
+    docstring for how ``out`` is replaced); returns the check against PyTorch on
+    :data:`PROBE_FRAMES` frames of ``episodes``, the run's own data. The action bounds are the
+    environment's, or for recorded data the recorded actions' (:func:`action_bounds`)."""
+    if fmt not in ENCODER_FILES:
+        raise UserError(f"--format must be one of {', '.join(ENCODER_FILES)}, got {fmt!r}")
+    out = Path(out)
+    check_replaceable(out)
+    model = model.eval()
+    wrapper = PosteriorMean(model).eval()
+    probe = torch.from_numpy(np.ascontiguousarray(spread_frames(episodes, PROBE_FRAMES), dtype=np.uint8))
+    stats = state["latent_stats"]
+    low, high, bounds_from = action_bounds(run_cfg, episodes)
     gains = gains or PIDGains()
     meta = {
-        "version": FORMAT_VERSION, "format": fmt, "env": run_cfg.env, "model": run_cfg.model,
-        "image_size": size, "latent_dim": model.latent_dim, "dt": run_cfg.dt,
+        "kind": POLICY_MARKER, "version": FORMAT_VERSION, "format": fmt, "env": run_cfg.env, "model": run_cfg.model,
+        "image_size": run_cfg.image_size, "latent_dim": model.latent_dim, "dt": run_cfg.dt,
         "axes": list(stats.get("axes", range(model.latent_dim))),
         "signs": list(stats.get("signs", [1] * model.latent_dim)),
         "latent_half_range": latent_half_range(stats).tolist(),
         "gains": {"K_p": gains.K_p, "K_i": gains.K_i, "K_d": gains.K_d}, "anti_windup": True,
-        "action_low": low, "action_high": high,
+        "action_low": low, "action_high": high, "action_bounds_from": bounds_from,
         "input": "uint8 frames (N, H, W, 3), RGB", "output": "posterior mean x (N, D)",
     }  # fmt: skip
-    out = Path(out)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if out.parent.exists() else None))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new.", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp creates 0700; give the folder the usual permissions
     try:
-        with torch.no_grad():
-            expected = wrapper(probe).numpy()
         if fmt == "onnx":
             import warnings
 
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 torch.onnx.export(
-                    wrapper, (probe,), str(tmp / "encoder.onnx"), input_names=["frames"], output_names=["x"],
+                    wrapper, (probe,), str(tmp / ENCODER_FILES[fmt]), input_names=["frames"], output_names=["x"],
                     dynamic_shapes={"frames": {0: torch.export.Dim("batch", min=1, max=4096)}}, dynamo=True,
-                    verbose=False,
+                    external_data=False, verbose=False,  # one self-contained file
                 )  # fmt: skip
         else:
-            traced = torch.jit.trace(wrapper, probe)
-            traced.save(str(tmp / "encoder.pt"))
+            torch.jit.trace(wrapper, probe).save(str(tmp / ENCODER_FILES[fmt]))
+        extra = sorted(set(os.listdir(tmp)) - {ENCODER_FILES[fmt]})  # e.g. an external-data file
+        if extra:
+            raise ValueError(f"the exporter wrote {', '.join(extra)} beside the encoder, which the policy folder lacks")
         (tmp / "policy.json").write_text(json.dumps(meta, indent=1))
-        from .runtime import Encoder
-
-        encoder = Encoder(tmp)
-        got, single = encoder(probe.numpy()), encoder(probe.numpy()[:1])
-        error = float(max(np.abs(got - expected).max(), np.abs(single - expected[:1]).max()))
-        check = {"max_abs_error_vs_pytorch": error, "frames_checked": int(len(probe))}
-        if not error <= 1e-5:
-            raise ValueError(f"the exported encoder differs from PyTorch by {error:.2e} (> 1e-5)")
+        check = _check(tmp, wrapper, probe, meta, stats, gains)
+        check["frames_from"] = str(run_cfg.data)
         (tmp / "policy.json").write_text(json.dumps({**meta, "check": check}, indent=1))
-        if out.exists():
-            shutil.rmtree(out)
-        tmp.rename(out)
+        check_replaceable(out)  # again: nothing else appeared there while the export ran
+        _swap_in(tmp, out)
     finally:
         if tmp.exists():
             shutil.rmtree(tmp)
     return check
 
 
-def benchmark(policy_dir: Path, frames: np.ndarray, seconds: float = 10.0) -> dict:
+def benchmark(policy_dir: Path, frames: np.ndarray, seconds: float = 10.0, allow_torchscript: bool = False) -> dict:
     """One-thread frame -> action latency over ``frames`` (cycled) for ``seconds``: uint8 frame in,
-    action out, preprocessing included; plus the loop rate of that closed loop."""
-    policy = LatentPIDPolicy(policy_dir, goal_frame=frames[0], threads=1)
+    action out, preprocessing included; plus the loop rate of that closed loop. ``allow_torchscript``:
+    see :class:`~newtonian_vae.export.runtime.Encoder` (only for a policy from a trusted source)."""
+    policy = LatentPIDPolicy(policy_dir, goal_frame=frames[0], threads=1, allow_torchscript=allow_torchscript)
     for f in frames[:50]:  # warm-up
         policy(f)
     times = []
