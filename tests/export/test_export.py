@@ -181,6 +181,9 @@ def _place(root, what):
         (out / "policy.json").write_text(json.dumps({"kind": "newtonian_vae.policy", "format": "onnx"}))
     elif what == "a file":
         out.write_text("a file")
+    elif what == "inside a file":
+        (root / "afile").write_text("a file")
+        return root / "afile" / "out"
     elif what == "a symbolic link":
         (root / "target").mkdir()
         out.symlink_to(root / "target")
@@ -198,6 +201,7 @@ def _place(root, what):
         ("an export with another file in it", [], "also holds notes.txt, so it is not a complete exported policy"),
         ("an export without its encoder", [], "lacks encoder.onnx, so it is not a complete exported policy"),
         ("a file", [], "exists and is not a folder"),
+        ("inside a file", [], "afile is not a folder"),
         ("a symbolic link", [], "is a symbolic link"),
         (None, ["--benchmark", "--seconds", "0"], "--seconds must be a positive number"),
         (None, ["--benchmark", "--seconds", "inf"], "--seconds must be a positive number"),

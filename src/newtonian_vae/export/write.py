@@ -76,6 +76,9 @@ def check_replaceable(out: Path) -> None:
     if out.is_symlink():
         raise UserError(f"--out {out}: is a symbolic link; give the folder itself")
     if not out.exists():
+        parent = next(p for p in out.absolute().parents if p.exists())
+        if not parent.is_dir():
+            raise UserError(f"--out {out}: {parent} is not a folder")
         return
     if not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a folder")
