@@ -530,8 +530,9 @@ def reproduce(args: argparse.Namespace) -> int:
     from .reproduce import run_reproduce
 
     _check_positive(jobs=args.jobs)
-    report = run_reproduce(args.out, args.budget, args.seed, report_only=args.report_only, jobs=args.jobs,
-                           reuse_stale=args.reuse_stale)
+    report = run_reproduce(
+        args.out, args.budget, args.seed, report_only=args.report_only, jobs=args.jobs, reuse_stale=args.reuse_stale
+    )
     failed = [name for name, r in report["steps"].items() if r["status"] == "failed"]
     if failed:
         raise UserError(

@@ -89,8 +89,12 @@ _ACTION_DRIVEN = {"codec.decoder_std": "0.3", "newtonian.action_gain_min": "0.5"
 #: docs/reliability.md, section 5).
 ENV_SETTINGS: dict[str, dict[str, str]] = {
     "point_mass": {"train.restarts": "3", "train.restart_weak_ratio": "0.25", "train.starts": "3"},
-    "reacher": {**_ACTION_DRIVEN, "train.restarts": "3", "train.reflect_flipped": "true",
-                "newtonian.transition_warmup": "3"},
+    "reacher": {
+        **_ACTION_DRIVEN,
+        "train.restarts": "3",
+        "train.reflect_flipped": "true",
+        "newtonian.transition_warmup": "3",
+    },
     "fetch": dict(_ACTION_DRIVEN),
 }
 
