@@ -59,7 +59,7 @@ class NewtonianConfig(CodecConfig):
     #: Units of ``action_gain_init`` and ``action_gain_min``: ``unit`` (latent units per unit
     #: action per step, the paper's parametrisation) or ``spread``: fractions of each latent
     #: axis's own spread, ``dt^2 C_i = s_i (action_gain_min + exp(f_C))`` with ``s_i`` a running
-    #: (detached) std of the batch's posterior means (a departure, issue 32). A floor in latent
+    #: (detached) std of the batch's posterior samples (a departure, issue 32). A floor in latent
     #: units forces a step the fresh latent does not make, and ``dt B -> -2`` cancels it
     #: (``eval/dynamics.py``); a floor on the gain relative to the spread can neither decay nor
     #: sit above the latent's own scale by more than its factor.
