@@ -92,6 +92,28 @@ def _error(capsys, *args) -> str:
     return err
 
 
+def test_an_output_that_cannot_be_written_fails_before_the_work(tmp_path, capsys, trained, monkeypatch):
+    """--out or --json under a regular file, or --json naming a folder: one line, and the work
+    (collection, the eval) never starts, so nothing is lost."""
+    from newtonian_vae import commands
+
+    def started(*_, **__):
+        raise AssertionError("the work started before the output was checked")
+
+    monkeypatch.setattr(commands, "random_rollouts", started)
+    monkeypatch.setattr(commands, "evaluate_run", started)
+    root, run = trained
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    err = _error(capsys, "collect", "point_mass", "--out", blocker / "data")
+    assert "--out" in err and "is a file" in err
+    assert "is a file; give a folder" in _error(capsys, "collect", "point_mass", "--out", blocker)
+    err = _error(capsys, "eval", run, "--json", blocker / "deeper" / "eval.json")
+    assert "--json" in err and "a_file is a file" in err
+    assert "is a folder; give a file" in _error(capsys, "eval", run, "--json", tmp_path)
+    assert blocker.read_text() == "not a folder" and sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
 def test_bad_input_gives_one_line_errors(tmp_path, capsys, trained):
     root, run = trained
     assert "unknown environment 'nope'" in _error(capsys, "collect", "nope", "--out", tmp_path / "x")

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from .errors import UserError
+from .io import check_output
 
 
 class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
@@ -63,7 +64,6 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     c.add_argument("--out", required=True, type=Path, help="output directory (episodes.npz is written in it)")
     c.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
-    c.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_seed(c)
 
     t = sub.add_parser("train", help="train (or resume) a model on collected episodes", formatter_class=fmt)
@@ -183,7 +183,6 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")
     i.add_argument("--out", type=Path, default=Path("runs/imitate"), help="output directory")
     i.add_argument("--json", type=Path, help="also write the results here")
-    i.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_seed(i)
 
     r = sub.add_parser(
@@ -264,6 +263,8 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--out", type=Path, default=Path("runs/dmp"), help="output directory")
     m.add_argument("--json", type=Path, help="also write the results here")
     _add_seed(m)
+    for command in sub.choices.values():  # every command: bars are drawn only on a terminal anyway
+        command.add_argument("--no-progress", action="store_true", help="no progress bars (a log line per epoch stays)")
     return p
 
 
@@ -371,15 +372,18 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     t.add_argument("--test-frames", type=int, default=tc.test_frames,
                    help="frames after the validation frames left out of training for scoring")  # fmt: skip
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
-    t.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_seed(t)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from . import commands
+    from . import commands, progress
 
-    try:
+    progress.set_enabled(not args.no_progress)
+    try:  # an output that cannot be written fails now, not after the work
+        for flag, folder in (("out", True), ("json", False)):
+            if getattr(args, flag, None) is not None:
+                check_output(getattr(args, flag), f"--{flag}", folder)
         return getattr(commands, "import_" if args.command == "import" else args.command)(args) or 0
     except UserError as e:
         print(f"nvae {args.command}: error: {e}", file=sys.stderr)

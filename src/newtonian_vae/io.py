@@ -51,3 +51,30 @@ def read_keyed(path: str | os.PathLike, key: dict):
 
 def write_keyed(path: str | os.PathLike, key: dict, value) -> None:
     write_json(path, {"key": key, "result": value})
+
+
+def check_output(path: str | os.PathLike, flag: str, folder: bool) -> None:
+    """Raise :class:`UserError` in one line, before any work, if ``path`` cannot be written: a file
+    where a folder goes (or the reverse), a file on the way to it, or a place this process cannot
+    create files in (tried with a probe file, removed at once: permission bits do not stop root,
+    a read-only file system does). Creates nothing that stays."""
+    from .errors import UserError
+
+    p = Path(path)
+    if p.exists() and p.is_dir() != folder:
+        raise UserError(
+            f"{flag} {path}: is a {'file' if folder else 'folder'}; give a {'folder' if folder else 'file'}"
+        )
+    place = p if folder and p.is_dir() else p.parent
+    while not place.exists():
+        place = place.parent
+    if not place.is_dir():
+        raise UserError(f"{flag} {path}: {place} is a file, so nothing can be written under it")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".nvae-probe.", dir=place)
+    except OSError as e:
+        raise UserError(f"{flag} {path}: cannot write in {place} ({e.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+    if not folder and p.exists() and not os.access(p, os.W_OK):
+        raise UserError(f"{flag} {path}: the file is read-only")

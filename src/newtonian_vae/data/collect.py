@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from ..envs import Env
+from ..progress import bar as progress_bar
 from .episodes import Episodes
 
 
@@ -35,7 +35,7 @@ def random_rollouts(
     low, high = (b[:k] for b in env.position_range)
     state0 = env.state()
     states = np.empty((episodes, steps + 1, len(state0)), np.float64)
-    with tqdm(total=episodes * steps, desc=f"collect {env.name}", unit="step", disable=not progress) as bar:
+    with progress_bar(total=episodes * steps, desc=f"collect {env.name}", unit="step", progress=progress) as bar:
         for n in range(episodes):
             frames[n, 0] = env.reset(rng)
             states[n, 0] = env.state()

@@ -74,9 +74,8 @@ class ScriptedReacher:
 
 def demonstrations(env: Reacher, episodes: int, steps: int, seed: int, noise_std: float = 0.0, progress=True):
     """Scripted demonstrations recorded as :class:`Episodes` with ``demonstration`` set."""
-    from tqdm.auto import tqdm
-
     from ..data.episodes import Episodes
+    from ..progress import bar
 
     rng = np.random.default_rng(seed)
     s = env.image_size
@@ -84,7 +83,7 @@ def demonstrations(env: Reacher, episodes: int, steps: int, seed: int, noise_std
     actions = np.empty((episodes, steps, 2), np.float32)
     states = np.empty((episodes, steps + 1, 4))
     policy = ScriptedReacher()
-    for n in tqdm(range(episodes), desc="demonstrations", disable=not progress):
+    for n in bar(range(episodes), desc="demonstrations", progress=progress):
         frames[n, 0] = env.set_state(np.concatenate([demo_start(rng), np.zeros(2)]))
         states[n, 0] = env.state()
         policy.reset()

@@ -129,7 +129,8 @@ def train_gail(expert_states: np.ndarray, expert_actions: np.ndarray, cfg: GAILC
     log with the task reward of the generator's episodes over training."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
-    from tqdm.auto import tqdm
+
+    from ..progress import bar as progress_bar
 
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
@@ -143,7 +144,7 @@ def train_gail(expert_states: np.ndarray, expert_actions: np.ndarray, cfg: GAILC
         n_epochs=cfg.n_epochs, gamma=cfg.gamma, seed=cfg.seed, device="cpu", verbose=0,
     )  # fmt: skip
     history: list[dict] = []
-    bar = tqdm(total=cfg.timesteps, desc="GAIL", unit="step", disable=not progress)
+    bar = progress_bar(total=cfg.timesteps, desc="GAIL", unit="step", progress=progress)
 
     class Alternate(BaseCallback):
         """After each PPO rollout: update the discriminator on it; log the task reward."""

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from ..envs.reacher import BALL_POSITIONS, forward_kinematics
 from ..envs.reacher_task import CLEAN_HORIZON, NOISE_STD, NOISY_HORIZON
+from ..progress import bar as progress_bar
 from .demos import LatentDemos, encode_demos
 from .fsm import GoalFSM, from_segmentation, runs
 from .gail import GAILConfig
@@ -186,8 +186,8 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
         rows, goals, fits, plots_data = [], [], {}, {}
 
         def score(policy, label, n, noise, steps):
-            bar = tqdm(total=len(start_states), desc=f"{label} x{n} {'noisy' if noise else 'clean'}",
-                       disable=not progress, leave=False)  # fmt: skip
+            bar = progress_bar(total=len(start_states), desc=f"{label} x{n} {'noisy' if noise else 'clean'}",
+                       progress=progress, leave=False)  # fmt: skip
             t = time.time()
             result = evaluate(env, model, policy, start_states, steps, noise, cfg.seed + 202, bar.update)
             bar.close()

@@ -24,7 +24,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
 from ..control.axes import cross_correlation, select_axes
 from ..data.episodes import Episodes
@@ -35,6 +34,7 @@ from ..models import E2CConfig, VAEConfig, build_model
 from ..models.base import Batch, LatentModel
 from ..models.codec import to_float_images
 from ..models.newtonian import NewtonianConfig, NewtonianVAE
+from ..progress import bar as progress_bar
 from .collapse import CollapseMonitor, early_failures, flipped_axes
 from .schedule import kl_weight
 from .windows import WindowSampler
@@ -533,7 +533,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         sums: dict[str, float] = {}
         n_batches = sampler.batches_per_epoch()
         frames, t_epoch = 0, time.time()
-        bar = tqdm(total=n_batches, desc=f"epoch {epoch + 1}/{t_cfg.epochs}", disable=not progress, leave=False)
+        bar = progress_bar(total=n_batches, desc=f"epoch {epoch + 1}/{t_cfg.epochs}", progress=progress, leave=False)
         model.train()
         _freeze_transition(model, epoch)
         for i, batch in enumerate(sampler.epoch(rng)):
@@ -666,13 +666,12 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         if rank == 0:
             _save_checkpoint(ckpt, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected, starts)
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
-        if progress:
-            log(
-                f"epoch {epoch + 1}/{t_cfg.epochs}  loss {row['loss']:.1f}  recon {row['recon']:.1f}  "
-                f"kl {row['kl']:.3f} (w {row['kl_weight']:.3f})  spread "
-                + " ".join(f"{row[f'spread_{j}']:.3f}" for j in range(model.latent_dim))
-                + f"  {fps:.0f} frames/s"
-            )
+        log(  # one line per epoch, with or without a bar: what a log file keeps
+            f"epoch {epoch + 1}/{t_cfg.epochs}  loss {row['loss']:.1f}  recon {row['recon']:.1f}  "
+            f"kl {row['kl']:.3f} (w {row['kl_weight']:.3f})  spread "
+            + " ".join(f"{row[f'spread_{j}']:.3f}" for j in range(model.latent_dim))
+            + f"  {fps:.0f} frames/s"
+        )
         out_of_time = t_cfg.minutes is not None and time.time() - t0 > 60 * t_cfg.minutes
         if world > 1:
             out_of_time = _broadcast(out_of_time)
