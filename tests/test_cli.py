@@ -114,6 +114,22 @@ def test_an_output_that_cannot_be_written_fails_before_the_work(tmp_path, capsys
     assert blocker.read_text() == "not a folder" and sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
 
 
+def test_very_little_data_trains_or_is_refused_up_front(tmp_path, capsys):
+    """2 episodes x 5 steps crashed after epoch 1 (k nearest neighbours out of bounds); episodes
+    shorter than one window are refused before anything is written, naming the minimum."""
+    assert nvae("collect", "point_mass", "--episodes", 2, "--steps", 5, "--out", tmp_path / "d5", "--no-progress") == 0
+    run = tmp_path / "r5"
+    assert nvae("train", tmp_path / "d5", "--out", run, "--epochs", 2, "--starts", 1, "--no-progress") == 0
+    assert len((run / "metrics.jsonl").read_text().splitlines()) == 2
+    assert nvae("collect", "point_mass", "--episodes", 1, "--steps", 3, "--out", tmp_path / "d3", "--no-progress") == 0
+    capsys.readouterr()
+    err = _error(capsys, "train", tmp_path / "d3", "--out", tmp_path / "r3")
+    assert "shorter than one training window (--window 6); record at least 5 steps" in err
+    err = _error(capsys, "train", tmp_path / "d5", "--out", tmp_path / "r3", "--val-frames", 2)
+    assert "leave 4 to train on after --val-frames 2" in err and "at least 7 steps" in err
+    assert not (tmp_path / "r3").exists()
+
+
 def test_bad_input_gives_one_line_errors(tmp_path, capsys, trained):
     root, run = trained
     assert "unknown environment 'nope'" in _error(capsys, "collect", "nope", "--out", tmp_path / "x")

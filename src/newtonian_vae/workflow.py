@@ -39,7 +39,7 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
     budget (``epochs``, ``minutes``) and a learning rate other than the default (the way past a
     non-finite loss); one line names the other settings of ``fresh_cfg`` that differ from the
     run's, which it ignores. Returns (config, is_new)."""
-    from .train.trainer import TrainConfig, check_same_data, data_digest, is_run, load_run_config
+    from .train.trainer import TrainConfig, check_data_size, check_same_data, data_digest, is_run, load_run_config
 
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
@@ -47,6 +47,7 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
         raise UserError(f"--out {out}: exists, is not empty and is not a run directory")
     digest = data_digest(episodes)
     if not is_run(out):
+        check_data_size(episodes, fresh_cfg.train, fresh_cfg.data)
         return replace(fresh_cfg, data_digest=digest), True
     cfg = load_run_config(out)
     if cfg.env != episodes.env or cfg.action_dim != episodes.action_dim or cfg.image_size != episodes.image_size:

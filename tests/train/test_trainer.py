@@ -120,6 +120,32 @@ def test_a_checkpoint_carrying_a_pickled_payload_is_refused_in_one_line(tmp_path
     assert "refused" in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.parametrize(
+    "content, says",
+    [
+        (b"epoch 1 loss 3.2\n", "not a PyTorch checkpoint (a text file"),
+        (b"", "not a PyTorch checkpoint (an empty file"),
+        (b"\x93NUMPY\x01\x00", "not a PyTorch checkpoint (a NumPy .npy array"),
+        (b"\x00\xff\x10binary", "not a PyTorch checkpoint (a binary file of another kind"),
+        ("half", "unreadable checkpoint, damaged or cut short"),
+    ],
+)
+def test_a_file_that_is_not_a_checkpoint_is_named_for_what_it_is(tmp_path, content, says):
+    """Not "could run code" with torch's message cut mid-word: one line saying what the file is."""
+    from newtonian_vae.errors import UserError
+    from newtonian_vae.train.trainer import read_checkpoint
+
+    path = tmp_path / "checkpoint.pt"
+    if content == "half":
+        torch.save({"w": torch.zeros(64)}, path)
+        path.write_bytes(path.read_bytes()[:200])
+    else:
+        path.write_bytes(content)
+    with pytest.raises(UserError) as e:
+        read_checkpoint(path)
+    assert says in str(e.value) and "could run code" not in str(e.value) and "\n" not in str(e.value)
+
+
 def test_latent_stats_correlates_each_controlled_axis_with_its_coordinate():
     from newtonian_vae.train.trainer import latent_stats
 

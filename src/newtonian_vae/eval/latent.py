@@ -127,6 +127,9 @@ def scattered_fold_fraction(x: np.ndarray, positions: np.ndarray, k: int = 24, m
     """
     idx = np.linspace(0, len(x) - 1, min(max_points, len(x))).astype(int)
     x, p = np.asarray(x, float)[idx], np.asarray(positions, float)[idx]
+    k = min(k, len(p) - 1)  # a small data set has fewer neighbours
+    if k < p.shape[1]:
+        return float("nan")  # too few samples to fit a Jacobian
     p = (p - p.mean(0)) / np.maximum(p.std(0), 1e-12)
     sq = (p**2).sum(1)
     d2 = sq[:, None] + sq[None, :] - 2 * p @ p.T  # (N, N) without an (N, N, K) difference array

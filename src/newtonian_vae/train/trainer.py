@@ -226,20 +226,63 @@ def load_model(run: Path, device: str = "cpu") -> tuple[LatentModel, RunConfig, 
 
 
 def read_checkpoint(path: Path, device="cpu") -> dict:
-    """A checkpoint's tensors and plain data, loaded with ``weights_only=True``: a file that holds
-    anything else (a pickled object, which could run code when loaded) is refused."""
+    """A checkpoint's tensors and plain data, loaded with ``weights_only=True``. A file that is not
+    a PyTorch checkpoint is named for what it is; one that holds anything else (a pickled object,
+    which could run code when loaded) is refused."""
     import pickle
+    import re
 
+    kind = _not_a_checkpoint(path)
+    if kind:
+        raise UserError(f"{path}: not a PyTorch checkpoint ({kind}; torch.save writes a zip archive)")
     try:
         return torch.load(path, map_location=device, weights_only=True)
     except pickle.UnpicklingError as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(e))
+        what = f" ({found.group(1)})" if found else ""
         raise UserError(
-            f"{path}: refused: holds objects other than tensors and plain data, which could run code when "
-            f"loaded ({first[:160]})"
+            f"{path}: refused: holds objects other than tensors and plain data{what}, which could run code when "
+            "loaded; save state_dict tensors only"
         ) from None
-    except (RuntimeError, EOFError, OSError, ValueError) as e:
-        raise UserError(f"{path}: unreadable checkpoint ({type(e).__name__})") from None
+    except (RuntimeError, EOFError, OSError, ValueError, KeyError, IndexError) as e:
+        raise UserError(f"{path}: unreadable checkpoint, damaged or cut short ({type(e).__name__})") from None
+
+
+def _not_a_checkpoint(path: Path) -> str:
+    """What ``path`` is when it is plainly not a checkpoint (``""`` when it may be one): torch.save
+    writes a zip archive, and before PyTorch 1.6 a pickle (first byte 0x80)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(512)
+    except OSError as e:
+        return f"cannot be read: {e.strerror}"
+    if not head:
+        return "an empty file"
+    if head[:4] == b"PK\x03\x04" or head[:1] == b"\x80":
+        return ""  # a zip archive (maybe cut short: torch.load says so) or a legacy pickle
+    if head.startswith(b"\x93NUMPY"):
+        return "a NumPy .npy array"
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError:
+        return "a binary file of another kind"
+    return "a text file"
+
+
+def check_data_size(episodes, t_cfg: TrainConfig, data="the data") -> None:
+    """Refuse, before any work, episodes too short for one training window once the validation
+    and test frames are held out (the smallest data set that trains: one episode of
+    ``window - 1 + val_frames + test_frames`` steps)."""
+    held, t1, w = t_cfg.val_frames + t_cfg.test_frames, episodes.frames.shape[1], t_cfg.window
+    if t1 - held >= w:
+        return
+    if held:
+        short = (f"leave {t1 - held} to train on after --val-frames {t_cfg.val_frames} and --test-frames "
+                 f"{t_cfg.test_frames}, fewer than")  # fmt: skip
+    else:
+        short = "are shorter than"
+    raise UserError(f"{data}: episodes of {t1} frames {short} one training window (--window {w}); record at least "
+                    f"{w - 1 + held} steps per episode or lower --window")  # fmt: skip
 
 
 def split_frames(episodes, val_frames: int, test_frames: int):
