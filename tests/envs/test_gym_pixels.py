@@ -1,6 +1,9 @@
 """The Gymnasium-facing environments: registered ids, the env checker, and a latent PID policy
 from an exported run in a plain Gymnasium loop."""
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -23,6 +26,27 @@ def test_registered_pixel_envs_pass_the_gymnasium_checker(env_id):
         assert reward == -info["distance"] and not truncated
     finally:
         env.close()
+
+
+def test_gym_make_finds_the_ids_without_a_project_import_and_exits_quietly():
+    # A fresh process that imports gymnasium only: the id's module prefix makes gym.make import the
+    # registering module. One env is left open: its renderer must still be torn down quietly.
+    code = """
+import sys
+import gymnasium as gym
+assert "newtonian_vae" not in sys.modules
+closed = gym.make("newtonian_vae.envs.gym_pixels:NewtonianVAE/PointMass-v0")
+closed.reset(seed=0)
+closed.close()
+left_open = gym.make("NewtonianVAE/PointMassGoal-v0")
+obs, info = left_open.reset(seed=0)
+obs, *_ = left_open.step(left_open.action_space.sample())
+print(obs["observation"].shape, "is_success" in info)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["(64,", "64,", "3)", "True"]
+    assert "Exception ignored" not in done.stderr and "Traceback" not in done.stderr, done.stderr
 
 
 def test_a_latent_pid_policy_drives_the_gymnasium_point_mass(tmp_path, tiny_pm_run):

@@ -3,12 +3,16 @@
 Each episode starts at a random configuration at rest with a random goal configuration; the
 observation is the camera frame, ``info["goal_frame"]`` the frame of the goal (what a latent
 controller is given), the reward the negative true distance to the goal, and the episode
-terminates once within the environment's success threshold. Registered ids (on import of this
-module)::
+terminates once within the environment's success threshold. The same tasks in goal-conditioned
+form (``Dict`` observation, ``compute_reward``, ``info["is_success"]``) are in :mod:`.gym_goal`.
+
+Importing this module registers every id (``IDS``, ``GOAL_IDS``). Gymnasium 1.x no longer loads
+plugin entry points, so the ids exist after an import only; ``gym.make`` does that import itself
+when the id names this module::
 
     import gymnasium as gym
-    import newtonian_vae.envs.gym_pixels  # noqa: F401
-    env = gym.make("NewtonianVAE/PointMass-v0")   # also Reacher-v0, Fetch-v0
+    env = gym.make("newtonian_vae.envs.gym_pixels:NewtonianVAE/PointMass-v0")  # also Reacher-v0, Fetch-v0
+    env = gym.make("newtonian_vae.envs.gym_pixels:NewtonianVAE/PointMassGoal-v0")  # also ReacherGoal-v0, ...
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ IDS = {
     "NewtonianVAE/Reacher-v0": ("reacher", 100),
     "NewtonianVAE/Fetch-v0": ("fetch", 60),
 }
+#: The goal-conditioned forms (:class:`~.gym_goal.GoalPixelEnv`), same environments and lengths.
+GOAL_IDS = {_id.replace("-v0", "Goal-v0"): spec for _id, spec in IDS.items()}
 
 
 class PixelEnv(gym.Env):
@@ -72,3 +78,7 @@ class PixelEnv(gym.Env):
 for _id, (_name, _steps) in IDS.items():
     if _id not in gym.registry:
         gym.register(_id, entry_point=PixelEnv, kwargs={"env_name": _name}, max_episode_steps=_steps)
+for _id, (_name, _steps) in GOAL_IDS.items():
+    if _id not in gym.registry:
+        entry = "newtonian_vae.envs.gym_goal:GoalPixelEnv"
+        gym.register(_id, entry_point=entry, kwargs={"env_name": _name}, max_episode_steps=_steps)
