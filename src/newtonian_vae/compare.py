@@ -135,8 +135,6 @@ def run_compare(
     """Every model in ``models`` trained on seeds ``seed .. seed + seeds - 1`` on the same data
     (collected with ``seed``), with the same budget and codec, scored on the same goals; ``jobs``
     runs at a time (``jobs.map_runs``)."""
-    from .eval import plots
-
     p = get_preset(env, preset, epochs, episodes)
     budget = (f" --epochs {epochs}" if epochs else "") + (f" --episodes {episodes}" if episodes else "")
     out = Path(out)
@@ -152,20 +150,16 @@ def run_compare(
     rows, controls = {}, {}
     for name in models:
         per_seed = []
-        for s in train_seeds:
+        for _ in train_seeds:
             row, ctl = next(results)
             per_seed.append(row)
-            if s == seed:
-                controls[name] = ctl
+            controls.setdefault(name, []).append(ctl)
         rows[name] = {**per_seed[0], "per_seed": per_seed, "aggregate": aggregate(per_seed)}
     threshold = rows[models[0]]["threshold"]
-    for label in ("PID", "P"):
-        curves = {f"{m} {label}": c[label] for m, c in controls.items() if label in c}
-        if label == "PID":
-            curves.update({f"{m} MPC": c["MPC"] for m, c in controls.items() if "MPC" in c})
-        plots.convergence(curves, threshold, out / f"convergence_{label}.png", "true distance to goal")
+    _convergence_figures(out, controls, threshold, env, _distance_unit(env), train_seeds, goals_label(control_seed))
     first_runs = [_run_dir(out, m, seeds, seed) for m in models]
-    _tile([r / "eval" / "latent_space.png" for r in first_runs], list(models), out / "latent_spaces.png")
+    _tile([r / "eval" / "latent_space.png" for r in first_runs], list(models), out / "latent_spaces.png",
+          title=f"{env}: every model's latent (training seed {seed}), coloured by the true position")  # fmt: skip
     result = {
         "env": env, "preset": preset, "seed": seed, "seeds": train_seeds, "control_seed": control_seed,
         "goals": goals_label(control_seed), "threshold": threshold, "models": rows,
@@ -177,12 +171,47 @@ def run_compare(
     return result
 
 
-def _tile(paths: list[Path], titles: list[str], path: Path) -> None:
-    fig, axes = plt.subplots(1, len(paths), figsize=(3.6 * len(paths), 3.6), squeeze=False)
-    for ax, p, t in zip(axes[0], paths, titles, strict=True):
+def _distance_unit(env: str) -> str:
+    """Unit of ``env``'s true goal distance (metres, or a fraction of the joint range)."""
+    from .workflow import make_env
+
+    e = make_env(env)
+    try:
+        return e.distance_unit
+    finally:
+        e.close()
+
+
+def _convergence_figures(out: Path, controls: dict[str, list[dict]], threshold: float, env: str, unit: str,
+                         seeds: list[int], goals: str) -> None:  # fmt: skip
+    """``convergence_PID.png`` (PID and, where run, MPC) and ``convergence_P.png``: one panel per
+    model, over all training seeds; ``controls``: per model, one control result per seed."""
+    from .eval import plots
+
+    for label in ("PID", "P"):
+        shown = ("PID", "MPC") if label == "PID" else ("P",)
+        panels = {m: {c: [ctl[c] for ctl in per_seed] for c in shown if c in per_seed[0]}
+                  for m, per_seed in controls.items()}  # fmt: skip
+        panels = {m: curves for m, curves in panels.items() if curves}
+        if panels:
+            title = (f"{env}: {' and '.join(shown)} control per model, training seeds "
+                     f"{', '.join(map(str, seeds))}; {goals}")  # fmt: skip
+            plots.convergence_panels(panels, threshold, out / f"convergence_{label}.png",
+                                     f"true distance to goal ({unit})", title)  # fmt: skip
+
+
+def _tile(paths: list[Path], titles: list[str], path: Path, cols: int = 3, *, title: str | None = None) -> None:
+    """The figures ``paths`` side by side (``cols`` a row), each under its title."""
+    cols = min(cols, len(paths))
+    rows = -(-len(paths) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 2.6 * rows + 0.5), squeeze=False)
+    for ax, p, t in zip(axes.flat, paths, titles, strict=False):
         ax.imshow(mpimg.imread(p))
         ax.set_title(t)
+    for ax in axes.flat:
         ax.axis("off")
+    fig.suptitle(title or "latent spaces, coloured by the true position (colour bars in each)", fontsize=11)
+    fig.tight_layout()
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
     plt.close(fig)

@@ -145,24 +145,31 @@ def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Pat
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import torch
+    from matplotlib.lines import Line2D
 
-    colors = ["#d62728", "#2ca02c", "#1f77b4", "#ff7f0e", "#9467bd", "#8c564b"]
+    colors = ["#e69f00", "#56b4e9", "#009e73", "#cc79a7", "#0072b2", "#d55e00"]  # Okabe-Ito: colour-blind safe
     with torch.no_grad():
         images = model.decode(torch.as_tensor(goals, dtype=torch.float32)).clamp(0, 1).movedim(1, -1).numpy()
-    fig = plt.figure(figsize=(12, 4.2))
+    fig = plt.figure(figsize=(12, 4.6))
     for n in range(6):
-        ax = fig.add_axes([0.02 + n * 0.16, 0.5, 0.14, 0.42])
+        ax = fig.add_axes([0.02 + n * 0.16, 0.5, 0.14, 0.36])
         t = target_of[n]
         ax.imshow(images[n])
-        ax.set_title(f"goal of target {t}", fontsize=9, color=colors[t])
+        ax.set_title(f"component {n}: goal of target {t}", fontsize=8, color=colors[t])
         ax.axis("off")
     ax = fig.add_axes([0.05, 0.1, 0.9, 0.28])
     ax.scatter(np.arange(len(true)), true, c=[colors[t] for t in true], s=30, marker="s", label="true target")
-    ax.scatter(np.arange(len(true)), predicted + 0.25, c=[colors[t] for t in predicted], s=12, label="segmented")
-    ax.set_xlabel("held-out test frame")
-    ax.set_ylabel("target")
-    ax.legend(fontsize=8, loc="upper right")
+    ax.scatter(np.arange(len(true)), predicted + 0.25, c=[colors[t] for t in predicted], s=12,
+               label="segmented (drawn 0.25 above)")  # fmt: skip
+    ax.set_xlabel(f"held-out test frame ({len(true)} frames, in time order)")
+    ax.set_ylabel("target (0-5)")
+    ax.set_yticks(range(6))
+    keys = [Line2D([], [], color="0.3", marker="s", ms=6, ls="", label="true target"),
+            Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="segmented (drawn 0.25 above)")]  # fmt: skip
+    ax.legend(handles=keys, fontsize=8, loc="upper right")
     ax.set_title(f"segmentation of the test frames: {100 * np.mean(predicted == true):.0f}% agree", fontsize=9)
+    fig.suptitle("Fetch stand-in: the MDN's six goals decoded (top) and the held-out frames segmented by "
+                 "the most likely component (bottom); colour: target", fontsize=10)  # fmt: skip
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
     plt.close(fig)

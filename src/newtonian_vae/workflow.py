@@ -128,7 +128,6 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     env = make_env(cfg.env)
     try:
         held_out = random_rollouts(env, episodes, steps, seed, progress=False)
-        low, high = env.position_range
         names, goal_names = env.position_names, env.goal_names
         g0, g1, grid_frames = _position_grid(env, FOLD_GRID)
     finally:
@@ -154,16 +153,19 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
         summary["fold"] = {"axes": pair, "grid": [len(g0), len(g1)], **lat.fold_summary(rel)}
         plots.fold_map(
             rel, g0, g1, names, out / "fold_map.png",
-            f"{cfg.model}: x[{pair[0]}], x[{pair[1]}] folded on {summary['fold']['folded_fraction']:.1%} of the grid",
+            f"{cfg.model} on {cfg.env}: x[{pair[0]}], x[{pair[1]}] folded on "
+            f"{summary['fold']['folded_fraction']:.1%} of the grid",
         )  # fmt: skip
         figures.append("fold_map.png")
-    colors = plots.red_green(positions, low, high)
     shown = tuple(m["axis"] for m in summary["axes"][:2])
     plots.latent_scatter(
-        x, colors, out / "latent_space.png", f"{cfg.model} latent, coloured by true ({names[0]}, {names[1]})", shown,
-        names=names,
+        x, None, out / "latent_space.png", f"{cfg.model} on {cfg.env}: latent of {episodes} held-out episodes, "
+        "coloured by the true position", shown, names=names, positions=positions,
     )  # fmt: skip
-    plots.latent_vs_true(x, positions, summary["axes"], names, out / "latent_vs_true.png")
+    plots.latent_vs_true(
+        x, positions, summary["axes"], names, out / "latent_vs_true.png",
+        title=f"{cfg.model} on {cfg.env}: each latent axis against its matched true coordinate",
+    )  # fmt: skip
     # Reconstructions and one-step predictions of held-out episode 0.
     ep_frames = frames.view(*held_out.frames.shape)[0]
     with torch.no_grad():
@@ -179,7 +181,8 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     rows = [("real I_t", ep_frames[t].cpu().numpy()), ("reconstruction", to_u8(recon[t]))]
     if pred is not None:
         rows.append(("one-step prediction", to_u8(pred[t - 2])))
-    plots.frame_rows(rows, out / "reconstructions.png")
+    plots.frame_rows(rows, out / "reconstructions.png",
+                     title=f"{cfg.model} on {cfg.env}: held-out episode 0, frames t = {t[0]}..{t[-1]}")  # fmt: skip
     summary.update(
         run=str(run), env=cfg.env, model=cfg.model, held_out={"episodes": episodes, "steps": steps, "seed": seed},
         figures=[str(out / f) for f in figures],
@@ -219,10 +222,13 @@ def control_run(
     finally:
         env.close()
     out = run / "control"
-    plots.convergence(results, threshold, out / "convergence.png", f"true distance to goal ({env.distance_unit})")
+    plots.convergence(
+        results, threshold, out / "convergence.png", f"true distance to goal ({env.distance_unit})",
+        title=f"{cfg.model} on {cfg.env}, run {run.name}, training seed {cfg.train.seed}, goals seed {seed}",
+    )  # fmt: skip
     figures = [str(out / "convergence.png")]
     for label, res in results.items():
         path = out / f"trajectories_{label.split()[0]}.png"
-        plots.latent_trajectories(res, path)
+        plots.latent_trajectories(res, path, model=cfg.model, env=cfg.env)
         figures.append(str(path))
     return {"run": str(run), "env": cfg.env, "threshold": threshold, "controllers": results, "figures": figures}

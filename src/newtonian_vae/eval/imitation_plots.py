@@ -1,15 +1,25 @@
 """Figures of imitation: goals and segmentation in latent space (Fig. 5 left), rollouts (Fig. 5
-right) and a demonstration's frames coloured by the active component (as Fig. 6)."""
+right) and a demonstration's frames coloured by the active component (as Fig. 6).
+
+Component ``k`` has colour ``_color(k)`` everywhere: its goal (a numbered diamond), the frames it
+is active on, and (shaded) the region where it is the most likely component. The palette leaves
+out red, green and blue, the colours of the reacher's balls, so that a goal's colour never names a
+ball it is not at."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from .plots import _save, plt
 
-_COLORS = ["#d62728", "#2ca02c", "#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"]
+#: Orange, reddish purple, cyan, olive, grey, brown, violet, yellow: far from the balls' red,
+#: green and blue (``envs.reacher.BALL_COLORS``), and told apart by colour-blind readers mostly
+#: with the diamonds' numbers.
+_COLORS = ["#e69f00", "#cc79a7", "#17becf", "#bcbd22", "#7f7f7f", "#8c564b", "#9467bd", "#f0e442"]
 
 
 def _color(n: int) -> str:
@@ -24,11 +34,23 @@ def _background(ax, grid_labels: np.ndarray, extent, components: int) -> None:
               alpha=0.18, aspect="auto", interpolation="nearest")  # fmt: skip
 
 
+def _goals(ax, goals: np.ndarray, ms: float, label: bool) -> None:
+    """Goal ``k`` as a diamond in component ``k``'s colour, numbered ``k``."""
+    for k, g in enumerate(goals):
+        ax.plot(g[0], g[1], "D", color=_color(k), mec="k", ms=ms, zorder=5,
+                label=f"goal {k} (x_goal[{k}]); shaded: where it is active" if label else None)  # fmt: skip
+        ax.annotate(str(k), (g[0], g[1]), fontsize=ms * 0.6, ha="center", va="center", zorder=6)
+
+
+def _background_key() -> Patch:
+    return Patch(facecolor="0.85", edgecolor="0.6", label="shaded: argmax_k pi_k(x), the most likely component")
+
+
 def goals_figure(path: Path, grid_labels: np.ndarray, extent, demos: list[np.ndarray], labels: list[np.ndarray],
                  goals: np.ndarray, goal_images: np.ndarray, captions: list[str], title: str) -> None:  # fmt: skip
     """Left: the demonstrations' latent trajectories ``(T, 2)`` coloured by the active component,
-    over the background of ``argmax pi(x)`` on a grid, goals as diamonds. Right: each goal
-    decoded into an image ``(N, H, W, 3)`` with its caption."""
+    over the background of ``argmax pi(x)`` on a grid, goals as numbered diamonds. Right: each
+    goal decoded into an image ``(N, H, W, 3)`` with its caption, framed in its colour."""
     n = len(goals)
     fig = plt.figure(figsize=(4.6 + 1.5 * n, 4.2))
     ax = fig.add_axes([0.07, 0.12, 4.0 / (4.6 + 1.5 * n), 0.78])
@@ -37,13 +59,17 @@ def goals_figure(path: Path, grid_labels: np.ndarray, extent, demos: list[np.nda
         ax.plot(x[:, 0], x[:, 1], "-", color="0.4", lw=0.6, alpha=0.6)
         ax.scatter(x[: len(lab), 0], x[: len(lab), 1], c=[_color(c) for c in lab], s=7, zorder=3)
         ax.plot(x[0, 0], x[0, 1], "ko", ms=4, zorder=4)
-    for k, g in enumerate(goals):
-        ax.plot(g[0], g[1], "D", color=_color(k), mec="k", ms=10, zorder=5, label=f"x_goal[{k}]")
+    _goals(ax, goals, 10, label=True)
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
-    ax.set_xlabel("x[0]")
-    ax.set_ylabel("x[1]")
-    ax.legend(fontsize=7, loc="best")
+    ax.set_xlabel("latent x[0]")
+    ax.set_ylabel("latent x[1]")
+    handles, _ = ax.get_legend_handles_labels()
+    handles += [Line2D([], [], color="0.4", lw=0.6, label=f"demonstration path ({len(demos)} shown)"),
+                Line2D([], [], color="0.4", marker="o", ms=3, ls="", label="demo frame (colour: active component)"),
+                Line2D([], [], color="k", marker="o", ms=4, ls="", label="start of a demonstration"),
+                _background_key()]  # fmt: skip
+    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2)
     ax.set_title(title, fontsize=9)
     for k in range(n):
         a = fig.add_axes([(4.6 + 1.5 * k) / (4.6 + 1.5 * n), 0.35, 1.35 / (4.6 + 1.5 * n), 0.4])
@@ -54,26 +80,38 @@ def goals_figure(path: Path, grid_labels: np.ndarray, extent, demos: list[np.nda
             s.set_color(_color(k))
             s.set_linewidth(3)
         a.set_title(captions[k], fontsize=7)
+    fig.text(4.7 / (4.6 + 1.5 * n), 0.82, "each goal decoded into an image (frame: its colour)", fontsize=8)
     _save(fig, path)
 
 
 def rollouts_figure(path: Path, panels: list[tuple[str, list[np.ndarray]]], grid_labels: np.ndarray, extent,
-                    goals: np.ndarray) -> None:  # fmt: skip
-    """One panel per (title, latent trajectories ``(T, 2)``): start (o), end (x), goals (diamonds)."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.6), squeeze=False)
-    for ax, (title, trajectories) in zip(axes[0], panels, strict=True):
+                    goals: np.ndarray, *, title: str | None = None) -> None:  # fmt: skip
+    """One panel per (title, latent trajectories ``(T, 2)``): start (o), end (x), goals (numbered
+    diamonds) over the most likely component; ``title`` (the figure's) names the model and the
+    environment."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 4.2), squeeze=False, sharex=True,
+                             sharey=True)  # fmt: skip
+    for ax, (panel, trajectories) in zip(axes[0], panels, strict=True):
         _background(ax, grid_labels, extent, len(goals))
-        for i, x in enumerate(trajectories):
-            ax.plot(x[:, 0], x[:, 1], "-", color=f"C{i % 10}", lw=0.9)
-            ax.plot(x[0, 0], x[0, 1], "o", color=f"C{i % 10}", ms=4)
-            ax.plot(x[-1, 0], x[-1, 1], "x", color=f"C{i % 10}", ms=6)
-        for k, g in enumerate(goals):
-            ax.plot(g[0], g[1], "D", color=_color(k), mec="k", ms=8, zorder=5)
+        for x in trajectories:
+            ax.plot(x[:, 0], x[:, 1], "-", color="k", lw=0.8, alpha=0.6)
+            ax.plot(x[0, 0], x[0, 1], "o", color="k", ms=4)
+            ax.plot(x[-1, 0], x[-1, 1], "x", color="k", ms=6)
+        _goals(ax, goals, 8, label=False)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])
-        ax.set_xlabel("x[0]")
-        ax.set_title(title, fontsize=8)
-    axes[0, 0].set_ylabel("x[1]")
+        ax.set_xlabel("latent x[0]")
+        ax.set_ylabel("latent x[1]")
+        ax.set_title(panel, fontsize=8)
+    handles = [Line2D([], [], color="k", lw=0.8, alpha=0.6, label="rollout in latent space"),
+               Line2D([], [], color="k", marker="o", ms=4, ls="", label="start"),
+               Line2D([], [], color="k", marker="x", ms=6, ls="", label="end"),
+               *[Line2D([], [], color=_color(k), marker="D", mec="k", ms=7, ls="", label=f"goal {k}")
+                 for k in range(len(goals))],
+               _background_key()]  # fmt: skip
+    fig.legend(handles=handles, fontsize=7, loc="lower center", ncol=min(len(handles), 4), bbox_to_anchor=(0.5, -0.02))
+    fig.suptitle(title or "rollouts in latent space", fontsize=9)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     _save(fig, path)
 
 
@@ -90,5 +128,8 @@ def segmentation_figure(path: Path, frames: np.ndarray, labels: np.ndarray, titl
             s.set_color(_color(int(labels[t])))
             s.set_linewidth(3)
         ax.set_title(f"t={t}", fontsize=6)
-    fig.suptitle(title, fontsize=8, y=1.08)
+    fig.suptitle(f"{title} ({len(idx)} of {len(labels)} frames)", fontsize=8, y=1.08)
+    active = sorted({int(c) for c in labels})
+    key = [Patch(facecolor="none", edgecolor=_color(c), lw=2, label=f"component {c} active") for c in active]
+    fig.legend(handles=key, fontsize=6, loc="upper center", ncol=len(key), bbox_to_anchor=(0.5, -0.02))
     _save(fig, path)

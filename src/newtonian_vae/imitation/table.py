@@ -22,6 +22,8 @@ from .policies import SingleP, SwitchingPPolicy
 from .rollout import evaluate, mean_ci95, per_ball, rollout, starts
 
 METHODS = ("switching-p", "lstm", "gail")
+#: Colours of the balls (``envs.reacher.BALL_COLORS``), for the goal figure's captions.
+BALL_NAMES = ("red", "green", "blue")
 
 #: Table 1 of the paper: mean reward (max 3) and the 95% interval over 100 rollouts.
 PAPER_TABLE = {
@@ -176,6 +178,7 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
     model, run_cfg, state = load_model(run)
     torch.set_num_threads(1)
     env = _make_env(run_cfg.env)
+    names = f"{run_cfg.model} on {run_cfg.env}"  # what the figures' titles name
     figures: list[str] = []
     try:
         t0 = time.time()
@@ -214,7 +217,7 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
                     plots_data[("switching-p", n, regime)] = result
                     log(_line(rows[-1]))
                 if n == min(cfg.demos):
-                    figures += _goal_figures(out, sp, demos, demo_episodes, model, report, n)
+                    figures += _goal_figures(out, sp, demos, demo_episodes, model, report, n, name=names)
                     plots_data["sp"] = sp
             if "lstm" in cfg.methods:
                 t0 = time.time()
@@ -238,7 +241,7 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
                 rows.append(_row("gail", n, 0.0, cfg.clean_steps, result, s, train_seconds=glog["seconds"]))
                 log(_line(rows[-1]))
         if "sp" in plots_data:
-            figures.append(_rollout_figure(out, plots_data, min(cfg.demos)))
+            figures.append(_rollout_figure(out, plots_data, min(cfg.demos), name=names))
     finally:
         env.close()
     seconds["total"] = time.time() - t_start
@@ -264,7 +267,8 @@ def _grid(sp: SwitchingP, points: np.ndarray, n: int = 120):
     return labels, (lo[0], hi[0], lo[1], hi[1])
 
 
-def _goal_figures(out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model, report, n) -> list[str]:
+def _goal_figures(out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model, report, n, name: str = "reacher"
+                  ) -> list[str]:  # fmt: skip
     from ..eval import imitation_plots as ip
 
     goals = sp.mdn.goals_latent()
@@ -276,19 +280,20 @@ def _goal_figures(out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model
     with torch.no_grad():
         images = model.decode(torch.as_tensor(goals, dtype=torch.float32))
     images = (images.clamp(0, 1).movedim(-3, -1) * 255).round().byte().numpy()
-    captions = [f"goal {r['component']}: ball {r['ball']}\nP-law ends {100 * r['end_effector_error']:.1f} cm off"
-                for r in report]  # fmt: skip
+    captions = [f"goal {r['component']}: ball {r['ball']} ({BALL_NAMES[r['ball']]})\n"
+                f"P-law ends {100 * r['end_effector_error']:.1f} cm off" for r in report]  # fmt: skip
     order = " -> ".join(f"{c} (ball {report[c]['ball']})" for c in sp.fsm.order)
     paths = [out / "goals.png", out / "segmentation.png"]
     ip.goals_figure(
         paths[0], labels, extent, [demos.x[i] for i in range(shown)], sp.labels[:shown], goals, images, captions,
-        f"MDN of {len(goals)} P-controllers on {n} demonstration(s) ({shown} shown)\nFSM order {order}",
+        f"{name}: MDN of {len(goals)} P-controllers on {n} demonstration(s) ({shown} shown)\nFSM order {order}",
     )  # fmt: skip
-    ip.segmentation_figure(paths[1], episodes.frames[0], sp.labels[0], "demonstration 0, framed by active component")
+    ip.segmentation_figure(paths[1], episodes.frames[0], sp.labels[0],
+                           f"{name}: demonstration 0, framed by active component")  # fmt: skip
     return [str(p) for p in paths]
 
 
-def _rollout_figure(out: Path, data: dict, n: int) -> str:
+def _rollout_figure(out: Path, data: dict, n: int, name: str = "reacher") -> str:
     from ..eval import imitation_plots as ip
 
     sp: SwitchingP = data["sp"]
@@ -305,7 +310,8 @@ def _rollout_figure(out: Path, data: dict, n: int) -> str:
     pts = np.concatenate([np.concatenate([t for _, ts in panels for t in ts]), goals])
     labels, extent = _grid(sp, pts)
     path = out / "rollouts.png"
-    ip.rollouts_figure(path, panels, labels, extent, goals)
+    ip.rollouts_figure(path, panels, labels, extent, goals,
+                       title=f"{name}: rollouts in latent space, {n} demonstration(s)")  # fmt: skip
     return str(path)
 
 
