@@ -1,9 +1,15 @@
 """``nvae export``: the exported policy acts as the PyTorch policy does on the run's recorded
 frames; a TorchScript policy loads only when trusted; an existing export is swapped, never
-half-replaced; folders the tool did not write and bad flags are refused before anything is written."""
+half-replaced; folders the tool did not write and bad flags are refused before anything is written.
+An export prints no warning, keeps the umask and writes one ONNX file that carries its metadata; the
+runtime resizes a frame of another size, refuses one that is not uint8 RGB, and is called as a
+stable-baselines3 policy (``predict``, the snippet of docs/api.md)."""
 
 import json
+import logging
+import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -200,15 +206,15 @@ def _place(root, what):
         ("unreadable policy.json", [], "exists and is not an exported policy folder"),
         ("an export with another file in it", [], "also holds notes.txt, so it is not a complete exported policy"),
         ("an export without its encoder", [], "lacks encoder.onnx, so it is not a complete exported policy"),
-        ("a file", [], "exists and is not a folder"),
-        ("inside a file", [], "afile is not a folder"),
+        ("a file", [], "is a file; give a folder"),
+        ("inside a file", [], "afile is a file, so nothing can be written under it"),
         ("a symbolic link", [], "is a symbolic link"),
         (None, ["--benchmark", "--seconds", "0"], "--seconds must be a positive number"),
         (None, ["--benchmark", "--seconds", "inf"], "--seconds must be a positive number"),
         (None, ["--benchmark", "--seconds", "nan"], "--seconds must be a positive number"),
         (None, ["--gains", "1,x"], "--gains must be K_p[,K_i,K_d] numbers"),
         (None, ["--gains", "1,2,3,4"], "--gains must be K_p[,K_i,K_d] numbers"),
-        ("a folder", ["--json", "{root}/a_folder"], "is a folder; give a file path"),
+        ("a folder", ["--json", "{root}/a_folder"], "is a folder; give a file"),
         (None, ["--json", "{root}/out/check.json"], "inside --out"),
     ],
     ids=lambda v: (" ".join(v) or "-") if isinstance(v, list) else None,
@@ -233,3 +239,172 @@ def test_export_refuses_a_run_whose_data_is_gone(tmp_path, capsys, tiny_episodes
     err = capsys.readouterr().err.strip()
     assert "no such data file" in err and "export checks the encoder on its recorded frames" in err
     assert len(err.splitlines()) == 1 and not (tmp_path / "policy").exists()
+
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "api.md"
+
+
+def doc_snippet(name: str) -> str:
+    """The ```python block after ``<!-- snippet: NAME`` in docs/api.md, as written there."""
+    text = DOC.read_text()
+    assert f"<!-- snippet: {name} " in text, f"docs/api.md has no snippet {name!r}"
+    return text.split(f"<!-- snippet: {name} ", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+
+
+@pytest.fixture(scope="module")
+def policy_dir(tiny_pm_run, tmp_path_factory):
+    """An ONNX export of the tiny run with small gains (actions mostly inside the bounds)."""
+    out = tmp_path_factory.mktemp("export") / "policy"
+    assert nvae("export", tiny_pm_run, "--out", out, "--gains", ",".join(map(str, GAINS))) == 0
+    return out
+
+
+@pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
+def test_an_export_prints_no_warning_keeps_the_umask_and_its_onnx_file_carries_the_metadata(
+    tiny_pm_run, tmp_path, recwarn, capfd, fmt
+):
+    import onnx
+
+    from newtonian_vae.envs import make
+    from newtonian_vae.provenance import package_version
+
+    class Records(logging.Handler):
+        def emit(self, record):
+            logged.append(record.getMessage())
+
+    out, logged, handler = tmp_path / "policy", [], Records(logging.WARNING)
+    capfd.readouterr()
+    recwarn.clear()
+    umask = os.umask(0o027)
+    # torch's loggers write to the stderr of when torch was imported, which capfd does not see; and
+    # torch.onnx does not propagate to torch
+    loggers = [logging.getLogger(name) for name in ("torch", "torch.onnx")]
+    for logger in loggers:
+        logger.addHandler(handler)
+    try:
+        assert nvae("export", tiny_pm_run, "--out", out, "--format", fmt) == 0
+    finally:
+        for logger in loggers:
+            logger.removeHandler(handler)
+        os.umask(umask)
+    captured = capfd.readouterr()
+    assert [str(w.message) for w in recwarn] == [] and logged == [] and captured.err == "", captured.err
+    assert captured.out.startswith(f"wrote {out}") and len(captured.out.splitlines()) == 1
+    assert out.stat().st_mode & 0o777 == 0o750  # 0o777 less the umask, not mkdtemp's 0o700
+    assert all(p.stat().st_mode & 0o777 == 0o640 for p in out.iterdir())
+    if fmt != "onnx":
+        return
+    assert sorted(p.name for p in out.iterdir()) == ["encoder.onnx", "policy.json"]  # one self-contained file
+    props = {p.key: p.value for p in onnx.load(str(out / "encoder.onnx")).metadata_props}
+    meta = json.loads((out / "policy.json").read_text())
+    env = make("point_mass")
+    low, high = env.action_low.tolist(), env.action_high.tolist()
+    env.close()
+    assert props["newtonian_vae.version"] == package_version()
+    assert props["newtonian_vae.code_version"] == meta["code_version"]["version"] != ""
+    assert props["policy_format_version"] == "1" and props["image_size"] == "64"
+    assert props["input"] == "uint8 RGB frames (N, 64, 64, 3), values 0-255" == meta["input"]
+    assert "/ 255" in props["preprocessing"] and "Resampling.BOX" in props["preprocessing"]
+    assert json.loads(props["action_low"]) == low == meta["action_low"]
+    assert json.loads(props["action_high"]) == high == meta["action_high"]
+    assert props["action_bounds_from"] == "environment" and json.loads(props["dt"]) == meta["dt"]
+    controller = json.loads(props["controller"])
+    assert controller["gains"] == meta["gains"] and controller["axes"] == meta["axes"]
+
+
+def test_the_policy_resizes_a_frame_of_another_size_by_area_averaging(tiny_pm_run, policy_dir):
+    from PIL import Image
+
+    from newtonian_vae.data.importer import to_frame
+    from newtonian_vae.export.runtime import Encoder, LatentPIDPolicy
+
+    frames = _recorded_frames(tiny_pm_run)[0]
+    encoder = Encoder(policy_dir)
+    # Each pixel blown up to a 2 x 3 block: area averaging gives the frame back exactly.
+    big = frames.repeat(2, 1).repeat(3, 2)
+    assert big.shape[1:] == (128, 192, 3) and np.array_equal(encoder(big), encoder(frames))
+    odd = np.random.default_rng(0).integers(0, 256, (90, 75, 3), dtype=np.uint8)
+    assert np.array_equal(encoder(odd), encoder(to_frame(Image.fromarray(odd), 64)))  # the importer's resize
+    a, b = LatentPIDPolicy(policy_dir, goal_frame=frames[-1]), LatentPIDPolicy(policy_dir, goal_frame=big[-1])
+    assert np.array_equal(np.stack([a(f) for f in frames]), np.stack([b(f) for f in big]))
+
+
+@pytest.mark.parametrize(
+    "frame, message",
+    [
+        (np.full((64, 64, 3), 0.5, np.float32), "frame of dtype float32: expected uint8 RGB (H, W, 3)"),
+        (np.full((64, 64, 3), 128.0), "frame of dtype float64: expected uint8 RGB (H, W, 3)"),
+        (np.full((64, 64, 3), 128), "frame of dtype int64: expected uint8 RGB (H, W, 3)"),
+        (np.zeros((64, 64, 4), np.uint8), "frame of shape (64, 64, 4): expected uint8 RGB (H, W, 3)"),
+        (np.zeros((64, 64), np.uint8), "frame of shape (64, 64): expected uint8 RGB (H, W, 3)"),
+    ],
+    ids=["float [0,1]", "float [0,255]", "int64", "RGBA", "grey"],
+)
+def test_the_policy_refuses_a_frame_that_is_not_uint8_rgb_in_one_line(policy_dir, frame, message):
+    from newtonian_vae.export.runtime import Encoder, LatentPIDPolicy
+
+    policy = LatentPIDPolicy(policy_dir, goal_latent=np.zeros(2))
+    for call in (policy, policy.predict, Encoder(policy_dir), lambda f: LatentPIDPolicy(policy_dir, goal_frame=f)):
+        with pytest.raises(ValueError) as e:
+            call(frame)
+        assert message in str(e.value) and "resized to (64, 64, 3)" in str(e.value)
+        assert len(str(e.value).splitlines()) == 1
+
+
+def test_predict_is_the_policy_called_as_a_stable_baselines3_policy(tiny_pm_run, policy_dir):
+    from newtonian_vae.export.runtime import LatentPIDPolicy
+
+    recorded = _recorded_frames(tiny_pm_run)
+    goal, e0, e1 = recorded[2, -1], recorded[0], recorded[1]
+
+    def policy():
+        return LatentPIDPolicy(policy_dir, goal_frame=goal)
+
+    one = policy()
+    called = np.stack([one(f) for f in e0])
+    # One frame: (action (du,), state); dropping the state continues from the policy's memory.
+    p = policy()
+    got = [p.predict(f, deterministic=True) for f in e0]
+    assert all(a.shape == (2,) and s[0].shape == s[1].shape == (1, 2) for a, s in got)
+    assert np.abs(np.stack([a for a, _ in got]) - called).max() <= 1e-9
+    # A vector environment's batch: one memory per environment, as two policies on their own.
+    p, state, actions = policy(), None, []
+    for t in range(len(e0)):
+        action, state = p.predict(np.stack([e0[t], e1[t]]), state, episode_start=np.array([t == 0, t == 0]))
+        actions.append(action)
+    two = policy()
+    alone = np.stack([two(f) for f in e1])
+    # (a batch of two and one frame may differ in the encoder's last bits)
+    assert np.abs(np.stack(actions)[:, 0] - called).max() <= ACTION_TOLERANCE
+    assert np.abs(np.stack(actions)[:, 1] - alone).max() <= ACTION_TOLERANCE
+    # episode_start clears the memory of the environments that start again; a passed state is resumed.
+    p = policy()
+    _, state = p.predict(np.stack([e0[0], e1[0]]))
+    action, _ = p.predict(np.stack([e0[0], e1[1]]), state, episode_start=np.array([True, False]))
+    assert np.abs(action[0] - called[0]).max() <= ACTION_TOLERANCE
+    assert np.abs(action[1] - alone[1]).max() <= ACTION_TOLERANCE
+    p.reset()
+    assert np.abs(p.predict(e0[1], (state[0][:1], state[1][:1]))[0] - called[1]).max() <= ACTION_TOLERANCE
+    with pytest.raises(ValueError, match=r"state of shapes \(2, 2\), \(2, 2\): expected two \(1, 2\) arrays"):
+        p.predict(e0[1], state)
+    # stable-baselines3's own evaluation loop takes it as a policy.
+    import gymnasium as gym
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    import newtonian_vae.envs.gym_pixels  # noqa: F401
+
+    env = gym.make("NewtonianVAE/PointMass-v0")
+    returns, lengths = evaluate_policy(policy(), env, n_eval_episodes=2, warn=False, return_episode_rewards=True)
+    assert len(returns) == 2 and all(0 < n <= 50 for n in lengths) and all(np.isfinite(returns))
+    env.close()
+
+
+def test_the_documented_sb3_snippet_runs_verbatim(policy_dir, tmp_path, monkeypatch):
+    code = doc_snippet("sb3-predict")
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "POLICY").symlink_to(policy_dir)
+    ns = {"__name__": "docs_api_snippet"}
+    exec(compile(code, f"{DOC}:sb3-predict", "exec"), ns)
+    ns["env"].close()
+    assert ns["action"].shape == (2,) and ns["state"][0].shape == (1, 2)
+    assert np.isfinite(ns["mean_return"]) and ns["mean_return"] < 0  # rewards are minus the distance to the goal

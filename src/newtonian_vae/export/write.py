@@ -7,16 +7,25 @@ frames, the controller settings by acting on them), then swapped in: an existing
 aside, the new one renamed in, and only then the old one removed. Only a complete policy folder
 written by this tool (``policy.json`` with ``kind`` :data:`POLICY_MARKER` and its one encoder
 file, nothing else) or an empty folder is replaced; anything else at ``--out`` is left untouched.
+
+``encoder.onnx`` is one self-contained file (no external-data file beside it) that also carries, as
+ONNX ``metadata_props`` (:func:`onnx_metadata`), what a user of that file alone needs: the input
+(uint8 RGB ``(N, S, S, 3)``) and its preprocessing, the image size, the action bounds, the controller's
+settings and the project's version. The folder gets the usual permissions (``0o777`` less the umask),
+and the export prints none of the exporters' known-harmless warnings (:func:`_quiet_exporters`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import os
 import platform
 import shutil
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +35,7 @@ from torch import nn
 from ..control.evaluate import OnAxes, latent_half_range
 from ..control.pid import PID, PIDGains
 from ..errors import UserError
+from ..provenance import code_version, package_version
 from .runtime import ENCODER_FILES, FORMAT_VERSION, POLICY_MARKER, LatentPIDPolicy
 
 #: Frames of the run's data the exported encoder is checked on.
@@ -101,6 +111,76 @@ def check_replaceable(out: Path) -> None:
         raise UserError(f"--out {out}: {what}, so it is not a complete exported policy; not replacing it")
 
 
+#: What the ONNX graph does to its input before the encoder (``{s}``: the image size).
+PREPROCESSING = (
+    "uint8 RGB frames (N, {s}, {s}, 3), values 0-255, in; in the graph: / 255, minus the training frames' mean "
+    "image and divided by their pixel std (minus 0.5 with input_norm none), then the encoder's posterior mean. A "
+    "frame of another size is resized to {s}x{s} first with area averaging (PIL Image.resize with Resampling.BOX, "
+    "squashing a non-square frame), as nvae import resizes recorded frames and as LatentPIDPolicy does"
+)
+
+
+def onnx_metadata(meta: dict) -> dict[str, str]:
+    """The ONNX file's ``metadata_props`` (strings; lists and numbers as JSON) from ``policy.json``'s
+    ``meta``: the input, its preprocessing and image size, the action bounds and where they come from,
+    ``dt``, the controller's settings and the versions (package, code, policy format)."""
+    controller = {k: meta[k] for k in ("axes", "signs", "latent_half_range", "gains", "anti_windup")}
+    return {
+        "newtonian_vae.version": package_version(), "newtonian_vae.code_version": meta["code_version"]["version"],
+        "policy_format_version": str(meta["version"]), "env": meta["env"], "model": meta["model"],
+        "input": meta["input"], "output": meta["output"], "image_size": str(meta["image_size"]),
+        "preprocessing": PREPROCESSING.format(s=meta["image_size"]), "dt": json.dumps(meta["dt"]),
+        "action_low": json.dumps(meta["action_low"]), "action_high": json.dumps(meta["action_high"]),
+        "action_bounds_from": meta["action_bounds_from"], "controller": json.dumps(controller),
+    }  # fmt: skip
+
+
+class _DropTorchvisionNotice(logging.Filter):
+    """Drops the ONNX exporter's ``torchvision is not installed. Skipping torchvision::nms`` (and
+    ``roi_align``, ``roi_pool``, ``deform_conv2d``): it registers torchvision's operators only when
+    torchvision is there, and no model here uses them."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith("torchvision is not installed. Skipping")
+
+
+@contextlib.contextmanager
+def _quiet_exporters():
+    """Silence, for the export only, the known-harmless notices the exporters print on every call
+    (torch 2.13): the torchvision notices above, logged at warning level by
+    ``torch.onnx._internal.exporter._registration``; the ``FutureWarning`` that ``torch.export``
+    raises for its own use of ``LeafSpec``; and the ``DeprecationWarning`` of ``torch.jit.trace``
+    (and of its ``trace_method``) for the TorchScript format. Anything else still shows."""
+    logger = logging.getLogger("torch.onnx._internal.exporter._registration")
+    notice = _DropTorchvisionNotice()
+    logger.addFilter(notice)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", r"`isinstance\(treespec, LeafSpec\)` is deprecated", FutureWarning)
+            warnings.filterwarnings("ignore", r"`torch\.jit\.trace(_method)?` is deprecated", DeprecationWarning)
+            yield
+    finally:
+        logger.removeFilter(notice)
+
+
+def _write_encoder(wrapper, probe: torch.Tensor, path: Path, fmt: str, meta: dict) -> None:
+    """The encoder of ``fmt`` at ``path``; for ONNX one file (no external data) with :func:`onnx_metadata`."""
+    with _quiet_exporters():
+        if fmt == "torchscript":
+            torch.jit.trace(wrapper, probe).save(str(path))
+            return
+        torch.onnx.export(
+            wrapper, (probe,), str(path), input_names=["frames"], output_names=["x"],
+            dynamic_shapes={"frames": {0: torch.export.Dim("batch", min=1, max=4096)}}, dynamo=True,
+            external_data=False, verbose=False,  # one self-contained file
+        )  # fmt: skip
+    import onnx
+
+    model = onnx.load(str(path))
+    onnx.helper.set_model_props(model, onnx_metadata(meta))
+    onnx.save(model, str(path))
+
+
 def _swap_in(new: Path, out: Path) -> None:
     """Rename folder ``new`` to ``out``. An existing ``out`` is first renamed aside and removed only
     once ``new`` is in place; if that rename fails, the old folder is renamed back."""
@@ -171,7 +251,8 @@ def export_policy(model, run_cfg, state: dict, out: Path, episodes, fmt: str = "
         "latent_half_range": latent_half_range(stats).tolist(),
         "gains": {"K_p": gains.K_p, "K_i": gains.K_i, "K_d": gains.K_d}, "anti_windup": True,
         "action_low": low, "action_high": high, "action_bounds_from": bounds_from,
-        "input": "uint8 frames (N, H, W, 3), RGB", "output": "posterior mean x (N, D)",
+        "input": f"uint8 RGB frames (N, {run_cfg.image_size}, {run_cfg.image_size}, 3), values 0-255",
+        "output": "posterior mean x (N, D)", "code_version": code_version(),
     }  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new.", dir=out.parent))
@@ -179,18 +260,7 @@ def export_policy(model, run_cfg, state: dict, out: Path, episodes, fmt: str = "
     os.umask(umask)
     os.chmod(tmp, 0o777 & ~umask)  # mkdtemp creates 0700; give the folder the usual permissions
     try:
-        if fmt == "onnx":
-            import warnings
-
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                torch.onnx.export(
-                    wrapper, (probe,), str(tmp / ENCODER_FILES[fmt]), input_names=["frames"], output_names=["x"],
-                    dynamic_shapes={"frames": {0: torch.export.Dim("batch", min=1, max=4096)}}, dynamo=True,
-                    external_data=False, verbose=False,  # one self-contained file
-                )  # fmt: skip
-        else:
-            torch.jit.trace(wrapper, probe).save(str(tmp / ENCODER_FILES[fmt]))
+        _write_encoder(wrapper, probe, tmp / ENCODER_FILES[fmt], fmt, meta)
         extra = sorted(set(os.listdir(tmp)) - {ENCODER_FILES[fmt]})  # e.g. an external-data file
         if extra:
             raise ValueError(f"the exporter wrote {', '.join(extra)} beside the encoder, which the policy folder lacks")
