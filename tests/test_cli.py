@@ -29,6 +29,7 @@ def trained(tmp_path_factory):
     return root, run
 
 
+@pytest.mark.slow
 def test_collect_train_eval_control_end_to_end(trained, tmp_path):
     root, run = trained
     assert {p.name for p in run.iterdir()} >= {"config.json", "checkpoint.pt", "metrics.jsonl", "tensorboard"}
@@ -63,6 +64,7 @@ def test_control_is_reproducible_under_a_seed(trained, tmp_path):
     assert a == b
 
 
+@pytest.mark.slow
 def test_demo_tiny_preset(tmp_path, capsys):
     assert (
         nvae("demo", "point_mass", "--preset", "tiny", "--out", tmp_path / "demo", "--json", tmp_path / "s.json") == 0
@@ -198,6 +200,7 @@ def test_console_script_help():
     assert out.returncode == 0 and "--kl-start" in out.stdout and "default" in out.stdout
 
 
+@pytest.mark.slow
 def test_sweep_tiny_preset_end_to_end(tmp_path):
     out = tmp_path / "sweep"
     assert nvae("sweep", "point_mass", "--seeds", 2, "--preset", "tiny", "--out", out) == 0
@@ -220,6 +223,7 @@ def test_sweep_tiny_preset_end_to_end(tmp_path):
     assert not json.loads((out / "sweep.json").read_text())["runs"][0]["reused_row"]
 
 
+@pytest.mark.slow
 def test_sweep_trains_the_model_named_and_refuses_a_transition_setting(tmp_path, capsys):
     out = tmp_path / "sweep"
     assert "the transition is chosen by the model" in _error(
@@ -236,6 +240,7 @@ def test_sweep_trains_the_model_named_and_refuses_a_transition_setting(tmp_path,
     assert json.loads((out / "seed_0" / "config.json").read_text())["model"] == "fixed-newtonian"
 
 
+@pytest.mark.slow
 def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):
     out = tmp_path / "sweep"
     assert nvae("sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--data-seed", 5,
@@ -248,6 +253,7 @@ def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):
     )
 
 
+@pytest.mark.slow
 def test_compare_tiny_preset_end_to_end(tmp_path, monkeypatch):
     out = tmp_path / "cmp"
     assert nvae("compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "newtonian", "e2c", "vae") == 0
@@ -272,6 +278,7 @@ def test_compare_tiny_preset_end_to_end(tmp_path, monkeypatch):
         nvae("compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "vae", "--control-seed", "5")
 
 
+@pytest.mark.slow
 def test_compare_over_training_seeds_reports_mean_and_spread_and_two_jobs_give_the_same_runs(tmp_path):
     import torch
 

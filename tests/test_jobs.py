@@ -17,6 +17,7 @@ def frames_of(k: int, episodes, log, fail: bool = False) -> tuple:
     return k, int(episodes.frames.shape[0]), os.getpid(), torch.get_num_threads()
 
 
+@pytest.mark.slow
 def test_map_runs_keeps_task_order_loads_the_data_in_each_worker_and_raises_the_first_failure(
     tmp_path, tiny_episodes, capfd
 ):

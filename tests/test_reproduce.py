@@ -66,6 +66,7 @@ def _small(out):
     return reproduce.Budget("tiny", [reproduce.Step(contrast.name, tuple(argv), 0.1), dmp])
 
 
+@pytest.mark.slow
 def test_report_has_every_section_and_a_second_call_reuses_everything(tmp_path, monkeypatch):
     out = tmp_path / "rep"
     monkeypatch.setattr(reproduce, "HEARTBEAT_S", 1.0)

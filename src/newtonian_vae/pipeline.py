@@ -36,7 +36,7 @@ class Preset:
 #: after the point mass's (docs/reacher.md: PID 50% after 16 epochs, 78% after 40, 88% after 60).
 #: A new random action every step: holding each for 3 steps gave the best run yet (seed 0 on one
 #: thread: PID 94%, correlations 0.985 / 0.987) but 2 of 3 held-action runs folded, the same seed
-#: on two threads among them (docs/reacher.md, session 8).
+#: on two threads among them (docs/reacher.md).
 #: Fetch: 30-step episodes as in the paper, 60 control steps, 70 epochs (docs/reacher.md):
 #: fresh `nvae demo fetch` runs on two idle threads gave P/PID 80/78% after 60 epochs, 92/90%
 #: after 70 (collect + train 26.4 min) and 92/92% after 80 (33.3 min, over the 30-minute target).

@@ -2,6 +2,7 @@
 (latent = true position) and a known linear latent system for MPC."""
 
 import numpy as np
+import pytest
 import torch
 
 from newtonian_vae.control.cem import MPC, CEMConfig
@@ -29,6 +30,7 @@ class TruePosition(LatentModel):
         raise NotImplementedError
 
 
+@pytest.mark.slow
 def test_pid_on_an_oracle_encoder_reaches_95_percent_of_point_mass_goals():
     from newtonian_vae.envs.point_mass import PointMass
 

@@ -49,6 +49,7 @@ print(obs["observation"].shape, "is_success" in info)
     assert "Exception ignored" not in done.stderr and "Traceback" not in done.stderr, done.stderr
 
 
+@pytest.mark.slow
 def test_a_latent_pid_policy_drives_the_gymnasium_point_mass(tmp_path, tiny_pm_run):
     from newtonian_vae.export.runtime import LatentPIDPolicy
 

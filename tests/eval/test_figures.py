@@ -297,6 +297,7 @@ def test_standin_figure_reads_without_the_docs(saved, tmp_path):
     assert_readable(saved, 1)
 
 
+@pytest.mark.slow
 def test_evaluation_and_control_figures_of_a_run_read_without_the_docs(saved, tiny_pm_run):
     from newtonian_vae import workflow
     from newtonian_vae.control.pid import PIDGains

@@ -60,6 +60,7 @@ def _recorded_frames(run):
 
 
 @pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
+@pytest.mark.slow
 def test_exported_policy_acts_as_the_pytorch_policy_on_recorded_frames(tiny_pm_run, tmp_path, fmt):
     from newtonian_vae.export.runtime import Encoder, LatentPIDPolicy
     from newtonian_vae.train.trainer import load_model, load_run_config
@@ -260,6 +261,7 @@ def policy_dir(tiny_pm_run, tmp_path_factory):
 
 
 @pytest.mark.parametrize("fmt", ["onnx", "torchscript"])
+@pytest.mark.slow
 def test_an_export_prints_no_warning_keeps_the_umask_and_its_onnx_file_carries_the_metadata(
     tiny_pm_run, tmp_path, recwarn, capfd, fmt
 ):

@@ -108,6 +108,7 @@ def test_path_error_finds_the_delay():
 
 
 @pytest.mark.parametrize("demo", ["visual", "latent"])
+@pytest.mark.slow
 def test_tiny_dmp_runs_end_to_end_and_is_reproducible(tiny_pm_run, tmp_path, demo):
     args = ["dmp", tiny_pm_run, "--demo", demo, "--preset", "tiny", "--rollouts", 2, "--start-offsets", "0,0.05",
             "--seed", 4]  # fmt: skip

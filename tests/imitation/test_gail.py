@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 import torch
 
 from newtonian_vae.imitation.gail import Discriminator, GAILConfig, train_discriminator, train_gail
@@ -66,6 +67,7 @@ def _toy_env():
     return ConstantExpert
 
 
+@pytest.mark.slow
 def test_gail_moves_the_policy_towards_a_constant_expert(monkeypatch):
     """On a toy task (the expert acts (0.6, -0.4) in every state) GAIL's policy, which starts at
     mean action 0 (distance 0.72), ends closer to the expert: its sampled actions' mean distance

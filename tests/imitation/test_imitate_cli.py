@@ -21,6 +21,7 @@ def reacher_run(tmp_path_factory):
     return root
 
 
+@pytest.mark.slow
 def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
     out, js = tmp_path / "imitate", tmp_path / "table.json"
     args = ["imitate", reacher_run / "run", reacher_run / "demos", "--demos", "1,2", "--rollouts", 2, "--preset",

@@ -90,6 +90,7 @@ def test_entropy_term_is_smallest_when_every_component_is_used():
     assert collapsed > uniform + 1
 
 
+@pytest.mark.slow
 def test_automatic_choice_finds_three_components():
     chosen, rows = choose_components(synthetic_demos(4), MDNConfig(restarts=1), candidates=range(1, 6))
     assert chosen == 3 and len(rows) == 5

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 from newtonian_vae.cli import main
@@ -39,6 +40,7 @@ def _torchrun(*args, timeout=300):
     )  # fmt: skip
 
 
+@pytest.mark.slow
 def test_one_step_on_two_processes_is_the_step_on_one(tmp_path, tiny_data_file, monkeypatch):
     """After one optimizer step (one batch of 4 windows, 2 per rank) the parameters and Adam's moment
     estimates equal a single process's. The moments are ``(1 - beta) g`` and ``(1 - beta2) g^2``: a
@@ -75,6 +77,7 @@ def test_one_step_on_two_processes_is_the_step_on_one(tmp_path, tiny_data_file, 
             assert torch.allclose(a[name], b[name], rtol=1e-4, atol=tol), name
 
 
+@pytest.mark.slow
 def test_a_two_process_run_resumes_in_a_single_process(tmp_path, tiny_data_file):
     bin_dir = Path(sys.executable).parent
     args = ["train", str(tiny_data_file), "--epochs", "1", "--batch-size", "4", "--window", "5", "--no-progress"]
@@ -87,6 +90,7 @@ def test_a_two_process_run_resumes_in_a_single_process(tmp_path, tiny_data_file)
     assert len((tmp_path / "two" / "metrics.jsonl").read_text().splitlines()) == 2
 
 
+@pytest.mark.slow
 def test_two_processes_choose_one_of_several_starts(tmp_path, tiny_data_file):
     bin_dir = Path(sys.executable).parent
     done = _torchrun(

@@ -1,4 +1,4 @@
-"""Which damping the NewtonianVAE's prior prefers for a latent of a given scale (issue 32).
+"""Which damping the NewtonianVAE's prior prefers for a latent of a given scale (docs/reliability.md §8).
 
 The diagonal transition with ``A = 0`` (eq. nvae_trans) predicts, per axis,
 

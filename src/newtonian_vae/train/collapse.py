@@ -98,7 +98,7 @@ class CollapseMonitor:
     folds or flattens when the action's local effect on it is weak or reversed on more than
     ``weak_max`` of the frames (``weak_response_i``) for ``weak_epochs`` epochs in a row after
     epoch ``weak_after``: a reacher run that stayed folded read 0.41 at epoch 20, one that
-    unfolded 0.25 (docs/reacher.md, session 9).
+    unfolded 0.25 (docs/reacher.md).
     """
 
     def __init__(
