@@ -204,13 +204,7 @@ def markdown(r: dict) -> str:
                 f"| {h['epoch']} | {h['train_minutes']:.1f} | {h['min_abs_corr']:.3f} | {100 * h['pid_success']:.0f}% |"
             )
     lines += scale_section()
-    lines += [
-        "",
-        "For scale, the largest public implementation, run on this kind of machine with its point-mass",
-        "config (reported in `../shared/FINDINGS.md` and the issue): 18 frames/s collection, 115 frames/s",
-        "training with 8.7 GiB RSS, and after 20 minutes a latent correlating 0.66 with position.",
-        "",
-    ]
+    lines += [""]
     return "\n".join(lines)
 
 

@@ -1,7 +1,7 @@
 """Collapse detection: a dead latent should be seen in minutes, not after training.
 
 Four failures are watched: the latent's spread across a batch shrinking towards a constant
-and two latent axes becoming the same coordinate (both seen in ``../shared/FINDINGS.md``);
+and two latent axes becoming the same coordinate (both seen in early point-mass runs);
 the action's gain ``C`` of one axis decaying while training goes on, the signature of every
 failed seed of the 5-seed point-mass sweep (``docs/reliability.md``: an axis whose orientation
 the action cannot explain, a flipped or mixed coordinate, has its ``C`` driven towards 0, from
