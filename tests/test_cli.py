@@ -343,6 +343,9 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
     assert cfg.newtonian.action_gain_min == float(reacher["newtonian.action_gain_min"])
     assert cfg.train.kl_low == float(reacher["train.kl_low"])
     assert cfg.newtonian.transition_warmup == int(reacher["newtonian.transition_warmup"]) == 3
+    assert cfg.newtonian.transition_std == float(reacher["newtonian.transition_std"]) == 0.03
+    args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r"), "--transition-std", "0.1"])
+    assert _train_config_from_args(args, episodes).newtonian.transition_std == 0.1  # a flag given wins
     args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r"), "--decoder-std", "0.1"])
     assert _train_config_from_args(args, episodes).newtonian.decoder_std == 0.1
     preset = get_preset("reacher", "tiny")

@@ -319,7 +319,10 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
         "--decoder-std", type=float, default=None,
         help=f"std of p(I | x) (default: the environment's setting, else {nc.decoder_std})",
     )  # fmt: skip
-    t.add_argument("--transition-std", type=float, default=nc.transition_std, help="std of the transition prior")
+    t.add_argument(
+        "--transition-std", type=float, default=None,
+        help=f"std of the transition prior (default: the environment's setting, else {nc.transition_std})",
+    )  # fmt: skip
     t.add_argument(
         "--transition-std-per", default=None, choices=["unit", "spread"],
         help="units of --transition-std: latent units (unit, the paper) or a fraction of each latent axis's running "

@@ -115,7 +115,7 @@ def _train_config_from_args(args, episodes: Episodes):
     codec = {"encoder": args.encoder, "decoder": args.decoder, "decoder_std": given("decoder_std", nc.decoder_std)}
     try:
         newtonian = NewtonianConfig(
-            **codec, transition_std=args.transition_std, horizon=args.horizon,
+            **codec, transition_std=given("transition_std", nc.transition_std), horizon=args.horizon,
             standard_normal_kl=args.standard_normal_kl, action_gain_init=given("action_gain_init", nc.action_gain_init),
             action_gain_min=given("action_gain_min", nc.action_gain_min),
             action_gain_per=given("action_gain_per", nc.action_gain_per),

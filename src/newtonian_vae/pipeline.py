@@ -94,6 +94,9 @@ ENV_SETTINGS: dict[str, dict[str, str]] = {
         "train.restarts": "3",
         "train.reflect_flipped": "true",
         "newtonian.transition_warmup": "3",
+        # the prior's cost of a latent axis that mixes the joints grows as 1 / sigma^2: at 0.1 the
+        # wrist axis formed as a mix of theta2 and the shoulder (docs/reliability.md §8)
+        "newtonian.transition_std": "0.03",
     },
     "fetch": dict(_ACTION_DRIVEN),
 }
