@@ -195,6 +195,13 @@ def test_help_states_each_default_once(capsys):
         assert "(default: None)" not in text and not re.search(r"\(default:[^)]*\) \(default:", text), command
 
 
+def test_the_top_level_help_gives_examples(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert "examples:" in out and "\n  nvae demo point_mass" in out and "nvae COMMAND --help" in out
+
+
 def test_console_script_help():
     out = subprocess.run([sys.executable, "-m", "newtonian_vae.cli", "train", "--help"], capture_output=True, text=True)
     assert out.returncode == 0 and "--kl-start" in out.stdout and "default" in out.stdout

@@ -25,6 +25,20 @@ class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+class _Examples(_Defaults, argparse.RawDescriptionHelpFormatter):
+    """Defaults as :class:`_Defaults`, and the epilog's examples printed line by line."""
+
+
+_EXAMPLES = """examples:
+  nvae demo point_mass                                   collect -> train -> eval -> control, one command
+  nvae collect reacher --episodes 200 --steps 100 --seed 1 --out DATA
+  nvae train DATA --out RUN --seed 1                     trains, or resumes RUN from its last checkpoint
+  nvae eval RUN && nvae control RUN --episodes 50        the latent's figures; P / PID from pixels
+  nvae sweep reacher --seeds 3 --first-seed 51 --jobs 2  three training seeds on one data set
+  nvae reproduce --budget quick                          every figure and table of the paper, one report
+each command: nvae COMMAND --help"""
+
+
 def _add_seed(p: argparse.ArgumentParser, default: int = 0) -> None:
     p.add_argument("--seed", type=int, default=default, help="random seed")
 
@@ -39,8 +53,8 @@ def _parser() -> argparse.ArgumentParser:
 
     fmt = _Defaults
     # no prefix matching anywhere: `nvae sweep ENV --seed 3` must not be read as `--seeds 3`
-    p = argparse.ArgumentParser(prog="nvae", description=__doc__.splitlines()[0], formatter_class=fmt,
-                                allow_abbrev=False)  # fmt: skip
+    p = argparse.ArgumentParser(prog="nvae", description=__doc__.splitlines()[0], epilog=_EXAMPLES,
+                                formatter_class=_Examples, allow_abbrev=False)  # fmt: skip
     p.add_argument("--version", action="version", version=f"nvae {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
                            parser_class=functools.partial(argparse.ArgumentParser, allow_abbrev=False))  # fmt: skip
