@@ -77,6 +77,40 @@ def test_one_step_on_two_processes_is_the_step_on_one(tmp_path, tiny_data_file, 
             assert torch.allclose(a[name], b[name], rtol=1e-4, atol=tol), name
 
 
+#: A rank whose loss is NaN from the first batch while the other's is finite.
+_NAN_ON_RANK_1 = _RANK.replace(
+    'dist.init_process_group("gloo")\n',
+    'dist.init_process_group("gloo")\n'
+    "from newtonian_vae.models.newtonian import NewtonianVAE\n"
+    "_loss = NewtonianVAE.loss\n"
+    "def _nan_loss(self, batch, beta):\n"
+    "    loss, metrics = _loss(self, batch, beta)\n"
+    "    return loss * float('nan'), metrics\n"
+    "if dist.get_rank() == 1:\n"
+    "    NewtonianVAE.loss = _nan_loss\n",
+)
+
+
+@pytest.mark.slow
+def test_a_non_finite_loss_on_one_rank_stops_every_rank_with_the_one_line_error(tmp_path, tiny_data_file):
+    """Before, rank 1 raised alone and rank 0 was left waiting for its gradient in the all-reduce
+    until torchrun tore the job down; now both ranks agree on the loss and stop with the same line."""
+    from newtonian_vae.data.episodes import load
+    from newtonian_vae.models.newtonian import NewtonianConfig
+    from newtonian_vae.train.trainer import RunConfig, TrainConfig
+
+    episodes = load(tiny_data_file)
+    cfg = RunConfig(
+        data=str(tiny_data_file), env=episodes.env, dt=episodes.dt, action_dim=2, image_size=64,
+        newtonian=NewtonianConfig(channels=8, dt=episodes.dt), train=TrainConfig(epochs=1, batch_size=4, window=5),
+    )  # fmt: skip
+    (tmp_path / "config.json").write_text(json.dumps(cfg.to_dict()))
+    (tmp_path / "rank.py").write_text(_NAN_ON_RANK_1)
+    done = _torchrun(tmp_path / "rank.py", tmp_path / "config.json", tiny_data_file, tmp_path / "run", timeout=120)
+    assert done.returncode != 0
+    assert done.stderr.count("non-finite loss") >= 2, done.stderr[-2000:]  # both ranks, not one
+
+
 @pytest.mark.slow
 def test_a_two_process_run_resumes_in_a_single_process(tmp_path, tiny_data_file):
     bin_dir = Path(sys.executable).parent

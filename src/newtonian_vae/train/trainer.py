@@ -468,6 +468,17 @@ def _broadcast(value):
     return shared[0]
 
 
+def _finite_on_every_rank(loss: torch.Tensor, world: int) -> bool:
+    """Whether ``loss`` is finite on every process: all stop together, where one rank raising
+    alone would leave the others waiting for its gradient in the all-reduce."""
+    finite = torch.isfinite(loss.detach()).to(torch.float32).reshape(1)
+    if world > 1:
+        import torch.distributed as dist
+
+        dist.all_reduce(finite, op=dist.ReduceOp.MIN)
+    return bool(finite.item() > 0)
+
+
 class _Loss(nn.Module):
     """The model's loss as ``forward``, so that DistributedDataParallel averages its gradients."""
 
@@ -584,7 +595,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             if world > 1:  # this rank's share of the batch: the averaged gradient is the whole batch's
                 batch = Batch(batch.frames[rank::world], batch.actions[rank::world])
             loss, metrics = loss_fn(batch, beta)
-            if not torch.isfinite(loss):
+            if not _finite_on_every_rank(loss, world):
                 raise _non_finite("loss", epoch, i, ckpt, t_cfg.lr)
             opt.zero_grad(set_to_none=True)
             loss.backward()
