@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.frames import BAD_FRAMES
+
 DOC = Path(__file__).resolve().parents[1] / "docs" / "api.md"
 
 
@@ -68,18 +70,7 @@ def test_encode_takes_numpy_uint8_frames_as_the_model_encodes_them(tiny_pm_run):
     assert np.array_equal(run.encode(odd), run.encode(to_frame(Image.fromarray(odd), 64)))
 
 
-@pytest.mark.parametrize(
-    "frame, message",
-    [
-        (np.full((64, 64, 3), 0.5, np.float32), "frame of dtype float32: expected uint8 RGB (H, W, 3)"),
-        (np.full((64, 64, 3), 128.0), "frame of dtype float64: expected uint8 RGB (H, W, 3)"),
-        (np.full((64, 64, 3), 128), "frame of dtype int64: expected uint8 RGB (H, W, 3)"),
-        (np.zeros((64, 64, 4), np.uint8), "frame of shape (64, 64, 4): expected uint8 RGB (H, W, 3)"),
-        (np.zeros((64, 64), np.uint8), "frame of shape (64, 64): expected uint8 RGB (H, W, 3)"),
-        (np.zeros((0, 64, 3), np.uint8), "frame of shape (0, 64, 3): expected uint8 RGB (H, W, 3)"),
-    ],
-    ids=["float [0,1]", "float [0,255]", "int64", "RGBA", "grey", "empty"],
-)
+@BAD_FRAMES
 def test_encode_refuses_a_frame_that_is_not_uint8_rgb_in_one_line(tiny_pm_run, frame, message):
     import newtonian_vae
 

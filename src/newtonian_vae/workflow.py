@@ -159,8 +159,8 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
         figures.append("fold_map.png")
     shown = tuple(m["axis"] for m in summary["axes"][:2])
     plots.latent_scatter(
-        x, None, out / "latent_space.png", f"{cfg.model} on {cfg.env}: latent of {episodes} held-out episodes, "
-        "coloured by the true position", shown, names=names, positions=positions,
+        x, positions, out / "latent_space.png", f"{cfg.model} on {cfg.env}: latent of {episodes} held-out "
+        "episodes, coloured by the true position", shown, names=names,
     )  # fmt: skip
     plots.latent_vs_true(
         x, positions, summary["axes"], names, out / "latent_vs_true.png",

@@ -120,7 +120,7 @@ def problems(fig) -> list[str]:
 
 
 def _red_green(colors: np.ndarray) -> bool:
-    """Per-point colours that vary in red and green at zero blue, as ``plots.red_green`` gives."""
+    """Per-point colours that vary in red and green at zero blue, as the paper's Fig. 2 colouring."""
     return len(colors) > 2 and np.ptp(colors[:, 0]) > 0.2 and np.ptp(colors[:, 1]) > 0.2 and colors[:, 2].max() < 0.05
 
 
@@ -170,10 +170,8 @@ def _imitation(components: int = 3):
 
 def test_latent_figures_read_without_the_docs(saved, tmp_path):
     x, positions = _latent()
-    plots.latent_scatter(x, None, tmp_path / "a.png", "vae on point_mass: latent", (0, 1), names=("x", "y"),
-                         positions=positions)  # fmt: skip
-    plots.latent_scatter(x[:, :1], None, tmp_path / "b.png", "vae on point_mass: latent", (0,), names=("x", "y"),
-                         positions=positions)  # fmt: skip
+    plots.latent_scatter(x, positions, tmp_path / "a.png", "vae on point_mass: latent", (0, 1), names=("x", "y"))
+    plots.latent_scatter(x[:, :1], positions, tmp_path / "b.png", "vae on point_mass: latent", (0,), names=("x", "y"))
     matches = [{"coordinate": "x", "axis": 0, "correlation": 0.99}, {"coordinate": "y", "axis": 1, "correlation": 0.98}]
     plots.latent_vs_true(x, positions, matches, ("x", "y"), tmp_path / "c.png", title="vae on point_mass")
     g0 = g1 = np.linspace(-0.3, 0.3, 9)

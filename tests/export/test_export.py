@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from newtonian_vae.cli import main
+from tests.frames import BAD_FRAMES
 
 #: Actions of the exported policy and of the in-package PID on PyTorch's latents may differ by
 #: this much: the encoders agree to 1e-5 in ``x``, which the PID scales by ``K / h`` (``h`` the
@@ -331,17 +332,7 @@ def test_the_policy_resizes_a_frame_of_another_size_by_area_averaging(tiny_pm_ru
     assert np.array_equal(np.stack([a(f) for f in frames]), np.stack([b(f) for f in big]))
 
 
-@pytest.mark.parametrize(
-    "frame, message",
-    [
-        (np.full((64, 64, 3), 0.5, np.float32), "frame of dtype float32: expected uint8 RGB (H, W, 3)"),
-        (np.full((64, 64, 3), 128.0), "frame of dtype float64: expected uint8 RGB (H, W, 3)"),
-        (np.full((64, 64, 3), 128), "frame of dtype int64: expected uint8 RGB (H, W, 3)"),
-        (np.zeros((64, 64, 4), np.uint8), "frame of shape (64, 64, 4): expected uint8 RGB (H, W, 3)"),
-        (np.zeros((64, 64), np.uint8), "frame of shape (64, 64): expected uint8 RGB (H, W, 3)"),
-    ],
-    ids=["float [0,1]", "float [0,255]", "int64", "RGBA", "grey"],
-)
+@BAD_FRAMES
 def test_the_policy_refuses_a_frame_that_is_not_uint8_rgb_in_one_line(policy_dir, frame, message):
     from newtonian_vae.export.runtime import Encoder, LatentPIDPolicy
 

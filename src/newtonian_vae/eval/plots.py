@@ -41,14 +41,6 @@ def position_unit(name: str) -> str:
     return "rad" if name.startswith("theta") else "m"
 
 
-def red_green(positions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Colour by true position: red = first coordinate, green = second (paper, Fig. 2). Not
-    readable by red-green colour-blind readers: :func:`latent_scatter` given ``positions`` colours
-    by one coordinate per panel instead."""
-    p = np.clip((positions[:, :2] - low[:2]) / (high[:2] - low[:2]), 0, 1)
-    return np.stack([p[:, 0], p[:, 1], np.zeros(len(p))], 1)
-
-
 def _latent_points(ax, x: np.ndarray, axes, **kwargs):
     """Scatter of the latent on ``axes`` (a strip at 0 for a one-dimensional latent)."""
     if x.shape[1] == 1:
@@ -63,19 +55,12 @@ def _latent_points(ax, x: np.ndarray, axes, **kwargs):
 
 
 def latent_scatter(
-    x: np.ndarray, colors, path: Path, title: str, axes=(0, 1), names=None, *, positions: np.ndarray | None = None,
-    units=None,
-) -> None:  # fmt: skip
-    """The latent ``x (N, D)`` on ``axes`` coloured by the true position.
-
-    Given ``positions (N, P)``: one panel per true coordinate (the first two), each coloured by
-    that coordinate on a colour-blind-safe map, with a colour bar in its unit (``units``, else
-    :func:`position_unit` of ``names``); ``colors`` is then unused (may be ``None``). Without
-    ``positions``, one panel coloured by ``colors (N, 3)`` (:func:`red_green`) with a 2-D key."""
+    x: np.ndarray, positions: np.ndarray, path: Path, title: str, axes=(0, 1), names=None, units=None
+) -> None:
+    """The latent ``x (N, D)`` on ``axes``, one panel per true coordinate of ``positions (N, P)``
+    (the first two), each coloured by that coordinate on a colour-blind-safe map, with a colour
+    bar in its unit (``units``, else :func:`position_unit` of ``names``)."""
     names = list(names or ["coordinate 0", "coordinate 1"])
-    if positions is None:
-        _latent_scatter_rgb(x, colors, path, title, axes, names)
-        return
     k = min(2, positions.shape[1], len(names))
     units = list(units or [position_unit(n) for n in names])
     fig, panels = plt.subplots(1, k, figsize=(4.6 * k, 4.0), squeeze=False, sharex=True, sharey=True,
@@ -85,22 +70,6 @@ def latent_scatter(
         fig.colorbar(sc, ax=ax, label=f"true {names[j]} ({units[j]})")
         ax.set_title(f"colour: true {names[j]}", fontsize=9)
     fig.suptitle(f"{title}\n{len(x)} frames", fontsize=10)
-    _save(fig, path)
-
-
-def _latent_scatter_rgb(x: np.ndarray, colors: np.ndarray, path: Path, title: str, axes, names: list[str]) -> None:
-    fig = plt.figure(figsize=(5.2, 4))
-    ax = fig.add_axes([0.13, 0.12, 0.6, 0.78])
-    _latent_points(ax, x, axes, c=colors, s=4)
-    ax.set_title(title, fontsize=9)
-    key = fig.add_axes([0.78, 0.55, 0.18, 0.24])
-    r, g = np.meshgrid(np.linspace(0, 1, 32), np.linspace(0, 1, 32))
-    key.imshow(np.stack([r, g, np.zeros_like(r)], -1), origin="lower", extent=(0, 1, 0, 1))
-    key.set_xlabel(f"true {names[0]}", fontsize=7)
-    key.set_ylabel(f"true {names[1] if len(names) > 1 else ''}", fontsize=7)
-    key.set_xticks([0, 1], ["low", "high"], fontsize=6)
-    key.set_yticks([0, 1], ["low", "high"], fontsize=6)
-    key.set_title("colour key", fontsize=7)
     _save(fig, path)
 
 
