@@ -492,3 +492,79 @@ def test_the_transition_stays_at_its_constant_start_through_its_warmup_epochs(tm
     model, _ = train(tmp_path / "a", tiny_episodes, _cfg(tiny_episodes, 2, transition_warmup=1,
                                                            action_gain_init=0.5), progress=False)  # fmt: skip
     assert model.transition.f[-1].weight.abs().max() > 0  # free from epoch 2
+
+
+class _Killed(Exception):
+    """Stands in for a kill: raised before a file step, so that none of the steps after it run."""
+
+
+def _run_files(run) -> dict:
+    """What a run leaves on disk, without the timings: every metrics file's rows, the checkpoint's
+    weights and records, and the names of any other files."""
+    timing = {"seconds", "frames_per_s"}
+    files = {}
+    for path in sorted(run.iterdir()):
+        if path.suffix == ".jsonl":
+            rows = [json.loads(x) for x in path.read_text().splitlines() if x]
+            files[path.name] = [{k: v for k, v in r.items() if k not in timing} for r in rows]
+        elif path.name == "checkpoint.pt":
+            c = torch.load(path, weights_only=True)
+            files[path.name] = {"epoch": c["epoch"], "restarts": c["restarts"], "starts": c["starts"],
+                                "model": {k: v.tolist() for k, v in c["model"].items()}}  # fmt: skip
+        elif path.is_file():
+            files[path.name] = "present"
+    return files
+
+
+@pytest.mark.slow
+def test_a_run_killed_before_any_file_step_resumes_to_the_files_of_one_never_stopped(
+    tmp_path, tiny_episodes, monkeypatch
+):
+    """A restart, a start set aside and a start selection each change several files. Killed before
+    each file step in turn (checkpoint, metrics row, copy, move, removal) and resumed, the run ends
+    with the same weights, records and metrics files as a run that never stopped, and no start
+    checkpoint left behind."""
+    from dataclasses import replace
+
+    from newtonian_vae.train import trainer
+
+    # deterministic in the model's state, so that a resumed run takes the same decisions
+    monkeypatch.setattr(trainer, "recon_gain", lambda model, frames: float(next(model.parameters()).detach().sum()))
+    monkeypatch.setattr(trainer, "early_failures", lambda row, **_: ["forced failure"] if row["attempt"] == 0 else [])
+    cfg = _cfg(tiny_episodes, 3)
+    cfg = replace(cfg, train=replace(cfg.train, starts=2, select_epoch=2, restarts=1, restart_epoch=1))
+    steps = ("_save_checkpoint", "_copy_text", "_move", "_remove", "_append_jsonl")
+    real = {name: getattr(trainer, name) for name in steps}
+    calls = []
+
+    def counted(name, kill_at):
+        def step(*args, **kwargs):
+            calls.append(name)
+            if len(calls) == kill_at:
+                raise _Killed(name)
+            return real[name](*args, **kwargs)
+
+        return step
+
+    def run_to(path, kill_at=None):
+        calls.clear()
+        for name in steps:
+            monkeypatch.setattr(trainer, name, counted(name, kill_at))
+        return train(path, tiny_episodes, cfg, progress=False, log=lambda *_: None)
+
+    straight = tmp_path / "straight"
+    straight.mkdir()
+    _, summary = run_to(straight)
+    assert len(summary["restarts"]) == 1 and summary["selected"] == 0  # the kept start is not the last one
+    expected, n_steps = _run_files(straight), len(calls)
+    assert {"metrics_attempt0.jsonl", "metrics_start1.jsonl"} <= set(expected) and "start0.pt" not in expected
+    for kill_at in range(1, n_steps + 1):
+        run = tmp_path / f"killed_{kill_at}"
+        run.mkdir()
+        with pytest.raises(_Killed) as killed:
+            run_to(run, kill_at)
+        run_to(run)
+        got = _run_files(run)
+        assert set(got) == set(expected), (kill_at, killed.value)
+        for name in expected:
+            assert got[name] == expected[name], (kill_at, killed.value, name)

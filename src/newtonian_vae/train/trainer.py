@@ -9,6 +9,9 @@ A run directory holds::
                           the epochs of restarted attempts and of starts not selected
     RUN/tensorboard/      the same metrics for TensorBoard
 
+A restart or a start selection changes several files: the checkpoint that records it is the
+commit, and a resume completes the file steps after it (``_finish_file_steps``).
+
 Every epoch re-seeds its random numbers from ``(seed, epoch)``, so a run stopped after any
 epoch and started again reaches the same state as one that never stopped.
 """
@@ -451,6 +454,35 @@ def _copy_text(src: Path, dst: Path) -> None:
         tmp.write_text(src.read_text() if src.exists() else "")
 
 
+def _move(src: Path, dst: Path) -> None:
+    src.replace(dst)
+
+
+def _remove(path: Path) -> None:
+    path.unlink(missing_ok=True)
+
+
+def _finish_file_steps(run: Path, state: dict, log=print) -> None:
+    """Complete the file steps that follow a checkpoint which recorded a restart or a start
+    selection, if the run stopped between them. The checkpoint is the commit: every step after it
+    is repeatable, so a run stopped anywhere resumes with the files of one that never stopped."""
+    restarts = state.get("restarts", [])
+    attempt = run / f"metrics_attempt{len(restarts) - 1}.jsonl"
+    if restarts and not attempt.exists() and (run / "metrics.jsonl").exists():
+        log(f"{run}: completing restart {len(restarts)}: the failed attempt's rows go to {attempt.name}")
+        _move(run / "metrics.jsonl", attempt)
+    selected = state.get("starts", {}).get("selected")
+    if selected is None:
+        return
+    kept = run / f"metrics_start{selected}.jsonl"
+    if kept.exists():
+        log(f"{run}: completing the selection of start {selected + 1}: its rows go to metrics.jsonl")
+        _copy_text(kept, run / "metrics.jsonl")
+        _remove(kept)
+    for path in sorted(run.glob("start*.pt")):
+        _remove(path)
+
+
 def _world() -> tuple[int, int]:
     """``(rank, world size)`` under ``torchrun`` (``torch.distributed`` initialised), else ``(0, 1)``."""
     import torch.distributed as dist
@@ -545,7 +577,9 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
             group["lr"] = t_cfg.lr
         start_epoch = state["epoch"]
         monitor.load_state_dict(state.get("monitor", {"warnings": state.get("warnings", [])}))
-        _truncate_jsonl(run / "metrics.jsonl", start_epoch, log)
+        if rank == 0:
+            _finish_file_steps(run, state, log)
+            _truncate_jsonl(run / "metrics.jsonl", start_epoch, log)
         if start_epoch >= t_cfg.epochs:  # finished: reuse it as it is (no config rewrite, no new log files)
             log(f"reusing {run}: trained to epoch {start_epoch} of {t_cfg.epochs}")
             rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines() if x]
@@ -563,6 +597,8 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     if start_epoch == 0:
         model.prepare(all_frames)
     if rank == 0:
+        if state is None:  # rows of a run stopped before its first checkpoint
+            _truncate_jsonl(run / "metrics.jsonl", 0, log)
         write_json(run / "config.json", cfg.to_dict())
 
     sampler = WindowSampler(episodes, t_cfg.window, t_cfg.batch_size, device)
@@ -670,9 +706,9 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                 f"restart {_attempts(restarts, starts.current)}/{t_cfg.restarts}: seed {seed} failed the check after "
                 f"epoch {epoch + 1} ({'; '.join(reasons)}); starting again with seed {starts.seed(t_cfg, restarts)}"
             )
+            model, opt, monitor, loss_fn = begin()  # its checkpoint records the restart: the commit
             if rank == 0:
-                (run / "metrics.jsonl").replace(run / f"metrics_attempt{len(restarts) - 1}.jsonl")
-            model, opt, monitor, loss_fn = begin()
+                _move(run / "metrics.jsonl", run / f"metrics_attempt{len(restarts) - 1}.jsonl")
             epoch = 0
             continue
         if t_cfg.starts > 1 and starts.selected is None and epoch + 1 == min(t_cfg.select_epoch, t_cfg.epochs):
@@ -687,10 +723,10 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                     )  # fmt: skip
                     _copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
                 starts.start += 1
-                model, opt, monitor, loss_fn = begin()
+                model, opt, monitor, loss_fn = begin()  # the commit: a resume truncates metrics.jsonl
                 epoch = 0
                 if rank == 0:
-                    (run / "metrics.jsonl").unlink(missing_ok=True)
+                    _remove(run / "metrics.jsonl")
                 continue
             best = max(starts.candidates, key=lambda c: c["recon_gain"])
             starts.selected = best["start"]
@@ -711,12 +747,9 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
                     dist.barrier()
                 if rank == 0:
                     _copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
-                    _save_checkpoint(ckpt, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected, starts)
-                    _copy_text(run / f"metrics_start{best['start']}.jsonl", run / "metrics.jsonl")
-                    (run / f"metrics_start{best['start']}.jsonl").unlink()
-            if rank == 0:
-                for c in starts.candidates:
-                    (run / f"start{c['start']}.pt").unlink(missing_ok=True)
+            if rank == 0:  # the checkpoint records the selection: the commit; the steps after it repeat on resume
+                _save_checkpoint(ckpt, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected, starts)
+                _finish_file_steps(run, {"starts": asdict(starts)}, log=lambda *_: None)
         if rank == 0:
             _save_checkpoint(ckpt, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected, starts)
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
