@@ -654,6 +654,10 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
             t1["rows"].append([str(n), method] + [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a"
                                                   for c in (clean, noisy)]
                               + [p.get(f"{method} clean", ""), p.get(f"{method} noisy", "")])  # fmt: skip
+    clean, noisy = cells.get((0, "demonstrator", False)), cells.get((0, "demonstrator", True))
+    if clean or noisy:  # the ceiling: the scripted demonstrator from the true state, same starts and noise
+        t1["rows"].append(["ceiling", "scripted demonstrator (true state)"]
+                          + [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a" for c in (clean, noisy)] + ["", ""])  # fmt: skip
     t1["notes"].append(
         f"{r['config']['rollouts']} rollouts per cell, ± 95% interval; demonstrations of seed "
         f"{TEST_DEMO_SEED} and rollouts of seed {TEST_ROLLOUT_SEED} (settings were chosen on seed 100)"

@@ -30,13 +30,14 @@ def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
     result = json.loads(js.read_text())
     cells = {(r["method"], r["demos"], r["noise"]) for r in result["rows"]}
     assert cells == {(m, n, e) for m in ("switching-p", "lstm") for n in (1, 2) for e in (0.0, 0.25)} | {
-        ("gail", 2, 0.0)
+        ("gail", 2, 0.0), ("demonstrator", 0, 0.0), ("demonstrator", 0, 0.25)
     }
     for r in result["rows"]:
         assert len(r["rewards"]) == 2 and all(0 <= x <= 3 for x in r["rewards"]) and r["mean"] == sum(r["rewards"]) / 2
     assert {g["component"] for g in result["goals"] if g["demos"] == 1} == {0, 1, 2}
     assert all(0 <= g["ball"] <= 2 and g["end_effector_error"] >= 0 for g in result["goals"])
     assert "total" in result["seconds"] and (out / "table.md").read_text().startswith("# Table 1")
+    assert "| ceiling | scripted demonstrator (true state) |" in (out / "table.md").read_text()
     for name in ("goals.png", "segmentation.png", "rollouts.png"):
         assert (out / name).stat().st_size > 1000
     # The same seed gives the same table.

@@ -4,6 +4,7 @@ import pytest
 from newtonian_vae.envs import make
 from newtonian_vae.envs.gym_reacher import ProprioceptiveReacher
 from newtonian_vae.envs.reacher_task import ScriptedReacher, demonstrations, sequential_reward
+from newtonian_vae.imitation.policies import DemonstratorPolicy
 from newtonian_vae.imitation.rollout import mean_ci95, rollout, starts
 
 
@@ -14,31 +15,16 @@ def reacher():
     env.close()
 
 
-class Scripted:
-    """The demonstrator as a state policy."""
-
-    observation = "state"
-
-    def __init__(self):
-        self.p = ScriptedReacher()
-
-    def reset(self, s):
-        self.p.reset()
-
-    def __call__(self, s):
-        return self.p(s)
-
-
 def test_state_rollout_replays_the_recorded_demonstration(reacher):
     demo = demonstrations(reacher, 1, 100, seed=4, progress=False)
-    r = rollout(reacher, None, Scripted(), demo.states[0, 0], 100, 0.0, np.random.default_rng(0))
+    r = rollout(reacher, None, DemonstratorPolicy(), demo.states[0, 0], 100, 0.0, np.random.default_rng(0))
     # The demonstrations apply their actions as stored (float32): equal to rounding.
     assert np.allclose(r.states, demo.states[0], atol=1e-6) and np.allclose(r.actions, demo.actions[0], atol=1e-6)
     assert r.reward == sequential_reward(r.states) == 3
 
 
 def test_noisy_rollout_reward_is_the_reward_of_its_states(reacher):
-    r = rollout(reacher, None, Scripted(), starts(1, 3)[0], 120, 0.25, np.random.default_rng(5))
+    r = rollout(reacher, None, DemonstratorPolicy(), starts(1, 3)[0], 120, 0.25, np.random.default_rng(5))
     assert r.reward == sequential_reward(r.states)
     assert np.abs(r.actions).max() <= 1.0 and len(r.states) == 121
 

@@ -67,3 +67,21 @@ class SingleP:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return np.clip(self.mdn.action(x, self.n), self.low, self.high)
+
+
+class DemonstratorPolicy:
+    """The scripted true-state demonstrator (``envs.reacher_task.ScriptedReacher``) as a rollout
+    policy: Table 1's ceiling, scored on the same starts and noise as the imitators."""
+
+    observation = "state"
+
+    def __init__(self):
+        from ..envs.reacher_task import ScriptedReacher
+
+        self.scripted = ScriptedReacher()
+
+    def reset(self, state) -> None:
+        self.scripted.reset()
+
+    def __call__(self, state: np.ndarray) -> np.ndarray:
+        return self.scripted(state)

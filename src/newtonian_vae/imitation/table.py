@@ -18,7 +18,7 @@ from .fsm import GoalFSM, from_segmentation, runs
 from .gail import GAILConfig
 from .lstm import LSTMConfig
 from .mdn import FittedMDN, MDNConfig, choose_components, fit_demos
-from .policies import SingleP, SwitchingPPolicy
+from .policies import DemonstratorPolicy, SingleP, SwitchingPPolicy
 from .rollout import evaluate, mean_ci95, per_ball, rollout, starts
 
 METHODS = ("switching-p", "lstm", "gail")
@@ -196,6 +196,10 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
             bar.close()
             return result, time.time() - t
 
+        for regime, noise, steps in regimes:  # the ceiling: the scripted demonstrator from the true state
+            result, s = score(DemonstratorPolicy(), "demonstrator", 0, noise, steps)
+            rows.append(_row("demonstrator", 0, noise, steps, result, s))
+            log(_line(rows[-1]))
         for n in cfg.demos:
             demos = latent.first(n)
             if "switching-p" in cfg.methods:
@@ -329,6 +333,10 @@ def markdown(result: dict) -> str:
         "|---|---|---|---|---|---|---|",
     ]  # fmt: skip
     for n in sorted(cells):
+        if n == 0:  # the demonstrator's row: what the task allows under each regime
+            ceiling = [cells[0].get(f"demonstrator {r}", "---") for r in ("clean", "noisy")]
+            lines.append(f"| ceiling | scripted demonstrator (true state) | {ceiling[0]} | {ceiling[1]} | | | |")
+            continue
         lines.append(f"| {n} | ours | " + " | ".join(cells[n].get(c, "---") for c in cols) + " |")
         if n in PAPER_TABLE:
             lines.append(f"| {n} | paper | " + " | ".join(PAPER_TABLE[n][c] for c in cols) + " |")
