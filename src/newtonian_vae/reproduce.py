@@ -656,8 +656,8 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
                               + [p.get(f"{method} clean", ""), p.get(f"{method} noisy", "")])  # fmt: skip
     clean, noisy = cells.get((0, "demonstrator", False)), cells.get((0, "demonstrator", True))
     if clean or noisy:  # the ceiling: the scripted demonstrator from the true state, same starts and noise
-        t1["rows"].append(["ceiling", "scripted demonstrator (true state)"]
-                          + [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a" for c in (clean, noisy)] + ["", ""])  # fmt: skip
+        scores = [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a" for c in (clean, noisy)]
+        t1["rows"].append(["ceiling", "scripted demonstrator (true state)", *scores, "", ""])
     t1["notes"].append(
         f"{r['config']['rollouts']} rollouts per cell, ± 95% interval; demonstrations of seed "
         f"{TEST_DEMO_SEED} and rollouts of seed {TEST_ROLLOUT_SEED} (settings were chosen on seed 100)"

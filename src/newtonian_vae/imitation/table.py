@@ -196,7 +196,7 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
             bar.close()
             return result, time.time() - t
 
-        for regime, noise, steps in regimes:  # the ceiling: the scripted demonstrator from the true state
+        for _regime, noise, steps in regimes:  # the ceiling: the scripted demonstrator from the true state
             result, s = score(DemonstratorPolicy(), "demonstrator", 0, noise, steps)
             rows.append(_row("demonstrator", 0, noise, steps, result, s))
             log(_line(rows[-1]))
