@@ -30,7 +30,9 @@ def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
     result = json.loads(js.read_text())
     cells = {(r["method"], r["demos"], r["noise"]) for r in result["rows"]}
     assert cells == {(m, n, e) for m in ("switching-p", "lstm") for n in (1, 2) for e in (0.0, 0.25)} | {
-        ("gail", 2, 0.0), ("demonstrator", 0, 0.0), ("demonstrator", 0, 0.25)
+        ("gail", 2, 0.0),
+        ("demonstrator", 0, 0.0),
+        ("demonstrator", 0, 0.25),
     }
     for r in result["rows"]:
         assert len(r["rewards"]) == 2 and all(0 <= x <= 3 for x in r["rewards"]) and r["mean"] == sum(r["rewards"]) / 2
