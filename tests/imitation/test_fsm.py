@@ -47,3 +47,22 @@ def test_initiation_sets_skip_reached_goals():
     assert fsm.order == [0, 1]
     # Starting at rest on goal 0, inside the set where the demonstrations began goal 1.
     assert fsm.initial_state(goals[0]) == 1
+
+
+def test_a_run_that_never_nears_its_goal_is_transit_and_joins_the_next():
+    """The arm leaves goal 0 for goal 1 through goal 2's region: the run labelled 2 on the way
+    never comes near goal 2, so it is transit, and the FSM's order is 0 -> 1 -> 2, not 0 -> 2 -> 1."""
+    from newtonian_vae.imitation.fsm import drop_transits
+
+    goals = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.8]])
+    z = np.concatenate([np.zeros((10, 2)), np.linspace([0.1, 0.1], [0.9, 0.1], 8), np.tile(goals[1], (10, 1)),
+                        np.linspace(goals[1], goals[2], 6), np.tile(goals[2], (10, 1))])  # fmt: skip
+    segments = [(0, 0, 10), (2, 10, 18), (1, 18, 28), (2, 28, 44)]
+    kept = drop_transits(segments, z, goals)
+    assert kept == [(0, 0, 10), (1, 10, 28), (2, 28, 44)]
+    speed = np.zeros(len(z))
+    assert from_segmentation([segments], [z], [speed], goals).order == [0, 2, 1]  # the transit read as a visit
+    assert from_segmentation([kept], [z], [speed], goals).order == [0, 1, 2]
+    assert drop_transits(kept, z, goals) == kept  # every run visits its goal: unchanged
+    last = [(0, 0, 10), (1, 10, 18)]  # a last run that is transit joins the run before it
+    assert drop_transits(last, np.concatenate([np.zeros((10, 2)), np.full((8, 2), 0.2)]), goals) == [(0, 0, 18)]

@@ -14,7 +14,7 @@ from ..envs.reacher import BALL_POSITIONS, forward_kinematics
 from ..envs.reacher_task import CLEAN_HORIZON, NOISE_STD, NOISY_HORIZON
 from ..progress import bar as progress_bar
 from .demos import LatentDemos, encode_demos
-from .fsm import GoalFSM, from_segmentation, runs
+from .fsm import GoalFSM, drop_transits, from_segmentation, runs
 from .gail import GAILConfig
 from .lstm import LSTMConfig
 from .mdn import FittedMDN, MDNConfig, choose_components, fit_demos
@@ -51,6 +51,10 @@ class ImitateConfig:
     noise_std: float = NOISE_STD
     #: Runs shorter than this many frames are merged into a neighbour before the FSM is read.
     min_run: int = 3
+    #: A run whose closest approach to its goal is farther than this times the goal's distance to
+    #: the nearest other goal is transit and joins the next run (``fsm.drop_transits``); ``None``:
+    #: every run counts (the FSM then read a transit through a third goal's region as a visit).
+    transit_ratio: float | None = 0.5
     #: Frames before each switch over which the FSM's termination thresholds are read (the
     #: scripted demonstrator holds each ball for 4 steps before it moves on).
     settle: int = 5
@@ -115,6 +119,8 @@ def fit_switching_p(demos: LatentDemos, cfg: ImitateConfig) -> SwitchingP:
         speed = np.linalg.norm(demos.v[i] / demos.scale, axis=-1)
         lab = mdn.model.responsibilities(z[:-1], demos.u[i]).argmax(-1)
         r = runs(lab, cfg.min_run)
+        if cfg.transit_ratio is not None:
+            r = drop_transits(r, z, mdn.goals_normalised(), cfg.transit_ratio)
         full = np.concatenate([[c] * (b - a) for c, a, b in r]).astype(int)
         segs.append(r)
         zs.append(z)
