@@ -50,14 +50,19 @@ def runs(labels: np.ndarray, min_length: int = 3) -> list[tuple[int, int, int]]:
                 del out[i]
                 changed = True
                 break
-        merged: list[list[int]] = []
-        for r in out:
-            if merged and merged[-1][0] == r[0]:
-                merged[-1][2] = r[2]
-            else:
-                merged.append(r)
-        out = merged
+        out = _join_equal(out)
     return [tuple(r) for r in out]
+
+
+def _join_equal(segments: list[list[int]]) -> list[list[int]]:
+    """Adjacent runs of one component joined into one."""
+    joined: list[list[int]] = []
+    for r in segments:
+        if joined and joined[-1][0] == r[0]:
+            joined[-1][2] = r[2]
+        else:
+            joined.append(r)
+    return joined
 
 
 def drop_transits(segments: list[tuple[int, int, int]], z: np.ndarray, goals: np.ndarray, ratio: float = 0.5
@@ -66,8 +71,7 @@ def drop_transits(segments: list[tuple[int, int, int]], z: np.ndarray, goals: np
     ``ratio`` times that goal's distance to the nearest other goal: the arm passes through a
     component's region on its way between two other goals without visiting it. Each such run
     joins the run after it (the last one, the run before it). ``z (T, D)`` and ``goals (N, D)``
-    normalised. On the reacher's test demonstrations, visits came within 0.002-0.08 normalised
-    units of their goals and transits no nearer than 0.77, with goals 0.63-0.80 apart."""
+    normalised. The distances measured on the reacher: docs/imitation.md, "Departures"."""
     if len(goals) < 2:
         return list(segments)
     gap = [min(np.linalg.norm(goals[c] - goals[o]) for o in range(len(goals)) if o != c) for c in range(len(goals))]
@@ -81,13 +85,7 @@ def drop_transits(segments: list[tuple[int, int, int]], z: np.ndarray, goals: np
             else:
                 out[k - 1][2] = b
             del out[k]
-            merged: list[list[int]] = []
-            for r in out:
-                if merged and merged[-1][0] == r[0]:
-                    merged[-1][2] = r[2]
-                else:
-                    merged.append(r)
-            out, k = merged, 0
+            out, k = _join_equal(out), 0
         else:
             k += 1
     return [tuple(r) for r in out]
