@@ -376,3 +376,20 @@ def test_no_flag_is_read_from_a_prefix_and_the_version_is_printed(capsys, tmp_pa
     with pytest.raises(SystemExit) as e:
         nvae("--version")
     assert e.value.code == 0 and capsys.readouterr().out.startswith("nvae ")
+
+
+def test_every_command_that_runs_a_model_takes_device(tmp_path, capsys, trained):
+    """imitate and dmp ran on the CPU only; each command that runs a model names a bad --device in
+    one line before any work (export runs on the CPU its bundle is for, and says so in its help)."""
+    root, run = trained
+    for command in ("train", "eval", "control", "demo", "compare", "sweep", "imitate", "dmp", "export"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = capsys.readouterr().out
+        assert ("Runs on the CPU" in text) if command == "export" else ("--device" in text), command
+    out = tmp_path / "out"
+    for command, rest in {"imitate": [run, root / "data", "--out", out], "dmp": [run, "--out", out],
+                          "eval": [run], "control": [run]}.items():  # fmt: skip
+        err = _error(capsys, command, *rest, "--device", "tpu")
+        assert "--device must be cpu or cuda, got 'tpu'" in err, command
+    assert not out.exists()

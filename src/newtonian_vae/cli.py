@@ -197,6 +197,7 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")
     i.add_argument("--out", type=Path, default=Path("runs/imitate"), help="output directory")
     i.add_argument("--json", type=Path, help="also write the results here")
+    i.add_argument("--device", default="cpu", help="cpu or cuda: where the run's encoder runs")
     _add_seed(i)
 
     r = sub.add_parser(
@@ -213,8 +214,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="reuse a step finished by other code (the report marks it stale), not rerun it")  # fmt: skip
     _add_seed(r)
 
-    x = sub.add_parser("export", help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",
-                       formatter_class=fmt)  # fmt: skip
+    x = sub.add_parser(
+        "export", help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",
+        description="Runs on the CPU (no --device): the bundle is traced and checked on the CPU runtime it is for.",
+        formatter_class=fmt,
+    )  # fmt: skip
     x.add_argument("run", type=Path, help="a trained run directory")
     x.add_argument("--out", type=Path, required=True,
                    help="policy folder to write (encoder + policy.json); replaces only an empty folder or a complete "
@@ -276,6 +280,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")
     m.add_argument("--out", type=Path, default=Path("runs/dmp"), help="output directory")
     m.add_argument("--json", type=Path, help="also write the results here")
+    m.add_argument("--device", default="cpu", help="cpu or cuda: where the run's model runs")
     _add_seed(m)
     for command in sub.choices.values():  # every command: bars are drawn only on a terminal anyway
         command.add_argument("--no-progress", action="store_true", help="no progress bars (a log line per epoch stays)")

@@ -344,6 +344,7 @@ def imitate(args: argparse.Namespace) -> int:
         _check_positive(components=components)
     if args.entropy_weight < 0:
         raise UserError(f"--entropy-weight must not be negative, got {args.entropy_weight}")
+    device = _device(args.device)
     run_cfg = load_run_config(Path(args.run))
     if run_cfg.env != "reacher":
         raise UserError(f"{args.run}: a run on {run_cfg.env} data; imitation's task (Table 1) is the reacher's")
@@ -374,7 +375,7 @@ def imitate(args: argparse.Namespace) -> int:
         raise UserError(str(e)) from None
     result = run_imitation(
         Path(args.run), episodes.subset(demo_index), cfg, out, progress=not args.no_progress,
-        log=lambda line: print(line, flush=True),
+        log=lambda line: print(line, flush=True), device=device,
     )  # fmt: skip
     table = markdown(result)
     write_text(out / "table.md", table)
@@ -405,6 +406,7 @@ def dmp(args: argparse.Namespace) -> int:
             dims = tuple(int(v) for v in args.dims.split(","))
         except ValueError:
             raise UserError(f"--dims must be comma-separated latent coordinates, got {args.dims!r}") from None
+    device = _device(args.device)
     run_cfg = load_run_config(Path(args.run))
     if run_cfg.env not in PATH_SETTINGS:
         raise UserError(f"{args.run}: a run on {run_cfg.env}; paths are defined for {', '.join(PATH_SETTINGS)}")
@@ -426,7 +428,7 @@ def dmp(args: argparse.Namespace) -> int:
     episodes = None
     if args.demo_episodes is not None:
         episodes = load(args.demo_episodes)
-    model, run_cfg, state = load_model(Path(args.run))
+    model, run_cfg, state = load_model(Path(args.run), device)
     env = _make_env(run_cfg.env)
     try:
         if episodes is not None:
@@ -435,7 +437,14 @@ def dmp(args: argparse.Namespace) -> int:
             check_demo_episode(episodes, run_cfg.env, f"--demo-episodes {args.demo_episodes}")
             episodes = episodes.subset(slice(0, 1))
         result = run_path_following(
-            model, env, state["latent_stats"], cfg, out, episodes, log=lambda line: print(line, flush=True)
+            model,
+            env,
+            state["latent_stats"],
+            cfg,
+            out,
+            episodes,
+            log=lambda line: print(line, flush=True),
+            name=f"{run_cfg.model} on {run_cfg.env}",
         )
     except ValueError as e:
         raise UserError(str(e)) from None

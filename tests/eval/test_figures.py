@@ -206,6 +206,19 @@ def test_latent_trajectories_name_the_model_and_environment(saved, tmp_path):
     assert all(fig.axes[0].get_title().startswith("e2c on reacher: PID trajectories") for fig in saved)
 
 
+def test_dmp_figures_read_without_the_docs_and_name_the_model_and_environment(saved, tmp_path):
+    from newtonian_vae.eval import dmp_plots
+
+    env = SimpleNamespace(name="point_mass", position_names=["x", "y"])
+    demo = np.cumsum(RNG.normal(size=(11, 2)), 0)
+    executed = [{"latents": demo + RNG.normal(size=demo.shape), "positions": demo / 10} for _ in range(4)]
+    rows = [{"start_offset": d, "rms_m": 0.01} for d in (0.0, 0.0, 0.05, 0.05)]
+    dmp_plots.path_figure(tmp_path / "a.png", env, demo, demo / 10, executed, rows, (0, 1), "vae on point_mass")
+    dmp_plots.frame_strip(tmp_path / "b.png", _frames(11), 0.1, n=5, name="vae on point_mass")
+    assert_readable(saved, 2)
+    assert all(fig.get_suptitle().startswith("vae on point_mass: ") for fig in saved)
+
+
 @pytest.mark.parametrize("seeds", [1, 2])
 def test_compare_figures_read_without_the_docs(saved, tmp_path, seeds):
     models = ["newtonian", "full-newtonian", "fixed-newtonian", "e2c", "vae", "pixel"]
@@ -267,7 +280,7 @@ def test_imitation_table_figures_name_the_model_environment_and_ball_colours(sav
         np.linalg.norm(x[:, None] - goals[None], axis=-1), 1)])  # fmt: skip
     sp = SimpleNamespace(mdn=mdn, fsm=SimpleNamespace(order=[2, 0, 1]), labels=labels)
     latent = SimpleNamespace(num_demos=len(demos), x=np.stack(demos))
-    model = SimpleNamespace(decode=lambda x: torch.zeros(len(x), 3, 8, 8))
+    model = SimpleNamespace(decode=lambda x: torch.zeros(len(x), 3, 8, 8), parameters=lambda: iter([torch.zeros(1)]))
     report = [{"component": k, "ball": (k + 1) % 3, "end_effector_error": 0.01} for k in range(3)]
     episodes = SimpleNamespace(frames=_frames(12)[None])
     table._goal_figures(tmp_path, sp, latent, episodes, model, report, 1, name="newtonian on reacher")
@@ -287,7 +300,7 @@ def test_imitation_table_figures_name_the_model_environment_and_ball_colours(sav
 def test_standin_figure_reads_without_the_docs(saved, tmp_path):
     import torch
 
-    model = SimpleNamespace(decode=lambda x: torch.zeros(len(x), 3, 8, 8))
+    model = SimpleNamespace(decode=lambda x: torch.zeros(len(x), 3, 8, 8), parameters=lambda: iter([torch.zeros(1)]))
     true = RNG.integers(0, 6, 19)
     predicted = np.where(RNG.uniform(size=19) < 0.8, true, (true + 1) % 6)
     standin._figure(tmp_path / "seg.png", model, np.zeros((6, 3)), {k: (k + 2) % 6 for k in range(6)}, predicted,

@@ -61,8 +61,14 @@ class OnAxes:
 
 def encode_frame(model: LatentModel, frame: np.ndarray) -> np.ndarray:
     """Posterior mean ``x (D,)`` of one uint8 frame ``(H, W, 3)``."""
+    return encode_frames(model, frame[None])[0]
+
+
+def encode_frames(model: LatentModel, frames: np.ndarray) -> np.ndarray:
+    """Posterior means ``x (N, D)`` of uint8 frames ``(N, H, W, 3)``, on the model's device."""
     device = next(model.parameters()).device
-    return model.encode_mean(torch.from_numpy(frame[None]).to(device))[0].cpu().numpy().astype(np.float64)
+    x = model.encode_mean(torch.from_numpy(np.ascontiguousarray(frames)).to(device))
+    return x.cpu().numpy().astype(np.float64)
 
 
 def run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats: dict | None = None) -> dict:

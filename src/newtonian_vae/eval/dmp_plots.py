@@ -12,7 +12,10 @@ from .plots import _save, plt
 _OFFSET_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b"]
 
 
-def path_figure(path: Path, env, demo_latent, demo_true, executed: list[dict], rows: list[dict], dims) -> Path:
+def path_figure(path: Path, env, demo_latent, demo_true, executed: list[dict], rows: list[dict], dims,
+                name: str) -> Path:  # fmt: skip
+    """The demonstration and every rollout, in the latent and seen from above; ``name`` is the
+    model and environment, e.g. "newtonian on point_mass"."""
     offsets = sorted({r["start_offset"] for r in rows})
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
     names = env.position_names
@@ -30,6 +33,8 @@ def path_figure(path: Path, env, demo_latent, demo_true, executed: list[dict], r
         for k, d in enumerate(offsets):
             color = _OFFSET_COLORS[k % len(_OFFSET_COLORS)]
             ax.plot([], [], "-", color=color, label=f"DMP, start moved {100 * d:g} cm")
+        ax.plot([], [], "o", color="0.4", ms=4, label="start")
+        ax.legend(fontsize=7, loc="best")
         ax.set_xlabel(xl)
         ax.set_ylabel(yl)
         ax.set_aspect("equal", adjustable="datalim")
@@ -37,22 +42,21 @@ def path_figure(path: Path, env, demo_latent, demo_true, executed: list[dict], r
     n = len(rows)
     mean = np.mean([r["rms_m"] for r in rows])
     axes[1].set_title(f"seen from above: {n} rollouts, mean RMS {100 * mean:.1f} cm")
-    axes[1].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{env.name}: DMP in the latent space, from pixels (dots: starts)")
+    fig.suptitle(f"{name}: DMP in the latent space, from pixels")
     fig.tight_layout()
     _save(fig, path)
     return path
 
 
-def frame_strip(path: Path, frames: np.ndarray, dt: float, n: int = 10) -> Path:
-    """``n`` frames evenly spaced over one rollout, with their times."""
+def frame_strip(path: Path, frames: np.ndarray, dt: float, n: int = 10, name: str = "") -> Path:
+    """``n`` frames evenly spaced over one rollout, with their times; ``name`` as in :func:`path_figure`."""
     idx = np.linspace(0, len(frames) - 1, n).round().astype(int)
     fig, axes = plt.subplots(1, n, figsize=(1.3 * n, 1.6))
     for ax, i in zip(axes, idx, strict=True):
         ax.imshow(frames[i])
         ax.set_title(f"{i * dt:.1f} s", fontsize=8)
         ax.axis("off")
-    fig.suptitle("frames seen by the model during the first rollout", fontsize=9)
+    fig.suptitle(f"{name}: " * bool(name) + "frames seen by the model during the first DMP rollout", fontsize=9)
     fig.tight_layout()
     _save(fig, path)
     return path

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
+from ..control.evaluate import encode_frames
 from ..data.episodes import Episodes
 from ..models.base import LatentModel
 
@@ -57,10 +57,8 @@ def latent_frame(latent_stats: dict) -> tuple[np.ndarray, np.ndarray]:
 
 def encode_demos(model: LatentModel, episodes: Episodes, latent_stats: dict) -> LatentDemos:
     """Encode every frame of ``episodes`` with ``q(x | I)`` (posterior means)."""
-    device = next(model.parameters()).device
     n, t1 = episodes.frames.shape[:2]
-    frames = torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device)
-    x = model.encode_mean(frames).cpu().numpy().astype(np.float64).reshape(n, t1, -1)
+    x = encode_frames(model, episodes.frames.reshape(-1, *episodes.frames.shape[2:])).reshape(n, t1, -1)
     v = np.zeros_like(x)
     v[:, 1:] = np.diff(x, axis=1) / episodes.dt
     center, scale = latent_frame(latent_stats)

@@ -133,11 +133,11 @@ def action_for(
 ) -> np.ndarray:  # fmt: skip
     """The action in ``[low, high]`` whose predicted next latent is closest to ``x + dt v + dt^2 a``
     (``v = (x - x_prev) / dt``): projected Gauss-Newton steps on the model's own transition."""
-    target = torch.as_tensor(x + (x - x_prev) + dt**2 * np.asarray(a), dtype=torch.float32)
-    xp = torch.as_tensor(x_prev, dtype=torch.float32)[None]
-    xc = torch.as_tensor(x, dtype=torch.float32)[None]
-    lo, hi = torch.as_tensor(low, dtype=torch.float32), torch.as_tensor(high, dtype=torch.float32)
-    u = torch.zeros(len(low))
+    kw = {"dtype": torch.float32, "device": next(model.parameters()).device}
+    target = torch.as_tensor(x + (x - x_prev) + dt**2 * np.asarray(a), **kw)
+    xp, xc = torch.as_tensor(x_prev, **kw)[None], torch.as_tensor(x, **kw)[None]
+    lo, hi = torch.as_tensor(low, **kw), torch.as_tensor(high, **kw)
+    u = torch.zeros(len(low), **kw)
 
     def predict(u_):
         return model.imagine(xp, xc, u_[None, None])[0, 0]
@@ -147,7 +147,7 @@ def action_for(
         r = target - predict(u).detach()
         step = torch.linalg.lstsq(jac, r[:, None]).solution[:, 0]
         u = torch.clamp(u + step, lo, hi).detach()
-    return u.numpy().astype(np.float64)
+    return u.cpu().numpy().astype(np.float64)
 
 
 class DMPPolicy:
@@ -159,8 +159,9 @@ class DMPPolicy:
         self.low, self.high = np.asarray(low, float), np.asarray(high, float)
         if dmp.cfg.action == "model":
             try:
-                z = torch.zeros(1, model.latent_dim)
-                model.imagine(z, z, torch.zeros(1, 1, len(self.low)))
+                device = next(model.parameters()).device
+                z = torch.zeros(1, model.latent_dim, device=device)
+                model.imagine(z, z, torch.zeros(1, 1, len(self.low), device=device))
             except NotImplementedError:
                 raise ValueError(
                     f"{type(model).__name__} has no latent dynamics to turn accelerations into actions; "

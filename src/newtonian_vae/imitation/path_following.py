@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..control.evaluate import encode_frame
+from ..control.evaluate import encode_frame, encode_frames
 from ..data.paths import default_start, path_demonstration, path_settings, reference_path, unit_path
 from .demos import latent_frame
 from .dmp import DMPConfig, DMPPolicy, LatentDMP
@@ -106,7 +106,7 @@ class LatentToTrue:
             self.configs[:, i] = axes[j].ravel()
         frames = np.stack([env.render_position(c) for c in self.configs])
         self.latent_dims = list(latent_dims)
-        latents = model.encode_mean(torch.from_numpy(frames)).numpy().astype(np.float64)
+        latents = encode_frames(model, frames)
         # Only the drawn coordinates: the grid spans a 2-D sheet of the latent, and an affine fit in
         # all its coordinates is ill-conditioned off that sheet (Fetch: a 4-D latent).
         self.latents = latents[:, self.latent_dims]
@@ -153,12 +153,14 @@ def check_demo_episode(episodes, env_name: str, source: str) -> None:
 
 
 def run_path_following(model, env, latent_stats: dict, cfg: PathConfig, out: Path, demo_episodes=None,
-                       log=print) -> dict:  # fmt: skip
-    """Fit the DMP to the demonstration, run every rollout, score them and draw Fig. 7."""
+                       log=print, name: str | None = None) -> dict:  # fmt: skip
+    """Fit the DMP to the demonstration, run every rollout, score them and draw Fig. 7; ``name``
+    (e.g. "newtonian on point_mass") titles the figures."""
     from ..eval.dmp_plots import frame_strip, path_figure
 
     t_start = time.time()
     torch.set_num_threads(1)
+    name = name or f"{type(model).__name__} on {env.name}"
     dims = path_settings(env.name)["dims"]
     center, scale = latent_frame(latent_stats)
     base = default_start(env, cfg.path, cfg.steps)
@@ -173,7 +175,7 @@ def run_path_following(model, env, latent_stats: dict, cfg: PathConfig, out: Pat
         frames = demo_episodes.frames[0]
         demo_true = demo_episodes.states[0, :, : len(env.position_names)]
         base = demo_true[0].copy()
-        demo_latent = model.encode_mean(torch.from_numpy(frames)).numpy().astype(np.float64)
+        demo_latent = encode_frames(model, frames)
     else:
         x_start = encode_frame(model, env.render_position(base))
         low, high = env.position_range
@@ -213,8 +215,8 @@ def run_path_following(model, env, latent_stats: dict, cfg: PathConfig, out: Pat
                         "final_error_m_mean": float(fin.mean()), "final_error_m_max": float(fin.max())})  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     figures = [
-        path_figure(out / f"dmp_{cfg.demo}_paths.png", env, demo_latent, demo_true, executed, rows, dims),
-        frame_strip(out / f"dmp_{cfg.demo}_frames.png", executed[0]["frames"], env.dt),
+        path_figure(out / f"dmp_{cfg.demo}_paths.png", env, demo_latent, demo_true, executed, rows, dims, name),
+        frame_strip(out / f"dmp_{cfg.demo}_frames.png", executed[0]["frames"], env.dt, name=name),
     ]
     return {
         "env": env.name, "rollouts": rows, "summary": summary, "demonstration": demo_info,

@@ -172,8 +172,10 @@ def _row(method, n, noise, steps, rollouts, seconds, **extra) -> dict:
             "ci95": ci, "per_ball": per_ball(rollouts), "seconds": seconds, **extra}  # fmt: skip
 
 
-def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progress: bool = True, log=print) -> dict:
-    """Everything of Table 1 for one trained run and one set of demonstrations."""
+def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progress: bool = True, log=print,
+                  device: str = "cpu") -> dict:  # fmt: skip
+    """Everything of Table 1 for one trained run and one set of demonstrations; the run's model
+    encodes on ``device``, the small policies (mixture, LSTM, GAIL) train on the CPU."""
     from ..train.trainer import load_model
     from ..workflow import make_env as _make_env
     from .gail import train_gail
@@ -181,7 +183,7 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
 
     t_start = time.time()
     seconds: dict[str, float] = {}
-    model, run_cfg, state = load_model(run)
+    model, run_cfg, state = load_model(run, device)
     torch.set_num_threads(1)
     env = _make_env(run_cfg.env)
     names = f"{run_cfg.model} on {run_cfg.env}"  # what the figures' titles name
@@ -288,8 +290,9 @@ def _goal_figures(out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model
     pts = np.concatenate([demos.x[:shown].reshape(-1, 2), goals])
     labels, extent = _grid(sp, pts)
     with torch.no_grad():
-        images = model.decode(torch.as_tensor(goals, dtype=torch.float32))
-    images = (images.clamp(0, 1).movedim(-3, -1) * 255).round().byte().numpy()
+        device = next(model.parameters()).device
+        images = model.decode(torch.as_tensor(goals, dtype=torch.float32, device=device))
+    images = (images.clamp(0, 1).movedim(-3, -1) * 255).round().byte().cpu().numpy()
     captions = [f"goal {r['component']}: ball {r['ball']} ({BALL_NAMES[r['ball']]})\n"
                 f"P-law ends {100 * r['end_effector_error']:.1f} cm off" for r in report]  # fmt: skip
     order = " -> ".join(f"{c} (ball {report[c]['ball']})" for c in sp.fsm.order)
