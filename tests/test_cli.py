@@ -322,6 +322,17 @@ def test_compare_over_training_seeds_reports_mean_and_spread_and_two_jobs_give_t
     assert nvae(*args, "--out", tmp_path / "bad", "--jobs", 0) == 2 and not (tmp_path / "bad").exists()
 
 
+def test_compare_keeps_one_run_layout_so_more_seeds_resume_the_first(tmp_path):
+    out = tmp_path / "cmp"
+    args = ["compare", "point_mass", "--preset", "tiny", "--models", "vae", "--control-seed", 4711, "--out", out]
+    assert nvae(*args, "--seeds", 1) == 0
+    first = out / "vae" / "seed_0" / "checkpoint.pt"
+    stamp = first.stat().st_mtime_ns
+    assert nvae(*args, "--seeds", 2) == 0
+    assert first.stat().st_mtime_ns == stamp and (out / "vae" / "seed_1" / "checkpoint.pt").exists()
+    assert not (out / "vae" / "checkpoint.pt").exists()
+
+
 def test_pipeline_commands_reject_unknown_envs_and_settings(tmp_path, capsys):
     assert "unknown environment 'moon'" in _error(capsys, "demo", "moon", "--out", tmp_path / "d")
     assert "unknown environment 'moon'" in _error(capsys, "sweep", "moon", "--out", tmp_path / "s")

@@ -124,8 +124,10 @@ def aggregate(per_seed: list[dict]) -> dict:
     return out
 
 
-def _run_dir(out: Path, name: str, seeds: int, seed: int) -> Path:
-    return out / name if seeds == 1 else out / name / f"seed_{seed}"
+def run_dir(out: Path, name: str, seed: int) -> Path:
+    """Where ``nvae compare`` trains ``name`` on training seed ``seed``: one layout for any ``--seeds``,
+    so a run of ``--seeds 1`` is resumed (not retrained) by ``--seeds 3`` in the same ``--out``."""
+    return out / name / f"seed_{seed}"
 
 
 def run_compare(
@@ -142,7 +144,7 @@ def run_compare(
     episodes = collect_or_reuse(env, data_path, p, seed, log)
     train_seeds = [seed + k for k in range(seeds)]
     tasks = [
-        (f"{name} seed {s}", (name, _run_dir(out, name, seeds, s)),
+        (f"{name} seed {s}", (name, run_dir(out, name, s)),
          {"data_path": data_path, "p": p, "seed": s, "control_seed": control_seed, "device": device})
         for name in models for s in train_seeds
     ]  # fmt: skip
@@ -157,7 +159,7 @@ def run_compare(
         rows[name] = {**per_seed[0], "per_seed": per_seed, "aggregate": aggregate(per_seed)}
     threshold = rows[models[0]]["threshold"]
     _convergence_figures(out, controls, threshold, env, _distance_unit(env), train_seeds, goals_label(control_seed))
-    first_runs = [_run_dir(out, m, seeds, seed) for m in models]
+    first_runs = [run_dir(out, m, seed) for m in models]
     _tile([r / "eval" / "latent_space.png" for r in first_runs], list(models), out / "latent_spaces.png",
           title=f"{env}: every model's latent (training seed {seed}), coloured by the true position")  # fmt: skip
     result = {

@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .compare import run_dir
 from .errors import UserError
 from .io import write_json, write_text
 from .provenance import code_version, settings_key
@@ -104,8 +105,8 @@ def _compare(
     return Step(f"contrast_{env}", tuple(argv), minutes)
 
 
-def _first_run(out: Path, env: str, model: str, seed: int, seeds: int) -> Path:
-    return out / env / model if seeds == 1 else out / env / model / f"seed_{seed}"
+def _first_run(out: Path, env: str, model: str, seed: int) -> Path:
+    return run_dir(out / env, model, seed)
 
 
 def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: int = 1) -> Budget:
@@ -125,7 +126,7 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
                     _compare("reacher", out, seed, 900, all_models, episodes=1000, jobs=jobs),
                     _compare("fetch", out, seed, 360, all_models, jobs=jobs)]  # fmt: skip
         demos, counts, methods, rollouts, standin_epochs = 100, "1,10,100", "switching-p,lstm,gail", 100, 300
-        b.dmp_env, seeds_pm = "fetch", 3
+        b.dmp_env = "fetch"
     else:
         epochs_pm, epochs_reacher = (1, 1) if tiny else (10, 20)
         contrast = [_compare("point_mass", out, seed, 57, all_models, epochs=epochs_pm, jobs=jobs),
@@ -133,11 +134,10 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
         demos, counts, methods, rollouts, standin_epochs = 10, "1,10", "switching-p,lstm", 20, 100
         if tiny:
             demos, counts, rollouts, standin_epochs = 2, "1,2", 2, 1
-        seeds_pm = 1
     if tiny:
         contrast = [Step(s.name, (*s.argv, "--preset", "tiny"), 0.2) for s in contrast]
     b.steps += contrast
-    reacher_run = _first_run(out, "reacher", "newtonian", seed, 1)
+    reacher_run = _first_run(out, "reacher", "newtonian", seed)
     b.steps.append(Step("reacher_demos", ("collect", "reacher", "--demos", str(demos), "--steps", "100",
                                           "--seed", str(TEST_DEMO_SEED + seed), "--out", str(out / "reacher_demos")),
                         0.1 if tiny else demos * 0.02))  # fmt: skip
@@ -150,7 +150,7 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
     b.steps.append(Step("standin", ("--seed", str(STANDIN_TEST_SEED + seed), "--epochs", str(standin_epochs),
                                     "--out", str(out / "standin"), "--json", str(out / "results" / "standin.json")),
                         0.3 if tiny else standin_epochs * 0.035, module="newtonian_vae.standin"))  # fmt: skip
-    dmp_run = _first_run(out, b.dmp_env, "newtonian", seed, seeds_pm if b.dmp_env == "point_mass" else 1)
+    dmp_run = _first_run(out, b.dmp_env, "newtonian", seed)
     for demo in ("visual", "latent") if name == "full" else ("visual",):
         argv = ["dmp", str(dmp_run), "--demo", demo, "--path", "g", "--start-offsets", "0,0.05",
                 "--rollouts", "2" if tiny else "10", "--seed", str(seed), "--out", str(out / f"dmp_{demo}"),
@@ -604,9 +604,8 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     )  # fmt: skip
     _judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", bar=0.9, margin=0.2))
     for env, r in measured.items():
-        seeds = len(r["seeds"])
         fig4["figures"] += [str(out / env / "convergence_PID.png")]
-        fig4["figures"] += [str(_first_run(out, env, m, r["seed"], seeds) / "control" / "trajectories_P.png")
+        fig4["figures"] += [str(_first_run(out, env, m, r["seed"]) / "control" / "trajectories_P.png")
                             for m in r["models"]]  # fmt: skip
         fig4["notes"].append(f"{env}: success = final true distance < {r['threshold']:g}, on {r['goals']}")
     if not_here:
