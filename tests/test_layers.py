@@ -33,3 +33,19 @@ def test_only_the_cli_imports_commands_and_workflow_imports_no_composition_layer
 
 def test_reproduce_runs_the_cli_as_child_processes_and_imports_no_command():
     assert not _imports(ROOT / "reproduce.py") & {"commands", "cli", "compare", "demo", "pipeline", "standin"}
+
+
+def _constants(path: Path) -> set:
+    """Literal values in ``path``'s code (docstrings left out)."""
+    tree = ast.parse(path.read_text())
+    docs = {id(n.value) for n in ast.walk(tree) if isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant)}
+    return {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and id(n) not in docs}
+
+
+def test_the_evaluation_protocol_sits_below_everything_and_its_numbers_are_typed_once():
+    assert _imports(ROOT / "protocol.py") == set()
+    protocol = {"8,2,0.5", 12345, 2718, 777, 2026}
+    assert protocol <= _constants(ROOT / "protocol.py")
+    for path in ROOT.rglob("*.py"):
+        if path.name != "protocol.py":
+            assert not _constants(path) & protocol, f"{path.name}: these belong in protocol.py"

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .errors import UserError
 from .io import check_output
+from .protocol import EVAL_SEED, P_GAINS, PID_GAINS, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 
 
 class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
@@ -97,7 +98,7 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--steps", type=int, default=100, help="steps per held-out episode")
     e.add_argument("--json", type=Path, help="write the results here")
     e.add_argument("--device", default="cpu", help="cpu or cuda")
-    _add_seed(e, 12345)
+    _add_seed(e, EVAL_SEED)
 
     k = sub.add_parser("control", help="PID control from pixels to random goal images", formatter_class=fmt)
     k.add_argument("run", type=Path, help="run directory")
@@ -105,7 +106,7 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--steps", type=int, default=50, help="control steps per episode")
     k.add_argument(
         "--gains", action="append", default=None,
-        help="K_p[,K_i,K_d]; repeat to compare controllers (default: 8,2,0.5 and 8 for P-only)",
+        help=f"K_p[,K_i,K_d]; repeat to compare controllers (default: {PID_GAINS} and {P_GAINS} for P-only)",
     )  # fmt: skip
     k.add_argument("--no-anti-windup", action="store_true", help="integrate the error even while saturated (paper)")
     k.add_argument("--mpc", action="store_true", help="also run MPC with CEM planning in the latent space")
@@ -119,7 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     k.add_argument("--json", type=Path, help="write the results here")
     k.add_argument("--device", default="cpu", help="cpu or cuda")
-    _add_seed(k, 777)
+    _add_seed(k, VALIDATION_CONTROL_SEED)
 
     d = sub.add_parser("demo", help="collect -> train -> eval -> control on a CPU budget", formatter_class=fmt)
     d.add_argument("env", help=f"environment: {', '.join(names())}")
@@ -144,8 +145,8 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--models", nargs="+", default=list(MODELS), choices=ALL_MODELS, help="models to compare")
     m.add_argument("--seeds", type=int, default=1, help="training seeds per model: --seed, --seed + 1, ...")
     m.add_argument(
-        "--control-seed", type=int, default=777,
-        help="seed of the control goals; 777 is the validation seed the settings were chosen on",
+        "--control-seed", type=int, default=VALIDATION_CONTROL_SEED,
+        help=f"seed of the control goals; {VALIDATION_CONTROL_SEED} is the validation seed the settings were chosen on",
     )  # fmt: skip
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
@@ -156,8 +157,10 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("env", help=f"environment: {', '.join(names())}")
     w.add_argument("--seeds", type=int, default=5, help="number of training seeds")
     w.add_argument("--first-seed", type=int, default=0, help="first training seed")
-    w.add_argument("--data-seed", type=int, default=0, help="seed of the shared training data")
-    w.add_argument("--control-seed", type=int, default=777, help="seed of the control episodes' starts and goals")
+    w.add_argument("--data-seed", type=int, default=SWEEP_DATA_SEED, help="seed of the shared training data")
+    w.add_argument(
+        "--control-seed", type=int, default=VALIDATION_CONTROL_SEED, help="seed of the control starts and goals"
+    )
     w.add_argument("--out", type=Path, default=None, help="sweep directory (default: runs/sweep_ENV)")
     w.add_argument("--preset", default="default", help="default or tiny")
     w.add_argument(
@@ -226,7 +229,7 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("--format", default="onnx", choices=["onnx", "torchscript"],
                    help="encoder format; a TorchScript encoder runs code from its file when loaded, so load one "
                    "(LatentPIDPolicy(..., allow_torchscript=True)) only from a trusted source")  # fmt: skip
-    x.add_argument("--gains", default="8,2,0.5", help="PID gains K_p[,K_i,K_d] stored in policy.json")
+    x.add_argument("--gains", default=PID_GAINS, help="PID gains K_p[,K_i,K_d] stored in policy.json")
     x.add_argument(
         "--benchmark", action="store_true", help="time frame -> action on one thread for --seconds, on the run's frames"
     )

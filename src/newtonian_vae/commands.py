@@ -13,6 +13,7 @@ from .data.collect import random_rollouts
 from .data.episodes import Episodes, load
 from .errors import UserError
 from .io import write_json
+from .protocol import DEFAULT_GAINS
 from .workflow import FOLD_GRID, control_run, evaluate_run, prepare_run, run_training  # noqa: F401
 from .workflow import make_env as _make_env
 
@@ -227,7 +228,7 @@ def _parse_gains(values):
     from .control.pid import PIDGains
 
     try:
-        return [PIDGains.parse(v) for v in (["8,2,0.5", "8"] if values is None else values)]
+        return [PIDGains.parse(v) for v in (DEFAULT_GAINS if values is None else values)]
     except ValueError as e:
         raise UserError(str(e)) from None
 

@@ -26,18 +26,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 from .io import atomic_path, read_keyed, write_json, write_keyed, write_text  # noqa: E402
 from .jobs import map_runs  # noqa: E402
 from .pipeline import collect_or_reuse, folded_percent, get_preset, run_config, task_cell  # noqa: E402
+from .protocol import EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED, goals_label, run_dir  # noqa: E402
 
-EVAL_SEED, CONTROL_SEED = 12345, 777
-#: The control goals every setting so far was chosen on (validation); report on another seed.
-VALIDATION_CONTROL_SEED = 777
+CONTROL_SEED = VALIDATION_CONTROL_SEED
 #: Models that get MPC: those with latent dynamics (the paper applied MPC to E2C).
 MPC_MODELS = ("newtonian", "e2c")
-
-
-def goals_label(control_seed: int) -> str:
-    if control_seed == VALIDATION_CONTROL_SEED:
-        return f"validation goals (seed {control_seed}: the settings were chosen on them)"
-    return f"test goals (seed {control_seed}: no setting was chosen on them)"
 
 
 def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, device, log) -> tuple[dict, dict]:
@@ -84,7 +77,7 @@ def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, devic
             f"--kl-end {p.kl_end:g} --seed {seed}",
             f"nvae eval {run} --episodes {p.eval_episodes} --steps {p.steps} --seed {EVAL_SEED}",
             f"nvae control {run} --episodes {p.control_episodes} --steps {p.control_steps} --seed {control_seed}"
-            f" --gains 8 --gains 8,2,0.5" + (" --mpc" if name in MPC_MODELS else ""),
+            f" --gains {P_GAINS} --gains {PID_GAINS}" + (" --mpc" if name in MPC_MODELS else ""),
         ],
     }  # fmt: skip
     return row, ctl["controllers"]
@@ -122,12 +115,6 @@ def aggregate(per_seed: list[dict]) -> dict:
         if t:
             out["task_precision"][c] = {k: _mean_sd([r["task_precision"][c][k] for r in per_seed]) for k in t}
     return out
-
-
-def run_dir(out: Path, name: str, seed: int) -> Path:
-    """Where ``nvae compare`` trains ``name`` on training seed ``seed``: one layout for any ``--seeds``,
-    so a run of ``--seeds 1`` is resumed (not retrained) by ``--seeds 3`` in the same ``--out``."""
-    return out / name / f"seed_{seed}"
 
 
 def run_compare(

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from .io import write_json, write_text
 from .pipeline import collect_or_reuse, get_preset, run_config, train_eval_control
+from .protocol import EVAL_SEED, VALIDATION_CONTROL_SEED
 
 
 def run_demo(
@@ -21,7 +22,7 @@ def run_demo(
     if not _finished(out / "run", p.epochs):
         log(f"training a NewtonianVAE for {p.epochs} epochs")
     cfg = run_config(episodes, data_path, p, seed, device)
-    result = train_eval_control(out / "run", episodes, cfg, p, seed + 12345, seed + 777, log)
+    result = train_eval_control(out / "run", episodes, cfg, p, seed + EVAL_SEED, seed + VALIDATION_CONTROL_SEED, log)
     wall = time.time() - t0
     summary = {"env": env, "preset": preset, "seed": seed, "wall_seconds": wall, "collect_seconds": t_collect,
                **result}  # fmt: skip

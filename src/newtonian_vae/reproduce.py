@@ -29,18 +29,18 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .compare import run_dir
 from .errors import UserError
 from .io import write_json, write_text
+from .protocol import (
+    PATH_TOLERANCE_M,
+    STANDIN_TEST_SEED,
+    TEST_CONTROL_SEED,
+    TEST_DEMO_SEED,
+    TEST_ROLLOUT_SEED,
+    run_dir,
+)
 from .provenance import code_version, settings_key
 
-#: Goals no setting was chosen on (the validation goals are seed 777), and the demonstrations'
-#: seed of the reported Table 1 (settings were chosen on demonstrations of seed 100).
-TEST_CONTROL_SEED, TEST_DEMO_SEED, TEST_ROLLOUT_SEED = 2718, 2026, 7
-#: The stand-in's seed 0 is the one its settings were chosen on; seeds 1 and 2 are test seeds.
-STANDIN_TEST_SEED = 1
-#: Success distance of a path: the DMP issue's 2 cm.
-PATH_TOLERANCE_M = 0.02
 PAPER = "Jaques, Burke, Hospedales, CVPR 2021"
 
 

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .compare import goals_label
 from .errors import UserError
 from .io import write_json, write_text
 from .jobs import map_runs
@@ -24,8 +23,9 @@ from .pipeline import (
     task_cell,
     train_eval_control,
 )  # fmt: skip
+from .protocol import EVAL_SEED, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED, goals_label
 
-DATA_SEED, EVAL_SEED, CONTROL_SEED = 0, 12345, 777
+DATA_SEED, CONTROL_SEED = SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 
 
 def run_sweep(
