@@ -51,6 +51,7 @@ def _add_jobs(p: argparse.ArgumentParser) -> None:
 def _parser() -> argparse.ArgumentParser:
     from . import __version__
     from .envs import names
+    from .models import ALL_MODELS, MODELS
 
     fmt = _Defaults
     # no prefix matching anywhere: `nvae sweep ENV --seed 3` must not be read as `--seeds 3`
@@ -85,10 +86,12 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("data", type=Path, help="episodes.npz, or a directory holding one")
     t.add_argument("--out", required=True, type=Path, help="run directory; an existing run is resumed")
     t.add_argument(
-        "--preset", choices=["small-data"],
-        help="small-data: Appendix B's PR2 settings (fixed transition A = 0, B = 0, C = 1, KL(q || N(0, 1)) at "
-        "weight 1, batches of 20 frames, the last 100 + 100 frames of every episode held out for validation "
-        "and test, 300 epochs); flags given explicitly win",
+        "--preset",
+        help="a named profile over the environment's settings (see nvae config ENV --preset P): default or tiny "
+        "(the budget's epochs and KL schedule, as nvae demo uses), or small-data (Appendix B's PR2 settings: fixed "
+        "transition A = 0, B = 0, C = 1, KL(q || N(0, 1)) at weight 1, batches of 20 frames, the last 100 + 100 "
+        "frames of every episode held out for validation and test, 300 epochs); flags given win "
+        "(default: none, the settings' defaults and the environment's)",
     )  # fmt: skip
     _add_train_args(t)
 
@@ -122,6 +125,18 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(k, VALIDATION_CONTROL_SEED)
 
+    g = sub.add_parser(
+        "config", help="the settings a run of ENV gets, and where each value comes from", formatter_class=fmt
+    )
+    g.add_argument("env", help=f"environment: {', '.join(names())}")
+    g.add_argument("--preset", default=None, help="default, tiny or small-data (default: none, as nvae train)")
+    g.add_argument("--model", default=None, choices=ALL_MODELS, help="latent model (default: newtonian)")
+    g.add_argument(
+        "--set", action="append", default=[], metavar="SECTION.NAME=VALUE", help="override a setting, as in nvae sweep"
+    )
+    g.add_argument("--changed", action="store_true", help="only the settings that differ from the defaults")
+    g.add_argument("--json", type=Path, help="also write the settings and their sources here")
+
     d = sub.add_parser("demo", help="collect -> train -> eval -> control on a CPU budget", formatter_class=fmt)
     d.add_argument("env", help=f"environment: {', '.join(names())}")
     d.add_argument("--out", type=Path, default=None, help="demo directory (default: runs/demo_ENV)")
@@ -130,8 +145,6 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--json", type=Path, help="write the summary here")
     d.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(d)
-
-    from .models import ALL_MODELS, MODELS
 
     m = sub.add_parser(
         "compare", help="every model on the same data: the controllability contrast", formatter_class=fmt
@@ -398,6 +411,14 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
                    help="frames after the validation frames left out of training for scoring")  # fmt: skip
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
     _add_seed(t)
+    # A flag not given is None, so that settings.resolve can tell `--epochs 16` from no flag (a preset
+    # or the environment's setting then applies); the help still shows the built-in default.
+    for action in t._actions:
+        if action.dest in ("device", "seed", "help", "data", "out", "preset") or action.default is None:
+            continue
+        if "default" not in (action.help or ""):
+            action.help = f"{action.help} (default: {action.default})"
+        action.default = None
 
 
 def main(argv: list[str] | None = None) -> int:

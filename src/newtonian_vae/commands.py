@@ -78,74 +78,37 @@ def collect(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------- train
 #: ``nvae train --preset small-data`` (Appendix B, PR2): what it sets where the flag was left at its default.
-SMALL_DATA = {"model": "fixed-newtonian", "standard_normal_kl": 1.0, "batch_size": 5, "window": 4, "epochs": 300,
-              "val_frames": 100, "test_frames": 100}  # fmt: skip
+def _train_flag_key(dest: str) -> str | None:
+    """The setting a ``nvae train`` flag gives (``SECTION.NAME``, ``codec.NAME`` or ``model``)."""
+    from dataclasses import fields
 
+    from .models.codec import CodecConfig
+    from .models.newtonian import NewtonianConfig
+    from .train.trainer import TrainConfig
 
-def _apply_small_data(args, episodes: Episodes, nc, tc) -> None:
-    defaults = {
-        "model": "newtonian",
-        "standard_normal_kl": nc.standard_normal_kl,
-        "batch_size": tc.batch_size,
-        "window": tc.window,
-        "epochs": tc.epochs,
-        "val_frames": tc.val_frames,
-        "test_frames": tc.test_frames,
-    }
-    for name, value in SMALL_DATA.items():  # batches of 5 windows x 4 frames: the paper's 20 frames
-        if getattr(args, name) == defaults[name]:
-            setattr(args, name, value)
-    if args.action_gain_init is None:  # C = 1: dt^2 C = dt^2 latent units per unit action per step
-        args.action_gain_init = episodes.dt**2
+    if dest == "model":
+        return "model"
+    for section, cls in (("codec", CodecConfig), ("newtonian", NewtonianConfig), ("train", TrainConfig)):
+        if dest in {f.name for f in fields(cls)}:
+            return f"{section}.{dest}"
+    return None
 
 
 def _train_config_from_args(args, episodes: Episodes):
-    from .models import E2CConfig, VAEConfig
-    from .models.newtonian import NewtonianConfig
-    from .pipeline import apply_overrides, env_settings
-    from .train.trainer import RunConfig, TrainConfig
+    """``nvae train``'s config: the defaults, the environment's settings, ``--preset`` and the flags
+    given, in that order (:func:`settings.resolve`)."""
+    from .settings import resolve
 
-    nc, tc = NewtonianConfig(), TrainConfig()
-    if getattr(args, "preset", None) == "small-data":
-        _apply_small_data(args, episodes, nc, tc)
-
-    def given(flag: str, default):
-        value = getattr(args, flag)
-        return default if value is None else value
-
-    codec = {"encoder": args.encoder, "decoder": args.decoder, "decoder_std": given("decoder_std", nc.decoder_std)}
-    try:
-        newtonian = NewtonianConfig(
-            **codec, transition_std=given("transition_std", nc.transition_std), horizon=args.horizon,
-            standard_normal_kl=args.standard_normal_kl, action_gain_init=given("action_gain_init", nc.action_gain_init),
-            action_gain_min=given("action_gain_min", nc.action_gain_min),
-            action_gain_per=given("action_gain_per", nc.action_gain_per),
-            transition_std_per=given("transition_std_per", nc.transition_std_per),
-            latent_scale_init=given("latent_scale_init", nc.latent_scale_init),
-            transition_warmup=given("transition_warmup", nc.transition_warmup),
-            action_gain_min_spread=given("action_gain_min_spread", nc.action_gain_min_spread),
-            damping_max=given("damping_max", nc.damping_max), velocity_from=args.velocity_from, dt=episodes.dt,
-        )  # fmt: skip
-        e2c, vae = E2CConfig(**codec), VAEConfig(**codec)
-    except ValueError as e:
-        raise UserError(str(e).replace("model.", "--").replace("_", "-")) from None
-    train_cfg = TrainConfig(
-        epochs=args.epochs, minutes=args.minutes, batch_size=args.batch_size, window=args.window, lr=args.lr,
-        kl_start=args.kl_start, kl_end=args.kl_end, kl_low=given("kl_low", tc.kl_low),
-        restarts=given("restarts", tc.restarts), restart_epoch=args.restart_epoch,
-        restart_weak_ratio=given("restart_weak_ratio", tc.restart_weak_ratio),
-        starts=given("starts", tc.starts), select_epoch=args.select_epoch,
-        val_frames=args.val_frames, test_frames=args.test_frames,
-        reflect_flipped=given("reflect_flipped", tc.reflect_flipped), seed=args.seed,
-        device=_device(args.device),
-    )  # fmt: skip
-    # The environment's settings (pipeline.ENV_SETTINGS) apply where their flag was not given.
-    unset = {k: v for k, v in env_settings(episodes.env).items() if getattr(args, k.partition(".")[2], None) is None}
-    sections = apply_overrides({"newtonian": newtonian, "e2c": e2c, "vae": vae, "train": train_cfg}, unset)
-    return RunConfig(
-        data=str(Path(args.data).resolve()), env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim,
-        image_size=episodes.image_size, model=args.model, **sections,
-    )  # fmt: skip
+    flags = {}
+    for dest, value in vars(args).items():
+        key = _train_flag_key(dest) if dest not in ("data", "out", "preset", "command", "no_progress") else None
+        if key is not None and value is not None:
+            flags[key] = value
+    flags["train.device"] = _device(args.device)
+    return resolve(
+        env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim, image_size=episodes.image_size,
+        data=str(Path(args.data).resolve()), preset=getattr(args, "preset", None), flags=flags,
+    ).config  # fmt: skip
 
 
 def _distributed(device: str) -> tuple[int, int]:
@@ -292,17 +255,40 @@ def compare(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- config
+def config(args: argparse.Namespace) -> int:
+    """Print the resolved settings of a run of ``args.env`` with the source of each value."""
+    from .envs import UnknownEnvironment, env_class
+    from .settings import parse_overrides, resolve
+
+    try:
+        cls = env_class(args.env)
+    except UnknownEnvironment as e:
+        raise UserError(str(e)) from None
+    resolved = resolve(
+        env=args.env, dt=cls.dt, action_dim=cls.action_dim, image_size=cls.image_size, data="DATA",
+        preset=args.preset, flags={"model": args.model} if args.model else {}, overrides=parse_overrides(args.set),
+    )  # fmt: skip
+    model = resolved.config.model
+    rows = [r for r in resolved.rows() if not args.changed or r[2] != "default"]
+    width = max(len(k) for k, _, _ in rows)
+    print(f"settings of a {model} run on {args.env}" + (f", preset {args.preset}" if args.preset else ""))
+    for key, value, source in rows:
+        print(f"  {key:<{width}}  {value!s:<16}  {source}")
+    if args.json:
+        write_json(args.json, {"env": args.env, "preset": args.preset, "model": model,
+                               "settings": {k: {"value": v, "source": s} for k, v, s in rows}})  # fmt: skip
+    return 0
+
+
 # ---------------------------------------------------------------- sweep
 def sweep(args: argparse.Namespace) -> int:
     from .sweep import run_sweep
 
     _check_positive(seeds=args.seeds, jobs=args.jobs)
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise UserError(f"--set {item}: expected SECTION.NAME=VALUE")
-        overrides[key] = value
+    from .settings import parse_overrides
+
+    overrides = parse_overrides(args.set)
     out = Path(args.out or f"runs/sweep_{args.env}")
     result = run_sweep(
         args.env, args.seeds, out, args.preset, overrides, _device(args.device), args.first_seed,

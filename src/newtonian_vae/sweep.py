@@ -35,7 +35,7 @@ def run_sweep(
 ) -> dict:  # fmt: skip
     """Seeds ``first_seed ..`` trained on one data set, ``jobs`` at a time (``jobs.map_runs``)."""
     p = get_preset(env, preset)
-    check_overrides(p, overrides, device)
+    check_overrides(p, overrides, device, env)
     out = Path(out)
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, data_seed, log)

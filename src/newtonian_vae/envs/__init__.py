@@ -19,13 +19,18 @@ def names() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def make(name: str) -> Env:
+def env_class(name: str) -> type[Env]:
+    """The class of environment ``name`` (its ``dt``, ``action_dim`` and ``image_size``), unbuilt."""
     if name not in _REGISTRY:
         raise UnknownEnvironment(f"unknown environment {name!r}; choose one of: {', '.join(names())}")
     import importlib
 
     module, cls = _REGISTRY[name]
-    return getattr(importlib.import_module(module), cls)()
+    return getattr(importlib.import_module(module), cls)
 
 
-__all__ = ["Env", "make", "names", "UnknownEnvironment"]
+def make(name: str) -> Env:
+    return env_class(name)()
+
+
+__all__ = ["Env", "env_class", "make", "names", "UnknownEnvironment"]

@@ -143,6 +143,9 @@ class RunConfig:
     #: sha256 of the training episodes (:func:`data_digest`); a run resumes only on the same data.
     #: ``None`` in runs made before it was recorded (they resume and record it).
     data_digest: str | None = None
+    #: ``SECTION.NAME`` -> the layer that set it (:func:`newtonian_vae.settings.resolve`); the rest
+    #: are the defaults. ``None`` in runs made before it was recorded.
+    sources: dict | None = None
 
     def __post_init__(self):
         need = 2 + self.newtonian.horizon
