@@ -28,9 +28,9 @@ from newtonian_vae.control.pid import PIDGains  # noqa: E402
 from newtonian_vae.data.collect import random_rollouts  # noqa: E402
 from newtonian_vae.envs import make  # noqa: E402
 from newtonian_vae.eval.latent import latent_summary  # noqa: E402
+from newtonian_vae.eval.true_state import latent_stats  # noqa: E402
 from newtonian_vae.models import build_model  # noqa: E402
 from newtonian_vae.pipeline import PRESETS, run_config  # noqa: E402
-from newtonian_vae.train.trainer import latent_stats  # noqa: E402
 from newtonian_vae.train.windows import WindowSampler  # noqa: E402
 
 

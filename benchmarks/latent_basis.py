@@ -63,7 +63,7 @@ def mixing_cost(response: np.ndarray, u_var: np.ndarray, sigma: float) -> float:
 
 
 def main() -> None:
-    from newtonian_vae.train.trainer import load_model
+    from newtonian_vae.train.run_files import load_model
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("data", type=Path, help="episodes.npz (or its folder) with the true states")

@@ -32,7 +32,7 @@ def load_run(path: str | Path, device: str = "cpu") -> Run:
     """The run at ``path`` (a folder written by ``nvae train``): its model of the last checkpoint,
     in eval mode on ``device``, and its resolved config. A folder that is not a run, or has no
     readable checkpoint, raises :class:`~newtonian_vae.errors.UserError` in one line."""
-    from .train.trainer import load_model
+    from .train.run_files import load_model
 
     model, config, state = load_model(Path(path), device)
     return Run(Path(path), model, config, state)
@@ -40,7 +40,7 @@ def load_run(path: str | Path, device: str = "cpu") -> Run:
 
 class Run:
     """A trained run. Attributes: ``path``; ``config``, the resolved
-    :class:`~newtonian_vae.train.trainer.RunConfig` (``env``, ``dt``, ``image_size``, ``action_dim``,
+    :class:`~newtonian_vae.train.config.RunConfig` (``env``, ``dt``, ``image_size``, ``action_dim``,
     ``model`` and the model's and training's settings, as in ``RUN/config.json``); ``model``, the
     :class:`~newtonian_vae.models.base.LatentModel` (PyTorch, eval mode); ``latent_dim`` ``D``; and
     ``latent_stats``, the checkpoint's latent axes, signs and 1st/99th percentiles the controller uses."""

@@ -305,7 +305,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _add_train_args(t: argparse.ArgumentParser) -> None:
     from .models.newtonian import NewtonianConfig
-    from .train.trainer import TrainConfig
+    from .train.config import TrainConfig
 
     tc, nc = TrainConfig(), NewtonianConfig()
     from .models import ALL_MODELS

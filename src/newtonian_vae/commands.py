@@ -84,7 +84,7 @@ def _train_flag_key(dest: str) -> str | None:
 
     from .models.codec import CodecConfig
     from .models.newtonian import NewtonianConfig
-    from .train.trainer import TrainConfig
+    from .train.config import TrainConfig
 
     if dest == "model":
         return "model"
@@ -317,7 +317,7 @@ def imitate(args: argparse.Namespace) -> int:
     from .imitation.mdn import MDNConfig
     from .imitation.table import ImitateConfig, markdown, preset, run_imitation
     from .io import write_text
-    from .train.trainer import load_run_config
+    from .train.config import load_run_config
 
     counts = _counts("demos", args.demos)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
@@ -379,7 +379,8 @@ def dmp(args: argparse.Namespace) -> int:
     from .data.paths import PATH_SETTINGS
     from .imitation.dmp import DMPConfig
     from .imitation.path_following import PathConfig, run_path_following
-    from .train.trainer import load_model, load_run_config
+    from .train.config import load_run_config
+    from .train.run_files import load_model
 
     try:
         offsets = [float(v) for v in args.start_offsets.split(",") if v.strip()]
@@ -472,7 +473,7 @@ def import_(args: argparse.Namespace) -> int:
 def export(args: argparse.Namespace) -> int:
     from .control.pid import PIDGains
     from .export.write import benchmark, check_replaceable, export_policy, spread_frames
-    from .train.trainer import load_model
+    from .train.run_files import load_model
 
     # Every flag and the target are checked before anything is written.
     try:

@@ -36,7 +36,8 @@ def run_demo(
 
 
 def _finished(run: Path, epochs: int) -> bool:
-    from .train.trainer import is_run, read_checkpoint
+    from .train.config import is_run
+    from .train.run_files import read_checkpoint
 
     path = run / "checkpoint.pt"
     return is_run(run) and path.exists() and read_checkpoint(path).get("epoch", 0) >= epochs

@@ -28,7 +28,7 @@ from .models import E2CConfig, VAEConfig
 from .models.codec import CodecConfig
 from .models.newtonian import NewtonianConfig
 from .presets import ENV_SETTINGS, PRESETS, Preset
-from .train.trainer import RunConfig, TrainConfig
+from .train.config import RunConfig, TrainConfig
 
 __all__ = ["Resolved", "resolve", "profile_layers", "preset_names", "small_data", "parse_overrides"]
 

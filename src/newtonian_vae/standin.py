@@ -103,7 +103,7 @@ def score(run: Path, data: Path, positions, labels, targets, seed: int, entropy_
     from .data.episodes import load
     from .imitation.demos import latent_frame
     from .imitation.mdn import MDNConfig, fit_mdn
-    from .train.trainer import load_model
+    from .train.run_files import load_model
 
     model, cfg, state = load_model(run)
     episodes = load(data)

@@ -39,7 +39,9 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
     budget (``epochs``, ``minutes``) and a learning rate other than the default (the way past a
     non-finite loss); one line names the other settings of ``fresh_cfg`` that differ from the
     run's, which it ignores. Returns (config, is_new)."""
-    from .train.trainer import TrainConfig, check_data_size, check_same_data, data_digest, is_run, load_run_config
+    from .train.config import TrainConfig, is_run, load_run_config
+    from .train.run_files import check_same_data, data_digest
+    from .train.trainer import check_data_size
 
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
@@ -122,7 +124,7 @@ def _position_grid(env: envs.Env, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
 def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
     from .eval import latent as lat
     from .eval import plots
-    from .train.trainer import load_model
+    from .train.run_files import load_model
 
     model, cfg, _ = load_model(run, device)
     env = make_env(cfg.env)
@@ -199,7 +201,7 @@ def control_run(
     :class:`CEMConfig`) is given and the model has latent dynamics."""
     from .control.evaluate import ControlConfig, run_control
     from .eval import plots
-    from .train.trainer import load_model
+    from .train.run_files import load_model
 
     model, cfg, state = load_model(run, device)
     env = make_env(cfg.env)

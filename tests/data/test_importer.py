@@ -115,7 +115,8 @@ def test_an_existing_data_set_is_not_overwritten(tmp_path, capsys):
 def test_the_small_data_preset_is_appendix_bs_pr2_setting(tmp_path):
     import torch
 
-    from newtonian_vae.train.trainer import load_model, split_frames
+    from newtonian_vae.train.run_files import load_model
+    from newtonian_vae.train.trainer import split_frames
 
     rng = np.random.default_rng(1)
     root = tmp_path / "src"

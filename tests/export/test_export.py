@@ -40,7 +40,7 @@ def _pytorch_actions(run, frames, goal, gains=GAINS):
     from newtonian_vae.control.evaluate import OnAxes, encode_frame, latent_half_range
     from newtonian_vae.control.pid import PID, PIDGains
     from newtonian_vae.envs import make
-    from newtonian_vae.train.trainer import load_model
+    from newtonian_vae.train.run_files import load_model
 
     model, cfg, state = load_model(run)
     env = make(cfg.env)
@@ -55,7 +55,7 @@ def _pytorch_actions(run, frames, goal, gains=GAINS):
 
 def _recorded_frames(run):
     from newtonian_vae.data.episodes import load
-    from newtonian_vae.train.trainer import load_run_config
+    from newtonian_vae.train.config import load_run_config
 
     return load(load_run_config(run).data).frames
 
@@ -64,7 +64,8 @@ def _recorded_frames(run):
 @pytest.mark.slow
 def test_exported_policy_acts_as_the_pytorch_policy_on_recorded_frames(tiny_pm_run, tmp_path, fmt):
     from newtonian_vae.export.runtime import Encoder, LatentPIDPolicy
-    from newtonian_vae.train.trainer import load_model, load_run_config
+    from newtonian_vae.train.config import load_run_config
+    from newtonian_vae.train.run_files import load_model
 
     out = tmp_path / "policy"
     gains = ",".join(map(str, GAINS))

@@ -51,7 +51,7 @@ def test_recorded_episodes_import_train_export_and_drive_the_runtime_policy(tmp_
     from newtonian_vae.control.pid import PID, PIDGains
     from newtonian_vae.data.episodes import load
     from newtonian_vae.export.runtime import LatentPIDPolicy
-    from newtonian_vae.train.trainer import load_model
+    from newtonian_vae.train.run_files import load_model
 
     actions = _record(tmp_path / "robot")
     data, run, policy_dir = tmp_path / "data", tmp_path / "run", tmp_path / "policy"

@@ -7,7 +7,7 @@ import torch
 from newtonian_vae.models import MODELS, build_model
 from newtonian_vae.models.base import Batch, LatentModel
 from newtonian_vae.models.e2c import kl_full_to_diag
-from newtonian_vae.train.trainer import RunConfig
+from newtonian_vae.train.config import RunConfig
 
 
 def _model(name: str) -> LatentModel:

@@ -7,7 +7,7 @@ from torch.distributions import MultivariateNormal, Normal, kl_divergence
 
 from newtonian_vae.models import build_model
 from newtonian_vae.models.base import Batch
-from newtonian_vae.train.trainer import RunConfig
+from newtonian_vae.train.config import RunConfig
 
 
 def _model(name: str, **section):

@@ -334,7 +334,7 @@ def test_fixed_transition_is_a_double_integrator_with_the_set_action_gain():
     """A = 0, B = 0, dt^2 C = action_gain_init: x_n = dt^2 C u n (n + 1) / 2 from rest, with no
     learnable transition parameters, and the loss trains through encoder and decoder only."""
     from newtonian_vae.models import build_model
-    from newtonian_vae.train.trainer import RunConfig
+    from newtonian_vae.train.config import RunConfig
 
     cfg = RunConfig(data="", env="point_mass", dt=0.5, action_dim=2, image_size=64, model="fixed-newtonian",
                     newtonian=NewtonianConfig(dt=0.5, channels=8, action_gain_init=0.25))  # fmt: skip

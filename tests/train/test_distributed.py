@@ -22,7 +22,8 @@ import torch
 import torch.distributed as dist
 
 from newtonian_vae.data.episodes import load
-from newtonian_vae.train.trainer import RunConfig, train
+from newtonian_vae.train.config import RunConfig
+from newtonian_vae.train.trainer import train
 
 torch.randn_like = torch.zeros_like
 dist.init_process_group("gloo")
@@ -48,7 +49,8 @@ def test_one_step_on_two_processes_is_the_step_on_one(tmp_path, tiny_data_file, 
     Adam's first step ``lr g / |g|`` and the gradient clipping (off here) would hide it."""
     from newtonian_vae.data.episodes import load
     from newtonian_vae.models.newtonian import NewtonianConfig
-    from newtonian_vae.train.trainer import RunConfig, TrainConfig, train
+    from newtonian_vae.train.config import RunConfig, TrainConfig
+    from newtonian_vae.train.trainer import train
     from newtonian_vae.train.windows import WindowSampler
 
     episodes = load(tiny_data_file)
@@ -97,7 +99,7 @@ def test_a_non_finite_loss_on_one_rank_stops_every_rank_with_the_one_line_error(
     until torchrun tore the job down; now both ranks agree on the loss and stop with the same line."""
     from newtonian_vae.data.episodes import load
     from newtonian_vae.models.newtonian import NewtonianConfig
-    from newtonian_vae.train.trainer import RunConfig, TrainConfig
+    from newtonian_vae.train.config import RunConfig, TrainConfig
 
     episodes = load(tiny_data_file)
     cfg = RunConfig(

@@ -5,8 +5,10 @@ import pytest
 import torch
 
 from newtonian_vae.models.newtonian import NewtonianConfig
+from newtonian_vae.train.config import RunConfig, TrainConfig
+from newtonian_vae.train.run_files import load_model
 from newtonian_vae.train.schedule import kl_weight
-from newtonian_vae.train.trainer import RunConfig, TrainConfig, load_model, train
+from newtonian_vae.train.trainer import train
 from newtonian_vae.train.windows import WindowSampler
 
 
@@ -134,7 +136,7 @@ def test_a_checkpoint_carrying_a_pickled_payload_is_refused_in_one_line(tmp_path
 def test_a_file_that_is_not_a_checkpoint_is_named_for_what_it_is(tmp_path, content, says):
     """Not "could run code" with torch's message cut mid-word: one line saying what the file is."""
     from newtonian_vae.errors import UserError
-    from newtonian_vae.train.trainer import read_checkpoint
+    from newtonian_vae.train.run_files import read_checkpoint
 
     path = tmp_path / "checkpoint.pt"
     if content == "half":
@@ -148,7 +150,7 @@ def test_a_file_that_is_not_a_checkpoint_is_named_for_what_it_is(tmp_path, conte
 
 
 def test_latent_stats_correlates_each_controlled_axis_with_its_coordinate():
-    from newtonian_vae.train.trainer import latent_stats
+    from newtonian_vae.eval.true_state import latent_stats
 
     rng = np.random.default_rng(0)
     positions = rng.uniform(-1, 1, (500, 2))
@@ -275,7 +277,7 @@ def test_several_starts_continue_the_one_with_the_largest_recon_gain(tmp_path, t
 def test_recon_gain_is_zero_for_a_decoder_that_ignores_the_latent_and_positive_when_it_uses_it(tiny_episodes):
     from newtonian_vae.models import build_model
     from newtonian_vae.models.codec import to_float_images
-    from newtonian_vae.train.trainer import recon_gain
+    from newtonian_vae.train.diagnostics import recon_gain
 
     torch.manual_seed(0)
     model = build_model(_cfg(tiny_episodes, 1))
@@ -335,9 +337,9 @@ def test_only_the_diagonal_newtonian_vae_is_checked_for_flipped_axes(tiny_episod
     from dataclasses import replace
 
     from newtonian_vae.models import build_model
-    from newtonian_vae.train.trainer import _signed_axes
+    from newtonian_vae.train.diagnostics import signed_axes
 
-    assert _signed_axes(build_model(replace(_cfg(tiny_episodes, 1), model=name))) is signed
+    assert signed_axes(build_model(replace(_cfg(tiny_episodes, 1), model=name))) is signed
 
 
 def _cli_train(data, run, epochs, *extra):
@@ -353,7 +355,7 @@ def test_a_resume_refuses_other_data_in_one_line_and_names_the_flags_it_ignores(
 ):
     from pathlib import Path
 
-    from newtonian_vae.train.trainer import data_digest
+    from newtonian_vae.train.run_files import data_digest
 
     run, other = tmp_path / "run", tmp_path / "other.npz"
     assert _cli_train(tiny_data_file, run, 1) == 0
@@ -379,7 +381,7 @@ def test_a_resume_refuses_other_data_in_one_line_and_names_the_flags_it_ignores(
 
 def test_train_refuses_to_resume_on_changed_data_and_a_run_without_a_digest_resumes(tmp_path, tiny_episodes):
     from newtonian_vae.errors import UserError
-    from newtonian_vae.train.trainer import data_digest
+    from newtonian_vae.train.run_files import data_digest
     from newtonian_vae.workflow import run_training
 
     run = tmp_path / "run"
@@ -407,15 +409,15 @@ def test_a_non_finite_loss_stops_in_one_line_and_the_lower_lr_it_names_resumes(
     from newtonian_vae.train import trainer
 
     run = tmp_path / "run"
-    real_loss_fn = trainer._loss_fn
-    monkeypatch.setattr(trainer, "_loss_fn", lambda model, world: lambda batch, beta: (torch.tensor(float("nan")), {}))
+    real_loss_fn = trainer.loss_fn
+    monkeypatch.setattr(trainer, "loss_fn", lambda model, world: lambda batch, beta: (torch.tensor(float("nan")), {}))
     assert _cli_train(tiny_data_file, run, 1) == 2  # a new run: nothing is kept
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "epoch 1, batch 1, before the first checkpoint" in err
     assert not run.exists()
-    monkeypatch.setattr(trainer, "_loss_fn", real_loss_fn)
+    monkeypatch.setattr(trainer, "loss_fn", real_loss_fn)
     assert _cli_train(tiny_data_file, run, 1) == 0
-    monkeypatch.setattr(trainer, "_loss_fn", lambda model, world: lambda batch, beta: (torch.tensor(float("nan")), {}))
+    monkeypatch.setattr(trainer, "loss_fn", lambda model, world: lambda batch, beta: (torch.tensor(float("nan")), {}))
     capsys.readouterr()
     assert _cli_train(tiny_data_file, run, 2) == 2
     err = capsys.readouterr().err.strip()
@@ -423,7 +425,7 @@ def test_a_non_finite_loss_stops_in_one_line_and_the_lower_lr_it_names_resumes(
     assert "non-finite loss at epoch 2, batch 1" in err and "the last good checkpoint is epoch 1" in err
     lr = re.search(r"\(e\.g\. --lr ([0-9.e-]+)\)", err).group(1)
     assert float(lr) < 3e-4
-    monkeypatch.setattr(trainer, "_loss_fn", real_loss_fn)
+    monkeypatch.setattr(trainer, "loss_fn", real_loss_fn)
     assert _cli_train(tiny_data_file, run, 2, "--lr", lr) == 0  # the way out the message gives
     state = torch.load(run / "checkpoint.pt", weights_only=True)
     assert state["epoch"] == 2 and [g["lr"] for g in state["optimizer"]["param_groups"]] == [float(lr)]
@@ -527,15 +529,15 @@ def test_a_run_killed_before_any_file_step_resumes_to_the_files_of_one_never_sto
     checkpoint left behind."""
     from dataclasses import replace
 
-    from newtonian_vae.train import trainer
+    from newtonian_vae.train import run_files, trainer
 
     # deterministic in the model's state, so that a resumed run takes the same decisions
     monkeypatch.setattr(trainer, "recon_gain", lambda model, frames: float(next(model.parameters()).detach().sum()))
     monkeypatch.setattr(trainer, "early_failures", lambda row, **_: ["forced failure"] if row["attempt"] == 0 else [])
     cfg = _cfg(tiny_episodes, 3)
     cfg = replace(cfg, train=replace(cfg.train, starts=2, select_epoch=2, restarts=1, restart_epoch=1))
-    steps = ("_save_checkpoint", "_copy_text", "_move", "_remove", "_append_jsonl")
-    real = {name: getattr(trainer, name) for name in steps}
+    steps = ("save_checkpoint", "copy_text", "move", "remove", "append_jsonl")
+    real = {name: getattr(run_files, name) for name in steps}
     calls = []
 
     def counted(name, kill_at):
@@ -550,7 +552,7 @@ def test_a_run_killed_before_any_file_step_resumes_to_the_files_of_one_never_sto
     def run_to(path, kill_at=None):
         calls.clear()
         for name in steps:
-            monkeypatch.setattr(trainer, name, counted(name, kill_at))
+            monkeypatch.setattr(run_files, name, counted(name, kill_at))
         return train(path, tiny_episodes, cfg, progress=False, log=lambda *_: None)
 
     straight = tmp_path / "straight"

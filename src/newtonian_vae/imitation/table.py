@@ -176,7 +176,7 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
                   device: str = "cpu") -> dict:  # fmt: skip
     """Everything of Table 1 for one trained run and one set of demonstrations; the run's model
     encodes on ``device``, the small policies (mixture, LSTM, GAIL) train on the CPU."""
-    from ..train.trainer import load_model
+    from ..train.run_files import load_model
     from ..workflow import make_env as _make_env
     from .gail import train_gail
     from .lstm import LSTMPolicy, fit_lstm
