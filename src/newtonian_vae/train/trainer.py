@@ -10,7 +10,7 @@ A run directory holds::
     RUN/tensorboard/      the same metrics for TensorBoard
 
 A restart or a start selection changes several files: the checkpoint that records it is the
-commit, and a resume completes the file steps after it (``_finish_file_steps``).
+commit, and a resume completes the file steps after it (:func:`run_files.finish_file_steps`).
 
 Every epoch re-seeds its random numbers from ``(seed, epoch)``, so a run stopped after any
 epoch and started again reaches the same state as one that never stopped.
@@ -150,6 +150,52 @@ def _fresh(cfg: RunConfig, seed: int, device):
     return model, torch.optim.Adam(model.parameters(), lr=cfg.train.lr), CollapseMonitor(model.latent_dim)
 
 
+@dataclass
+class _State:
+    """What one training run carries from epoch to epoch: the current attempt (model, optimiser,
+    monitor, loss) and the records the checkpoint keeps (restarts, mirrored axes, starts)."""
+
+    model: LatentModel
+    opt: torch.optim.Optimizer
+    monitor: CollapseMonitor
+    restarts: list[dict]
+    reflected: list[dict]
+    starts: _Starts
+    epoch: int = 0
+
+    def save(self, path: Path, cfg: RunConfig, epoch: int, stats: dict) -> None:
+        files.save_checkpoint(path, self.model, self.opt, epoch, cfg, self.monitor, stats, self.restarts,
+                              self.reflected, self.starts)  # fmt: skip
+
+
+@dataclass
+class _Context:
+    """What stays fixed over a run: its folder, config, data and process."""
+
+    run: Path
+    cfg: RunConfig
+    device: torch.device
+    rank: int
+    world: int
+    episodes: Episodes
+    val_episodes: Episodes | None
+    all_frames: torch.Tensor
+    positions: np.ndarray
+    log: object
+
+    @property
+    def ckpt(self) -> Path:
+        return self.run / "checkpoint.pt"
+
+    def begin(self, st: _State):
+        """A fresh attempt of the current start, checkpointed at epoch 0; returns its loss."""
+        st.model, st.opt, st.monitor = _fresh(self.cfg, st.starts.seed(self.cfg.train, st.restarts), self.device)
+        st.model.prepare(self.all_frames)
+        if self.rank == 0:
+            st.save(self.ckpt, self.cfg, 0, latent_stats(st.model, self.all_frames, self.positions))
+        return loss_fn(st.model, self.world)
+
+
 def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, log=print) -> tuple[LatentModel, dict]:
     """Train (or resume) the run in ``run``; return the model and a summary dict.
 
@@ -160,212 +206,248 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     rank, world = rank_and_world()
     if rank != 0:  # one writer: rank 0 logs, writes metrics and checkpoints; every rank trains the same model
         log, progress = (lambda *_: None), False
-    ckpt = run / "checkpoint.pt"
+    cfg = replace(cfg, data_digest=cfg.data_digest or data_digest(episodes))
+    st, reused = _open(run, episodes, cfg, device, rank, world, log)
+    if reused is not None:
+        return st.model, reused
+    train_part, val_part = split_frames(episodes, t_cfg.val_frames, t_cfg.test_frames)
+    all_frames = torch.from_numpy(train_part.frames.reshape(-1, *train_part.frames.shape[2:])).to(device)
+    positions = train_part.states[..., : train_part.action_dim].reshape(len(all_frames), -1)  # (M, 0): no true state
+    ctx = _Context(run, cfg, device, rank, world, train_part, val_part, all_frames, positions, log)
+    if st.epoch == 0:
+        st.model.prepare(all_frames)
+    if rank == 0:
+        if not ctx.ckpt.exists():  # rows of a run stopped before its first checkpoint
+            files.truncate_jsonl(run / "metrics.jsonl", 0, log)
+        write_json(run / "config.json", cfg.to_dict())
+    sampler = WindowSampler(train_part, t_cfg.window, t_cfg.batch_size, device)
+    writer = files.tensorboard(run) if rank == 0 else None
+    step_loss = loss_fn(st.model, world)
+    t0 = time.time()
+    summary = {"epochs": st.epoch, "frames_per_s": None}
+    while st.epoch < t_cfg.epochs:
+        epoch, seed = st.epoch, st.starts.seed(t_cfg, st.restarts)
+        row, fps = _train_epoch(ctx, st, step_loss, sampler, seed, progress)
+        stats = _measure(ctx, st, row, seed)
+        _log_row(ctx, st, row, writer)
+        if _early_check(ctx, st, row, seed):
+            step_loss = ctx.begin(st)  # its checkpoint records the restart: the commit
+            if rank == 0:
+                files.move(run / "metrics.jsonl", run / f"metrics_attempt{len(st.restarts) - 1}.jsonl")
+            st.epoch = 0
+            continue
+        choice = _select_start(ctx, st, row, stats, seed)
+        if choice == "next":
+            step_loss = ctx.begin(st)  # the commit: a resume truncates metrics.jsonl
+            st.epoch = 0
+            if rank == 0:
+                files.remove(run / "metrics.jsonl")
+            continue
+        if choice is not None:
+            row, stats = choice
+        if rank == 0:
+            st.save(ctx.ckpt, cfg, epoch + 1, stats)
+        summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
+        log(  # one line per epoch, with or without a bar: what a log file keeps
+            f"epoch {epoch + 1}/{t_cfg.epochs}  loss {row['loss']:.1f}  recon {row['recon']:.1f}  "
+            f"kl {row['kl']:.3f} (w {row['kl_weight']:.3f})  spread "
+            + " ".join(f"{row[f'spread_{j}']:.3f}" for j in range(st.model.latent_dim))
+            + f"  {fps:.0f} frames/s"
+        )
+        out_of_time = t_cfg.minutes is not None and time.time() - t0 > 60 * t_cfg.minutes
+        if broadcast(out_of_time) if world > 1 else out_of_time:
+            log(f"stopping after epoch {epoch + 1}: the {t_cfg.minutes} minute budget is spent")
+            break
+        st.epoch += 1
+    if writer is not None:
+        writer.close()
+    summary.update(
+        seconds=time.time() - t0, run_seconds=run_train_seconds(run), warnings=list(st.monitor.warnings),
+        restarts=st.restarts, reflected=st.reflected, starts=st.starts.candidates, selected=st.starts.selected,
+    )  # fmt: skip
+    st.model.eval()
+    return st.model, summary
+
+
+def _open(run: Path, episodes: Episodes, cfg: RunConfig, device, rank: int, world: int, log):
+    """The run's state: fresh, or read from its checkpoint (on its own data only). A finished run
+    comes back with its summary, to be reused as it is."""
+    t_cfg, ckpt = cfg.train, run / "checkpoint.pt"
     state = read_checkpoint(ckpt, device) if ckpt.exists() else None
     barrier(world)  # every rank has read the run before rank 0 writes to it
-    cfg = replace(cfg, data_digest=cfg.data_digest or data_digest(episodes))
     if state is not None:
         recorded = state.get("config", {})
         check_same_data(run, recorded.get("data"), recorded.get("data_digest"), cfg.data, cfg.data_digest)
     restarts = list(state.get("restarts", [])) if state else []
     reflected = list(state.get("reflected", [])) if state else []
     starts = _Starts(**state["starts"]) if state and "starts" in state else _Starts()
-    model, opt, monitor = _fresh(cfg, starts.seed(t_cfg, restarts), device)
-    start_epoch = 0
-    if state is not None:
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        for group in opt.param_groups:  # the run's config is the source of truth, as for every other setting
-            group["lr"] = t_cfg.lr
-        start_epoch = state["epoch"]
-        monitor.load_state_dict(state.get("monitor", {"warnings": state.get("warnings", [])}))
-        if rank == 0:
-            files.finish_file_steps(run, state, log)
-            files.truncate_jsonl(run / "metrics.jsonl", start_epoch, log)
-        if start_epoch >= t_cfg.epochs:  # finished: reuse it as it is (no config rewrite, no new log files)
-            log(f"reusing {run}: trained to epoch {start_epoch} of {t_cfg.epochs}")
-            rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines() if x]
-            model.eval()
-            return model, {
-                "epochs": start_epoch, "frames_per_s": rows[-1]["frames_per_s"] if rows else None,
-                "last": rows[-1] if rows else None, "seconds": 0.0, "run_seconds": run_train_seconds(run),
-                "warnings": list(monitor.warnings), "restarts": restarts, "reflected": reflected,
-                "starts": starts.candidates, "selected": starts.selected, "reused": True,
-            }  # fmt: skip
-        log(f"resuming {run} from epoch {start_epoch}")
-    episodes, val_episodes = split_frames(episodes, t_cfg.val_frames, t_cfg.test_frames)
-    all_frames = torch.from_numpy(episodes.frames.reshape(-1, *episodes.frames.shape[2:])).to(device)
-    positions = episodes.states[..., : episodes.action_dim].reshape(len(all_frames), -1)  # (M, 0): no true state
-    if start_epoch == 0:
-        model.prepare(all_frames)
+    st = _State(*_fresh(cfg, starts.seed(t_cfg, restarts), device), restarts, reflected, starts)
+    if state is None:
+        return st, None
+    st.model.load_state_dict(state["model"])
+    st.opt.load_state_dict(state["optimizer"])
+    for group in st.opt.param_groups:  # the run's config is the source of truth, as for every other setting
+        group["lr"] = t_cfg.lr
+    st.epoch = state["epoch"]
+    st.monitor.load_state_dict(state.get("monitor", {"warnings": state.get("warnings", [])}))
     if rank == 0:
-        if state is None:  # rows of a run stopped before its first checkpoint
-            files.truncate_jsonl(run / "metrics.jsonl", 0, log)
-        write_json(run / "config.json", cfg.to_dict())
+        files.finish_file_steps(run, state, log)
+        files.truncate_jsonl(run / "metrics.jsonl", st.epoch, log)
+    if st.epoch < t_cfg.epochs:
+        log(f"resuming {run} from epoch {st.epoch}")
+        return st, None
+    log(f"reusing {run}: trained to epoch {st.epoch} of {t_cfg.epochs}")  # no config rewrite, no new log files
+    rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines() if x]
+    st.model.eval()
+    return st, {
+        "epochs": st.epoch, "frames_per_s": rows[-1]["frames_per_s"] if rows else None,
+        "last": rows[-1] if rows else None, "seconds": 0.0, "run_seconds": run_train_seconds(run),
+        "warnings": list(st.monitor.warnings), "restarts": restarts, "reflected": reflected,
+        "starts": starts.candidates, "selected": starts.selected, "reused": True,
+    }  # fmt: skip
 
-    sampler = WindowSampler(episodes, t_cfg.window, t_cfg.batch_size, device)
-    writer = files.tensorboard(run) if rank == 0 else None
-    step_loss = loss_fn(model, world)
 
-    def begin():
-        """A fresh attempt of the current start, checkpointed at epoch 0."""
-        fresh, fresh_opt, fresh_monitor = _fresh(cfg, starts.seed(t_cfg, restarts), device)
-        fresh.prepare(all_frames)
-        if rank == 0:
-            stats0 = latent_stats(fresh, all_frames, positions)
-            files.save_checkpoint(ckpt, fresh, fresh_opt, 0, cfg, fresh_monitor, stats0, restarts, reflected, starts)
-        return fresh, fresh_opt, fresh_monitor, loss_fn(fresh, world)
+def _train_epoch(ctx: _Context, st: _State, step_loss, sampler: WindowSampler, seed: int, progress: bool):
+    """One pass over the windows of the training episodes: the epoch's mean metrics and frames/s."""
+    t_cfg, epoch, world = ctx.cfg.train, st.epoch, ctx.world
+    rng = _seed_epoch(seed, epoch)
+    sums: dict[str, float] = {}
+    n_batches = sampler.batches_per_epoch()
+    frames, t_epoch = 0, time.time()
+    bar = progress_bar(total=n_batches, desc=f"epoch {epoch + 1}/{t_cfg.epochs}", progress=progress, leave=False)
+    st.model.train()
+    _freeze_transition(st.model, epoch)
+    for i, batch in enumerate(sampler.epoch(rng)):
+        beta = kl_weight(epoch + i / n_batches, t_cfg.kl_start, t_cfg.kl_end, t_cfg.kl_low, t_cfg.kl_high)
+        if world > 1:  # this rank's share of the batch: the averaged gradient is the whole batch's
+            batch = Batch(batch.frames[ctx.rank :: world], batch.actions[ctx.rank :: world])
+        loss, metrics = step_loss(batch, beta)
+        if not finite_on_every_rank(loss, world):
+            raise _non_finite("loss", epoch, i, ctx.ckpt, t_cfg.lr)
+        st.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if t_cfg.grad_clip > 0:
+            norm = torch.nn.utils.clip_grad_norm_(st.model.parameters(), t_cfg.grad_clip)
+            if not torch.isfinite(norm):  # the step would write NaN into every parameter it clips
+                raise _non_finite("gradient", epoch, i, ctx.ckpt, t_cfg.lr)
+        st.opt.step()
+        for k, v in metrics.items():
+            sums[k] = sums.get(k, 0.0) + v
+        frames += batch.frames.shape[0] * batch.frames.shape[1]
+        fps = frames / max(time.time() - t_epoch, 1e-9)
+        bar.set_postfix(loss=f"{metrics['loss']:.1f}", kl=f"{metrics['kl']:.2f}", fps=f"{fps:.0f}")
+        bar.update()
+    bar.close()
+    sums = mean_over_ranks(sums, world)  # the epoch's metrics over every rank's share of the batches
+    row = {k: v / n_batches for k, v in sums.items()}
+    row.update(epoch=epoch + 1, frames_per_s=fps, seconds=time.time() - t_epoch)
+    return row, fps
 
-    t0 = time.time()
-    summary = {"epochs": start_epoch, "frames_per_s": None}
-    epoch = start_epoch
-    while epoch < t_cfg.epochs:
-        seed = starts.seed(t_cfg, restarts)
-        rng = _seed_epoch(seed, epoch)
-        sums: dict[str, float] = {}
-        n_batches = sampler.batches_per_epoch()
-        frames, t_epoch = 0, time.time()
-        bar = progress_bar(total=n_batches, desc=f"epoch {epoch + 1}/{t_cfg.epochs}", progress=progress, leave=False)
-        model.train()
-        _freeze_transition(model, epoch)
-        for i, batch in enumerate(sampler.epoch(rng)):
-            beta = kl_weight(epoch + i / n_batches, t_cfg.kl_start, t_cfg.kl_end, t_cfg.kl_low, t_cfg.kl_high)
-            if world > 1:  # this rank's share of the batch: the averaged gradient is the whole batch's
-                batch = Batch(batch.frames[rank::world], batch.actions[rank::world])
-            loss, metrics = step_loss(batch, beta)
-            if not finite_on_every_rank(loss, world):
-                raise _non_finite("loss", epoch, i, ckpt, t_cfg.lr)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            if t_cfg.grad_clip > 0:
-                norm = torch.nn.utils.clip_grad_norm_(model.parameters(), t_cfg.grad_clip)
-                if not torch.isfinite(norm):  # the step would write NaN into every parameter it clips
-                    raise _non_finite("gradient", epoch, i, ckpt, t_cfg.lr)
-            opt.step()
-            for k, v in metrics.items():
-                sums[k] = sums.get(k, 0.0) + v
-            frames += batch.frames.shape[0] * batch.frames.shape[1]
-            fps = frames / max(time.time() - t_epoch, 1e-9)
-            bar.set_postfix(loss=f"{metrics['loss']:.1f}", kl=f"{metrics['kl']:.2f}", fps=f"{fps:.0f}")
-            bar.update()
-        bar.close()
-        sums = mean_over_ranks(sums, world)  # the epoch's metrics over every rank's share of the batches
-        row = {k: v / n_batches for k, v in sums.items()}
-        row.update(epoch=epoch + 1, frames_per_s=fps, seconds=time.time() - t_epoch)
-        model.eval()
-        row.update(response_row(model, episodes, device), recon_gain=recon_gain(model, all_frames))
-        if val_episodes is not None:
-            row.update(validation_loss(model, val_episodes, t_cfg, device))
-        if world > 1:  # rank 0's row (its share of the batches) drives every rank's decisions
-            row = broadcast(row)
-        row["attempt"] = len(restarts)
-        check = epoch + 1 == t_cfg.restart_epoch
-        if check and t_cfg.reflect_flipped and signed_axes(model):
-            for i in flipped_axes(row):
-                r_i = row[f"response_{i}"]
-                model.reflect_axis(i, opt)
-                row[f"response_{i}"] = -r_i  # x_i -> -x_i negates its measured response exactly
-                reflected.append({"seed": seed, "epoch": epoch + 1, "axis": i, "response": r_i})
-                log(f"epoch {epoch + 1}: mirrored latent axis {i}, which action {i} moved the wrong way ({r_i:+.3g})")
-        stats = latent_stats(model, all_frames, positions)
-        if stats["folded"] is not None:
-            row["folded"] = stats["folded"]
-        for i, c in enumerate(stats["corr"] or []):
-            row[f"corr_{i}"] = c
-        # a start still being compared says whose warning it is (it is dropped if the start is)
-        tag = f"start {starts.start + 1}/{t_cfg.starts}: " if t_cfg.starts > 1 and starts.selected is None else ""
-        for w in monitor.update(row):
-            log(f"{tag}warning: {w}")
-        row["warnings"] = len(monitor.warnings)
-        if rank == 0:
-            files.append_jsonl(run / "metrics.jsonl", row)
-        if writer is not None:
-            for k, v in row.items():
-                writer.add_scalar(f"train/{k}", v, epoch + 1)
-            writer.flush()
-        dt = model.config.dt if isinstance(model, NewtonianVAE) else None
-        reasons = (
-            early_failures(row, flips=signed_axes(model), dt=dt, weak_ratio=t_cfg.restart_weak_ratio)
-            if check and t_cfg.restarts > 0
-            else []
-        )
-        if reasons and _attempts(restarts, starts.current) == t_cfg.restarts:
-            monitor.warnings.append(
-                f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
-            )
-            log(f"{tag}warning: {monitor.warnings[-1]}")
-        elif reasons:
-            restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons, "start": starts.current})
-            if starts.selected is not None:  # the selected start fails a later check: its next seed, not its own
-                restarts[-1]["after_selection"] = True
-            log(
-                f"restart {_attempts(restarts, starts.current)}/{t_cfg.restarts}: seed {seed} failed the check after "
-                f"epoch {epoch + 1} ({'; '.join(reasons)}); starting again with seed {starts.seed(t_cfg, restarts)}"
-            )
-            model, opt, monitor, step_loss = begin()  # its checkpoint records the restart: the commit
-            if rank == 0:
-                files.move(run / "metrics.jsonl", run / f"metrics_attempt{len(restarts) - 1}.jsonl")
-            epoch = 0
-            continue
-        if t_cfg.starts > 1 and starts.selected is None and epoch + 1 == min(t_cfg.select_epoch, t_cfg.epochs):
-            starts.candidates.append({"start": starts.start, "seed": seed, "recon_gain": row["recon_gain"]})
-            log(f"start {starts.start + 1}/{t_cfg.starts} (seed {seed}): recon gain {row['recon_gain']:.1f} "
-                f"nats/frame at epoch {epoch + 1}")  # fmt: skip
-            if len(starts.candidates) < t_cfg.starts:  # keep this start aside and begin the next
-                if rank == 0:
-                    files.save_checkpoint(
-                        run / f"start{starts.start}.pt", model, opt, epoch + 1, cfg, monitor, stats, restarts,
-                        reflected, starts,
-                    )  # fmt: skip
-                    files.copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
-                starts.start += 1
-                model, opt, monitor, step_loss = begin()  # the commit: a resume truncates metrics.jsonl
-                epoch = 0
-                if rank == 0:
-                    files.remove(run / "metrics.jsonl")
-                continue
-            best = max(starts.candidates, key=lambda c: c["recon_gain"])
-            starts.selected = best["start"]
-            log(f"selected start {best['start'] + 1} (seed {best['seed']}, recon gain {best['recon_gain']:.1f})")
-            if best["start"] != starts.start:
-                barrier(world)
-                kept = read_checkpoint(run / f"start{best['start']}.pt", device)
-                model.load_state_dict(kept["model"])
-                opt.load_state_dict(kept["optimizer"])
-                monitor.load_state_dict(kept["monitor"])
-                stats = kept["latent_stats"]
-                rows = (run / f"metrics_start{best['start']}.jsonl").read_text().splitlines()
-                row = json.loads(rows[-1])
-                barrier(world)  # every rank has read the kept start before rank 0 removes its files
-                if rank == 0:
-                    files.copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
-            if rank == 0:  # the checkpoint records the selection: the commit; the steps after it repeat on resume
-                files.save_checkpoint(ckpt, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected, starts)
-                files.finish_file_steps(run, {"starts": asdict(starts)}, log=lambda *_: None)
-        if rank == 0:
-            files.save_checkpoint(ckpt, model, opt, epoch + 1, cfg, monitor, stats, restarts, reflected, starts)
-        summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
-        log(  # one line per epoch, with or without a bar: what a log file keeps
-            f"epoch {epoch + 1}/{t_cfg.epochs}  loss {row['loss']:.1f}  recon {row['recon']:.1f}  "
-            f"kl {row['kl']:.3f} (w {row['kl_weight']:.3f})  spread "
-            + " ".join(f"{row[f'spread_{j}']:.3f}" for j in range(model.latent_dim))
-            + f"  {fps:.0f} frames/s"
-        )
-        out_of_time = t_cfg.minutes is not None and time.time() - t0 > 60 * t_cfg.minutes
-        if world > 1:
-            out_of_time = broadcast(out_of_time)
-        if out_of_time:
-            log(f"stopping after epoch {epoch + 1}: the {t_cfg.minutes} minute budget is spent")
-            break
-        epoch += 1
-    if writer is not None:
-        writer.close()
-    summary.update(
-        seconds=time.time() - t0, run_seconds=run_train_seconds(run), warnings=list(monitor.warnings),
-        restarts=restarts, reflected=reflected, starts=starts.candidates, selected=starts.selected,
-    )  # fmt: skip
+
+def _measure(ctx: _Context, st: _State, row: dict, seed: int) -> dict:
+    """Add the epoch's readings to ``row`` (the action response, the decoder's use of the latent,
+    the validation ELBO; then, logged only, the latent against the true state), mirroring at the
+    early check an axis that the action moves the wrong way. Returns the latent's statistics."""
+    t_cfg, model, epoch = ctx.cfg.train, st.model, st.epoch
     model.eval()
-    return model, summary
+    row.update(response_row(model, ctx.episodes, ctx.device), recon_gain=recon_gain(model, ctx.all_frames))
+    if ctx.val_episodes is not None:
+        row.update(validation_loss(model, ctx.val_episodes, t_cfg, ctx.device))
+    if ctx.world > 1:  # rank 0's row (its share of the batches) drives every rank's decisions
+        row.update(broadcast(row))
+    row["attempt"] = len(st.restarts)
+    if epoch + 1 == t_cfg.restart_epoch and t_cfg.reflect_flipped and signed_axes(model):
+        for i in flipped_axes(row):
+            r_i = row[f"response_{i}"]
+            model.reflect_axis(i, st.opt)
+            row[f"response_{i}"] = -r_i  # x_i -> -x_i negates its measured response exactly
+            st.reflected.append({"seed": seed, "epoch": epoch + 1, "axis": i, "response": r_i})
+            ctx.log(f"epoch {epoch + 1}: mirrored latent axis {i}, which action {i} moved the wrong way ({r_i:+.3g})")
+    stats = latent_stats(model, ctx.all_frames, ctx.positions)
+    if stats["folded"] is not None:
+        row["folded"] = stats["folded"]
+    for i, c in enumerate(stats["corr"] or []):
+        row[f"corr_{i}"] = c
+    for w in st.monitor.update(row):
+        ctx.log(f"{_start_tag(t_cfg, st.starts)}warning: {w}")
+    row["warnings"] = len(st.monitor.warnings)
+    return stats
+
+
+def _start_tag(t_cfg: TrainConfig, starts: _Starts) -> str:
+    """A start still being compared says whose message it is (dropped if the start is)."""
+    return f"start {starts.start + 1}/{t_cfg.starts}: " if t_cfg.starts > 1 and starts.selected is None else ""
+
+
+def _log_row(ctx: _Context, st: _State, row: dict, writer) -> None:
+    if ctx.rank == 0:
+        files.append_jsonl(ctx.run / "metrics.jsonl", row)
+    if writer is not None:
+        for k, v in row.items():
+            writer.add_scalar(f"train/{k}", v, st.epoch + 1)
+        writer.flush()
+
+
+def _early_check(ctx: _Context, st: _State, row: dict, seed: int) -> bool:
+    """After ``restart_epoch``: whether this attempt fails the early check (a decoder that ignores
+    the latent, an axis the action moves the wrong way or too weakly) and is to start again."""
+    t_cfg, epoch = ctx.cfg.train, st.epoch
+    if epoch + 1 != t_cfg.restart_epoch or t_cfg.restarts <= 0:
+        return False
+    dt = st.model.config.dt if isinstance(st.model, NewtonianVAE) else None
+    reasons = early_failures(row, flips=signed_axes(st.model), dt=dt, weak_ratio=t_cfg.restart_weak_ratio)
+    if not reasons:
+        return False
+    if _attempts(st.restarts, st.starts.current) == t_cfg.restarts:
+        failed = f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
+        st.monitor.warnings.append(failed)
+        ctx.log(f"{_start_tag(t_cfg, st.starts)}warning: {st.monitor.warnings[-1]}")
+        return False
+    st.restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons, "start": st.starts.current})
+    if st.starts.selected is not None:  # the selected start fails a later check: its next seed, not its own
+        st.restarts[-1]["after_selection"] = True
+    ctx.log(
+        f"restart {_attempts(st.restarts, st.starts.current)}/{t_cfg.restarts}: seed {seed} failed the check after "
+        f"epoch {epoch + 1} ({'; '.join(reasons)}); starting again with seed {st.starts.seed(t_cfg, st.restarts)}"
+    )
+    return True
+
+
+def _select_start(ctx: _Context, st: _State, row: dict, stats: dict, seed: int):
+    """At ``select_epoch`` of a run with several starts: ``"next"`` when this start is kept aside
+    for the next one, ``(row, stats)`` of the start selected once all have run (the best decoder
+    use of its latent, ``recon_gain``), else ``None``."""
+    t_cfg, run, epoch = ctx.cfg.train, ctx.run, st.epoch
+    starts = st.starts
+    if not (t_cfg.starts > 1 and starts.selected is None and epoch + 1 == min(t_cfg.select_epoch, t_cfg.epochs)):
+        return None
+    starts.candidates.append({"start": starts.start, "seed": seed, "recon_gain": row["recon_gain"]})
+    ctx.log(f"start {starts.start + 1}/{t_cfg.starts} (seed {seed}): recon gain {row['recon_gain']:.1f} "
+            f"nats/frame at epoch {epoch + 1}")  # fmt: skip
+    if len(starts.candidates) < t_cfg.starts:  # keep this start aside and begin the next
+        if ctx.rank == 0:
+            st.save(run / f"start{starts.start}.pt", ctx.cfg, epoch + 1, stats)
+            files.copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
+        starts.start += 1
+        return "next"
+    best = max(starts.candidates, key=lambda c: c["recon_gain"])
+    starts.selected = best["start"]
+    ctx.log(f"selected start {best['start'] + 1} (seed {best['seed']}, recon gain {best['recon_gain']:.1f})")
+    if best["start"] != starts.start:
+        barrier(ctx.world)
+        kept = read_checkpoint(run / f"start{best['start']}.pt", ctx.device)
+        st.model.load_state_dict(kept["model"])
+        st.opt.load_state_dict(kept["optimizer"])
+        st.monitor.load_state_dict(kept["monitor"])
+        stats = kept["latent_stats"]
+        row = json.loads((run / f"metrics_start{best['start']}.jsonl").read_text().splitlines()[-1])
+        barrier(ctx.world)  # every rank has read the kept start before rank 0 removes its files
+        if ctx.rank == 0:
+            files.copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
+    if ctx.rank == 0:  # the checkpoint records the selection: the commit; the steps after it repeat on resume
+        st.save(ctx.ckpt, ctx.cfg, epoch + 1, stats)
+        files.finish_file_steps(run, {"starts": asdict(starts)}, log=lambda *_: None)
+    return row, stats
 
 
 def _non_finite(what: str, epoch: int, batch: int, ckpt: Path, lr: float) -> UserError:
