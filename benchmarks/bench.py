@@ -45,9 +45,14 @@ def machine() -> dict:
         pass
     mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
     return {
-        "cpu": cpu, "cores": os.cpu_count(), "ram_gib": round(mem, 1), "python": platform.python_version(),
-        "torch": torch.__version__, "torch_threads": torch.get_num_threads(), "date": time.strftime("%Y-%m-%d"),
-    }  # fmt: skip
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "ram_gib": round(mem, 1),
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+        "date": time.strftime("%Y-%m-%d"),
+    }
 
 
 def bench_collect(name: str, episodes: int = 20, steps: int = 100) -> float:
@@ -92,14 +97,28 @@ def bench_world_models_nets(batches: int = 4, batch: int = 192) -> float:
     from torch import nn
 
     enc = nn.Sequential(
-        nn.Conv2d(3, 32, 4, 2), nn.ReLU(), nn.Conv2d(32, 64, 4, 2), nn.ReLU(),
-        nn.Conv2d(64, 128, 4, 2), nn.ReLU(), nn.Conv2d(128, 256, 4, 2), nn.ReLU(), nn.Flatten(), nn.Linear(1024, 4),
-    )  # fmt: skip
+        nn.Conv2d(3, 32, 4, 2),
+        nn.ReLU(),
+        nn.Conv2d(32, 64, 4, 2),
+        nn.ReLU(),
+        nn.Conv2d(64, 128, 4, 2),
+        nn.ReLU(),
+        nn.Conv2d(128, 256, 4, 2),
+        nn.ReLU(),
+        nn.Flatten(),
+        nn.Linear(1024, 4),
+    )
     dec = nn.Sequential(
-        nn.Linear(2, 1024), nn.Unflatten(1, (1024, 1, 1)), nn.ConvTranspose2d(1024, 128, 5, 2), nn.ReLU(),
-        nn.ConvTranspose2d(128, 64, 5, 2), nn.ReLU(), nn.ConvTranspose2d(64, 32, 6, 2), nn.ReLU(),
+        nn.Linear(2, 1024),
+        nn.Unflatten(1, (1024, 1, 1)),
+        nn.ConvTranspose2d(1024, 128, 5, 2),
+        nn.ReLU(),
+        nn.ConvTranspose2d(128, 64, 5, 2),
+        nn.ReLU(),
+        nn.ConvTranspose2d(64, 32, 6, 2),
+        nn.ReLU(),
         nn.ConvTranspose2d(32, 3, 6, 2),
-    )  # fmt: skip
+    )
     opt = torch.optim.Adam([*enc.parameters(), *dec.parameters()])
     x = torch.rand(batch, 3, 64, 64)
     for i in range(batches + 1):
@@ -214,8 +233,13 @@ def scale_section() -> list[str]:
     if not path.exists():
         return []
     r = json.loads(path.read_text())
-    lines = ["", "Deployment and scale-out (`python benchmarks/scale.py latency|ddp|memory ...`):", "",
-             "| measure | value | command | measured on |", "|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "",
+        "Deployment and scale-out (`python benchmarks/scale.py latency|ddp|memory ...`):",
+        "",
+        "| measure | value | command | measured on |",
+        "|---|---|---|---|",
+    ]
 
     def on(entry):
         m = entry["machine"]
@@ -224,17 +248,23 @@ def scale_section() -> list[str]:
     if "export_latency" in r:
         e = r["export_latency"]
         value = f"{e['median_ms']:.3f} / {e['p99_ms']:.3f} ms ({e['loop_hz']:.0f} Hz loop)"
-        lines.append(f"| frame -> action, exported {e['format']} policy, one thread: median / p99 | {value} "
-                     f"| `{e['command']}` | {on(e)} |")  # fmt: skip
+        lines.append(
+            f"| frame -> action, exported {e['format']} policy, one thread: median / p99 | {value} "
+            f"| `{e['command']}` | {on(e)} |"
+        )
     if "ddp" in r:
         e = r["ddp"]
-        cells = ", ".join(f"{k} process{'es' if k != '1' else ''}: {v['epoch_seconds']:.0f} s of epochs"
-                          for k, v in e["processes"].items())  # fmt: skip
+        cells = ", ".join(
+            f"{k} process{'es' if k != '1' else ''}: {v['epoch_seconds']:.0f} s of epochs"
+            for k, v in e["processes"].items()
+        )
         lines.append(f"| point-mass training, 200 x 100 frames, `torchrun` | {cells} | `{e['command']}` | {on(e)} |")
     if "memory" in r:
         e = r["memory"]
-        lines.append(f"| peak RSS, one training epoch on {e['frames']:,} point-mass frames (memory-mapped) | "
-                     f"{e['peak_rss_gib']:.2f} GiB | `{e['command']}` | {on(e)} |")  # fmt: skip
+        lines.append(
+            f"| peak RSS, one training epoch on {e['frames']:,} point-mass frames (memory-mapped) | "
+            f"{e['peak_rss_gib']:.2f} GiB | `{e['command']}` | {on(e)} |"
+        )
     return lines
 
 

@@ -48,8 +48,10 @@ def main(argv=None) -> int:
         print(f"  joint {j}: spread {ep.states[:n, :, j].std():.3f} rad")
     print(f"{'joint':>5} {'floor':>10} {'k':>6} {'dt B':>7} {'dt^2 C':>8} {'rms':>8} floor binds")
     for r in rows:
-        print(f"{r['joint']:>5} {r['floor']:>10} {r['scale']:>6.1f} {r['dt_B']:>7.2f} {r['gain']:>8.4f} "
-              f"{r['rms']:>8.4f} {r['floor_active']}")  # fmt: skip
+        print(
+            f"{r['joint']:>5} {r['floor']:>10} {r['scale']:>6.1f} {r['dt_B']:>7.2f} {r['gain']:>8.4f} "
+            f"{r['rms']:>8.4f} {r['floor_active']}"
+        )
     if a.json:
         a.json.write_text(json.dumps({"data": str(a.data), "noise": a.noise, "rows": rows}, indent=1))
     return 0

@@ -27,13 +27,20 @@ def rows(run: Path, epochs: set[int] | None) -> list[dict]:
         if epochs and r["epoch"] not in epochs:
             continue
         d = sum(1 for k in r if k.startswith("spread_"))
-        out.append({
-            "run": run.name, "epoch": r["epoch"], "spread": [r[f"spread_{i}"] for i in range(d)],
-            "recon_gain": r.get("recon_gain"), "max_neg_B": max(-r[f"B_{i}"] for i in range(d)),
-            "C": [r[f"C_{i}"] for i in range(d)], "response": [r.get(f"response_{i}") for i in range(d)],
-            "corr": [r.get(f"corr_{i}") for i in range(d)], "folded": r.get("folded"),
-            "posterior_std": r.get("posterior_std"),
-        })  # fmt: skip
+        out.append(
+            {
+                "run": run.name,
+                "epoch": r["epoch"],
+                "spread": [r[f"spread_{i}"] for i in range(d)],
+                "recon_gain": r.get("recon_gain"),
+                "max_neg_B": max(-r[f"B_{i}"] for i in range(d)),
+                "C": [r[f"C_{i}"] for i in range(d)],
+                "response": [r.get(f"response_{i}") for i in range(d)],
+                "corr": [r.get(f"corr_{i}") for i in range(d)],
+                "folded": r.get("folded"),
+                "posterior_std": r.get("posterior_std"),
+            }
+        )
     return out
 
 
@@ -54,10 +61,18 @@ def main(argv=None) -> int:
         print("| " + " | ".join(head) + " |")
         print("|" + "---|" * len(head))
     for r in table:
-        cells = [r["run"], str(r["epoch"]), _f(r["spread"], "{:.3g}"), f"{r['recon_gain']:.1f}",
-                 f"{r['max_neg_B']:.2f}", _f(r["C"], "{:.3g}"), _f(r["response"], "{:+.3f}"),
-                 _f(r["corr"], "{:+.2f}"), "n/a" if r["folded"] is None else f"{r['folded']:.2f}",
-                 f"{r['posterior_std']:.2g}"]  # fmt: skip
+        cells = [
+            r["run"],
+            str(r["epoch"]),
+            _f(r["spread"], "{:.3g}"),
+            f"{r['recon_gain']:.1f}",
+            f"{r['max_neg_B']:.2f}",
+            _f(r["C"], "{:.3g}"),
+            _f(r["response"], "{:+.3f}"),
+            _f(r["corr"], "{:+.2f}"),
+            "n/a" if r["folded"] is None else f"{r['folded']:.2f}",
+            f"{r['posterior_std']:.2g}",
+        ]
         print(("| " + " | ".join(cells) + " |") if a.markdown else "  ".join(cells))
     return 0
 

@@ -33,15 +33,24 @@ _CLOCK = {"time", "seconds", "run_seconds", "train_seconds", "epoch_seconds", "f
 #: chosen after epoch 1) and the early check; reacher: the transition warm-up, the gain floor,
 #: sigma 0.03, the early check with mirroring and restarts; the baselines' losses.
 RUNS = {
-    "point_mass_starts": ("point_mass", ["--episodes", "12", "--steps", "30"],
-                          ["--epochs", "3", "--starts", "2", "--select-epoch", "1", "--restart-epoch", "2"]),
-    "reacher_warmup": ("reacher", ["--episodes", "12", "--steps", "30"],
-                       ["--epochs", "4", "--transition-warmup", "2", "--restart-epoch", "2"]),
-    "point_mass_full_newtonian": ("point_mass", ["--episodes", "12", "--steps", "30"],
-                                  ["--epochs", "2", "--model", "full-newtonian"]),
+    "point_mass_starts": (
+        "point_mass",
+        ["--episodes", "12", "--steps", "30"],
+        ["--epochs", "3", "--starts", "2", "--select-epoch", "1", "--restart-epoch", "2"],
+    ),
+    "reacher_warmup": (
+        "reacher",
+        ["--episodes", "12", "--steps", "30"],
+        ["--epochs", "4", "--transition-warmup", "2", "--restart-epoch", "2"],
+    ),
+    "point_mass_full_newtonian": (
+        "point_mass",
+        ["--episodes", "12", "--steps", "30"],
+        ["--epochs", "2", "--model", "full-newtonian"],
+    ),
     "point_mass_e2c": ("point_mass", ["--episodes", "12", "--steps", "30"], ["--epochs", "2", "--model", "e2c"]),
     "point_mass_vae": ("point_mass", ["--episodes", "12", "--steps", "30"], ["--epochs", "2", "--model", "vae"]),
-}  # fmt: skip
+}
 
 
 def _feed(h, value) -> None:
@@ -111,8 +120,13 @@ def main(argv=None) -> int:
         p.error(f"--check: {a.check} is not a file")
     results = run_all(a.out, a.only, a.seed)
     if a.write:
-        doc = {"code_version": code_version(), "torch": torch.__version__, "seed": a.seed, "threads": 1,
-               "runs": results}  # fmt: skip
+        doc = {
+            "code_version": code_version(),
+            "torch": torch.__version__,
+            "seed": a.seed,
+            "threads": 1,
+            "runs": results,
+        }
         a.write.write_text(json.dumps(doc, indent=1) + "\n")
         print(f"wrote {len(results)} digests to {a.write}")
         return 0

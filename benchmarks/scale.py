@@ -31,8 +31,7 @@ def machine() -> dict:
         if line.startswith("model name"):
             cpu = line.split(":", 1)[1].strip()
             break
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "date": time.strftime("%Y-%m-%d")}  # fmt: skip
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "date": time.strftime("%Y-%m-%d")}
 
 
 def _save(key: str, value: dict) -> None:
@@ -53,11 +52,26 @@ def _nvae(*args, env=None, prefix=()) -> subprocess.CompletedProcess:
 def latency(run: Path, seconds: float) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "policy"
-        _nvae("export", run, "--out", out, "--benchmark", "--seconds", seconds, "--json", Path(tmp) / "r.json",
-              env={"OMP_NUM_THREADS": "1"})  # fmt: skip
+        _nvae(
+            "export",
+            run,
+            "--out",
+            out,
+            "--benchmark",
+            "--seconds",
+            seconds,
+            "--json",
+            Path(tmp) / "r.json",
+            env={"OMP_NUM_THREADS": "1"},
+        )
         r = json.loads((Path(tmp) / "r.json").read_text())
-    _save("export_latency", {"command": f"nvae export {run} --out POLICY --benchmark --seconds {seconds}",
-                             **{k: r[k] for k in ("median_ms", "p99_ms", "loop_hz", "frames", "format")}})  # fmt: skip
+    _save(
+        "export_latency",
+        {
+            "command": f"nvae export {run} --out POLICY --benchmark --seconds {seconds}",
+            **{k: r[k] for k in ("median_ms", "p99_ms", "loop_hz", "frames", "format")},
+        },
+    )
 
 
 def ddp(epochs: int) -> None:
@@ -69,27 +83,48 @@ def ddp(epochs: int) -> None:
             run = Path(tmp) / f"run{k}"
             prefix = (str(BIN / "torchrun"), "--nproc-per-node", str(k), "--no-python") if k > 1 else ()
             t0 = time.time()
-            _nvae("train", data, "--out", run, "--epochs", epochs, "--no-progress",
-                  env={"OMP_NUM_THREADS": str(2 // k)}, prefix=prefix)  # fmt: skip
+            _nvae(
+                "train",
+                data,
+                "--out",
+                run,
+                "--epochs",
+                epochs,
+                "--no-progress",
+                env={"OMP_NUM_THREADS": str(2 // k)},
+                prefix=prefix,
+            )
             rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
             frames = sum(r["seconds"] for r in rows)
-            rates[k] = {"epoch_seconds": frames, "wall_seconds": time.time() - t0,
-                        "first_epoch_loss": rows[0]["loss"]}  # fmt: skip
-    _save("ddp", {"command": f"torchrun --nproc-per-node K --no-python nvae train DATA --epochs {epochs} "
-                  "(K = 1: plain nvae train; 2 threads in all)", "processes": rates})  # fmt: skip
+            rates[k] = {"epoch_seconds": frames, "wall_seconds": time.time() - t0, "first_epoch_loss": rows[0]["loss"]}
+    _save(
+        "ddp",
+        {
+            "command": f"torchrun --nproc-per-node K --no-python nvae train DATA --epochs {epochs} "
+            "(K = 1: plain nvae train; 2 threads in all)",
+            "processes": rates,
+        },
+    )
 
 
 def memory(data: Path) -> None:
     with tempfile.TemporaryDirectory() as tmp:
-        done = _nvae("train", data, "--out", Path(tmp) / "run", "--epochs", 1, "--no-progress",
-                     prefix=("/usr/bin/time", "-v"))  # fmt: skip
+        done = _nvae(
+            "train", data, "--out", Path(tmp) / "run", "--epochs", 1, "--no-progress", prefix=("/usr/bin/time", "-v")
+        )
         rss_kb = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", done.stderr).group(1))
     from newtonian_vae.data.episodes import load
 
     shape = load(data, mmap=True).frames.shape
     frames = int(shape[0] * shape[1])
-    _save("memory", {"command": f"/usr/bin/time -v nvae train {data} --out RUN --epochs 1",
-                     "frames": frames, "peak_rss_gib": rss_kb / 2**20})  # fmt: skip
+    _save(
+        "memory",
+        {
+            "command": f"/usr/bin/time -v nvae train {data} --out RUN --epochs 1",
+            "frames": frames,
+            "peak_rss_gib": rss_kb / 2**20,
+        },
+    )
 
 
 def main() -> int:

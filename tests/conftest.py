@@ -50,8 +50,24 @@ def tiny_pm_run(tmp_path_factory):
         "--no-progress",
     ]
     assert main(collect) == 0
-    assert main(["train", str(root / "data"), "--out", str(root / "run"), "--epochs", "1", "--batch-size", "4",
-                 "--window", "5", "--no-progress"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "train",
+                str(root / "data"),
+                "--out",
+                str(root / "run"),
+                "--epochs",
+                "1",
+                "--batch-size",
+                "4",
+                "--window",
+                "5",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     return root / "run"
 
 

@@ -95,12 +95,19 @@ def test_the_controller_acts_as_the_in_package_pid_of_nvae_control(tiny_pm_run):
     assert all(np.array_equal(a, b) for a, b in zip(run.action_bounds, (low, high), strict=True))
     frames = _frames(run)
     goal, stats = frames[1, -1], run.latent_stats
-    for gains, as_given in [((0.05, 0.01, 0.005), (0.05, 0.01, 0.005)), ((0.05,), (0.05, 0, 0)), ("8", (8, 0, 0)),
-                            (None, (8, 2, 0.5))]:  # fmt: skip
+    for gains, as_given in [
+        ((0.05, 0.01, 0.005), (0.05, 0.01, 0.005)),
+        ((0.05,), (0.05, 0, 0)),
+        ("8", (8, 0, 0)),
+        (None, (8, 2, 0.5)),
+    ]:
         controller = run.controller(goal, gains=gains)
         assert controller.gains == PIDGains(*as_given)
-        pid = OnAxes(PID(PIDGains(*as_given), run.config.dt, low, high, scale=latent_half_range(stats)[stats["axes"]]),
-                     stats["axes"], stats["signs"])  # fmt: skip
+        pid = OnAxes(
+            PID(PIDGains(*as_given), run.config.dt, low, high, scale=latent_half_range(stats)[stats["axes"]]),
+            stats["axes"],
+            stats["signs"],
+        )
         x_goal = encode_frame(run.model, goal)
         for episode in range(2):  # the memory carries along an episode and reset clears it
             actions = np.stack([controller(f) for f in frames[0]])

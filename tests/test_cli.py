@@ -22,10 +22,23 @@ def trained(tmp_path_factory):
     assert nvae("collect", "point_mass", "--episodes", 4, "--steps", 10, "--out", root / "data", "--no-progress") == 0
     run = root / "run"
     assert (
-        nvae("train", root / "data", "--out", run, "--epochs", 1, "--batch-size", 4, "--window", 5,
-             "--no-progress", "--seed", 1)
+        nvae(
+            "train",
+            root / "data",
+            "--out",
+            run,
+            "--epochs",
+            1,
+            "--batch-size",
+            4,
+            "--window",
+            5,
+            "--no-progress",
+            "--seed",
+            1,
+        )
         == 0
-    )  # fmt: skip
+    )
     return root, run
 
 
@@ -167,9 +180,15 @@ def test_non_finite_data_is_rejected_without_touching_it(tmp_path, capsys, tiny_
     path = tmp_path / "nan.npz"
     ep = tiny_episodes.subset(slice(None))
     fields = dict(
-        frames=ep.frames, actions=ep.actions.copy(), states=ep.states, dt=np.float64(0.5), env=np.str_("point_mass"),
-        seed=np.int64(0), version=np.int64(1), demonstration=ep.demonstration,
-    )  # fmt: skip
+        frames=ep.frames,
+        actions=ep.actions.copy(),
+        states=ep.states,
+        dt=np.float64(0.5),
+        env=np.str_("point_mass"),
+        seed=np.int64(0),
+        version=np.int64(1),
+        demonstration=ep.demonstration,
+    )
     fields["actions"][0, 0, 0] = np.inf
     np.savez(path, **fields)
     before = path.read_bytes()
@@ -234,9 +253,18 @@ def test_sweep_tiny_preset_end_to_end(tmp_path):
 def test_sweep_trains_the_model_named_and_refuses_a_transition_setting(tmp_path, capsys):
     out = tmp_path / "sweep"
     assert "the transition is chosen by the model" in _error(
-        capsys, "sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out,
-        "--set", "newtonian.transition=fixed",
-    )  # fmt: skip
+        capsys,
+        "sweep",
+        "point_mass",
+        "--seeds",
+        1,
+        "--preset",
+        "tiny",
+        "--out",
+        out,
+        "--set",
+        "newtonian.transition=fixed",
+    )
     assert not out.exists()
     args = ("sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--model", "fixed-newtonian")
     assert nvae(*args) == 0
@@ -250,8 +278,12 @@ def test_sweep_trains_the_model_named_and_refuses_a_transition_setting(tmp_path,
 @pytest.mark.slow
 def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):
     out = tmp_path / "sweep"
-    assert nvae("sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--data-seed", 5,
-                "--control-seed", 9) == 0  # fmt: skip
+    assert (
+        nvae(
+            "sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--data-seed", 5, "--control-seed", 9
+        )
+        == 0
+    )
     result = json.loads((out / "sweep.json").read_text())
     assert result["data_seed"] == 5 and result["control_seed"] == 9
     capsys.readouterr()
@@ -290,8 +322,19 @@ def test_compare_over_training_seeds_reports_mean_and_spread_and_two_jobs_give_t
     import torch
 
     out = tmp_path / "cmp"
-    args = ["compare", "point_mass", "--preset", "tiny", "--models", "newtonian", "vae", "--seeds", 2,
-            "--control-seed", 4711]  # fmt: skip
+    args = [
+        "compare",
+        "point_mass",
+        "--preset",
+        "tiny",
+        "--models",
+        "newtonian",
+        "vae",
+        "--seeds",
+        2,
+        "--control-seed",
+        4711,
+    ]
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # what each --jobs worker runs on
     try:
@@ -350,9 +393,13 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
 
     rng = np.random.default_rng(0)
     episodes = Episodes(
-        rng.integers(0, 255, (2, 5, 64, 64, 3), dtype=np.uint8), rng.uniform(-1, 1, (2, 4, 2)).astype(np.float32),
-        np.zeros((2, 5, 4)), 0.1, "reacher", 0,
-    )  # fmt: skip
+        rng.integers(0, 255, (2, 5, 64, 64, 3), dtype=np.uint8),
+        rng.uniform(-1, 1, (2, 4, 2)).astype(np.float32),
+        np.zeros((2, 5, 4)),
+        0.1,
+        "reacher",
+        0,
+    )
     reacher = ENV_SETTINGS["reacher"]
     args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r")])
     cfg = _train_config_from_args(args, episodes)
@@ -399,8 +446,12 @@ def test_every_command_that_runs_a_model_takes_device(tmp_path, capsys, trained)
         text = capsys.readouterr().out
         assert ("Runs on the CPU" in text) if command == "export" else ("--device" in text), command
     out = tmp_path / "out"
-    for command, rest in {"imitate": [run, root / "data", "--out", out], "dmp": [run, "--out", out],
-                          "eval": [run], "control": [run]}.items():  # fmt: skip
+    for command, rest in {
+        "imitate": [run, root / "data", "--out", out],
+        "dmp": [run, "--out", out],
+        "eval": [run],
+        "control": [run],
+    }.items():
         err = _error(capsys, command, *rest, "--device", "tpu")
         assert "--device must be cpu or cuda, got 'tpu'" in err, command
     assert not out.exists()

@@ -145,10 +145,19 @@ def _fake_child(ran):
         ran.append(step.name)
         path = step.argv[step.argv.index("--json") + 1]
         if step.name.startswith("contrast_"):
-            a = {"min_abs_correlation": {"mean": 0.99, "sd": 0.0}, "folded_fraction": None,
-                 "success": {"PID": {"mean": 1.0, "sd": 0.0}}}  # fmt: skip
-            result = {"env": "point_mass", "seed": 0, "seeds": [0], "threshold": 0.05, "goals": "test goals",
-                      "models": {"newtonian": {"aggregate": a, "per_seed": [{}]}}}  # fmt: skip
+            a = {
+                "min_abs_correlation": {"mean": 0.99, "sd": 0.0},
+                "folded_fraction": None,
+                "success": {"PID": {"mean": 1.0, "sd": 0.0}},
+            }
+            result = {
+                "env": "point_mass",
+                "seed": 0,
+                "seeds": [0],
+                "threshold": 0.05,
+                "goals": "test goals",
+                "models": {"newtonian": {"aggregate": a, "per_seed": [{}]}},
+            }
         else:
             row = {"demo": "visual", "start_offset": 0.0, "rollouts": 2, "rms_m_mean": 0.01, "final_error_m_mean": 0.01}
             result = {"env": "point_mass", "summary": [row], "figures": []}
@@ -229,8 +238,12 @@ def test_report_only_names_a_stale_step_and_gives_no_verdict_from_it(tmp_path, m
     by = {s["title"].split(":")[0]: s for s in report["sections"]}
     assert by["Fig. 2"]["verdict"] == "incomplete" and by["Fig. 7"]["verdict"] == "incomplete"
     assert any("was made by 0ther: rerun it, or `--reuse-stale`" in n for n in by["Fig. 2"]["notes"])
-    assert reproduce.run_reproduce(out, log=lambda *_: None, steps=b, report_only=True, reuse_stale=True)[
-        "sections"][0]["verdict"] == "partly"  # fmt: skip
+    assert (
+        reproduce.run_reproduce(out, log=lambda *_: None, steps=b, report_only=True, reuse_stale=True)["sections"][0][
+            "verdict"
+        ]
+        == "partly"
+    )
 
 
 def test_the_cli_takes_reuse_stale():

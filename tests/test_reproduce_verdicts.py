@@ -73,31 +73,55 @@ CONTRAST_CASES = {
     "a failed environment": ("full", _but(FULL_CONTRAST, contrast_fetch="failed"), "incomplete"),
     "an environment not run yet": ("full", _but(FULL_CONTRAST, contrast_reacher=None), "incomplete"),
     "a skipped environment": ("full", _but(FULL_CONTRAST, contrast_reacher="skipped"), "incomplete"),
-    "a baseline's row missing": ("full", _but(FULL_CONTRAST, contrast_fetch=_without(_compare("fetch"), "e2c")),
-                                 "incomplete"),
-    "the NewtonianVAE's numbers missing": ("full", _but(FULL_CONTRAST, contrast_reacher=_compare("reacher",
-                                           newtonian=(None, None))), "incomplete"),
+    "a baseline's row missing": (
+        "full",
+        _but(FULL_CONTRAST, contrast_fetch=_without(_compare("fetch"), "e2c")),
+        "incomplete",
+    ),
+    "the NewtonianVAE's numbers missing": (
+        "full",
+        _but(FULL_CONTRAST, contrast_reacher=_compare("reacher", newtonian=(None, None))),
+        "incomplete",
+    ),
     "the quick budget's reacher failed": ("quick", _but(QUICK_CONTRAST, contrast_reacher="failed"), "incomplete"),
     "the quick budget: no baseline on the reacher": ("quick", QUICK_CONTRAST, "partly"),
-    "every environment run passes, fetch not in the budget": ("two_envs", _but(FULL_CONTRAST, contrast_fetch=None),
-                                                              "partly"),
-}  # fmt: skip
+    "every environment run passes, fetch not in the budget": (
+        "two_envs",
+        _but(FULL_CONTRAST, contrast_fetch=None),
+        "partly",
+    ),
+}
 FIG2_CASES = {
     **CONTRAST_CASES,
-    "best, below the 0.95 bar": ("full", _but(FULL_CONTRAST, contrast_point_mass=_compare("point_mass",
-                                 newtonian=(0.90, 1.0))), "partly"),
-    "a baseline as good everywhere": ("full", {k: _compare(v["env"], e2c=(0.99, 0.5))
-                                               for k, v in FULL_CONTRAST.items()}, "not"),
-}  # fmt: skip
+    "best, below the 0.95 bar": (
+        "full",
+        _but(FULL_CONTRAST, contrast_point_mass=_compare("point_mass", newtonian=(0.90, 1.0))),
+        "partly",
+    ),
+    "a baseline as good everywhere": (
+        "full",
+        {k: _compare(v["env"], e2c=(0.99, 0.5)) for k, v in FULL_CONTRAST.items()},
+        "not",
+    ),
+}
 FIG4_CASES = {
     **CONTRAST_CASES,
-    "best, below the 90% bar": ("full", _but(FULL_CONTRAST, contrast_fetch=_compare("fetch", newtonian=(0.99, 0.85))),
-                                "partly"),
-    "no PID cell for the NewtonianVAE": ("full", _but(FULL_CONTRAST, contrast_fetch=_compare("fetch",
-                                         newtonian=(0.99, None))), "incomplete"),
-    "a baseline as good everywhere": ("full", {k: _compare(v["env"], vae=(0.7, 1.0))
-                                               for k, v in FULL_CONTRAST.items()}, "not"),
-}  # fmt: skip
+    "best, below the 90% bar": (
+        "full",
+        _but(FULL_CONTRAST, contrast_fetch=_compare("fetch", newtonian=(0.99, 0.85))),
+        "partly",
+    ),
+    "no PID cell for the NewtonianVAE": (
+        "full",
+        _but(FULL_CONTRAST, contrast_fetch=_compare("fetch", newtonian=(0.99, None))),
+        "incomplete",
+    ),
+    "a baseline as good everywhere": (
+        "full",
+        {k: _compare(v["env"], vae=(0.7, 1.0)) for k, v in FULL_CONTRAST.items()},
+        "not",
+    ),
+}
 
 
 @pytest.mark.parametrize("budget, results, verdict", FIG2_CASES.values(), ids=FIG2_CASES.keys())
@@ -114,8 +138,12 @@ def _imitate(clean=3.0, noisy=2.2, lstm=0.8, gail=0.6, goals=((0, 0.004), (1, 0.
     """An ``nvae imitate`` report: rows from one demonstration (``None``: the row is missing), GAIL's
     from 100, and the goals (ball, final finger error in m) read from one demonstration."""
     rows = []
-    for method, noise, mean, n in [("switching-p", 0.0, clean, 1), ("switching-p", 0.3, noisy, 1),
-                                   ("lstm", 0.0, lstm, 1), ("gail", 0.0, gail, 100)]:  # fmt: skip
+    for method, noise, mean, n in [
+        ("switching-p", 0.0, clean, 1),
+        ("switching-p", 0.3, noisy, 1),
+        ("lstm", 0.0, lstm, 1),
+        ("gail", 0.0, gail, 100),
+    ]:
         if mean is not None:
             rows.append({"demos": n, "method": method, "noise": noise, "mean": mean, "ci95": 0.1})
     goals = [{"demos": 1, "component": k, "ball": ball, "end_effector_error": e} for k, (ball, e) in enumerate(goals)]
@@ -184,8 +212,10 @@ def test_fig6_rule(tmp_path, result, verdict):
 
 
 def _dmp(env="fetch", demo="visual", rms=(0.01, 0.01)):
-    summary = [{"demo": demo, "start_offset": o, "rollouts": 2, "rms_m_mean": e, "final_error_m_mean": e}
-               for o, e in zip((0.0, 0.05), rms, strict=True)]  # fmt: skip
+    summary = [
+        {"demo": demo, "start_offset": o, "rollouts": 2, "rms_m_mean": e, "final_error_m_mean": e}
+        for o, e in zip((0.0, 0.05), rms, strict=True)
+    ]
     return {"env": env, "summary": summary, "figures": []}
 
 
@@ -196,15 +226,21 @@ FIG7_CASES = {
     "on the point mass, within 2 cm": ("quick", QUICK_DMP, "partly"),
     "on Fetch, a start 3 cm off": ("full", _but(FULL_DMP, dmp_latent=_dmp(demo="latent", rms=(0.01, 0.03))), "not"),
     "an empty summary": ("full", _but(FULL_DMP, dmp_latent={**_dmp(), "summary": []}), "incomplete"),
-    "an empty summary, the only DMP step": ("quick", _but(QUICK_DMP, dmp_visual={**_dmp("point_mass"), "summary": []}),
-                                            "incomplete"),
+    "an empty summary, the only DMP step": (
+        "quick",
+        _but(QUICK_DMP, dmp_visual={**_dmp("point_mass"), "summary": []}),
+        "incomplete",
+    ),
     "the latent demonstration failed": ("full", _but(FULL_DMP, dmp_latent="failed"), "incomplete"),
     "the latent demonstration not run yet": ("full", _but(FULL_DMP, dmp_latent=None), "incomplete"),
-    "the moved start missing": ("full", _but(FULL_DMP, dmp_visual={**_dmp(), "summary": _dmp()["summary"][:1]}),
-                                "incomplete"),
+    "the moved start missing": (
+        "full",
+        _but(FULL_DMP, dmp_visual={**_dmp(), "summary": _dmp()["summary"][:1]}),
+        "incomplete",
+    ),
     "its contrast run failed": ("full", _but(FULL_DMP, contrast_fetch="failed"), "incomplete"),
     "nothing run yet": ("full", {}, "not run"),
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("budget, results, verdict", FIG7_CASES.values(), ids=FIG7_CASES.keys())
@@ -216,8 +252,14 @@ def test_the_rules_are_pure_functions_of_parsed_results():
     """No files, no records: the same inputs give the same verdict and notes, and missing inputs say what
     is missing."""
     models = {"point_mass": tuple(GOOD), "reacher": ("newtonian",)}
-    verdict, notes = reproduce.contrast_verdict({"point_mass": _compare("point_mass"), "reacher": None}, models,
-                                                reproduce._min_corr, "min |correlation|", 0.95, 0.03)  # fmt: skip
+    verdict, notes = reproduce.contrast_verdict(
+        {"point_mass": _compare("point_mass"), "reacher": None},
+        models,
+        reproduce._min_corr,
+        "min |correlation|",
+        0.95,
+        0.03,
+    )
     assert verdict == "incomplete" and notes == ["reacher: no result"]
     assert reproduce.table1_verdict(_imitate(lstm=None), ("switching-p", "lstm"))[0] == "incomplete"
     assert reproduce.table1_verdict(_imitate(), ("switching-p", "lstm", "gail")) == ("reproduced", [])

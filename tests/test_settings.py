@@ -50,8 +50,12 @@ def test_nvae_config_prints_every_setting_with_its_source(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "settings of a newtonian run on reacher, preset default"
     row = next(line.split() for line in lines if line.split()[0] == "newtonian.transition_warmup")
-    assert row == ["newtonian.transition_warmup", ENV_SETTINGS["reacher"]["newtonian.transition_warmup"],
-                   "environment", "reacher"]  # fmt: skip
+    assert row == [
+        "newtonian.transition_warmup",
+        ENV_SETTINGS["reacher"]["newtonian.transition_warmup"],
+        "environment",
+        "reacher",
+    ]
     settings = json.loads((tmp_path / "c.json").read_text())["settings"]
     assert settings["train.epochs"] == {"value": 60, "source": "preset default"}
     assert settings["train.lr"]["source"] == "default"

@@ -35,7 +35,7 @@ def _episode():
 def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentation(tmp_path, monkeypatch):
     from newtonian_vae.data import episodes as episodes_module
     from newtonian_vae.imitation import mdn as mdn_module
-    from newtonian_vae.train import trainer
+    from newtonian_vae.train import run_files
 
     positions, labels, targets, offsets, dwell = _episode()
     inverse = np.argsort(PERM)  # the component of each target
@@ -53,7 +53,7 @@ def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentatio
     low, high = positions.min(0) - 0.1, positions.max(0) + 0.1
     cfg = SimpleNamespace(train=SimpleNamespace(val_frames=VAL, test_frames=TEST))
     state = {"latent_stats": {"low": low.tolist(), "high": high.tolist()}}
-    monkeypatch.setattr(trainer, "load_model", lambda run: (Model(), cfg, state))
+    monkeypatch.setattr(run_files, "load_model", lambda run: (Model(), cfg, state))
     episodes = SimpleNamespace(frames=np.arange(T)[None], actions=np.zeros((1, T - 1, 3), np.float32))
     monkeypatch.setattr(episodes_module, "load", lambda data: episodes)
     fitted = []

@@ -81,9 +81,13 @@ class Run:
             self._bounds = np.asarray(low, float), np.asarray(high, float)
         return self._bounds
 
-    def controller(self, goal_frame: np.ndarray | None = None,
-                   gains: PIDGains | Sequence[float] | str | None = None, goal_latent: np.ndarray | None = None,
-                   anti_windup: bool = True) -> Controller:  # fmt: skip
+    def controller(
+        self,
+        goal_frame: np.ndarray | None = None,
+        gains: PIDGains | Sequence[float] | str | None = None,
+        goal_latent: np.ndarray | None = None,
+        anti_windup: bool = True,
+    ) -> Controller:
         """A PID controller (eq. 1) from frames to the goal ``goal_frame`` (uint8 RGB ``(H, W, 3)``)
         or ``goal_latent (D,)``. ``gains``: :class:`~newtonian_vae.control.pid.PIDGains`,
         ``(K_p, K_i, K_d)`` (``(K_p,)`` is P-control) or ``"8,2,0.5"``; default the paper's

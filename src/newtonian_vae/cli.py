@@ -55,29 +55,47 @@ def _parser() -> argparse.ArgumentParser:
 
     fmt = _Defaults
     # no prefix matching anywhere: `nvae sweep ENV --seed 3` must not be read as `--seeds 3`
-    p = argparse.ArgumentParser(prog="nvae", description=__doc__.splitlines()[0], epilog=_EXAMPLES,
-                                formatter_class=_Examples, allow_abbrev=False)  # fmt: skip
+    p = argparse.ArgumentParser(
+        prog="nvae",
+        description=__doc__.splitlines()[0],
+        epilog=_EXAMPLES,
+        formatter_class=_Examples,
+        allow_abbrev=False,
+    )
     p.add_argument("--version", action="version", version=f"nvae {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
-                           parser_class=functools.partial(argparse.ArgumentParser, allow_abbrev=False))  # fmt: skip
+    sub = p.add_subparsers(
+        dest="command",
+        required=True,
+        metavar="COMMAND",
+        parser_class=functools.partial(argparse.ArgumentParser, allow_abbrev=False),
+    )
 
     c = sub.add_parser("collect", help="record random-action rollouts", formatter_class=fmt)
     c.add_argument("env", help=f"environment: {', '.join(names())}")
     c.add_argument("--episodes", type=int, default=200, help="number of episodes")
     c.add_argument("--steps", type=int, default=100, help="actions per episode (frames = steps + 1)")
     c.add_argument(
-        "--action-hold", type=int, default=1, metavar="K",
+        "--action-hold",
+        type=int,
+        default=1,
+        metavar="K",
         help="apply each random action for K steps (default: 1, a new action every step)",
-    )  # fmt: skip
+    )
     c.add_argument(
-        "--limit-margin", type=float, default=0.0, metavar="D",
+        "--limit-margin",
+        type=float,
+        default=0.0,
+        metavar="D",
         help="within D of a position bound (radians for the reacher), point the random action away from it "
         "(default: 0, off)",
-    )  # fmt: skip
+    )
     c.add_argument(
-        "--demos", type=int, default=None, metavar="N",
+        "--demos",
+        type=int,
+        default=None,
+        metavar="N",
         help="record N scripted demonstrations instead of random rollouts (reacher)",
-    )  # fmt: skip
+    )
     c.add_argument("--out", required=True, type=Path, help="output directory (episodes.npz is written in it)")
     c.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
     _add_seed(c)
@@ -92,7 +110,7 @@ def _parser() -> argparse.ArgumentParser:
         "transition A = 0, B = 0, C = 1, KL(q || N(0, 1)) at weight 1, batches of 20 frames, the last 100 + 100 "
         "frames of every episode held out for validation and test, 300 epochs); flags given win "
         "(default: none, the settings' defaults and the environment's)",
-    )  # fmt: skip
+    )
     _add_train_args(t)
 
     e = sub.add_parser("eval", help="latent-space figures and correlations on held-out rollouts", formatter_class=fmt)
@@ -108,9 +126,11 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--episodes", type=int, default=50, help="episodes")
     k.add_argument("--steps", type=int, default=50, help="control steps per episode")
     k.add_argument(
-        "--gains", action="append", default=None,
+        "--gains",
+        action="append",
+        default=None,
         help=f"K_p[,K_i,K_d]; repeat to compare controllers (default: {PID_GAINS} and {P_GAINS} for P-only)",
-    )  # fmt: skip
+    )
     k.add_argument("--no-anti-windup", action="store_true", help="integrate the error even while saturated (paper)")
     k.add_argument("--mpc", action="store_true", help="also run MPC with CEM planning in the latent space")
     k.add_argument("--cem-horizon", type=int, default=10, help="MPC planning horizon (steps)")
@@ -118,9 +138,11 @@ def _parser() -> argparse.ArgumentParser:
     k.add_argument("--cem-elites", type=int, default=50, help="CEM elites refitted per iteration")
     k.add_argument("--cem-iterations", type=int, default=5, help="CEM iterations per control step")
     k.add_argument(
-        "--units", default="range", choices=["range", "raw"],
+        "--units",
+        default="range",
+        choices=["range", "raw"],
         help="error in units of the latent's training range, or in raw latent units (paper)",
-    )  # fmt: skip
+    )
     k.add_argument("--json", type=Path, help="write the results here")
     k.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_seed(k, VALIDATION_CONTROL_SEED)
@@ -153,14 +175,17 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--out", type=Path, default=None, help="report directory (default: runs/compare_ENV)")
     m.add_argument("--preset", default="default", help="default or tiny")
     m.add_argument("--epochs", type=int, default=None, help="training epochs in place of the preset's")
-    m.add_argument("--episodes", type=int, default=None,
-                   help="random training episodes in place of the preset's (the paper: 1000)")  # fmt: skip
+    m.add_argument(
+        "--episodes", type=int, default=None, help="random training episodes in place of the preset's (the paper: 1000)"
+    )
     m.add_argument("--models", nargs="+", default=list(MODELS), choices=ALL_MODELS, help="models to compare")
     m.add_argument("--seeds", type=int, default=1, help="training seeds per model: --seed, --seed + 1, ...")
     m.add_argument(
-        "--control-seed", type=int, default=VALIDATION_CONTROL_SEED,
+        "--control-seed",
+        type=int,
+        default=VALIDATION_CONTROL_SEED,
         help=f"seed of the control goals; {VALIDATION_CONTROL_SEED} is the validation seed the settings were chosen on",
-    )  # fmt: skip
+    )
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_jobs(m)
@@ -177,36 +202,45 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--out", type=Path, default=None, help="sweep directory (default: runs/sweep_ENV)")
     w.add_argument("--preset", default="default", help="default or tiny")
     w.add_argument(
-        "--set", action="append", default=[], metavar="SECTION.NAME=VALUE",
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.NAME=VALUE",
         help="override a setting for every seed, e.g. newtonian.decoder=deconv or train.kl_start=0",
-    )  # fmt: skip
+    )
     w.add_argument(
-        "--model", default="newtonian", choices=ALL_MODELS,
+        "--model",
+        default="newtonian",
+        choices=ALL_MODELS,
         help="the model every seed trains (fixed-newtonian: A = 0, B = 0, constant C)",
-    )  # fmt: skip
+    )
     w.add_argument("--json", type=Path, help="also write the table's data here")
     w.add_argument("--device", default="cpu", help="cpu or cuda")
     _add_jobs(w)
 
     i = sub.add_parser(
-        "imitate", help="imitation from demonstrations: switching P-controllers, LSTM, GAIL (Table 1)",
+        "imitate",
+        help="imitation from demonstrations: switching P-controllers, LSTM, GAIL (Table 1)",
         formatter_class=fmt,
-    )  # fmt: skip
+    )
     i.add_argument("run", type=Path, help="a trained reacher run directory")
     i.add_argument("demos_dir", metavar="DEMOS", type=Path, help="folder written by 'nvae collect reacher --demos N'")
     i.add_argument("--demos", default="1,10,100", help="demonstration counts, one table row each")
     i.add_argument("--methods", default="switching-p,lstm,gail", help="methods: switching-p, lstm, gail")
     i.add_argument("--rollouts", type=int, default=100, help="rollouts per cell of the table")
     i.add_argument(
-        "--components", default="3",
+        "--components",
+        default="3",
         help="mixture components, or 'auto' (held-out likelihood; BIC for one demonstration; on ten reacher "
         "demonstrations it picks 6 and the FSM stalls, docs/imitation.md)",
-    )  # fmt: skip
+    )
     i.add_argument("--gate", default="linear", choices=["linear", "mlp"], help="pi(x): linear softmax (paper) or MLP")
     i.add_argument(
-        "--gain", default="coupled", choices=["coupled", "diagonal", "full"],
+        "--gain",
+        default="coupled",
+        choices=["coupled", "diagonal", "full"],
         help="K_n: floored diagonal plus ridge-penalised couplings, the diagonal alone, or unconstrained",
-    )  # fmt: skip
+    )
     i.add_argument("--entropy-weight", type=float, default=0.0, help="weight of the batch-wise entropy term L^ENT")
     i.add_argument("--gail-episodes", type=int, default=5000, help="GAIL generator episodes (paper: 5000)")
     i.add_argument("--gail-demos", default="100", help="demonstration counts at which GAIL is trained")
@@ -218,30 +252,47 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser(
         "reproduce", help="every figure and table of the paper, run or reused, in one report", formatter_class=fmt
-    )  # fmt: skip
-    r.add_argument("--budget", default="quick", choices=["quick", "full", "tiny"],
-                   help="quick: about 75 min on a 2-core CPU; full: every model on every environment at the "
-                   "demo budgets (many hours); tiny: seconds, for tests")  # fmt: skip
+    )
+    r.add_argument(
+        "--budget",
+        default="quick",
+        choices=["quick", "full", "tiny"],
+        help="quick: about 75 min on a 2-core CPU; full: every model on every environment at the "
+        "demo budgets (many hours); tiny: seconds, for tests",
+    )
     r.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="report directory")
-    r.add_argument("--report-only", action="store_true",
-                   help="write the report from the steps finished so far, run none")  # fmt: skip
+    r.add_argument(
+        "--report-only", action="store_true", help="write the report from the steps finished so far, run none"
+    )
     r.add_argument("--jobs", type=int, default=1, help="runs at a time in each nvae compare step (its --jobs)")
-    r.add_argument("--reuse-stale", action="store_true",
-                   help="reuse a step finished by other code (the report marks it stale), not rerun it")  # fmt: skip
+    r.add_argument(
+        "--reuse-stale",
+        action="store_true",
+        help="reuse a step finished by other code (the report marks it stale), not rerun it",
+    )
     _add_seed(r)
 
     x = sub.add_parser(
-        "export", help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",
+        "export",
+        help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",
         description="Runs on the CPU (no --device): the bundle is traced and checked on the CPU runtime it is for.",
         formatter_class=fmt,
-    )  # fmt: skip
+    )
     x.add_argument("run", type=Path, help="a trained run directory")
-    x.add_argument("--out", type=Path, required=True,
-                   help="policy folder to write (encoder + policy.json); replaces only an empty folder or a complete "
-                   "earlier export, swapped in once the new one is checked")  # fmt: skip
-    x.add_argument("--format", default="onnx", choices=["onnx", "torchscript"],
-                   help="encoder format; a TorchScript encoder runs code from its file when loaded, so load one "
-                   "(LatentPIDPolicy(..., allow_torchscript=True)) only from a trusted source")  # fmt: skip
+    x.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="policy folder to write (encoder + policy.json); replaces only an empty folder or a complete "
+        "earlier export, swapped in once the new one is checked",
+    )
+    x.add_argument(
+        "--format",
+        default="onnx",
+        choices=["onnx", "torchscript"],
+        help="encoder format; a TorchScript encoder runs code from its file when loaded, so load one "
+        "(LatentPIDPolicy(..., allow_torchscript=True)) only from a trusted source",
+    )
     x.add_argument("--gains", default=PID_GAINS, help="PID gains K_p[,K_i,K_d] stored in policy.json")
     x.add_argument(
         "--benchmark", action="store_true", help="time frame -> action on one thread for --seconds, on the run's frames"
@@ -250,14 +301,16 @@ def _parser() -> argparse.ArgumentParser:
     x.add_argument("--json", type=Path, help="write the check and benchmark here")
     _add_seed(x)
 
-    im = sub.add_parser("import", help="recorded episodes (frames and actions, no true state) into DATA",
-                        formatter_class=fmt)  # fmt: skip
+    im = sub.add_parser(
+        "import", help="recorded episodes (frames and actions, no true state) into DATA", formatter_class=fmt
+    )
     im.add_argument(
-        "src", type=Path,
-        help="folder with meta.json ({\"dt\": seconds}) and one subfolder per episode holding frames/ "
+        "src",
+        type=Path,
+        help='folder with meta.json ({"dt": seconds}) and one subfolder per episode holding frames/ '
         "(T+1 images of one size, in the order of the number in their names: 0.png, 1.png, ..., 10.png) and "
         "actions.npy or actions.csv (T rows)",
-    )  # fmt: skip
+    )
     im.add_argument(
         "--minari", action="store_true", help="SRC is a Minari dataset (local id or folder) of RGB image observations"
     )
@@ -268,20 +321,24 @@ def _parser() -> argparse.ArgumentParser:
     im.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
     _add_seed(im)
 
-    m = sub.add_parser("dmp", help="path following with a DMP in the latent space, from pixels (Fig. 7)",
-                       formatter_class=fmt)  # fmt: skip
+    m = sub.add_parser(
+        "dmp", help="path following with a DMP in the latent space, from pixels (Fig. 7)", formatter_class=fmt
+    )
     m.add_argument("run", type=Path, help="a trained point_mass or fetch run directory")
     m.add_argument(
-        "--demo", default="visual", choices=["visual", "latent"],
+        "--demo",
+        default="visual",
+        choices=["visual", "latent"],
         help="visual: an episode of the robot moving along the path, encoded; latent: the path drawn in the "
         "first two latent coordinates (the paper's)",
-    )  # fmt: skip
+    )
     m.add_argument("--path", default="g", choices=["g"], help="the demonstrated path's shape")
     m.add_argument(
-        "--demo-episodes", type=Path,
+        "--demo-episodes",
+        type=Path,
         help="with --demo visual: a recorded episodes file whose first episode is the demonstration "
         "(instead of the scripted one)",
-    )  # fmt: skip
+    )
     m.add_argument("--start-offsets", default="0,0.05", help="distances (m) the rollouts' starts are moved by")
     m.add_argument("--rollouts", type=int, default=10, help="rollouts per start offset")
     m.add_argument("--steps", type=int, default=100, help="steps of the demonstration (the paper: 100)")
@@ -289,10 +346,12 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--weights", type=int, default=50, help="basis functions of the forcing term per coordinate")
     m.add_argument("--omega-dt", type=float, default=0.5, help="stiffness of the DMP's PD part: omega * dt")
     m.add_argument(
-        "--action", default="model", choices=["model", "raw"],
+        "--action",
+        default="model",
+        choices=["model", "raw"],
         help="model: the action the learned transition needs for the DMP's acceleration; raw: the "
         "acceleration itself (the paper)",
-    )  # fmt: skip
+    )
     m.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")
     m.add_argument("--out", type=Path, default=Path("runs/dmp"), help="output directory")
     m.add_argument("--json", type=Path, help="also write the results here")
@@ -319,96 +378,136 @@ def _add_train_args(t: argparse.ArgumentParser) -> None:
     t.add_argument("--kl-start", type=float, default=tc.kl_start, help="epoch where KL annealing starts")
     t.add_argument("--kl-end", type=float, default=tc.kl_end, help="epoch where the KL weight reaches 1")
     t.add_argument(
-        "--kl-low", type=float, default=None,
+        "--kl-low",
+        type=float,
+        default=None,
         help=f"KL weight before --kl-start (default: the environment's setting, else {tc.kl_low})",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--restarts", type=int, default=None,
+        "--restarts",
+        type=int,
+        default=None,
         help=f"start again with a new seed, at most this many times, when the run fails the early check "
         f"(default: the environment's setting, else {tc.restarts})",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--reflect-flipped", action=argparse.BooleanOptionalAction, default=None,
+        "--reflect-flipped",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="at the early check, mirror a latent axis that the action moves the wrong way "
         f"(default: the environment's setting, else {tc.reflect_flipped})",
-    )  # fmt: skip
+    )
+    t.add_argument("--restart-epoch", type=int, default=tc.restart_epoch, help="epoch after which the early check runs")
     t.add_argument(
-        "--restart-epoch", type=int, default=tc.restart_epoch, help="epoch after which the early check runs"
-    )  # fmt: skip
-    t.add_argument(
-        "--starts", type=int, default=None,
+        "--starts",
+        type=int,
+        default=None,
         help="train this many starts to --select-epoch and continue the one whose decoder uses its latent most "
         f"(no true state needed; default: the environment's setting, else {tc.starts}: one run)",
-    )  # fmt: skip
+    )
     t.add_argument(
         "--select-epoch", type=int, default=tc.select_epoch, help="epoch at which one of the --starts is chosen"
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--restart-weak-ratio", type=float, default=None,
+        "--restart-weak-ratio",
+        type=float,
+        default=None,
         help="at the early check, restart when the action moves an axis less than this fraction of the strongest "
         f"axis (default: the environment's setting, else {tc.restart_weak_ratio}: off)",
-    )  # fmt: skip
+    )
     t.add_argument("--encoder", default=nc.encoder, choices=["conv", "keypoints"], help="encoder network")
     t.add_argument("--decoder", default=nc.decoder, choices=["broadcast", "deconv"], help="decoder network")
     t.add_argument(
-        "--decoder-std", type=float, default=None,
+        "--decoder-std",
+        type=float,
+        default=None,
         help=f"std of p(I | x) (default: the environment's setting, else {nc.decoder_std})",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--transition-std", type=float, default=None,
+        "--transition-std",
+        type=float,
+        default=None,
         help=f"std of the transition prior (default: the environment's setting, else {nc.transition_std})",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--transition-std-per", default=None, choices=["unit", "spread"],
+        "--transition-std-per",
+        default=None,
+        choices=["unit", "spread"],
         help="units of --transition-std: latent units (unit, the paper) or a fraction of each latent axis's running "
         f"spread (default: the environment's setting, else {nc.transition_std_per})",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--horizon", type=int, default=nc.horizon,
+        "--horizon",
+        type=int,
+        default=nc.horizon,
         help=f"prediction steps in the ELBO (default: {nc.horizon}, Appendix B; needs --window >= 2 + horizon)",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--action-gain-init", type=float, default=None,
+        "--action-gain-init",
+        type=float,
+        default=None,
         help="initial dt^2 C, latent units per unit action per step (0: PyTorch's default init; "
         f"default: the environment's setting, else {nc.action_gain_init})",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--action-gain-min", type=float, default=None,
+        "--action-gain-min",
+        type=float,
+        default=None,
         help=f"floor on dt^2 C (default: the environment's setting, else {nc.action_gain_min}: none)",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--action-gain-per", default=None, choices=["unit", "spread"],
+        "--action-gain-per",
+        default=None,
+        choices=["unit", "spread"],
         help="units of --action-gain-init and --action-gain-min: latent units (unit, the paper) or fractions "
         f"of each latent axis's running spread (default: the environment's setting, else {nc.action_gain_per})",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--latent-scale-init", default=None, action=argparse.BooleanOptionalAction,
+        "--latent-scale-init",
+        default=None,
+        action=argparse.BooleanOptionalAction,
         help="rescale the fresh encoder so that its latent moves --action-gain-init per frame of the training "
         f"episodes (default: the environment's setting, else {nc.latent_scale_init})",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--action-gain-min-spread", type=float, default=None,
+        "--action-gain-min-spread",
+        type=float,
+        default=None,
         help="floor on dt^2 C as a fraction of each latent axis's running spread, added to --action-gain-min "
         f"(default: the environment's setting, else {nc.action_gain_min_spread}: none)",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--transition-warmup", type=int, default=None,
+        "--transition-warmup",
+        type=int,
+        default=None,
         help="epochs at the start during which A, B, C stay at 0, -1 and --action-gain-init / dt^2 "
         f"(default: the environment's setting, else {nc.transition_warmup}: none)",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--damping-max", type=float, default=None,
+        "--damping-max",
+        type=float,
+        default=None,
         help=f"bound on dt |B| (default: the environment's setting, else {nc.damping_max}: none)",
-    )  # fmt: skip
+    )
     t.add_argument(
-        "--velocity-from", default=nc.velocity_from, choices=["samples", "means"],
+        "--velocity-from",
+        default=nc.velocity_from,
+        choices=["samples", "means"],
         help="first prediction's v_t from posterior samples (the paper) or means",
-    )  # fmt: skip
+    )
     t.add_argument("--standard-normal-kl", type=float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))")
-    t.add_argument("--val-frames", type=int, default=tc.val_frames,
-                   help="frames at the end of every episode held out for a validation ELBO each epoch")  # fmt: skip
-    t.add_argument("--test-frames", type=int, default=tc.test_frames,
-                   help="frames after the validation frames left out of training for scoring")  # fmt: skip
+    t.add_argument(
+        "--val-frames",
+        type=int,
+        default=tc.val_frames,
+        help="frames at the end of every episode held out for a validation ELBO each epoch",
+    )
+    t.add_argument(
+        "--test-frames",
+        type=int,
+        default=tc.test_frames,
+        help="frames after the validation frames left out of training for scoring",
+    )
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
     _add_seed(t)
     # A flag not given is None, so that settings.resolve can tell `--epochs 16` from no flag (a preset

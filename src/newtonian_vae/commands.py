@@ -106,9 +106,14 @@ def _train_config_from_args(args, episodes: Episodes):
             flags[key] = value
     flags["train.device"] = _device(args.device)
     return resolve(
-        env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim, image_size=episodes.image_size,
-        data=str(Path(args.data).resolve()), preset=getattr(args, "preset", None), flags=flags,
-    ).config  # fmt: skip
+        env=episodes.env,
+        dt=episodes.dt,
+        action_dim=episodes.action_dim,
+        image_size=episodes.image_size,
+        data=str(Path(args.data).resolve()),
+        preset=getattr(args, "preset", None),
+        flags=flags,
+    ).config
 
 
 def _distributed(device: str) -> tuple[int, int]:
@@ -208,9 +213,16 @@ def control(args: argparse.Namespace) -> int:
         except ValueError as e:
             raise UserError(str(e).replace("cem.", "--cem-")) from None
     result = control_run(
-        Path(args.run), gains, args.episodes, args.steps, args.seed, not args.no_anti_windup, args.units,
-        _device(args.device), mpc,
-    )  # fmt: skip
+        Path(args.run),
+        gains,
+        args.episodes,
+        args.steps,
+        args.seed,
+        not args.no_anti_windup,
+        args.units,
+        _device(args.device),
+        mpc,
+    )
     for label, res in result["controllers"].items():
         print(
             f"{label}: success {100 * res['success_rate']:.0f}% of {len(res['episodes'])} episodes "
@@ -246,9 +258,18 @@ def compare(args: argparse.Namespace) -> int:
     _check_positive(seeds=args.seeds, jobs=args.jobs)
     out = Path(args.out or f"runs/compare_{args.env}")
     result = run_compare(
-        args.env, out, args.preset, args.seed, args.models, _device(args.device), seeds=args.seeds,
-        control_seed=args.control_seed, epochs=args.epochs, episodes=args.episodes, jobs=args.jobs,
-    )  # fmt: skip
+        args.env,
+        out,
+        args.preset,
+        args.seed,
+        args.models,
+        _device(args.device),
+        seeds=args.seeds,
+        control_seed=args.control_seed,
+        epochs=args.epochs,
+        episodes=args.episodes,
+        jobs=args.jobs,
+    )
     print((out / "report.md").read_text())
     if args.json:
         write_json(args.json, result)
@@ -266,9 +287,15 @@ def config(args: argparse.Namespace) -> int:
     except UnknownEnvironment as e:
         raise UserError(str(e)) from None
     resolved = resolve(
-        env=args.env, dt=cls.dt, action_dim=cls.action_dim, image_size=cls.image_size, data="DATA",
-        preset=args.preset, flags={"model": args.model} if args.model else {}, overrides=parse_overrides(args.set),
-    )  # fmt: skip
+        env=args.env,
+        dt=cls.dt,
+        action_dim=cls.action_dim,
+        image_size=cls.image_size,
+        data="DATA",
+        preset=args.preset,
+        flags={"model": args.model} if args.model else {},
+        overrides=parse_overrides(args.set),
+    )
     model = resolved.config.model
     rows = [r for r in resolved.rows() if not args.changed or r[2] != "default"]
     width = max(len(k) for k, _, _ in rows)
@@ -276,8 +303,15 @@ def config(args: argparse.Namespace) -> int:
     for key, value, source in rows:
         print(f"  {key:<{width}}  {value!s:<16}  {source}")
     if args.json:
-        write_json(args.json, {"env": args.env, "preset": args.preset, "model": model,
-                               "settings": {k: {"value": v, "source": s} for k, v, s in rows}})  # fmt: skip
+        write_json(
+            args.json,
+            {
+                "env": args.env,
+                "preset": args.preset,
+                "model": model,
+                "settings": {k: {"value": v, "source": s} for k, v, s in rows},
+            },
+        )
     return 0
 
 
@@ -291,9 +325,18 @@ def sweep(args: argparse.Namespace) -> int:
     overrides = parse_overrides(args.set)
     out = Path(args.out or f"runs/sweep_{args.env}")
     result = run_sweep(
-        args.env, args.seeds, out, args.preset, overrides, _device(args.device), args.first_seed,
-        data_seed=args.data_seed, control_seed=args.control_seed, model=args.model, jobs=args.jobs,
-    )  # fmt: skip
+        args.env,
+        args.seeds,
+        out,
+        args.preset,
+        overrides,
+        _device(args.device),
+        args.first_seed,
+        data_seed=args.data_seed,
+        control_seed=args.control_seed,
+        model=args.model,
+        jobs=args.jobs,
+    )
     print((out / "sweep.md").read_text())
     if args.json:
         write_json(args.json, result)
@@ -351,19 +394,29 @@ def imitate(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
     try:
-        cfg = ImitateConfig(demos=counts, methods=methods, rollouts=args.rollouts, seed=args.seed,
-                            gail_demos=_counts("gail-demos", args.gail_demos),
-                            mdn=MDNConfig(components=components, gate=args.gate, gain=args.gain,
-                                          entropy_weight=args.entropy_weight))  # fmt: skip
+        cfg = ImitateConfig(
+            demos=counts,
+            methods=methods,
+            rollouts=args.rollouts,
+            seed=args.seed,
+            gail_demos=_counts("gail-demos", args.gail_demos),
+            mdn=MDNConfig(components=components, gate=args.gate, gain=args.gain, entropy_weight=args.entropy_weight),
+        )
         cfg = preset(args.preset, cfg)
-        cfg = replace(cfg, gail=replace(cfg.gail, episodes=args.gail_episodes if args.preset == "default"
-                                        else cfg.gail.episodes))  # fmt: skip
+        cfg = replace(
+            cfg, gail=replace(cfg.gail, episodes=args.gail_episodes if args.preset == "default" else cfg.gail.episodes)
+        )
     except ValueError as e:
         raise UserError(str(e)) from None
     result = run_imitation(
-        Path(args.run), episodes.subset(demo_index), cfg, out, progress=not args.no_progress,
-        log=lambda line: print(line, flush=True), device=device,
-    )  # fmt: skip
+        Path(args.run),
+        episodes.subset(demo_index),
+        cfg,
+        out,
+        progress=not args.no_progress,
+        log=lambda line: print(line, flush=True),
+        device=device,
+    )
     table = markdown(result)
     write_text(out / "table.md", table)
     write_json(out / "imitation.json", result)
@@ -406,11 +459,17 @@ def dmp(args: argparse.Namespace) -> int:
     tiny = args.preset == "tiny"
     try:
         cfg = PathConfig(
-            demo=args.demo, path=args.path, steps=20 if tiny else args.steps, start_offsets=offsets,
-            rollouts=args.rollouts, grid=7 if tiny else 21, seed=args.seed,
-            dmp=DMPConfig(weights_per_dim=10 if tiny else args.weights, omega_dt=args.omega_dt, dims=dims,
-                          action=args.action),
-        )  # fmt: skip
+            demo=args.demo,
+            path=args.path,
+            steps=20 if tiny else args.steps,
+            start_offsets=offsets,
+            rollouts=args.rollouts,
+            grid=7 if tiny else 21,
+            seed=args.seed,
+            dmp=DMPConfig(
+                weights_per_dim=10 if tiny else args.weights, omega_dt=args.omega_dt, dims=dims, action=args.action
+            ),
+        )
     except ValueError as e:
         raise UserError(str(e)) from None
     episodes = None
@@ -442,9 +501,11 @@ def dmp(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, result)
     for row in result["summary"]:
-        print(f"{row['demo']} demonstration, start moved {100 * row['start_offset']:g} cm, {row['rollouts']} rollouts: "
-              f"RMS {100 * row['rms_m_mean']:.2f} cm (max {100 * row['rms_m_max']:.2f}), final error "
-              f"{100 * row['final_error_m_mean']:.2f} cm")  # fmt: skip
+        print(
+            f"{row['demo']} demonstration, start moved {100 * row['start_offset']:g} cm, {row['rollouts']} rollouts: "
+            f"RMS {100 * row['rms_m_mean']:.2f} cm (max {100 * row['rms_m_max']:.2f}), final error "
+            f"{100 * row['final_error_m_mean']:.2f} cm"
+        )
     print("figures: " + ", ".join(result["figures"]))
     return 0
 
@@ -464,8 +525,10 @@ def import_(args: argparse.Namespace) -> int:
         episodes = import_folder(Path(args.src), crop, args.length)
     episodes.save(target)
     n, t = episodes.frames.shape[:2]
-    print(f"wrote {target}: {n} episodes x {t - 1} steps, {episodes.action_dim}-D actions, dt {episodes.dt:g} s, "
-          f"frames {episodes.image_size}x{episodes.image_size}, no true state ({time.time() - t0:.1f} s)")  # fmt: skip
+    print(
+        f"wrote {target}: {n} episodes x {t - 1} steps, {episodes.action_dim}-D actions, dt {episodes.dt:g} s, "
+        f"frames {episodes.image_size}x{episodes.image_size}, no true state ({time.time() - t0:.1f} s)"
+    )
     return 0
 
 
@@ -509,14 +572,18 @@ def export(args: argparse.Namespace) -> int:
         raise UserError(f"--out {out}: {e.strerror or type(e).__name__} ({e.filename or out})") from None
     result = {"policy": str(out), "format": args.format, **check}
     error = check["max_abs_error_vs_pytorch"]
-    print(f"wrote {out}: encoder.{'onnx' if args.format == 'onnx' else 'pt'} + policy.json "
-          f"(max |difference| to PyTorch {error:.1e} on {check['frames_checked']} recorded frames)")  # fmt: skip
+    print(
+        f"wrote {out}: encoder.{'onnx' if args.format == 'onnx' else 'pt'} + policy.json "
+        f"(max |difference| to PyTorch {error:.1e} on {check['frames_checked']} recorded frames)"
+    )
     if args.benchmark:
         # the folder was just written by this command, so its TorchScript encoder is trusted
         frames = spread_frames(episodes, 100)
         result.update(benchmark(out, frames, args.seconds, allow_torchscript=args.format == "torchscript"))
-        print(f"frame -> action on one thread: median {result['median_ms']:.3f} ms, p99 {result['p99_ms']:.3f} ms, "
-              f"loop {result['loop_hz']:.0f} Hz over {result['seconds']:.1f} s")  # fmt: skip
+        print(
+            f"frame -> action on one thread: median {result['median_ms']:.3f} ms, p99 {result['p99_ms']:.3f} ms, "
+            f"loop {result['loop_hz']:.0f} Hz over {result['seconds']:.1f} s"
+        )
     if args.json:
         write_json(args.json, result)
     return 0

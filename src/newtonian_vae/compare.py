@@ -64,13 +64,19 @@ def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, devic
         log(f"{name} seed {seed}: reusing its control results ({run / 'control' / CONTROL_CACHE})")
     first = next(iter(ctl["controllers"].values()))
     row = {
-        "seed": seed, "correlations": ev["axes"], "min_abs_correlation": ev["min_abs_correlation"],
-        "fold": ev.get("fold"), "control_axes": first["axes"], "control_signs": first["signs"],
+        "seed": seed,
+        "correlations": ev["axes"],
+        "min_abs_correlation": ev["min_abs_correlation"],
+        "fold": ev.get("fold"),
+        "control_axes": first["axes"],
+        "control_signs": first["signs"],
         "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
         "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
         "task_precision": {k: v.get("task_precision") for k, v in ctl["controllers"].items()},
         "ms_per_step": {k: 1e3 * v["seconds_per_step"] for k, v in ctl["controllers"].items()},
-        "train_seconds": summary["run_seconds"], "epochs": summary["epochs"], "warnings": summary["warnings"],
+        "train_seconds": summary["run_seconds"],
+        "epochs": summary["epochs"],
+        "warnings": summary["warnings"],
         "threshold": ctl["threshold"],
         "commands": [
             f"nvae train {data_path} --out {run} --model {name} --epochs {p.epochs} --kl-start {p.kl_start:g} "
@@ -79,7 +85,7 @@ def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, devic
             f"nvae control {run} --episodes {p.control_episodes} --steps {p.control_steps} --seed {control_seed}"
             f" --gains {P_GAINS} --gains {PID_GAINS}" + (" --mpc" if name in MPC_MODELS else ""),
         ],
-    }  # fmt: skip
+    }
     return row, ctl["controllers"]
 
 
@@ -100,14 +106,20 @@ def _mean_sd(values) -> dict | None:
     values = [v for v in values if v is not None]
     if not values:
         return None
-    return {"mean": float(np.mean(values)), "sd": float(np.std(values, ddof=1)) if len(values) > 1 else 0.0,
-            "min": float(np.min(values)), "max": float(np.max(values))}  # fmt: skip
+    return {
+        "mean": float(np.mean(values)),
+        "sd": float(np.std(values, ddof=1)) if len(values) > 1 else 0.0,
+        "min": float(np.min(values)),
+        "max": float(np.max(values)),
+    }
 
 
 def aggregate(per_seed: list[dict]) -> dict:
     """Mean, spread (sample sd), min and max over training seeds of every number of the table."""
-    out = {"min_abs_correlation": _mean_sd([r["min_abs_correlation"] for r in per_seed]),
-           "folded_fraction": _mean_sd([(r.get("fold") or {}).get("folded_fraction") for r in per_seed])}  # fmt: skip
+    out = {
+        "min_abs_correlation": _mean_sd([r["min_abs_correlation"] for r in per_seed]),
+        "folded_fraction": _mean_sd([(r.get("fold") or {}).get("folded_fraction") for r in per_seed]),
+    }
     for key in ("success", "mean_final_distance"):
         out[key] = {c: _mean_sd([r[key].get(c) for r in per_seed]) for c in per_seed[0][key]}
     out["task_precision"] = {}
@@ -118,9 +130,19 @@ def aggregate(per_seed: list[dict]) -> dict:
 
 
 def run_compare(
-    env: str, out: Path, preset: str, seed: int, models, device: str = "cpu", log=print, seeds: int = 1,
-    control_seed: int = CONTROL_SEED, epochs: int | None = None, episodes: int | None = None, jobs: int = 1,
-) -> dict:  # fmt: skip
+    env: str,
+    out: Path,
+    preset: str,
+    seed: int,
+    models,
+    device: str = "cpu",
+    log=print,
+    seeds: int = 1,
+    control_seed: int = CONTROL_SEED,
+    epochs: int | None = None,
+    episodes: int | None = None,
+    jobs: int = 1,
+) -> dict:
     """Every model in ``models`` trained on seeds ``seed .. seed + seeds - 1`` on the same data
     (collected with ``seed``), with the same budget and codec, scored on the same goals; ``jobs``
     runs at a time (``jobs.map_runs``)."""
@@ -131,10 +153,14 @@ def run_compare(
     episodes = collect_or_reuse(env, data_path, p, seed, log)
     train_seeds = [seed + k for k in range(seeds)]
     tasks = [
-        (f"{name} seed {s}", (name, run_dir(out, name, s)),
-         {"data_path": data_path, "p": p, "seed": s, "control_seed": control_seed, "device": device})
-        for name in models for s in train_seeds
-    ]  # fmt: skip
+        (
+            f"{name} seed {s}",
+            (name, run_dir(out, name, s)),
+            {"data_path": data_path, "p": p, "seed": s, "control_seed": control_seed, "device": device},
+        )
+        for name in models
+        for s in train_seeds
+    ]
     results = iter(map_runs(_one, tasks, episodes, data_path, jobs, log))
     rows, controls = {}, {}
     for name in models:
@@ -147,14 +173,24 @@ def run_compare(
     threshold = rows[models[0]]["threshold"]
     _convergence_figures(out, controls, threshold, env, _distance_unit(env), train_seeds, goals_label(control_seed))
     first_runs = [run_dir(out, m, seed) for m in models]
-    _tile([r / "eval" / "latent_space.png" for r in first_runs], list(models), out / "latent_spaces.png",
-          title=f"{env}: every model's latent (training seed {seed}), coloured by the true position")  # fmt: skip
+    _tile(
+        [r / "eval" / "latent_space.png" for r in first_runs],
+        list(models),
+        out / "latent_spaces.png",
+        title=f"{env}: every model's latent (training seed {seed}), coloured by the true position",
+    )
     result = {
-        "env": env, "preset": preset, "seed": seed, "seeds": train_seeds, "control_seed": control_seed,
-        "goals": goals_label(control_seed), "threshold": threshold, "models": rows,
+        "env": env,
+        "preset": preset,
+        "seed": seed,
+        "seeds": train_seeds,
+        "control_seed": control_seed,
+        "goals": goals_label(control_seed),
+        "threshold": threshold,
+        "models": rows,
         "command": f"nvae compare {env} --preset {preset}{budget} --models {' '.join(models)} --seed {seed}"
         f" --seeds {seeds} --control-seed {control_seed} --out {out}",
-    }  # fmt: skip
+    }
     write_json(out / "report.json", result)
     write_text(out / "report.md", markdown(result))
     return result
@@ -171,22 +207,26 @@ def _distance_unit(env: str) -> str:
         e.close()
 
 
-def _convergence_figures(out: Path, controls: dict[str, list[dict]], threshold: float, env: str, unit: str,
-                         seeds: list[int], goals: str) -> None:  # fmt: skip
+def _convergence_figures(
+    out: Path, controls: dict[str, list[dict]], threshold: float, env: str, unit: str, seeds: list[int], goals: str
+) -> None:
     """``convergence_PID.png`` (PID and, where run, MPC) and ``convergence_P.png``: one panel per
     model, over all training seeds; ``controls``: per model, one control result per seed."""
     from .eval import plots
 
     for label in ("PID", "P"):
         shown = ("PID", "MPC") if label == "PID" else ("P",)
-        panels = {m: {c: [ctl[c] for ctl in per_seed] for c in shown if c in per_seed[0]}
-                  for m, per_seed in controls.items()}  # fmt: skip
+        panels = {
+            m: {c: [ctl[c] for ctl in per_seed] for c in shown if c in per_seed[0]} for m, per_seed in controls.items()
+        }
         panels = {m: curves for m, curves in panels.items() if curves}
         if panels:
-            title = (f"{env}: {' and '.join(shown)} control per model, training seeds "
-                     f"{', '.join(map(str, seeds))}; {goals}")  # fmt: skip
-            plots.convergence_panels(panels, threshold, out / f"convergence_{label}.png",
-                                     f"true distance to goal ({unit})", title)  # fmt: skip
+            title = (
+                f"{env}: {' and '.join(shown)} control per model, training seeds {', '.join(map(str, seeds))}; {goals}"
+            )
+            plots.convergence_panels(
+                panels, threshold, out / f"convergence_{label}.png", f"true distance to goal ({unit})", title
+            )
 
 
 def _tile(paths: list[Path], titles: list[str], path: Path, cols: int = 3, *, title: str | None = None) -> None:
@@ -220,8 +260,18 @@ def _row_cells(r: dict) -> list[str]:
     pct = {k: f"{100 * success[k]:.0f}%" if k in success else "n/a" for k in ("P", "PID", "MPC")}
     dist = " / ".join(f"{d[k]:.3f}" if k in d else "n/a" for k in ("P", "PID", "MPC"))
     mpc_ms = f"{r['ms_per_step']['MPC']:.0f}" if "MPC" in r["ms_per_step"] else "n/a"
-    return [corr, folded_percent(r), axes, pct["P"], pct["PID"], pct["MPC"], dist, task_cell(r), mpc_ms,
-            f"{r['train_seconds']:.0f}"]  # fmt: skip
+    return [
+        corr,
+        folded_percent(r),
+        axes,
+        pct["P"],
+        pct["PID"],
+        pct["MPC"],
+        dist,
+        task_cell(r),
+        mpc_ms,
+        f"{r['train_seconds']:.0f}",
+    ]
 
 
 def markdown(result: dict) -> str:
@@ -255,10 +305,14 @@ def markdown(result: dict) -> str:
             a = m["aggregate"]
             succ, dist = a["success"], a["mean_final_distance"]
             task = a["task_precision"].get("PID")
-            task_txt = "n/a" if not task else (
-                f"{_pm(task['mean_end_effector_error'], '{:.1f}', 100)}, "
-                f"{_pm(task['reward_condition_share'], '{:.0f}', 100)}"
-            )  # fmt: skip
+            task_txt = (
+                "n/a"
+                if not task
+                else (
+                    f"{_pm(task['mean_end_effector_error'], '{:.1f}', 100)}, "
+                    f"{_pm(task['reward_condition_share'], '{:.0f}', 100)}"
+                )
+            )
             lines.append(
                 f"| {name} | {_pm(a['min_abs_correlation'], '{:.3f}')} | {_pm(a['folded_fraction'], '{:.1f}', 100)} "
                 f"| {_pm(succ.get('P'), '{:.0f}', 100)} | {_pm(succ.get('PID'), '{:.0f}', 100)} "

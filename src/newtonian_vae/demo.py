@@ -24,8 +24,7 @@ def run_demo(
     cfg = run_config(episodes, data_path, p, seed, device)
     result = train_eval_control(out / "run", episodes, cfg, p, seed + EVAL_SEED, seed + VALIDATION_CONTROL_SEED, log)
     wall = time.time() - t0
-    summary = {"env": env, "preset": preset, "seed": seed, "wall_seconds": wall, "collect_seconds": t_collect,
-               **result}  # fmt: skip
+    summary = {"env": env, "preset": preset, "seed": seed, "wall_seconds": wall, "collect_seconds": t_collect, **result}
     lines = _summary_lines(summary, p, out)
     log("")
     for line in lines:

@@ -51,23 +51,41 @@ def check_overrides(preset: Preset, overrides: dict | None, device: str = "cpu",
     """Fail on a bad ``--set`` before any data is collected or trained."""
     from .settings import resolve
 
-    resolve(env=env, dt=0.5, action_dim=2, image_size=64, data="", preset=preset,
-            flags={"train.seed": 0, "train.device": device}, overrides=overrides)  # fmt: skip
+    resolve(
+        env=env,
+        dt=0.5,
+        action_dim=2,
+        image_size=64,
+        data="",
+        preset=preset,
+        flags={"train.seed": 0, "train.device": device},
+        overrides=overrides,
+    )
 
 
 def run_config(
-    episodes, data_path: Path, preset: Preset, seed: int, device: str, overrides: dict | None = None,
+    episodes,
+    data_path: Path,
+    preset: Preset,
+    seed: int,
+    device: str,
+    overrides: dict | None = None,
     model: str = "newtonian",
-):  # fmt: skip
+):
     """The run config of a pipeline run: the environment's settings, the budget ``preset``,
     ``model``, ``seed`` and ``device``, then ``overrides`` (``--set``), through :func:`settings.resolve`."""
     from .settings import resolve
 
     return resolve(
-        env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim, image_size=episodes.image_size,
-        data=str(data_path.resolve()), preset=preset,
-        flags={"model": model, "train.seed": seed, "train.device": device}, overrides=overrides,
-    ).config  # fmt: skip
+        env=episodes.env,
+        dt=episodes.dt,
+        action_dim=episodes.action_dim,
+        image_size=episodes.image_size,
+        data=str(data_path.resolve()),
+        preset=preset,
+        flags={"model": model, "train.seed": seed, "train.device": device},
+        overrides=overrides,
+    ).config
 
 
 def folded_percent(row: dict) -> str:
@@ -96,10 +114,16 @@ def _row_key(run: Path, preset: Preset, eval_seed: int, control_seed: int, gains
 
     digest = hashlib.sha256((run / "checkpoint.pt").read_bytes()).hexdigest()
     return {
-        "version": 1, "checkpoint_sha256": digest, "eval_episodes": preset.eval_episodes, "steps": preset.steps,
-        "eval_seed": eval_seed, "control_episodes": preset.control_episodes,
-        "control_steps": preset.control_steps, "control_seed": control_seed, "gains": [g.label() for g in gains],
-    }  # fmt: skip
+        "version": 1,
+        "checkpoint_sha256": digest,
+        "eval_episodes": preset.eval_episodes,
+        "steps": preset.steps,
+        "eval_seed": eval_seed,
+        "control_episodes": preset.control_episodes,
+        "control_steps": preset.control_steps,
+        "control_seed": control_seed,
+        "gains": [g.label() for g in gains],
+    }
 
 
 def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int, control_seed: int, log=print):
@@ -119,8 +143,14 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
     cached = read_keyed(run / ROW_CACHE, key) if train_summary.get("reused") else None
     if cached is not None:
         log(f"reusing the eval and control results of {run} ({ROW_CACHE})")
-        return {**cached, "call_seconds": t_train, "eval_seconds": 0.0, "control_seconds": 0.0,
-                "reused_run": True, "reused_row": True}  # fmt: skip
+        return {
+            **cached,
+            "call_seconds": t_train,
+            "eval_seconds": 0.0,
+            "control_seconds": 0.0,
+            "reused_run": True,
+            "reused_row": True,
+        }
     log("evaluating the latent space on held-out rollouts")
     t0 = time.time()
     ev = workflow.evaluate_run(run, preset.eval_episodes, preset.steps, eval_seed, cfg.train.device)
@@ -132,22 +162,35 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
     )
     t_control = time.time() - t0
     row = {
-        "run": str(run), "seed": cfg.train.seed, "train_seconds": train_summary["run_seconds"],
-        "call_seconds": t_train, "eval_seconds": t_eval, "control_seconds": t_control,
-        "reused_run": bool(train_summary.get("reused")), "epochs": train_summary["epochs"],
-        "train_frames_per_s": train_summary["frames_per_s"], "correlations": ev["axes"],
-        "min_abs_correlation": ev["min_abs_correlation"], "latent_std": ev["latent_std"],
-        "linear_fit_rmse": ev["linear_fit_rmse"], "cubic_fit_r2": ev["cubic_fit_r2"], "fold": ev.get("fold"),
-        "action_response": ev["action_response"], "axes_against_action": ev["axes_against_action"],
+        "run": str(run),
+        "seed": cfg.train.seed,
+        "train_seconds": train_summary["run_seconds"],
+        "call_seconds": t_train,
+        "eval_seconds": t_eval,
+        "control_seconds": t_control,
+        "reused_run": bool(train_summary.get("reused")),
+        "epochs": train_summary["epochs"],
+        "train_frames_per_s": train_summary["frames_per_s"],
+        "correlations": ev["axes"],
+        "min_abs_correlation": ev["min_abs_correlation"],
+        "latent_std": ev["latent_std"],
+        "linear_fit_rmse": ev["linear_fit_rmse"],
+        "cubic_fit_r2": ev["cubic_fit_r2"],
+        "fold": ev.get("fold"),
+        "action_response": ev["action_response"],
+        "axes_against_action": ev["axes_against_action"],
         "transition": ev.get("transition"),
         "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
         "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
         "task_precision": {k: v.get("task_precision") for k, v in ctl["controllers"].items()},
-        "threshold": ctl["threshold"], "warnings": train_summary["warnings"],
-        "restarts": train_summary.get("restarts", []), "reflected": train_summary.get("reflected", []),
-        "starts": train_summary.get("starts", []), "selected": train_summary.get("selected"),
+        "threshold": ctl["threshold"],
+        "warnings": train_summary["warnings"],
+        "restarts": train_summary.get("restarts", []),
+        "reflected": train_summary.get("reflected", []),
+        "starts": train_summary.get("starts", []),
+        "selected": train_summary.get("selected"),
         "figures": ev["figures"] + ctl["figures"],
         "reused_row": False,
-    }  # fmt: skip
+    }
     write_keyed(run / ROW_CACHE, key, row)
     return row

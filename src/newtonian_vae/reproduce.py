@@ -122,15 +122,19 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
     b = Budget(name)
     all_models = ("newtonian", "full-newtonian", "e2c", "vae")
     if name == "full":
-        contrast = [_compare("point_mass", out, seed, 600, all_models, seeds=3, episodes=1000, jobs=jobs),
-                    _compare("reacher", out, seed, 900, all_models, episodes=1000, jobs=jobs),
-                    _compare("fetch", out, seed, 360, all_models, jobs=jobs)]  # fmt: skip
+        contrast = [
+            _compare("point_mass", out, seed, 600, all_models, seeds=3, episodes=1000, jobs=jobs),
+            _compare("reacher", out, seed, 900, all_models, episodes=1000, jobs=jobs),
+            _compare("fetch", out, seed, 360, all_models, jobs=jobs),
+        ]
         demos, counts, methods, rollouts, standin_epochs = 100, "1,10,100", "switching-p,lstm,gail", 100, 300
         b.dmp_env = "fetch"
     else:
         epochs_pm, epochs_reacher = (1, 1) if tiny else (10, 20)
-        contrast = [_compare("point_mass", out, seed, 57, all_models, epochs=epochs_pm, jobs=jobs),
-                    _compare("reacher", out, seed, 14, ("newtonian",), epochs=epochs_reacher, jobs=jobs)]  # fmt: skip
+        contrast = [
+            _compare("point_mass", out, seed, 57, all_models, epochs=epochs_pm, jobs=jobs),
+            _compare("reacher", out, seed, 14, ("newtonian",), epochs=epochs_reacher, jobs=jobs),
+        ]
         demos, counts, methods, rollouts, standin_epochs = 10, "1,10", "switching-p,lstm", 20, 100
         if tiny:
             demos, counts, rollouts, standin_epochs = 2, "1,2", 2, 1
@@ -138,23 +142,88 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
         contrast = [Step(s.name, (*s.argv, "--preset", "tiny"), 0.2) for s in contrast]
     b.steps += contrast
     reacher_run = _first_run(out, "reacher", "newtonian", seed)
-    b.steps.append(Step("reacher_demos", ("collect", "reacher", "--demos", str(demos), "--steps", "100",
-                                          "--seed", str(TEST_DEMO_SEED + seed), "--out", str(out / "reacher_demos")),
-                        0.1 if tiny else demos * 0.02))  # fmt: skip
-    imitate = ["imitate", str(reacher_run), str(out / "reacher_demos"), "--demos", counts, "--methods", methods,
-               "--rollouts", str(rollouts), "--seed", str(TEST_ROLLOUT_SEED + seed), "--out", str(out / "table1"),
-               "--json", str(out / "results" / "table1.json"), "--no-progress"]  # fmt: skip
+    b.steps.append(
+        Step(
+            "reacher_demos",
+            (
+                "collect",
+                "reacher",
+                "--demos",
+                str(demos),
+                "--steps",
+                "100",
+                "--seed",
+                str(TEST_DEMO_SEED + seed),
+                "--out",
+                str(out / "reacher_demos"),
+            ),
+            0.1 if tiny else demos * 0.02,
+        )
+    )
+    imitate = [
+        "imitate",
+        str(reacher_run),
+        str(out / "reacher_demos"),
+        "--demos",
+        counts,
+        "--methods",
+        methods,
+        "--rollouts",
+        str(rollouts),
+        "--seed",
+        str(TEST_ROLLOUT_SEED + seed),
+        "--out",
+        str(out / "table1"),
+        "--json",
+        str(out / "results" / "table1.json"),
+        "--no-progress",
+    ]
     imitate += ["--preset", "tiny"] if tiny else []
-    b.steps.append(Step("table1", tuple(imitate), 0.3 if tiny else (15 if name == "full" else 2),
-                        needs=("contrast_reacher", "reacher_demos")))  # fmt: skip
-    b.steps.append(Step("standin", ("--seed", str(STANDIN_TEST_SEED + seed), "--epochs", str(standin_epochs),
-                                    "--out", str(out / "standin"), "--json", str(out / "results" / "standin.json")),
-                        0.3 if tiny else standin_epochs * 0.035, module="newtonian_vae.standin"))  # fmt: skip
+    b.steps.append(
+        Step(
+            "table1",
+            tuple(imitate),
+            0.3 if tiny else (15 if name == "full" else 2),
+            needs=("contrast_reacher", "reacher_demos"),
+        )
+    )
+    b.steps.append(
+        Step(
+            "standin",
+            (
+                "--seed",
+                str(STANDIN_TEST_SEED + seed),
+                "--epochs",
+                str(standin_epochs),
+                "--out",
+                str(out / "standin"),
+                "--json",
+                str(out / "results" / "standin.json"),
+            ),
+            0.3 if tiny else standin_epochs * 0.035,
+            module="newtonian_vae.standin",
+        )
+    )
     dmp_run = _first_run(out, b.dmp_env, "newtonian", seed)
     for demo in ("visual", "latent") if name == "full" else ("visual",):
-        argv = ["dmp", str(dmp_run), "--demo", demo, "--path", "g", "--start-offsets", "0,0.05",
-                "--rollouts", "2" if tiny else "10", "--seed", str(seed), "--out", str(out / f"dmp_{demo}"),
-                "--json", str(out / "results" / f"dmp_{demo}.json")]  # fmt: skip
+        argv = [
+            "dmp",
+            str(dmp_run),
+            "--demo",
+            demo,
+            "--path",
+            "g",
+            "--start-offsets",
+            "0,0.05",
+            "--rollouts",
+            "2" if tiny else "10",
+            "--seed",
+            str(seed),
+            "--out",
+            str(out / f"dmp_{demo}"),
+            "--json",
+            str(out / "results" / f"dmp_{demo}.json"),
+        ]
         argv += ["--preset", "tiny"] if tiny else []
         b.steps.append(Step(f"dmp_{demo}", tuple(argv), 0.2 if tiny else 1, needs=(f"contrast_{b.dmp_env}",)))
     return b
@@ -239,8 +308,13 @@ def run_steps(
         left -= step.minutes
         if rc == 0 and "--json" in step.argv and not Path(step.argv[step.argv.index("--json") + 1]).exists():
             rc = -1  # exited cleanly without its result
-        record = {**base, "status": "ok" if rc == 0 else "failed", "seconds": seconds, "returncode": rc,
-                  "log": str(log_path)}  # fmt: skip
+        record = {
+            **base,
+            "status": "ok" if rc == 0 else "failed",
+            "seconds": seconds,
+            "returncode": rc,
+            "log": str(log_path),
+        }
         if rc == 0:
             write_json(out / "steps" / f"{step.name}.json", record)
             log(f"    done in {seconds / 60:.1f} min")
@@ -271,8 +345,10 @@ def _run_child(step: Step, f, log_path: Path, t0: float, log) -> int:
             return child.wait(timeout=HEARTBEAT_S)
         except subprocess.TimeoutExpired:
             minutes = (time.time() - t0) / 60
-            log(f"    {minutes:.0f} min in (about {max(step.minutes - minutes, 0):.0f} min left in this step): "
-                f"{_last_line(log_path)}")  # fmt: skip
+            log(
+                f"    {minutes:.0f} min in (about {max(step.minutes - minutes, 0):.0f} min left in this step): "
+                f"{_last_line(log_path)}"
+            )
         except BaseException:
             child.terminate()  # an interrupt stops the step too; the next call resumes it
             child.wait()
@@ -280,9 +356,15 @@ def _run_child(step: Step, f, log_path: Path, t0: float, log) -> int:
 
 
 def run_reproduce(
-    out: Path, budget_name: str = "quick", seed: int = 0, log=print, steps: Budget | None = None,
-    report_only: bool = False, jobs: int = 1, reuse_stale: bool = False,
-) -> dict:  # fmt: skip
+    out: Path,
+    budget_name: str = "quick",
+    seed: int = 0,
+    log=print,
+    steps: Budget | None = None,
+    report_only: bool = False,
+    jobs: int = 1,
+    reuse_stale: bool = False,
+) -> dict:
     """Run or reuse the steps of budget ``budget_name`` (or ``steps``) and write the report; with
     ``report_only``, write it from the steps finished so far and run none; with ``reuse_stale``, reuse a
     finished step made by other code (the report marks it) instead of running it again."""
@@ -299,9 +381,17 @@ def run_reproduce(
     command = f"nvae reproduce --budget {budget_name} --seed {seed} --out {out}"
     command += f" --jobs {jobs}" if jobs > 1 else ""
     command += " --reuse-stale" if reuse_stale else ""
-    report = {"budget": budget_name, "seed": seed, "code": version, "reuse_stale": reuse_stale,
-              "wall_seconds": time.time() - t0, "step_seconds": sum(r["seconds"] for r in records.values()),
-              "steps": records, "sections": sections, "command": command}  # fmt: skip
+    report = {
+        "budget": budget_name,
+        "seed": seed,
+        "code": version,
+        "reuse_stale": reuse_stale,
+        "wall_seconds": time.time() - t0,
+        "step_seconds": sum(r["seconds"] for r in records.values()),
+        "steps": records,
+        "sections": sections,
+        "command": command,
+    }
     write_json(out / "report.json", report)
     write_text(out / "report.md", markdown(report, out))
     write_text(out / "report.html", to_html(report, out))
@@ -406,10 +496,17 @@ def table1_verdict(result: dict | None, methods: tuple[str, ...]) -> tuple[str, 
     notes = [] if "gail" in methods else ["GAIL and the 100-demonstration row are in `--budget full` only"]
     if clean < 2.0:
         return "not", notes
-    short = [why for bad, why in [(clean < 2.9, f"clean {clean:.2f} < 2.9"), (noisy < 2.0, f"noisy {noisy:.2f} < 2.0"),
-                                  (lstm >= clean, f"the LSTM's {lstm:.2f} is as good"),
-                                  (bool(gail) and max(gail) >= clean, "GAIL is as good"),
-                                  ("gail" not in methods, "no GAIL run")] if bad]  # fmt: skip
+    short = [
+        why
+        for bad, why in [
+            (clean < 2.9, f"clean {clean:.2f} < 2.9"),
+            (noisy < 2.0, f"noisy {noisy:.2f} < 2.0"),
+            (lstm >= clean, f"the LSTM's {lstm:.2f} is as good"),
+            (bool(gail) and max(gail) >= clean, "GAIL is as good"),
+            ("gail" not in methods, "no GAIL run"),
+        ]
+        if bad
+    ]
     if short:
         return "partly", notes + ["partly: " + "; ".join(short)]
     return "reproduced", notes
@@ -461,8 +558,11 @@ def dmp_verdict(results: dict[str, dict | None], offsets: dict[str, tuple[float,
             missing.append(f"`{name}`: no result")
             continue
         have = [row["start_offset"] for row in r["summary"] if row.get("rms_m_mean") is not None]
-        missing += [f"`{name}`: no RMS error from a start moved {100 * o:g} cm" for o in wanted
-                    if not any(abs(h - o) < 1e-9 for h in have)]  # fmt: skip
+        missing += [
+            f"`{name}`: no RMS error from a start moved {100 * o:g} cm"
+            for o in wanted
+            if not any(abs(h - o) < 1e-9 for h in have)
+        ]
         if not r["summary"]:
             missing.append(f"`{name}`: empty summary")
     if missing:
@@ -506,10 +606,22 @@ def _not_run(records: dict, names) -> bool:
 
 def _section(title, claim, records, names, **kw) -> dict:
     steps = [records[n] for n in names if n in records]
-    notes = [f"`{n}` is stale: made by {_made_by(records[n])}, reused with --reuse-stale"
-             for n in names if records.get(n, {}).get("stale")]  # fmt: skip
-    return {"title": title, "claim": claim, "needs": list(names), "commands": [s["command"] for s in steps],
-            "seconds": sum(s["seconds"] for s in steps), "rows": [], "figures": [], "notes": notes, **kw}  # fmt: skip
+    notes = [
+        f"`{n}` is stale: made by {_made_by(records[n])}, reused with --reuse-stale"
+        for n in names
+        if records.get(n, {}).get("stale")
+    ]
+    return {
+        "title": title,
+        "claim": claim,
+        "needs": list(names),
+        "commands": [s["command"] for s in steps],
+        "seconds": sum(s["seconds"] for s in steps),
+        "rows": [],
+        "figures": [],
+        "notes": notes,
+        **kw,
+    }
 
 
 def _judge(s: dict, records: dict, verdict: tuple[str, list[str]]) -> dict:
@@ -546,10 +658,20 @@ def _contrast_rows(result: dict, env: str) -> list[list[str]]:
     rows = []
     for model, m in result["models"].items():
         a, n = m["aggregate"], len(m["per_seed"])
-        pct = {k: _stat(a["success"][k], 100, "{:.0f}") + " %" if k in a["success"] else "n/a"
-               for k in ("P", "PID", "MPC")}  # fmt: skip
-        rows.append([env, model + (f" ({n} seeds)" if n > 1 else ""), _stat(a["min_abs_correlation"]),
-                     _stat(a["folded_fraction"], 100, "{:.1f}") + " %", pct["P"], pct["PID"], pct["MPC"]])  # fmt: skip
+        pct = {
+            k: _stat(a["success"][k], 100, "{:.0f}") + " %" if k in a["success"] else "n/a" for k in ("P", "PID", "MPC")
+        }
+        rows.append(
+            [
+                env,
+                model + (f" ({n} seeds)" if n > 1 else ""),
+                _stat(a["min_abs_correlation"]),
+                _stat(a["folded_fraction"], 100, "{:.1f}") + " %",
+                pct["P"],
+                pct["PID"],
+                pct["MPC"],
+            ]
+        )
     return rows
 
 
@@ -586,10 +708,14 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     sections = []
 
     fig2 = _section(
-        "Fig. 2: latent spaces", "Only the NewtonianVAE's latent space correlates with the true position "
-        "(point mass, reacher-2D, fetch-3D); E2C and the VAE mix or fold the coordinates.", records, names,
-        columns=columns[:4], rows=[r[:4] for r in rows],
-    )  # fmt: skip
+        "Fig. 2: latent spaces",
+        "Only the NewtonianVAE's latent space correlates with the true position "
+        "(point mass, reacher-2D, fetch-3D); E2C and the VAE mix or fold the coordinates.",
+        records,
+        names,
+        columns=columns[:4],
+        rows=[r[:4] for r in rows],
+    )
     _judge(fig2, records, contrast_verdict(contrast, wanted, _min_corr, "min |correlation|", bar=0.95, margin=0.03))
     fig2["figures"] = [str(out / env / "latent_spaces.png") for env in measured]
     if not_here:
@@ -597,16 +723,21 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     sections.append(fig2)
 
     fig4 = _section(
-        "Fig. 4: P-control trajectories, PID and MPC convergence", "Only in the NewtonianVAE's latent does a "
+        "Fig. 4: P-control trajectories, PID and MPC convergence",
+        "Only in the NewtonianVAE's latent does a "
         "P-controller (K_p 8) lead the system from the start to the goal image; PID (8, 2, 0.5) converges for it "
-        "and not for the baselines; MPC with CEM is the contrast.", records, names,
-        columns=columns[:2] + columns[4:], rows=[r[:2] + r[4:] for r in rows],
-    )  # fmt: skip
+        "and not for the baselines; MPC with CEM is the contrast.",
+        records,
+        names,
+        columns=columns[:2] + columns[4:],
+        rows=[r[:2] + r[4:] for r in rows],
+    )
     _judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", bar=0.9, margin=0.2))
     for env, r in measured.items():
         fig4["figures"] += [str(out / env / "convergence_PID.png")]
-        fig4["figures"] += [str(_first_run(out, env, m, r["seed"]) / "control" / "trajectories_P.png")
-                            for m in r["models"]]  # fmt: skip
+        fig4["figures"] += [
+            str(_first_run(out, env, m, r["seed"]) / "control" / "trajectories_P.png") for m in r["models"]
+        ]
         fig4["notes"].append(f"{env}: success = final true distance < {r['threshold']:g}, on {r['goals']}")
     if not_here:
         fig4["notes"].append(f"{', '.join(not_here)}: not part of the {b.name} budget")
@@ -624,16 +755,23 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     methods = tuple(",".join(step.flag("--methods") or []).split(",")) if step else ()
     r = _result(out, "table1", records)
     t1 = _section(
-        "Table 1: imitation from demonstrations (reacher, reward max 3.0)", "Switching P-controllers found by "
+        "Table 1: imitation from demonstrations (reacher, reward max 3.0)",
+        "Switching P-controllers found by "
         "the MDN reach all three balls in order from a single demonstration (3.0 clean, 2.17 with action noise); "
-        "an LSTM needs 10 (0.81 with one); GAIL with 100 demonstrations reaches 0.62.", records, names,
+        "an LSTM needs 10 (0.81 with one); GAIL with 100 demonstrations reaches 0.62.",
+        records,
+        names,
         columns=["demos", "method", "clean (ours)", "noisy (ours)", "clean (paper)", "noisy (paper)"],
-    )  # fmt: skip
+    )
     f5 = _section(
-        "Fig. 5: the mixture of P-controllers and the rollouts", "From one demonstration the MDN's components "
+        "Fig. 5: the mixture of P-controllers and the rollouts",
+        "From one demonstration the MDN's components "
         "tile the latent space, one goal at each ball, and the FSM over them reproduces the task; "
-        "the LSTM's rollouts drift.", records, names, columns=["demos", "component", "ball", "final finger error (cm)"],
-    )  # fmt: skip
+        "the LSTM's rollouts drift.",
+        records,
+        names,
+        columns=["demos", "component", "ball", "final finger error (cm)"],
+    )
     _judge(t1, records, table1_verdict(r, methods))
     _judge(f5, records, goals_verdict(r))
     if r is None:
@@ -645,14 +783,24 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
             if method == "gail":
                 if (n, "gail", False) in cells:
                     c = cells[(n, "gail", False)]
-                    t1["rows"].append([str(n), "gail", f"{c['mean']:.2f} ± {c['ci95']:.2f}", "",
-                                       paper.get(str(n), {}).get("gail", ""), ""])  # fmt: skip
+                    t1["rows"].append(
+                        [
+                            str(n),
+                            "gail",
+                            f"{c['mean']:.2f} ± {c['ci95']:.2f}",
+                            "",
+                            paper.get(str(n), {}).get("gail", ""),
+                            "",
+                        ]
+                    )
                 continue
             clean, noisy = cells.get((n, method, False)), cells.get((n, method, True))
             p = paper.get(str(n), {})
-            t1["rows"].append([str(n), method] + [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a"
-                                                  for c in (clean, noisy)]
-                              + [p.get(f"{method} clean", ""), p.get(f"{method} noisy", "")])  # fmt: skip
+            t1["rows"].append(
+                [str(n), method]
+                + [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a" for c in (clean, noisy)]
+                + [p.get(f"{method} clean", ""), p.get(f"{method} noisy", "")]
+            )
     clean, noisy = cells.get((0, "demonstrator", False)), cells.get((0, "demonstrator", True))
     if clean or noisy:  # the ceiling: the scripted demonstrator from the true state, same starts and noise
         scores = [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a" for c in (clean, noisy)]
@@ -663,8 +811,9 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     )
     t1["figures"] = [f for f in r["figures"] if Path(f).name == "rollouts.png"]
     goals = [g for g in r["goals"] if g["demos"] == ONE_DEMO]
-    f5["rows"] = [[str(g["demos"]), str(g["component"]), str(g["ball"]), f"{100 * g['end_effector_error']:.2f}"]
-                  for g in goals]  # fmt: skip
+    f5["rows"] = [
+        [str(g["demos"]), str(g["component"]), str(g["ball"]), f"{100 * g['end_effector_error']:.2f}"] for g in goals
+    ]
     f5["figures"] = [f for f in r["figures"] if Path(f).name in ("goals.png", "rollouts.png")]
     f5["notes"].append(f"a goal counts where its P-law ends within {GOAL_RADIUS_M:g} of its ball (the reward's radius)")
     return [t1, f5]
@@ -673,13 +822,18 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
 def _standin_section(out: Path, records: dict) -> dict:
     r = _result(out, "standin", records)
     s = _section(
-        "Fig. 6: goals and segmentation from recorded frames (PR2 stand-in)", "From 836 recorded frames and "
+        "Fig. 6: goals and segmentation from recorded frames (PR2 stand-in)",
+        "From 836 recorded frames and "
         "actions, no true state, the small-data model (A = 0, B = 0, C = 1, KL to N(0, 1)) and the MDN with the "
-        "entropy term find the six goals of the PR2's hexagon and segment the sequence.", records, ["standin"],
+        "entropy term find the six goals of the PR2's hexagon and segment the sequence.",
+        records,
+        ["standin"],
         columns=["target", "goal error (cm)"],
-    )  # fmt: skip
-    s["notes"].append("no PR2 recording is reachable here: Fetch's arm driven through six targets in a hexagon, "
-                      "exported as a Minari dataset without states (docs/recorded.md)")  # fmt: skip
+    )
+    s["notes"].append(
+        "no PR2 recording is reachable here: Fetch's arm driven through six targets in a hexagon, "
+        "exported as a Minari dataset without states (docs/recorded.md)"
+    )
     _judge(s, records, standin_verdict(r))
     if r is None:
         return s
@@ -688,8 +842,10 @@ def _standin_section(out: Path, records: dict) -> dict:
     if r.get("segment_accuracy") is not None:
         s["rows"].append(["held-out frames segmented correctly", f"{100 * r['segment_accuracy']:.0f}%"])
     within = sum(e is not None and e < STANDIN_GOAL_M for e in errors)
-    s["notes"].append(f"{within} of 6 goals within 3 cm of their targets; seed {r['seed']} (a test seed: the "
-                      f"settings were chosen on seed 0), {r['epochs']} epochs")  # fmt: skip
+    s["notes"].append(
+        f"{within} of 6 goals within 3 cm of their targets; seed {r['seed']} (a test seed: the "
+        f"settings were chosen on seed 0), {r['epochs']} epochs"
+    )
     s["figures"] = [r["figure"]] if r.get("figure") else []
     return s
 
@@ -698,20 +854,32 @@ def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
     dmp_steps = [st for st in b.steps if st.name.startswith("dmp_")]
     names = [f"contrast_{b.dmp_env}"] + [st.name for st in dmp_steps]
     s = _section(
-        "Fig. 7: DMP path following in the latent space", "A DMP fitted to a demonstration in the NewtonianVAE's "
-        "latent space follows the path from pixels (fetch-3D), also from a moved start.", records, names,
+        "Fig. 7: DMP path following in the latent space",
+        "A DMP fitted to a demonstration in the NewtonianVAE's "
+        "latent space follows the path from pixels (fetch-3D), also from a moved start.",
+        records,
+        names,
         columns=["demonstration", "start moved (cm)", "rollouts", "RMS path error (cm)", "final error (cm)"],
-    )  # fmt: skip
-    offsets = {st.name: tuple(float(v) for v in ",".join(st.flag("--start-offsets") or ["0,0.05"]).split(",") if v)
-               for st in dmp_steps}  # fmt: skip
+    )
+    offsets = {
+        st.name: tuple(float(v) for v in ",".join(st.flag("--start-offsets") or ["0,0.05"]).split(",") if v)
+        for st in dmp_steps
+    }
     results = {name: _result(out, name, records) for name in offsets}
     _judge(s, records, dmp_verdict(results, offsets))
     for r in results.values():
         if r is None:
             continue
         for row in r["summary"]:
-            s["rows"].append([row["demo"], f"{100 * row['start_offset']:g}", str(row["rollouts"]),
-                              _cm(row.get("rms_m_mean")), _cm(row.get("final_error_m_mean"))])  # fmt: skip
+            s["rows"].append(
+                [
+                    row["demo"],
+                    f"{100 * row['start_offset']:g}",
+                    str(row["rollouts"]),
+                    _cm(row.get("rms_m_mean")),
+                    _cm(row.get("final_error_m_mean")),
+                ]
+            )
         s["figures"] += r["figures"]
     if any(r is not None for r in results.values()):
         s["notes"].append(
@@ -741,13 +909,13 @@ def markdown(report: dict, out: Path) -> str:
         f"{report['step_seconds'] / 60:.1f} min in all (a step two items share counts in both rows). Numbers are on "
         "seeds no setting was chosen on.",
         "",
-        f"Code: `{report['code']['version']}`" + (" (uncommitted changes to tracked files)"
-                                                 if report["code"].get("dirty") else "")
+        f"Code: `{report['code']['version']}`"
+        + (" (uncommitted changes to tracked files)" if report["code"].get("dirty") else "")
         + "; the steps table at the end says the code that made each step.",
         "",
         "| item | verdict | wall time of its steps |",
         "|---|---|---|",
-    ]  # fmt: skip
+    ]
     for s in report["sections"]:
         lines.append(f"| {s['title']} | {s['verdict']} | {s['seconds'] / 60:.1f} min |")
     for s in report["sections"]:
@@ -771,11 +939,13 @@ def step_rows(report: dict) -> list[list[str]]:
     """One row per step: name, status (reused or stale marked), the code that made it, key, minutes."""
     rows = []
     for name, r in report["steps"].items():
-        status = r["status"] + (" (reused, stale: other code, --reuse-stale)" if r.get("stale")
-                                else " (reused)" if r.get("reused") else "")  # fmt: skip
+        status = r["status"] + (
+            " (reused, stale: other code, --reuse-stale)" if r.get("stale") else " (reused)" if r.get("reused") else ""
+        )
         code = r.get("made_by") if r["status"] == "stale" else r.get("code")
-        rows.append([f"`{name}`", status, f"`{_made_by({'code': code})}`", f"`{r.get('key', '')}`",
-                     f"{r['seconds'] / 60:.1f}"])  # fmt: skip
+        rows.append(
+            [f"`{name}`", status, f"`{_made_by({'code': code})}`", f"`{r.get('key', '')}`", f"{r['seconds'] / 60:.1f}"]
+        )
     return rows
 
 
@@ -799,18 +969,27 @@ def to_html(report: dict, out: Path) -> str:
         parts.append(f"<tr><td>{e(s['title'])}</td><td>{e(s['verdict'])}</td><td>{s['seconds'] / 60:.1f} min</td></tr>")
     parts.append("</table>")
     for s in report["sections"]:
-        parts += [f"<h2>{e(s['title'])}</h2>", f"<p><b>Paper:</b> {e(s['claim'])}</p>",
-                  f"<p><b>Verdict:</b> {e(s['verdict'])}</p>"]  # fmt: skip
+        parts += [
+            f"<h2>{e(s['title'])}</h2>",
+            f"<p><b>Paper:</b> {e(s['claim'])}</p>",
+            f"<p><b>Verdict:</b> {e(s['verdict'])}</p>",
+        ]
         if s["rows"]:
             parts.append("<table><tr>" + "".join(f"<th>{e(c)}</th>" for c in s["columns"]) + "</tr>")
             parts += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in s["rows"]]
             parts.append("</table>")
         items = s["notes"] + [f"wall time {s['seconds'] / 60:.1f} min"]
-        parts.append("<ul>" + "".join(f"<li>{e(n)}</li>" for n in items)
-                     + "".join(f"<li><code>{e(c)}</code></li>" for c in s["commands"]) + "</ul>")  # fmt: skip
+        parts.append(
+            "<ul>"
+            + "".join(f"<li>{e(n)}</li>" for n in items)
+            + "".join(f"<li><code>{e(c)}</code></li>" for c in s["commands"])
+            + "</ul>"
+        )
         parts += [_img(f) for f in s["figures"] if Path(f).exists()]
-    parts += ["<h2>Steps</h2>", "<table><tr><th>step</th><th>status</th><th>made by code</th><th>key</th>"
-              "<th>minutes</th></tr>"]  # fmt: skip
+    parts += [
+        "<h2>Steps</h2>",
+        "<table><tr><th>step</th><th>status</th><th>made by code</th><th>key</th><th>minutes</th></tr>",
+    ]
     parts += ["<tr>" + "".join(f"<td>{e(c.strip('`'))}</td>" for c in row) + "</tr>" for row in step_rows(report)]
     parts.append("</table>")
     parts.append("</body></html>")

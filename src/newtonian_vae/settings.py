@@ -40,10 +40,15 @@ def small_data(dt: float) -> dict[str, object]:
     C = 1, so dt^2 C = dt^2), KL(q || N(0, 1)) at weight 1, batches of 5 windows x 4 frames (the
     paper's 20 frames), the last 100 + 100 frames of every episode held out, 300 epochs."""
     return {
-        "model": "fixed-newtonian", "newtonian.standard_normal_kl": 1.0, "newtonian.action_gain_init": dt**2,
-        "train.batch_size": 5, "train.window": 4, "train.epochs": 300, "train.val_frames": 100,
+        "model": "fixed-newtonian",
+        "newtonian.standard_normal_kl": 1.0,
+        "newtonian.action_gain_init": dt**2,
+        "train.batch_size": 5,
+        "train.window": 4,
+        "train.epochs": 300,
+        "train.val_frames": 100,
         "train.test_frames": 100,
-    }  # fmt: skip
+    }
 
 
 def preset_names(env: str) -> list[str]:
@@ -150,9 +155,16 @@ def _config_error(msg: str, section: str, values: dict, sources: dict) -> UserEr
 
 
 def resolve(
-    *, env: str, dt: float, action_dim: int, image_size: int, data: str, preset: str | Preset | None = None,
-    flags: dict | None = None, overrides: dict | None = None,
-) -> Resolved:  # fmt: skip
+    *,
+    env: str,
+    dt: float,
+    action_dim: int,
+    image_size: int,
+    data: str,
+    preset: str | Preset | None = None,
+    flags: dict | None = None,
+    overrides: dict | None = None,
+) -> Resolved:
     """The run config of ``env`` from its layers (module docstring), with the source of each value.
     ``flags``: ``SECTION.NAME`` -> value of the flags given; ``overrides``: ``--set`` as text."""
     defaults = {"newtonian": NewtonianConfig(dt=dt), "e2c": E2CConfig(), "vae": VAEConfig(), "train": TrainConfig()}
@@ -176,7 +188,13 @@ def resolve(
         except (ValueError, UserError) as e:
             raise _config_error(str(e), section, values, sources) from None
     config = RunConfig(
-        data=data, env=env, dt=dt, action_dim=action_dim, image_size=image_size,
-        model=str(values.get("model", "newtonian")), **sections, sources=dict(sorted(sources.items())),
-    )  # fmt: skip
+        data=data,
+        env=env,
+        dt=dt,
+        action_dim=action_dim,
+        image_size=image_size,
+        model=str(values.get("model", "newtonian")),
+        **sections,
+        sources=dict(sorted(sources.items())),
+    )
     return Resolved(config, sources)

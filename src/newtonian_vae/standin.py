@@ -83,17 +83,28 @@ def export_minari(frames, actions, root: Path, dataset_id: str) -> None:
 
     os.environ["MINARI_DATASETS_PATH"] = str(root.resolve())
     n = len(actions)
-    buffer = [EpisodeBuffer(id=0, observations=frames, actions=actions, rewards=np.zeros(n),
-                            terminations=np.zeros(n, bool), truncations=np.zeros(n, bool), infos={})]  # fmt: skip
+    buffer = [
+        EpisodeBuffer(
+            id=0,
+            observations=frames,
+            actions=actions,
+            rewards=np.zeros(n),
+            terminations=np.zeros(n, bool),
+            truncations=np.zeros(n, bool),
+            infos={},
+        )
+    ]
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # no environment spec: recorded data
         minari.create_dataset_from_buffers(
-            dataset_id, buffer, observation_space=gym.spaces.Box(0, 255, frames.shape[1:], np.uint8),
+            dataset_id,
+            buffer,
+            observation_space=gym.spaces.Box(0, 255, frames.shape[1:], np.uint8),
             action_space=gym.spaces.Box(-1, 1, actions.shape[1:], np.float32),
             description="Fetch arm moving between six targets in a hexagon (scripted); frames and actions only",
-        )  # fmt: skip
+        )
 
 
 def score(run: Path, data: Path, positions, labels, targets, seed: int, entropy_weight: float, out: Path) -> dict:
@@ -116,8 +127,14 @@ def score(run: Path, data: Path, positions, labels, targets, seed: int, entropy_
     z = (x - center) / scale
     speed = np.linalg.norm(np.diff(z, axis=0, prepend=z[:1]), axis=1)
     t0 = time.time()
-    mdn = fit_mdn(z[: fit_end - 1], u[: fit_end - 1], speed[: fit_end - 1],
-                  MDNConfig(components=6, entropy_weight=entropy_weight, seed=seed), center, scale)  # fmt: skip
+    mdn = fit_mdn(
+        z[: fit_end - 1],
+        u[: fit_end - 1],
+        speed[: fit_end - 1],
+        MDNConfig(components=6, entropy_weight=entropy_weight, seed=seed),
+        center,
+        scale,
+    )
     fit_seconds = time.time() - t0
     goals = mdn.goals_latent()
     # Each goal stands for the true position of the training frame whose latent is nearest to it.
@@ -131,12 +148,17 @@ def score(run: Path, data: Path, positions, labels, targets, seed: int, entropy_
     resp = mdn.responsibilities(x[test], u[test])
     predicted = np.array([target_of[c] for c in resp.argmax(1)])
     accuracy = float(np.mean(predicted == labels[test]))
-    figure = _figure(out / "standin_segmentation.png", model, goals, target_of, predicted, labels[test],
-                     episodes.frames[0][test])  # fmt: skip
-    return {"goal_errors_m": [goal_errors[r] for r in sorted(target_of, key=target_of.get)],
-            "segment_accuracy": accuracy, "test_frames": len(test), "mdn_fit_seconds": fit_seconds,
-            "goal_components_by_target": [r for r in sorted(target_of, key=target_of.get)],
-            "figure": str(figure)}  # fmt: skip
+    figure = _figure(
+        out / "standin_segmentation.png", model, goals, target_of, predicted, labels[test], episodes.frames[0][test]
+    )
+    return {
+        "goal_errors_m": [goal_errors[r] for r in sorted(target_of, key=target_of.get)],
+        "segment_accuracy": accuracy,
+        "test_frames": len(test),
+        "mdn_fit_seconds": fit_seconds,
+        "goal_components_by_target": [r for r in sorted(target_of, key=target_of.get)],
+        "figure": str(figure),
+    }
 
 
 def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Path:
@@ -159,17 +181,27 @@ def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Pat
         ax.axis("off")
     ax = fig.add_axes([0.05, 0.1, 0.9, 0.28])
     ax.scatter(np.arange(len(true)), true, c=[colors[t] for t in true], s=30, marker="s", label="true target")
-    ax.scatter(np.arange(len(true)), predicted + 0.25, c=[colors[t] for t in predicted], s=12,
-               label="segmented (drawn 0.25 above)")  # fmt: skip
+    ax.scatter(
+        np.arange(len(true)),
+        predicted + 0.25,
+        c=[colors[t] for t in predicted],
+        s=12,
+        label="segmented (drawn 0.25 above)",
+    )
     ax.set_xlabel(f"held-out test frame ({len(true)} frames, in time order)")
     ax.set_ylabel("target (0-5)")
     ax.set_yticks(range(6))
-    keys = [Line2D([], [], color="0.3", marker="s", ms=6, ls="", label="true target"),
-            Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="segmented (drawn 0.25 above)")]  # fmt: skip
+    keys = [
+        Line2D([], [], color="0.3", marker="s", ms=6, ls="", label="true target"),
+        Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="segmented (drawn 0.25 above)"),
+    ]
     ax.legend(handles=keys, fontsize=8, loc="upper right")
     ax.set_title(f"segmentation of the test frames: {100 * np.mean(predicted == true):.0f}% agree", fontsize=9)
-    fig.suptitle("Fetch stand-in: the MDN's six goals decoded (top) and the held-out frames segmented by "
-                 "the most likely component (bottom); colour: target", fontsize=10)  # fmt: skip
+    fig.suptitle(
+        "Fetch stand-in: the MDN's six goals decoded (top) and the held-out frames segmented by "
+        "the most likely component (bottom); colour: target",
+        fontsize=10,
+    )
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -202,17 +234,43 @@ def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float =
     t0 = time.time()
     run = out / "run"
     log(f"training the small-data model for {epochs} epochs on {len(frames)} frames")
-    if nvae(["train", str(data), "--out", str(run), "--preset", "small-data", "--epochs", str(epochs),
-             "--seed", str(seed), "--no-progress"]) != 0:  # fmt: skip
+    if (
+        nvae(
+            [
+                "train",
+                str(data),
+                "--out",
+                str(run),
+                "--preset",
+                "small-data",
+                "--epochs",
+                str(epochs),
+                "--seed",
+                str(seed),
+                "--no-progress",
+            ]
+        )
+        != 0
+    ):
         return None
     seconds["train"] = time.time() - t0
     t0 = time.time()
     result = score(run, data, positions, labels, targets, seed, entropy_weight, out)
     seconds["segment"] = time.time() - t0
-    return {"frames": int(len(frames)), **result, "seed": seed, "epochs": epochs,
-            "entropy_weight": entropy_weight, "seconds": seconds,
-            "machine": {"platform": platform.platform(), "processor": platform.processor(),
-                        "cpus": os.cpu_count(), "python": sys.version.split()[0]}}  # fmt: skip
+    return {
+        "frames": int(len(frames)),
+        **result,
+        "seed": seed,
+        "epochs": epochs,
+        "entropy_weight": entropy_weight,
+        "seconds": seconds,
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor(),
+            "cpus": os.cpu_count(),
+            "python": sys.version.split()[0],
+        },
+    }
 
 
 def parser() -> argparse.ArgumentParser:

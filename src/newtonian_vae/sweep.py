@@ -22,17 +22,26 @@ from .pipeline import (
     run_config,
     task_cell,
     train_eval_control,
-)  # fmt: skip
+)
 from .protocol import EVAL_SEED, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED, goals_label
 
 DATA_SEED, CONTROL_SEED = SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 
 
 def run_sweep(
-    env: str, seeds: int, out: Path, preset: str = "default", overrides: dict | None = None, device: str = "cpu",
-    first_seed: int = 0, log=print, data_seed: int = DATA_SEED, control_seed: int = CONTROL_SEED,
-    model: str = "newtonian", jobs: int = 1,
-) -> dict:  # fmt: skip
+    env: str,
+    seeds: int,
+    out: Path,
+    preset: str = "default",
+    overrides: dict | None = None,
+    device: str = "cpu",
+    first_seed: int = 0,
+    log=print,
+    data_seed: int = DATA_SEED,
+    control_seed: int = CONTROL_SEED,
+    model: str = "newtonian",
+    jobs: int = 1,
+) -> dict:
     """Seeds ``first_seed ..`` trained on one data set, ``jobs`` at a time (``jobs.map_runs``)."""
     p = get_preset(env, preset)
     check_overrides(p, overrides, device, env)
@@ -43,18 +52,32 @@ def run_sweep(
         raise UserError(f"{data_path}: collected with seed {episodes.seed}, not --data-seed {data_seed}")
     t0 = time.time()
     tasks = [
-        (f"seed {seed}", (out / f"seed_{seed}",), {
-            "cfg": run_config(episodes, data_path, p, seed, device, overrides, model=model), "preset": p,
-            "eval_seed": EVAL_SEED, "control_seed": control_seed,
-        })
+        (
+            f"seed {seed}",
+            (out / f"seed_{seed}",),
+            {
+                "cfg": run_config(episodes, data_path, p, seed, device, overrides, model=model),
+                "preset": p,
+                "eval_seed": EVAL_SEED,
+                "control_seed": control_seed,
+            },
+        )
         for seed in range(first_seed, first_seed + seeds)
-    ]  # fmt: skip
+    ]
     rows = map_runs(_seed_run, tasks, episodes, data_path, jobs, log)
     result = {
-        "env": env, "preset": preset, "model": model, "seeds": seeds, "overrides": overrides or {},
-        "data_seed": data_seed, "control_seed": control_seed,
-        "threshold": rows[0]["threshold"], "wall_seconds": time.time() - t0, "runs": rows, "spread": spread(rows),
-    }  # fmt: skip
+        "env": env,
+        "preset": preset,
+        "model": model,
+        "seeds": seeds,
+        "overrides": overrides or {},
+        "data_seed": data_seed,
+        "control_seed": control_seed,
+        "threshold": rows[0]["threshold"],
+        "wall_seconds": time.time() - t0,
+        "runs": rows,
+        "spread": spread(rows),
+    }
     write_json(out / "sweep.json", result)
     write_text(out / "sweep.md", markdown_table(result))
     return result

@@ -63,8 +63,10 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
         cfg.train.lr = lr
     ignored = _ignored_settings(fresh_cfg, cfg)
     if ignored:
-        log(f"--out {out}: the run keeps its own settings, so these are ignored: {', '.join(ignored)} (a resume "
-            "takes only --epochs, --minutes and a --lr other than the default)")  # fmt: skip
+        log(
+            f"--out {out}: the run keeps its own settings, so these are ignored: {', '.join(ignored)} (a resume "
+            "takes only --epochs, --minutes and a --lr other than the default)"
+        )
     return cfg, False
 
 
@@ -154,20 +156,32 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
         rel = lat.fold_map(xg[:, pair].reshape(len(g0), len(g1), 2), g0, g1)
         summary["fold"] = {"axes": pair, "grid": [len(g0), len(g1)], **lat.fold_summary(rel)}
         plots.fold_map(
-            rel, g0, g1, names, out / "fold_map.png",
+            rel,
+            g0,
+            g1,
+            names,
+            out / "fold_map.png",
             f"{cfg.model} on {cfg.env}: x[{pair[0]}], x[{pair[1]}] folded on "
             f"{summary['fold']['folded_fraction']:.1%} of the grid",
-        )  # fmt: skip
+        )
         figures.append("fold_map.png")
     shown = tuple(m["axis"] for m in summary["axes"][:2])
     plots.latent_scatter(
-        x, positions, out / "latent_space.png", f"{cfg.model} on {cfg.env}: latent of {episodes} held-out "
-        "episodes, coloured by the true position", shown, names=names,
-    )  # fmt: skip
+        x,
+        positions,
+        out / "latent_space.png",
+        f"{cfg.model} on {cfg.env}: latent of {episodes} held-out episodes, coloured by the true position",
+        shown,
+        names=names,
+    )
     plots.latent_vs_true(
-        x, positions, summary["axes"], names, out / "latent_vs_true.png",
+        x,
+        positions,
+        summary["axes"],
+        names,
+        out / "latent_vs_true.png",
         title=f"{cfg.model} on {cfg.env}: each latent axis against its matched true coordinate",
-    )  # fmt: skip
+    )
     # Reconstructions and one-step predictions of held-out episode 0.
     ep_frames = frames.view(*held_out.frames.shape)[0]
     with torch.no_grad():
@@ -183,20 +197,33 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     rows = [("real I_t", ep_frames[t].cpu().numpy()), ("reconstruction", to_u8(recon[t]))]
     if pred is not None:
         rows.append(("one-step prediction", to_u8(pred[t - 2])))
-    plots.frame_rows(rows, out / "reconstructions.png",
-                     title=f"{cfg.model} on {cfg.env}: held-out episode 0, frames t = {t[0]}..{t[-1]}")  # fmt: skip
+    plots.frame_rows(
+        rows,
+        out / "reconstructions.png",
+        title=f"{cfg.model} on {cfg.env}: held-out episode 0, frames t = {t[0]}..{t[-1]}",
+    )
     summary.update(
-        run=str(run), env=cfg.env, model=cfg.model, held_out={"episodes": episodes, "steps": steps, "seed": seed},
+        run=str(run),
+        env=cfg.env,
+        model=cfg.model,
+        held_out={"episodes": episodes, "steps": steps, "seed": seed},
         figures=[str(out / f) for f in figures],
-    )  # fmt: skip
+    )
     summary["transition"] = model.dynamics_summary(xs, u)
     return summary
 
 
 def control_run(
-    run: Path, gains_list, episodes: int, steps: int, seed: int, anti_windup: bool = True, units: str = "range",
-    device: str = "cpu", mpc=None,
-) -> dict:  # fmt: skip
+    run: Path,
+    gains_list,
+    episodes: int,
+    steps: int,
+    seed: int,
+    anti_windup: bool = True,
+    units: str = "range",
+    device: str = "cpu",
+    mpc=None,
+) -> dict:
     """PID/P control for every gains in ``gains_list``, plus MPC when ``mpc`` (a
     :class:`CEMConfig`) is given and the model has latent dynamics."""
     from .control.evaluate import ControlConfig, run_control
@@ -225,9 +252,12 @@ def control_run(
         env.close()
     out = run / "control"
     plots.convergence(
-        results, threshold, out / "convergence.png", f"true distance to goal ({env.distance_unit})",
+        results,
+        threshold,
+        out / "convergence.png",
+        f"true distance to goal ({env.distance_unit})",
         title=f"{cfg.model} on {cfg.env}, run {run.name}, training seed {cfg.train.seed}, goals seed {seed}",
-    )  # fmt: skip
+    )
     figures = [str(out / "convergence.png")]
     for label, res in results.items():
         path = out / f"trajectories_{label.split()[0]}.png"

@@ -92,8 +92,9 @@ def test_mpc_drives_a_known_linear_system_to_its_goal():
     for _ in range(40):
         u = mpc(x, goal)
         assert np.all(np.abs(u) <= 1)
-        nxt = model.imagine(torch.tensor(x_prev[None]).float(), torch.tensor(x[None]).float(),
-                            torch.tensor(u[None, None]).float())[0, 0].numpy()  # fmt: skip
+        nxt = model.imagine(
+            torch.tensor(x_prev[None]).float(), torch.tensor(x[None]).float(), torch.tensor(u[None, None]).float()
+        )[0, 0].numpy()
         x_prev, x = x, nxt.astype(np.float64)
     assert np.linalg.norm(x - goal) < 0.05 * start_error
     assert np.linalg.norm(x - x_prev) / model.dt < 0.1  # and stopped there

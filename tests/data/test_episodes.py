@@ -95,13 +95,15 @@ def _fields(ep: Episodes) -> dict:
         (lambda f: f.update(frames=f["frames"].astype(np.float32)), "field 'frames' should be uint8"),
         (lambda f: f.update(actions=f["actions"][:, :-2]), "field 'actions' should be"),
         (lambda f: f.update(states=f["states"][:, :-1]), "field 'states' should be"),
-        (lambda f: f.update(actions=np.where(np.ones_like(f["actions"], bool), np.nan, f["actions"])),
-         "field 'actions' has non-finite values"),
+        (
+            lambda f: f.update(actions=np.where(np.ones_like(f["actions"], bool), np.nan, f["actions"])),
+            "field 'actions' has non-finite values",
+        ),
         (lambda f: f.update(dt=np.float64(-1)), "field 'dt'"),
         (lambda f: f.update(version=np.int64(99)), "field 'version' is 99"),
         (lambda f: f.update(actions=f["actions"][0]), "field 'actions' should have 3 dimensions"),
     ],
-)  # fmt: skip
+)
 def test_validation_errors_name_the_field(tmp_path, tiny_episodes, change, message):
     fields = _fields(tiny_episodes)
     change(fields)

@@ -60,8 +60,10 @@ def test_training_works_on_recorded_data_and_state_commands_say_why_not(tmp_path
     _recorded(tmp_path / "src", episodes=3, steps=10, size=(64, 64))
     assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 0
     run = tmp_path / "run"
-    assert nvae("train", tmp_path / "data", "--out", run, "--epochs", 1, "--batch-size", 4, "--window", 5,
-                "--no-progress") == 0  # fmt: skip
+    assert (
+        nvae("train", tmp_path / "data", "--out", run, "--epochs", 1, "--batch-size", 4, "--window", 5, "--no-progress")
+        == 0
+    )
     assert (run / "checkpoint.pt").exists()
     capsys.readouterr()
     for command in ("eval", "control"):
@@ -149,8 +151,17 @@ def _minari(root, monkeypatch, name, observations, actions, space):
 
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
     n = len(actions)
-    buffer = [EpisodeBuffer(id=0, observations=observations, actions=actions, rewards=np.zeros(n),
-                            terminations=np.zeros(n, bool), truncations=np.zeros(n, bool), infos={})]  # fmt: skip
+    buffer = [
+        EpisodeBuffer(
+            id=0,
+            observations=observations,
+            actions=actions,
+            rewards=np.zeros(n),
+            terminations=np.zeros(n, bool),
+            truncations=np.zeros(n, bool),
+            infos={},
+        )
+    ]
     with pytest.warns(UserWarning):  # no environment spec: recorded data
         minari.create_dataset_from_buffers(
             name, buffer, observation_space=space, action_space=gym.spaces.Box(-1, 1, actions.shape[1:], np.float32)
@@ -164,8 +175,9 @@ def test_import_from_a_minari_dataset_round_trips_frames_and_actions(tmp_path, m
     rng = np.random.default_rng(2)
     obs = rng.integers(0, 256, (13, 80, 96, 3), dtype=np.uint8)
     act = rng.uniform(-1, 1, (12, 4)).astype(np.float32)
-    path = _minari(tmp_path / "minari", monkeypatch, "standin/test-v0", obs, act,
-                   gym.spaces.Box(0, 255, obs.shape[1:], np.uint8))  # fmt: skip
+    path = _minari(
+        tmp_path / "minari", monkeypatch, "standin/test-v0", obs, act, gym.spaces.Box(0, 255, obs.shape[1:], np.uint8)
+    )
     import minari
 
     # Minari's HDF5 storage keeps images as JPEG: the import must reproduce what the dataset holds.
@@ -187,10 +199,19 @@ def test_minari_without_images_or_dt_gives_one_line_errors(tmp_path, monkeypatch
     rng = np.random.default_rng(3)
     obs = rng.normal(size=(11, 6)).astype(np.float32)
     act = rng.uniform(-1, 1, (10, 2)).astype(np.float32)
-    path = _minari(tmp_path / "minari", monkeypatch, "standin/vector-v0", obs, act,
-                   gym.spaces.Box(-np.inf, np.inf, (6,), np.float32))  # fmt: skip
-    for flags, message in [(["--dt", 0.1], "not RGB images"), ([], "a Minari dataset stores no time step"),
-                           (["--dt", 0.1, "--crop", "1,2"], "--crop must be x0,y0,x1,y1")]:  # fmt: skip
+    path = _minari(
+        tmp_path / "minari",
+        monkeypatch,
+        "standin/vector-v0",
+        obs,
+        act,
+        gym.spaces.Box(-np.inf, np.inf, (6,), np.float32),
+    )
+    for flags, message in [
+        (["--dt", 0.1], "not RGB images"),
+        ([], "a Minari dataset stores no time step"),
+        (["--dt", 0.1, "--crop", "1,2"], "--crop must be x0,y0,x1,y1"),
+    ]:
         assert nvae("import", path, "--minari", "--out", tmp_path / "data", *flags) == 2
         err = capsys.readouterr().err.strip()
         assert message in err and len(err.splitlines()) == 1

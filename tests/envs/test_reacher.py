@@ -8,7 +8,7 @@ from newtonian_vae.envs.reacher import (
     WRIST_RANGE,
     forward_kinematics,
     inverse_kinematics,
-)  # fmt: skip
+)
 from newtonian_vae.envs.reacher_task import (
     NOISE_STD,
     REACH_TOLERANCE,
@@ -16,7 +16,7 @@ from newtonian_vae.envs.reacher_task import (
     demo_start,
     demonstrations,
     sequential_reward,
-)  # fmt: skip
+)
 
 
 @pytest.fixture(scope="module")

@@ -24,8 +24,23 @@ from newtonian_vae.eval import plots
 matplotlib.use("Agg")
 
 #: Colour maps a colour-blind reader cannot read (red-green or rainbow-like).
-UNREADABLE_CMAPS = {"jet", "hsv", "rainbow", "gist_rainbow", "nipy_spectral", "gist_ncar", "prism", "flag", "brg",
-                    "RdYlGn", "RdYlBu", "Spectral", "turbo", "gist_stern", "terrain"}  # fmt: skip
+UNREADABLE_CMAPS = {
+    "jet",
+    "hsv",
+    "rainbow",
+    "gist_rainbow",
+    "nipy_spectral",
+    "gist_ncar",
+    "prism",
+    "flag",
+    "brg",
+    "RdYlGn",
+    "RdYlBu",
+    "Spectral",
+    "turbo",
+    "gist_stern",
+    "terrain",
+}
 #: The reacher's balls: red, green, blue.
 BALLS_RGB = [tuple(float(v) for v in rgba.split()[:3]) for rgba in BALL_COLORS]
 
@@ -142,8 +157,13 @@ def _control_result(controller: str, episodes: int = 4, steps: int = 6, dim: int
         x = np.cumsum(RNG.normal(size=(steps + 1, dim)), 0)
         eps.append({"distances": d.tolist(), "latents": x.tolist(), "x_goal": x[-1].tolist()})
     final = np.array([e["distances"][-1] for e in eps])
-    return {"controller": controller, "axes": list(range(dim)), "episodes": eps, "steps": steps,
-            "success_rate": float((final < 0.05).mean())}  # fmt: skip
+    return {
+        "controller": controller,
+        "axes": list(range(dim)),
+        "episodes": eps,
+        "steps": steps,
+        "success_rate": float((final < 0.05).mean()),
+    }
 
 
 def _frames(n: int, size: int = 8) -> np.ndarray:
@@ -222,9 +242,17 @@ def test_dmp_figures_read_without_the_docs_and_name_the_model_and_environment(sa
 @pytest.mark.parametrize("seeds", [1, 2])
 def test_compare_figures_read_without_the_docs(saved, tmp_path, seeds):
     models = ["newtonian", "full-newtonian", "fixed-newtonian", "e2c", "vae", "pixel"]
-    controls = {m: [{"P": _control_result("P"), "PID": _control_result("PID"),
-                     **({"MPC": _control_result("MPC")} if m in compare.MPC_MODELS else {})} for _ in range(seeds)]
-                for m in models}  # fmt: skip
+    controls = {
+        m: [
+            {
+                "P": _control_result("P"),
+                "PID": _control_result("PID"),
+                **({"MPC": _control_result("MPC")} if m in compare.MPC_MODELS else {}),
+            }
+            for _ in range(seeds)
+        ]
+        for m in models
+    }
     compare._convergence_figures(tmp_path, controls, 0.03, "point_mass", "m", list(range(seeds)), "test goals")
     images = []
     for m in models:
@@ -249,10 +277,21 @@ def test_compare_gives_the_unit_of_each_environment():
 def test_imitation_figures_read_without_the_docs(saved, tmp_path):
     grid, extent, demos, labels, goals = _imitation()
     captions = [f"goal {k}: ball {k}" for k in range(len(goals))]
-    ip.goals_figure(tmp_path / "goals.png", grid, extent, demos, labels, goals, _frames(len(goals)), captions,
-                    "newtonian on reacher: MDN of 3 P-controllers on 1 demonstration(s)")  # fmt: skip
-    panels = [("switching-p, clean", [np.cumsum(RNG.normal(size=(10, 2)), 0) for _ in range(3)]),
-              ("lstm, clean", [np.cumsum(RNG.normal(size=(10, 2)), 0) for _ in range(3)])]  # fmt: skip
+    ip.goals_figure(
+        tmp_path / "goals.png",
+        grid,
+        extent,
+        demos,
+        labels,
+        goals,
+        _frames(len(goals)),
+        captions,
+        "newtonian on reacher: MDN of 3 P-controllers on 1 demonstration(s)",
+    )
+    panels = [
+        ("switching-p, clean", [np.cumsum(RNG.normal(size=(10, 2)), 0) for _ in range(3)]),
+        ("lstm, clean", [np.cumsum(RNG.normal(size=(10, 2)), 0) for _ in range(3)]),
+    ]
     ip.rollouts_figure(tmp_path / "rollouts.png", panels, grid, extent, goals, title="newtonian on reacher: rollouts")
     ip.segmentation_figure(tmp_path / "seg.png", _frames(30), RNG.integers(0, 3, 30), "demonstration 0")
     assert_readable(saved, 3)
@@ -276,8 +315,10 @@ def test_imitation_table_figures_name_the_model_environment_and_ball_colours(sav
     from newtonian_vae.imitation import table
 
     grid, extent, demos, labels, goals = _imitation()
-    mdn = SimpleNamespace(goals_latent=lambda: goals, pi=lambda x: np.eye(3)[np.argmin(
-        np.linalg.norm(x[:, None] - goals[None], axis=-1), 1)])  # fmt: skip
+    mdn = SimpleNamespace(
+        goals_latent=lambda: goals,
+        pi=lambda x: np.eye(3)[np.argmin(np.linalg.norm(x[:, None] - goals[None], axis=-1), 1)],
+    )
     sp = SimpleNamespace(mdn=mdn, fsm=SimpleNamespace(order=[2, 0, 1]), labels=labels)
     latent = SimpleNamespace(num_demos=len(demos), x=np.stack(demos))
     model = SimpleNamespace(decode=lambda x: torch.zeros(len(x), 3, 8, 8), parameters=lambda: iter([torch.zeros(1)]))
@@ -291,8 +332,11 @@ def test_imitation_table_figures_name_the_model_environment_and_ball_colours(sav
     for fig in saved:
         assert "newtonian on reacher" in fig.get_suptitle() + " ".join(ax.get_title() for ax in fig.axes)
     captions = [ax.get_title() for ax in saved[0].axes[1:]]
-    assert [c.split("\n")[0] for c in captions] == ["goal 0: ball 1 (green)", "goal 1: ball 2 (blue)",
-                                                    "goal 2: ball 0 (red)"]  # fmt: skip
+    assert [c.split("\n")[0] for c in captions] == [
+        "goal 0: ball 1 (green)",
+        "goal 1: ball 2 (blue)",
+        "goal 2: ball 0 (red)",
+    ]
     named = [table.BALL_NAMES[int(np.argmax(rgb))] for rgb in BALLS_RGB]  # the name of each ball's main channel
     assert named == ["red", "green", "blue"]
 
@@ -303,8 +347,9 @@ def test_standin_figure_reads_without_the_docs(saved, tmp_path):
     model = SimpleNamespace(decode=lambda x: torch.zeros(len(x), 3, 8, 8), parameters=lambda: iter([torch.zeros(1)]))
     true = RNG.integers(0, 6, 19)
     predicted = np.where(RNG.uniform(size=19) < 0.8, true, (true + 1) % 6)
-    standin._figure(tmp_path / "seg.png", model, np.zeros((6, 3)), {k: (k + 2) % 6 for k in range(6)}, predicted,
-                    true, _frames(19))  # fmt: skip
+    standin._figure(
+        tmp_path / "seg.png", model, np.zeros((6, 3)), {k: (k + 2) % 6 for k in range(6)}, predicted, true, _frames(19)
+    )
     assert_readable(saved, 1)
 
 

@@ -18,8 +18,9 @@ def _result(bias: float, still: bool) -> dict:
         p = start + w * (end - start)
         x = 2 * p + 1
         x_goal = 2 * (goal + np.array([bias, 0.0])) + 1
-        episodes.append({"goal": goal.tolist(), "positions": p.tolist(), "latents": x.tolist(),
-                         "x_goal": x_goal.tolist()})  # fmt: skip
+        episodes.append(
+            {"goal": goal.tolist(), "positions": p.tolist(), "latents": x.tolist(), "x_goal": x_goal.tolist()}
+        )
     return {"controller": "PID", "axes": [0, 1], "threshold": 0.02, "episodes": episodes}
 
 

@@ -47,8 +47,11 @@ def _pytorch_actions(run, frames, goal, gains=GAINS):
     low, high = env.action_low, env.action_high
     env.close()
     stats = state["latent_stats"]
-    pid = OnAxes(PID(PIDGains(*gains), cfg.dt, low, high, scale=latent_half_range(stats)[stats["axes"]]),
-                 stats["axes"], stats["signs"])  # fmt: skip
+    pid = OnAxes(
+        PID(PIDGains(*gains), cfg.dt, low, high, scale=latent_half_range(stats)[stats["axes"]]),
+        stats["axes"],
+        stats["signs"],
+    )
     x_goal = encode_frame(model, goal)
     return np.stack([pid(encode_frame(model, f), x_goal) for f in frames]), low, high
 
@@ -222,8 +225,9 @@ def _place(root, what):
     ],
     ids=lambda v: (" ".join(v) or "-") if isinstance(v, list) else None,
 )
-def test_export_refuses_what_it_did_not_write_and_bad_flags_before_writing(tiny_pm_run, tmp_path, capsys, what,
-                                                                             flags, message):  # fmt: skip
+def test_export_refuses_what_it_did_not_write_and_bad_flags_before_writing(
+    tiny_pm_run, tmp_path, capsys, what, flags, message
+):
     out = _place(tmp_path, what)
     before = _tree(tmp_path)
     assert nvae("export", tiny_pm_run, "--out", out, *(f.format(root=tmp_path) for f in flags)) == 2

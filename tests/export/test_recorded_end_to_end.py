@@ -60,8 +60,22 @@ def test_recorded_episodes_import_train_export_and_drive_the_runtime_policy(tmp_
     assert episodes.states.shape[-1] == 0 and episodes.env == "recorded"
     assert nvae("train", data, "--out", run, "--epochs", 1, "--batch-size", 4, "--window", 5, "--no-progress") == 0
     js = tmp_path / "export.json"
-    assert nvae("export", run, "--out", policy_dir, "--gains", "0.05,0.01,0.005", "--benchmark", "--seconds", 0.2,
-                "--json", js) == 0  # fmt: skip
+    assert (
+        nvae(
+            "export",
+            run,
+            "--out",
+            policy_dir,
+            "--gains",
+            "0.05,0.01,0.005",
+            "--benchmark",
+            "--seconds",
+            0.2,
+            "--json",
+            js,
+        )
+        == 0
+    )
     meta = json.loads((policy_dir / "policy.json").read_text())
     assert meta["action_bounds_from"] == "recorded actions"
     assert np.array_equal(meta["action_low"], actions.min(0)) and np.array_equal(meta["action_high"], actions.max(0))
@@ -78,8 +92,17 @@ def test_recorded_episodes_import_train_export_and_drive_the_runtime_policy(tmp_
     for e in range(episodes.num_episodes):
         goal = episodes.frames[(e + 1) % episodes.num_episodes, -1]
         policy = LatentPIDPolicy(policy_dir, goal_frame=goal)
-        pid = OnAxes(PID(PIDGains(0.05, 0.01, 0.005), cfg.dt, actions.min(0), actions.max(0),
-                         scale=latent_half_range(stats)[stats["axes"]]), stats["axes"], stats["signs"])  # fmt: skip
+        pid = OnAxes(
+            PID(
+                PIDGains(0.05, 0.01, 0.005),
+                cfg.dt,
+                actions.min(0),
+                actions.max(0),
+                scale=latent_half_range(stats)[stats["axes"]],
+            ),
+            stats["axes"],
+            stats["signs"],
+        )
         x_goal = encode_frame(model, goal)
         for frame in episodes.frames[e]:
             u = policy(frame)

@@ -110,8 +110,20 @@ def test_path_error_finds_the_delay():
 @pytest.mark.parametrize("demo", ["visual", "latent"])
 @pytest.mark.slow
 def test_tiny_dmp_runs_end_to_end_and_is_reproducible(tiny_pm_run, tmp_path, demo):
-    args = ["dmp", tiny_pm_run, "--demo", demo, "--preset", "tiny", "--rollouts", 2, "--start-offsets", "0,0.05",
-            "--seed", 4]  # fmt: skip
+    args = [
+        "dmp",
+        tiny_pm_run,
+        "--demo",
+        demo,
+        "--preset",
+        "tiny",
+        "--rollouts",
+        2,
+        "--start-offsets",
+        "0,0.05",
+        "--seed",
+        4,
+    ]
     assert nvae(*args, "--out", tmp_path / "a", "--json", tmp_path / "a.json") == 0
     result = json.loads((tmp_path / "a.json").read_text())
     assert [(r["demo"], r["start_offset"]) for r in result["rollouts"]] == [(demo, 0.0)] * 2 + [(demo, 0.05)] * 2

@@ -55,8 +55,15 @@ def test_a_run_that_never_nears_its_goal_is_transit_and_joins_the_next():
     from newtonian_vae.imitation.fsm import drop_transits
 
     goals = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.8]])
-    z = np.concatenate([np.zeros((10, 2)), np.linspace([0.1, 0.1], [0.9, 0.1], 8), np.tile(goals[1], (10, 1)),
-                        np.linspace(goals[1], goals[2], 6), np.tile(goals[2], (10, 1))])  # fmt: skip
+    z = np.concatenate(
+        [
+            np.zeros((10, 2)),
+            np.linspace([0.1, 0.1], [0.9, 0.1], 8),
+            np.tile(goals[1], (10, 1)),
+            np.linspace(goals[1], goals[2], 6),
+            np.tile(goals[2], (10, 1)),
+        ]
+    )
     segments = [(0, 0, 10), (2, 10, 18), (1, 18, 28), (2, 28, 44)]
     kept = drop_transits(segments, z, goals)
     assert kept == [(0, 0, 10), (1, 10, 28), (2, 28, 44)]

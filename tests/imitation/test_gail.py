@@ -25,8 +25,9 @@ def test_discriminator_separates_expert_pairs_and_rewards_them():
 def test_gail_trains_a_policy_on_a_tiny_budget():
     rng = np.random.default_rng(1)
     s, a = rng.normal(size=(50, 4)), np.clip(rng.normal(size=(50, 2)), -1, 1)
-    cfg = GAILConfig(episodes=4, horizon=16, envs=2, n_steps=16, batch_size=16, n_epochs=1, disc_updates=2,
-                     disc_batch=32)  # fmt: skip
+    cfg = GAILConfig(
+        episodes=4, horizon=16, envs=2, n_steps=16, batch_size=16, n_epochs=1, disc_updates=2, disc_batch=32
+    )
     policy, log = train_gail(s, a, cfg, progress=False)
     assert log["timesteps"] >= cfg.timesteps and len(log["history"]) >= 2
     u = policy(np.zeros(4))
@@ -80,8 +81,9 @@ def test_gail_moves_the_policy_towards_a_constant_expert(monkeypatch):
     rng = np.random.default_rng(0)
     s = rng.uniform(-1, 1, (512, 4))
     a = _EXPERT_ACTION + rng.normal(0, 0.05, (512, 2))
-    cfg = GAILConfig(episodes=320, horizon=16, envs=4, n_steps=64, batch_size=64, n_epochs=4, lr=1e-3,
-                     disc_updates=8, disc_batch=128)  # fmt: skip
+    cfg = GAILConfig(
+        episodes=320, horizon=16, envs=4, n_steps=64, batch_size=64, n_epochs=4, lr=1e-3, disc_updates=8, disc_batch=128
+    )
     policy, log = train_gail(s, a, cfg, progress=False)
     first, last = log["history"][0]["task_reward"], log["history"][-1]["task_reward"]
     assert len(log["history"]) == 20 and last > first + 0.25, (first, last)

@@ -15,8 +15,22 @@ def nvae(*args) -> int:
 def reacher_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("imitate")
     assert nvae("collect", "reacher", "--episodes", 4, "--steps", 10, "--out", root / "data", "--no-progress") == 0
-    assert nvae("train", root / "data", "--out", root / "run", "--epochs", 1, "--batch-size", 4, "--window", 5,
-                "--no-progress") == 0  # fmt: skip
+    assert (
+        nvae(
+            "train",
+            root / "data",
+            "--out",
+            root / "run",
+            "--epochs",
+            1,
+            "--batch-size",
+            4,
+            "--window",
+            5,
+            "--no-progress",
+        )
+        == 0
+    )
     assert nvae("collect", "reacher", "--demos", 3, "--steps", 40, "--out", root / "demos", "--no-progress") == 0
     return root
 
@@ -24,8 +38,26 @@ def reacher_run(tmp_path_factory):
 @pytest.mark.slow
 def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
     out, js = tmp_path / "imitate", tmp_path / "table.json"
-    args = ["imitate", reacher_run / "run", reacher_run / "demos", "--demos", "1,2", "--rollouts", 2, "--preset",
-            "tiny", "--gail-demos", 2, "--out", out, "--json", js, "--no-progress", "--seed", 3]  # fmt: skip
+    args = [
+        "imitate",
+        reacher_run / "run",
+        reacher_run / "demos",
+        "--demos",
+        "1,2",
+        "--rollouts",
+        2,
+        "--preset",
+        "tiny",
+        "--gail-demos",
+        2,
+        "--out",
+        out,
+        "--json",
+        js,
+        "--no-progress",
+        "--seed",
+        3,
+    ]
     assert nvae(*args) == 0
     result = json.loads(js.read_text())
     cells = {(r["method"], r["demos"], r["noise"]) for r in result["rows"]}
@@ -43,8 +75,10 @@ def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
     for name in ("goals.png", "segmentation.png", "rollouts.png"):
         assert (out / name).stat().st_size > 1000
     # The same seed gives the same table.
-    assert nvae(*args[:-7], "--out", tmp_path / "again", "--json", tmp_path / "again.json", "--no-progress",
-                "--seed", 3) == 0  # fmt: skip
+    assert (
+        nvae(*args[:-7], "--out", tmp_path / "again", "--json", tmp_path / "again.json", "--no-progress", "--seed", 3)
+        == 0
+    )
     again = json.loads((tmp_path / "again.json").read_text())
     assert [r["rewards"] for r in again["rows"]] == [r["rewards"] for r in result["rows"]]
     assert again["goals"] == result["goals"]
@@ -64,8 +98,16 @@ def test_bad_flags_fail_in_one_line_and_write_nothing(reacher_run, tmp_path, cap
     flags = {"--demos": "1", "--methods": "switching-p", "--components": "3", "--rollouts": "2"}
     flags.update(change)
     out = tmp_path / "out"
-    args = ["imitate", reacher_run / "run", reacher_run / "demos", *[x for kv in flags.items() for x in kv],
-            "--preset", "tiny", "--out", out]  # fmt: skip
+    args = [
+        "imitate",
+        reacher_run / "run",
+        reacher_run / "demos",
+        *[x for kv in flags.items() for x in kv],
+        "--preset",
+        "tiny",
+        "--out",
+        out,
+    ]
     assert nvae(*args) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
@@ -80,8 +122,12 @@ def test_demos_folder_without_demonstrations_and_other_environments(reacher_run,
     assert "no such data file" in capsys.readouterr().err
     pm = tmp_path / "pm"
     assert nvae("collect", "point_mass", "--episodes", 4, "--steps", 10, "--out", pm / "data", "--no-progress") == 0
-    assert nvae("train", pm / "data", "--out", pm / "run", "--epochs", 1, "--batch-size", 4, "--window", 5,
-                "--no-progress") == 0  # fmt: skip
+    assert (
+        nvae(
+            "train", pm / "data", "--out", pm / "run", "--epochs", 1, "--batch-size", 4, "--window", 5, "--no-progress"
+        )
+        == 0
+    )
     capsys.readouterr()
     assert nvae("imitate", pm / "run", reacher_run / "demos", *base) == 2
     assert "imitation's task (Table 1) is the reacher's" in capsys.readouterr().err

@@ -9,8 +9,9 @@ GOALS = np.array([[-0.6, 0.5], [0.5, 0.4], [0.1, -0.6]])
 K = np.array([[1.5, 0.2], [-0.1, 1.2]])
 
 
-def synthetic_demos(n: int, seed: int = 0, steps: int = 90, dt: float = 0.1, noise: float = 0.02,
-                    gain: float = 1.0, rate: float = 3.0) -> LatentDemos:  # fmt: skip
+def synthetic_demos(
+    n: int, seed: int = 0, steps: int = 90, dt: float = 0.1, noise: float = 0.02, gain: float = 1.0, rate: float = 3.0
+) -> LatentDemos:
     """Trajectories of x_{t+1} = x_t + rate dt u_t under u_t = clip(gain K (g_k - x_t) + noise, -1, 1),
     switching to the next goal every 30 steps (a P-controlled sequential task with known goals
     and gains, saturating far from the goal as the reacher's demonstrator does)."""
@@ -94,8 +95,7 @@ def test_entropy_term_is_smallest_when_every_component_is_used():
 def test_automatic_choice_finds_three_components():
     chosen, rows = choose_components(synthetic_demos(4), MDNConfig(restarts=1), candidates=range(1, 6))
     assert chosen == 3 and len(rows) == 5
-    chosen_one, rows_one = choose_components(synthetic_demos(1), MDNConfig(restarts=1),
-                                             candidates=range(1, 6))  # fmt: skip
+    chosen_one, rows_one = choose_components(synthetic_demos(1), MDNConfig(restarts=1), candidates=range(1, 6))
     assert chosen_one == 3 and all("bic" in r for r in rows_one)
 
 

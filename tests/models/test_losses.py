@@ -46,8 +46,11 @@ def test_e2c_loss_matches_a_hand_computation(horizon):
         bsz, length, d = mean.shape
         n, sw = length - horizon, model.config.transition_std
         recon_t = sum(_log_p(model, z[b, t], images[b, t]) for b in range(bsz) for t in range(length)) / (bsz * length)
-        prior = sum(kl_divergence(Normal(mean[b, t], std[b, t]), Normal(0.0, 1.0)).sum()
-                    for b in range(bsz) for t in range(length)) / (bsz * length)  # fmt: skip
+        prior = sum(
+            kl_divergence(Normal(mean[b, t], std[b, t]), Normal(0.0, 1.0)).sum()
+            for b in range(bsz)
+            for t in range(length)
+        ) / (bsz * length)
         z_cur = z[:, :n].reshape(-1, d).clone()
         m_hat = mean[:, :n].reshape(-1, d).clone()
         cov = [torch.diag(s**2) for s in std[:, :n].reshape(-1, d)]

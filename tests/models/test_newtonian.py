@@ -336,8 +336,15 @@ def test_fixed_transition_is_a_double_integrator_with_the_set_action_gain():
     from newtonian_vae.models import build_model
     from newtonian_vae.train.config import RunConfig
 
-    cfg = RunConfig(data="", env="point_mass", dt=0.5, action_dim=2, image_size=64, model="fixed-newtonian",
-                    newtonian=NewtonianConfig(dt=0.5, channels=8, action_gain_init=0.25))  # fmt: skip
+    cfg = RunConfig(
+        data="",
+        env="point_mass",
+        dt=0.5,
+        action_dim=2,
+        image_size=64,
+        model="fixed-newtonian",
+        newtonian=NewtonianConfig(dt=0.5, channels=8, action_gain_init=0.25),
+    )
     model = build_model(cfg)
     assert model.config.transition == "fixed" and not list(model.transition.parameters())
     u = torch.tensor([[1.0, -0.5]])

@@ -57,8 +57,10 @@ def test_monitor_quiet_when_c_grows():
 
 def test_monitor_fires_once_on_an_axis_that_stays_flipped():
     m = CollapseMonitor(2)
-    rows = [{"epoch": e, "spread_0": 1.0, "spread_1": 1.0, "response_0": 0.2, "response_1": r}
-            for e, r in enumerate([0.1, -0.1, 0.1, -0.1, -0.2, -0.3, -0.3], 1)]  # fmt: skip
+    rows = [
+        {"epoch": e, "spread_0": 1.0, "spread_1": 1.0, "response_0": 0.2, "response_1": r}
+        for e, r in enumerate([0.1, -0.1, 0.1, -0.1, -0.2, -0.3, -0.3], 1)
+    ]
     fired = [m.update(r) for r in rows]
     assert [len(f) for f in fired] == [0, 0, 0, 0, 0, 1, 0]
     assert "axis 1 accelerates against action 1" in fired[5][0]
@@ -68,8 +70,10 @@ def test_monitor_warns_once_on_an_axis_that_stays_weak_late_and_not_on_one_that_
     m = CollapseMonitor(2)
     stuck = [0.35, 0.38, 0.40, 0.41, 0.41, 0.42, 0.42, 0.42]  # a run that stayed folded, epochs 13-20
     unfolding = [0.31, 0.30, 0.29, 0.27, 0.27, 0.26, 0.25, 0.25]
-    rows = [{"epoch": e, "spread_0": 1.0, "spread_1": 1.0, "weak_response_0": u, "weak_response_1": w}
-            for e, u, w in zip(range(13, 21), unfolding, stuck, strict=True)]  # fmt: skip
+    rows = [
+        {"epoch": e, "spread_0": 1.0, "spread_1": 1.0, "weak_response_0": u, "weak_response_1": w}
+        for e, u, w in zip(range(13, 21), unfolding, stuck, strict=True)
+    ]
     fired = [m.update(r) for r in rows]
     assert [len(f) for f in fired] == [0, 0, 0, 0, 0, 0, 0, 1]  # epochs 16-20 above 0.3 on axis 1
     assert "latent axis 1 is weak or reversed on 42%" in fired[-1][0]

@@ -37,8 +37,11 @@ def _torchrun(*args, timeout=300):
     bin_dir = Path(sys.executable).parent
     return subprocess.run(
         [str(bin_dir / "torchrun"), "--nproc-per-node", "2", *map(str, args)],
-        env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True, text=True, timeout=timeout,
-    )  # fmt: skip
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 @pytest.mark.slow
@@ -55,10 +58,14 @@ def test_one_step_on_two_processes_is_the_step_on_one(tmp_path, tiny_data_file, 
 
     episodes = load(tiny_data_file)
     cfg = RunConfig(
-        data=str(tiny_data_file), env=episodes.env, dt=episodes.dt, action_dim=2, image_size=64,
+        data=str(tiny_data_file),
+        env=episodes.env,
+        dt=episodes.dt,
+        action_dim=2,
+        image_size=64,
         newtonian=NewtonianConfig(channels=8, dt=episodes.dt),
         train=TrainConfig(epochs=1, batch_size=4, window=5, grad_clip=0.0),
-    )  # fmt: skip
+    )
     assert WindowSampler(episodes, 5, 4).batches_per_epoch() == 1
     (tmp_path / "config.json").write_text(json.dumps(cfg.to_dict()))
     (tmp_path / "rank.py").write_text(_RANK)
@@ -103,9 +110,14 @@ def test_a_non_finite_loss_on_one_rank_stops_every_rank_with_the_one_line_error(
 
     episodes = load(tiny_data_file)
     cfg = RunConfig(
-        data=str(tiny_data_file), env=episodes.env, dt=episodes.dt, action_dim=2, image_size=64,
-        newtonian=NewtonianConfig(channels=8, dt=episodes.dt), train=TrainConfig(epochs=1, batch_size=4, window=5),
-    )  # fmt: skip
+        data=str(tiny_data_file),
+        env=episodes.env,
+        dt=episodes.dt,
+        action_dim=2,
+        image_size=64,
+        newtonian=NewtonianConfig(channels=8, dt=episodes.dt),
+        train=TrainConfig(epochs=1, batch_size=4, window=5),
+    )
     (tmp_path / "config.json").write_text(json.dumps(cfg.to_dict()))
     (tmp_path / "rank.py").write_text(_NAN_ON_RANK_1)
     done = _torchrun(tmp_path / "rank.py", tmp_path / "config.json", tiny_data_file, tmp_path / "run", timeout=120)
@@ -130,9 +142,24 @@ def test_a_two_process_run_resumes_in_a_single_process(tmp_path, tiny_data_file)
 def test_two_processes_choose_one_of_several_starts(tmp_path, tiny_data_file):
     bin_dir = Path(sys.executable).parent
     done = _torchrun(
-        "--no-python", bin_dir / "nvae", "train", tiny_data_file, "--epochs", "2", "--batch-size", "4", "--window",
-        "5", "--no-progress", "--starts", "2", "--select-epoch", "1", "--out", tmp_path / "two",
-    )  # fmt: skip
+        "--no-python",
+        bin_dir / "nvae",
+        "train",
+        tiny_data_file,
+        "--epochs",
+        "2",
+        "--batch-size",
+        "4",
+        "--window",
+        "5",
+        "--no-progress",
+        "--starts",
+        "2",
+        "--select-epoch",
+        "1",
+        "--out",
+        tmp_path / "two",
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     state = torch.load(tmp_path / "two" / "checkpoint.pt", weights_only=True)
     assert state["epoch"] == 2 and len(state["starts"]["candidates"]) == 2

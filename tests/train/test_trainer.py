@@ -14,10 +14,14 @@ from newtonian_vae.train.windows import WindowSampler
 
 def _cfg(episodes, epochs, seed=0, **newtonian):
     return RunConfig(
-        data="tiny", env=episodes.env, dt=episodes.dt, action_dim=2, image_size=64,
+        data="tiny",
+        env=episodes.env,
+        dt=episodes.dt,
+        action_dim=2,
+        image_size=64,
         newtonian=NewtonianConfig(channels=8, dt=episodes.dt, **newtonian),
         train=TrainConfig(epochs=epochs, batch_size=4, window=5, kl_start=0.5, kl_end=1.5, seed=seed),
-    )  # fmt: skip
+    )
 
 
 def test_kl_schedule_holds_then_ramps():
@@ -36,17 +40,25 @@ def test_windows_are_aligned_slices(tiny_episodes):
         assert b.frames.shape == (4, 5, 64, 64, 3) and b.actions.shape == (4, 4, 2)
         for w in range(4):
             hits = [
-                (n, t) for n in range(frames.shape[0]) for t in range(frames.shape[1] - 4)
+                (n, t)
+                for n in range(frames.shape[0])
+                for t in range(frames.shape[1] - 4)
                 if torch.equal(frames[n, t : t + 5], b.frames[w])
-            ]  # fmt: skip
+            ]
             (n, t), *_ = hits
             assert torch.equal(actions[n, t : t + 4], b.actions[w])
 
 
-@pytest.mark.parametrize("newtonian", [{}, {"action_gain_per": "spread", "action_gain_init": 0.03,
-                                             "action_gain_min": 0.01}, {"transition_warmup": 2},
-                                        {"transition_warmup": 2, "transition_std": 0.03}],
-                         ids=["unit", "spread", "warmup", "reacher-sigma"])  # fmt: skip
+@pytest.mark.parametrize(
+    "newtonian",
+    [
+        {},
+        {"action_gain_per": "spread", "action_gain_init": 0.03, "action_gain_min": 0.01},
+        {"transition_warmup": 2},
+        {"transition_warmup": 2, "transition_std": 0.03},
+    ],
+    ids=["unit", "spread", "warmup", "reacher-sigma"],
+)
 def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes, newtonian):
     straight, split = tmp_path / "straight", tmp_path / "split"
     straight.mkdir(), split.mkdir()
@@ -346,8 +358,26 @@ def _cli_train(data, run, epochs, *extra):
     """``nvae train`` on the tiny set: one start, no restarts (the point mass's own settings has 3 each)."""
     from newtonian_vae.cli import main
 
-    return main(["train", str(data), "--out", str(run), "--epochs", str(epochs), "--batch-size", "4", "--window", "5",
-                 "--starts", "1", "--restarts", "0", "--no-progress", *extra])  # fmt: skip
+    return main(
+        [
+            "train",
+            str(data),
+            "--out",
+            str(run),
+            "--epochs",
+            str(epochs),
+            "--batch-size",
+            "4",
+            "--window",
+            "5",
+            "--starts",
+            "1",
+            "--restarts",
+            "0",
+            "--no-progress",
+            *extra,
+        ]
+    )
 
 
 def test_a_resume_refuses_other_data_in_one_line_and_names_the_flags_it_ignores(
@@ -461,8 +491,9 @@ def test_every_restart_takes_a_seed_not_tried_before(tmp_path, tiny_episodes, mo
     failures = iter([["forced failure"]] * 2)
     monkeypatch.setattr(trainer, "early_failures", lambda row, **_: next(failures, []))
     cfg = _cfg(tiny_episodes, 2)
-    cfg = replace(cfg, train=replace(cfg.train, starts=2, select_epoch=select_epoch, restarts=2,
-                                     restart_epoch=restart_epoch))  # fmt: skip
+    cfg = replace(
+        cfg, train=replace(cfg.train, starts=2, select_epoch=select_epoch, restarts=2, restart_epoch=restart_epoch)
+    )
     run = tmp_path / "run"
     run.mkdir()
     logs = []
@@ -492,8 +523,9 @@ def test_the_transition_stays_at_its_constant_start_through_its_warmup_epochs(tm
     a, b, c = model.transition.matrices(x, v, u)
     assert torch.equal(a, torch.zeros_like(a)) and torch.allclose(b, -torch.ones_like(b))
     assert torch.allclose(tiny_episodes.dt**2 * c, torch.full_like(c, 0.5), rtol=1e-5)
-    model, _ = train(tmp_path / "a", tiny_episodes, _cfg(tiny_episodes, 2, transition_warmup=1,
-                                                           action_gain_init=0.5), progress=False)  # fmt: skip
+    model, _ = train(
+        tmp_path / "a", tiny_episodes, _cfg(tiny_episodes, 2, transition_warmup=1, action_gain_init=0.5), progress=False
+    )
     assert model.transition.f[-1].weight.abs().max() > 0  # free from epoch 2
 
 
@@ -512,8 +544,12 @@ def _run_files(run) -> dict:
             files[path.name] = [{k: v for k, v in r.items() if k not in timing} for r in rows]
         elif path.name == "checkpoint.pt":
             c = torch.load(path, weights_only=True)
-            files[path.name] = {"epoch": c["epoch"], "restarts": c["restarts"], "starts": c["starts"],
-                                "model": {k: v.tolist() for k, v in c["model"].items()}}  # fmt: skip
+            files[path.name] = {
+                "epoch": c["epoch"],
+                "restarts": c["restarts"],
+                "starts": c["starts"],
+                "model": {k: v.tolist() for k, v in c["model"].items()},
+            }
         elif path.is_file():
             files[path.name] = "present"
     return files

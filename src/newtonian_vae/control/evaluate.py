@@ -121,11 +121,18 @@ def _run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats:
             distances.append(float(env.goal_distance(env.position(), goal)))
         latents.append(encode_frame(model, frame))
         episodes.append(
-            {"start": start.tolist(), "goal": goal.tolist(), "x_goal": x_goal.tolist(),
-             "initial_distance": distances[0], "final_distance": distances[-1], "distances": distances,
-             "latents": np.asarray(latents).tolist(), "positions": np.asarray(positions).tolist(),
-             "task": env.task_precision(env.state(), goal)}
-        )  # fmt: skip
+            {
+                "start": start.tolist(),
+                "goal": goal.tolist(),
+                "x_goal": x_goal.tolist(),
+                "initial_distance": distances[0],
+                "final_distance": distances[-1],
+                "distances": distances,
+                "latents": np.asarray(latents).tolist(),
+                "positions": np.asarray(positions).tolist(),
+                "task": env.task_precision(env.state(), goal),
+            }
+        )
     final = np.array([e["final_distance"] for e in episodes])
     task = None
     if episodes[0]["task"] is not None:

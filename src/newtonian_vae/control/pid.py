@@ -55,9 +55,14 @@ class PID:
     """A PID controller over ``D`` latent coordinates with actions clipped to ``[low, high]``."""
 
     def __init__(
-        self, gains: PIDGains, dt: float, low: np.ndarray, high: np.ndarray, anti_windup: bool = True,
+        self,
+        gains: PIDGains,
+        dt: float,
+        low: np.ndarray,
+        high: np.ndarray,
+        anti_windup: bool = True,
         scale: np.ndarray | None = None,
-    ):  # fmt: skip
+    ):
         self.gains, self.dt = gains, dt
         self.scale = None if scale is None else np.asarray(scale, float)
         self.low, self.high = np.asarray(low, float), np.asarray(high, float)

@@ -79,19 +79,31 @@ class Episodes:
 
     def subset(self, index) -> Episodes:
         return Episodes(
-            self.frames[index], self.actions[index], self.states[index], self.dt, self.env, self.seed,
-            self.demonstration[index], self.version,
-        )  # fmt: skip
+            self.frames[index],
+            self.actions[index],
+            self.states[index],
+            self.dt,
+            self.env,
+            self.seed,
+            self.demonstration[index],
+            self.version,
+        )
 
     def save(self, path: str | os.PathLike) -> None:
         """Write atomically: an existing file is replaced only once the new one is complete."""
         validate(self, str(path))
         with atomic_path(path, suffix=".npz") as tmp:
             np.savez(
-                tmp, frames=self.frames, actions=self.actions, states=self.states,
-                dt=np.float64(self.dt), env=np.str_(self.env), seed=np.int64(self.seed),
-                version=np.int64(self.version), demonstration=self.demonstration,
-            )  # fmt: skip
+                tmp,
+                frames=self.frames,
+                actions=self.actions,
+                states=self.states,
+                dt=np.float64(self.dt),
+                env=np.str_(self.env),
+                seed=np.int64(self.seed),
+                version=np.int64(self.version),
+                demonstration=self.demonstration,
+            )
 
 
 def validate(ep: Episodes, source: str) -> None:
@@ -182,9 +194,15 @@ def load(path: str | os.PathLike, mmap: bool = False) -> Episodes:
         kind = "not a numpy .npz archive" if isinstance(e, ValueError) else type(e).__name__
         raise UserError(f"{path}: not an episodes file ({kind})") from None
     ep = Episodes(
-        frames=raw["frames"], actions=raw["actions"], states=raw["states"], dt=raw["dt"][()],
-        env=raw["env"][()], seed=raw["seed"][()], demonstration=raw["demonstration"], version=raw["version"][()],
-    )  # fmt: skip
+        frames=raw["frames"],
+        actions=raw["actions"],
+        states=raw["states"],
+        dt=raw["dt"][()],
+        env=raw["env"][()],
+        seed=raw["seed"][()],
+        demonstration=raw["demonstration"],
+        version=raw["version"][()],
+    )
     validate(ep, str(path))
     ep.dt, ep.env, ep.seed, ep.version = float(ep.dt), str(ep.env), int(ep.seed), int(ep.version)
     return ep

@@ -192,8 +192,9 @@ def import_folder(src: Path, crop=None, length: int | None = None, size: int = 6
     if not src.is_dir():
         raise UserError(f"{src}: no such folder")
     dt = _read_dt(src)
-    folders = sorted((p for p in src.iterdir() if p.is_dir() and not p.name.startswith(".")),
-                     key=lambda p: _natural_key(p.name))  # fmt: skip
+    folders = sorted(
+        (p for p in src.iterdir() if p.is_dir() and not p.name.startswith(".")), key=lambda p: _natural_key(p.name)
+    )
     if not folders:
         raise UserError(f"{src}: no episode subfolders (each holds frames/ and actions.npy or actions.csv)")
     episodes, first = [], None

@@ -56,8 +56,11 @@ class PixelEnv(gym.Env):
         return self._frame, self._info(goal_frame)
 
     def _info(self, goal_frame=None) -> dict:
-        info = {"state": self.sim.state(), "goal": self._goal.copy(),
-                "distance": float(self.sim.goal_distance(self.sim.position(), self._goal))}  # fmt: skip
+        info = {
+            "state": self.sim.state(),
+            "goal": self._goal.copy(),
+            "distance": float(self.sim.goal_distance(self.sim.position(), self._goal)),
+        }
         if goal_frame is not None:
             info["goal_frame"] = goal_frame
         return info

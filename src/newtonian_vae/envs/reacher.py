@@ -114,9 +114,16 @@ def _model_xml() -> tuple[str, dict]:
             world.remove(geom)
     for i, ((x, y), rgba) in enumerate(zip(BALL_POSITIONS, BALL_COLORS, strict=True)):
         ET.SubElement(
-            world, "geom", name=f"ball{i}", type="sphere", size=f"{BALL_RADIUS}", pos=f"{x:.5f} {y:.5f} 0.005",
-            rgba=rgba, contype="0", conaffinity="0",
-        )  # fmt: skip
+            world,
+            "geom",
+            name=f"ball{i}",
+            type="sphere",
+            size=f"{BALL_RADIUS}",
+            pos=f"{x:.5f} {y:.5f} 0.005",
+            rgba=rgba,
+            contype="0",
+            conaffinity="0",
+        )
     return ET.tostring(root, encoding="unicode"), assets
 
 
@@ -157,8 +164,11 @@ class Reacher(MujocoEnv):
 
         error = float(np.linalg.norm(forward_kinematics(state[:2]) - forward_kinematics(goal)))
         speed = float(np.linalg.norm(state[2:4]))
-        return {"end_effector_error": error, "speed": speed,
-                "reward_condition": bool(error < REACH_TOLERANCE and speed < SPEED_TOLERANCE)}  # fmt: skip
+        return {
+            "end_effector_error": error,
+            "speed": speed,
+            "reward_condition": bool(error < REACH_TOLERANCE and speed < SPEED_TOLERANCE),
+        }
 
     def goal_distance(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Largest joint error as a fraction of that joint's range."""

@@ -12,16 +12,18 @@ from .plots import _save, plt
 _OFFSET_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b"]
 
 
-def path_figure(path: Path, env, demo_latent, demo_true, executed: list[dict], rows: list[dict], dims,
-                name: str) -> Path:  # fmt: skip
+def path_figure(
+    path: Path, env, demo_latent, demo_true, executed: list[dict], rows: list[dict], dims, name: str
+) -> Path:
     """The demonstration and every rollout, in the latent and seen from above; ``name`` is the
     model and environment, e.g. "newtonian on point_mass"."""
     offsets = sorted({r["start_offset"] for r in rows})
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
     names = env.position_names
-    panels = [(axes[0], demo_latent[:, :2], "latents", "latent $x_0$", "latent $x_1$"),
-              (axes[1], demo_true[:, list(dims)], "positions", f"true {names[dims[0]]} (m)",
-               f"true {names[dims[1]]} (m)")]  # fmt: skip
+    panels = [
+        (axes[0], demo_latent[:, :2], "latents", "latent $x_0$", "latent $x_1$"),
+        (axes[1], demo_true[:, list(dims)], "positions", f"true {names[dims[0]]} (m)", f"true {names[dims[1]]} (m)"),
+    ]
     for ax, demo, key, xl, yl in panels:
         ax.plot(demo[:, 0], demo[:, 1], "k-", lw=3, alpha=0.35, label="demonstration", zorder=1)
         ax.plot(demo[0, 0], demo[0, 1], "ko", ms=6)

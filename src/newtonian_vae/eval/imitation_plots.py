@@ -30,15 +30,32 @@ def _background(ax, grid_labels: np.ndarray, extent, components: int) -> None:
     from matplotlib.colors import ListedColormap
 
     cmap = ListedColormap([_color(n) for n in range(components)])
-    ax.imshow(grid_labels.T, origin="lower", extent=extent, cmap=cmap, vmin=-0.5, vmax=components - 0.5,
-              alpha=0.18, aspect="auto", interpolation="nearest")  # fmt: skip
+    ax.imshow(
+        grid_labels.T,
+        origin="lower",
+        extent=extent,
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=components - 0.5,
+        alpha=0.18,
+        aspect="auto",
+        interpolation="nearest",
+    )
 
 
 def _goals(ax, goals: np.ndarray, ms: float, label: bool) -> None:
     """Goal ``k`` as a diamond in component ``k``'s colour, numbered ``k``."""
     for k, g in enumerate(goals):
-        ax.plot(g[0], g[1], "D", color=_color(k), mec="k", ms=ms, zorder=5,
-                label=f"goal {k} (x_goal[{k}]); shaded: where it is active" if label else None)  # fmt: skip
+        ax.plot(
+            g[0],
+            g[1],
+            "D",
+            color=_color(k),
+            mec="k",
+            ms=ms,
+            zorder=5,
+            label=f"goal {k} (x_goal[{k}]); shaded: where it is active" if label else None,
+        )
         ax.annotate(str(k), (g[0], g[1]), fontsize=ms * 0.6, ha="center", va="center", zorder=6)
 
 
@@ -46,8 +63,17 @@ def _background_key() -> Patch:
     return Patch(facecolor="0.85", edgecolor="0.6", label="shaded: argmax_k pi_k(x), the most likely component")
 
 
-def goals_figure(path: Path, grid_labels: np.ndarray, extent, demos: list[np.ndarray], labels: list[np.ndarray],
-                 goals: np.ndarray, goal_images: np.ndarray, captions: list[str], title: str) -> None:  # fmt: skip
+def goals_figure(
+    path: Path,
+    grid_labels: np.ndarray,
+    extent,
+    demos: list[np.ndarray],
+    labels: list[np.ndarray],
+    goals: np.ndarray,
+    goal_images: np.ndarray,
+    captions: list[str],
+    title: str,
+) -> None:
     """Left: the demonstrations' latent trajectories ``(T, 2)`` coloured by the active component,
     over the background of ``argmax pi(x)`` on a grid, goals as numbered diamonds. Right: each
     goal decoded into an image ``(N, H, W, 3)`` with its caption, framed in its colour."""
@@ -65,10 +91,12 @@ def goals_figure(path: Path, grid_labels: np.ndarray, extent, demos: list[np.nda
     ax.set_xlabel("latent x[0]")
     ax.set_ylabel("latent x[1]")
     handles, _ = ax.get_legend_handles_labels()
-    handles += [Line2D([], [], color="0.4", lw=0.6, label=f"demonstration path ({len(demos)} shown)"),
-                Line2D([], [], color="0.4", marker="o", ms=3, ls="", label="demo frame (colour: active component)"),
-                Line2D([], [], color="k", marker="o", ms=4, ls="", label="start of a demonstration"),
-                _background_key()]  # fmt: skip
+    handles += [
+        Line2D([], [], color="0.4", lw=0.6, label=f"demonstration path ({len(demos)} shown)"),
+        Line2D([], [], color="0.4", marker="o", ms=3, ls="", label="demo frame (colour: active component)"),
+        Line2D([], [], color="k", marker="o", ms=4, ls="", label="start of a demonstration"),
+        _background_key(),
+    ]
     ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2)
     ax.set_title(title, fontsize=9)
     for k in range(n):
@@ -84,13 +112,19 @@ def goals_figure(path: Path, grid_labels: np.ndarray, extent, demos: list[np.nda
     _save(fig, path)
 
 
-def rollouts_figure(path: Path, panels: list[tuple[str, list[np.ndarray]]], grid_labels: np.ndarray, extent,
-                    goals: np.ndarray, *, title: str | None = None) -> None:  # fmt: skip
+def rollouts_figure(
+    path: Path,
+    panels: list[tuple[str, list[np.ndarray]]],
+    grid_labels: np.ndarray,
+    extent,
+    goals: np.ndarray,
+    *,
+    title: str | None = None,
+) -> None:
     """One panel per (title, latent trajectories ``(T, 2)``): start (o), end (x), goals (numbered
     diamonds) over the most likely component; ``title`` (the figure's) names the model and the
     environment."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 4.2), squeeze=False, sharex=True,
-                             sharey=True)  # fmt: skip
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 4.2), squeeze=False, sharex=True, sharey=True)
     for ax, (panel, trajectories) in zip(axes[0], panels, strict=True):
         _background(ax, grid_labels, extent, len(goals))
         for x in trajectories:
@@ -103,12 +137,16 @@ def rollouts_figure(path: Path, panels: list[tuple[str, list[np.ndarray]]], grid
         ax.set_xlabel("latent x[0]")
         ax.set_ylabel("latent x[1]")
         ax.set_title(panel, fontsize=8)
-    handles = [Line2D([], [], color="k", lw=0.8, alpha=0.6, label="rollout in latent space"),
-               Line2D([], [], color="k", marker="o", ms=4, ls="", label="start"),
-               Line2D([], [], color="k", marker="x", ms=6, ls="", label="end"),
-               *[Line2D([], [], color=_color(k), marker="D", mec="k", ms=7, ls="", label=f"goal {k}")
-                 for k in range(len(goals))],
-               _background_key()]  # fmt: skip
+    handles = [
+        Line2D([], [], color="k", lw=0.8, alpha=0.6, label="rollout in latent space"),
+        Line2D([], [], color="k", marker="o", ms=4, ls="", label="start"),
+        Line2D([], [], color="k", marker="x", ms=6, ls="", label="end"),
+        *[
+            Line2D([], [], color=_color(k), marker="D", mec="k", ms=7, ls="", label=f"goal {k}")
+            for k in range(len(goals))
+        ],
+        _background_key(),
+    ]
     fig.legend(handles=handles, fontsize=7, loc="lower center", ncol=min(len(handles), 4), bbox_to_anchor=(0.5, -0.02))
     fig.suptitle(title or "rollouts in latent space", fontsize=9)
     fig.tight_layout(rect=(0, 0.12, 1, 1))

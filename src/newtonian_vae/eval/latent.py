@@ -162,10 +162,12 @@ def local_action_response(x: np.ndarray, u: np.ndarray, k: int = 64, max_points:
     z = (pos - pos.mean(0)) / np.maximum(pos.std(0), 1e-12)
     query = np.linspace(0, len(z) - 1, min(max_points, len(z))).astype(int)
     k = min(k, len(z) - 1)
-    nn = np.concatenate([
-        np.argpartition(((z[q, None, :] - z[None]) ** 2).sum(-1), k, axis=1)[:, :k]
-        for q in np.array_split(query, max(1, len(query) // 256))
-    ])  # fmt: skip
+    nn = np.concatenate(
+        [
+            np.argpartition(((z[q, None, :] - z[None]) ** 2).sum(-1), k, axis=1)[:, :k]
+            for q in np.array_split(query, max(1, len(query) // 256))
+        ]
+    )
     out = np.empty((len(query), x.shape[-1]))
     for i in range(x.shape[-1]):
         design = np.stack([np.ones(len(z)), vel[:, i], pos[:, i], act[:, i]], -1)

@@ -63,8 +63,9 @@ def latent_scatter(
     names = list(names or ["coordinate 0", "coordinate 1"])
     k = min(2, positions.shape[1], len(names))
     units = list(units or [position_unit(n) for n in names])
-    fig, panels = plt.subplots(1, k, figsize=(4.6 * k, 4.0), squeeze=False, sharex=True, sharey=True,
-                               layout="constrained")  # fmt: skip
+    fig, panels = plt.subplots(
+        1, k, figsize=(4.6 * k, 4.0), squeeze=False, sharex=True, sharey=True, layout="constrained"
+    )
     for j, ax in enumerate(panels[0]):
         sc = _latent_points(ax, x, axes, c=positions[:, j], cmap=_CMAPS[j % len(_CMAPS)], s=4)
         fig.colorbar(sc, ax=ax, label=f"true {names[j]} ({units[j]})")
@@ -74,9 +75,15 @@ def latent_scatter(
 
 
 def latent_vs_true(
-    x: np.ndarray, positions: np.ndarray, matches: list[dict], names, path: Path, *, title: str | None = None,
+    x: np.ndarray,
+    positions: np.ndarray,
+    matches: list[dict],
+    names,
+    path: Path,
+    *,
+    title: str | None = None,
     units=None,
-) -> None:  # fmt: skip
+) -> None:
     """Each latent axis against the true coordinate it was matched to (``units``: of the
     coordinates, else :func:`position_unit`)."""
     names = list(names)
@@ -127,15 +134,21 @@ def _curves(ax, curves: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, floa
     """Per label ``(mean, band_low, band_high, success_rate)`` over steps, and the threshold."""
     for k, (label, (mean, lo, hi, success)) in enumerate(curves.items()):  # styles: curves that coincide stay visible
         steps = np.arange(len(mean))
-        (line,) = ax.plot(steps, mean, _STYLES[k % len(_STYLES)], lw=1.6 if k == 0 else 1.2,
-                          label=f"{label} ({100 * success:.0f}% < {threshold:g})")  # fmt: skip
+        (line,) = ax.plot(
+            steps,
+            mean,
+            _STYLES[k % len(_STYLES)],
+            lw=1.6 if k == 0 else 1.2,
+            label=f"{label} ({100 * success:.0f}% < {threshold:g})",
+        )
         ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.15)
     ax.axhline(threshold, color="k", ls=":", lw=1, label=f"success threshold {threshold:g}")
     ax.legend(fontsize=7)
 
 
-def convergence(results: dict[str, dict], threshold: float, path: Path, ylabel: str, *, title: str | None = None
-                ) -> None:  # fmt: skip
+def convergence(
+    results: dict[str, dict], threshold: float, path: Path, ylabel: str, *, title: str | None = None
+) -> None:
     """Mean and interquartile range over episodes of the true distance to the goal per step, per
     controller of one run. ``ylabel`` carries the distance's unit; ``title`` names the run (its
     model, environment and seeds)."""
@@ -156,7 +169,7 @@ def convergence(results: dict[str, dict], threshold: float, path: Path, ylabel: 
 
 def convergence_panels(
     panels: dict[str, dict[str, list[dict]]], threshold: float, path: Path, ylabel: str, title: str, cols: int = 3
-) -> None:  # fmt: skip
+) -> None:
     """Small multiples of :func:`convergence`: one panel per model (shared axes), the curves of
     its controllers, each given as one result per training seed. Line: the mean over seeds of each
     seed's mean over episodes; band: the range of those means over seeds (with one seed, the
@@ -164,8 +177,9 @@ def convergence_panels(
     n = len(panels)
     cols = min(cols, n)
     rows = -(-n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.8 * cols, 2.9 * rows + 0.6), squeeze=False, sharex=True,
-                             sharey=True)  # fmt: skip
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(3.8 * cols, 2.9 * rows + 0.6), squeeze=False, sharex=True, sharey=True
+    )
     seeds, episodes = set(), set()
     for ax, (model, controllers) in zip(axes.flat, panels.items(), strict=False):
         curves = {}
@@ -189,8 +203,9 @@ def convergence_panels(
     _save(fig, path)
 
 
-def latent_trajectories(result: dict, path: Path, n: int = 6, *, model: str | None = None, env: str | None = None
-                        ) -> None:  # fmt: skip
+def latent_trajectories(
+    result: dict, path: Path, n: int = 6, *, model: str | None = None, env: str | None = None
+) -> None:
     """A few controlled episodes drawn in the latent plane: start (o), end (x), goal (*); one
     colour per episode. ``model`` and ``env`` name the run in the title."""
     fig, ax = plt.subplots(figsize=(4.6, 4.2))
@@ -205,10 +220,12 @@ def latent_trajectories(result: dict, path: Path, n: int = 6, *, model: str | No
         ax.plot(x[0, i0], y[0], "o", color=color)
         ax.plot(x[-1, i0], y[-1], "x", color=color)
         ax.plot(g[i0], gy, "*", color=color, ms=12)
-    handles = [Line2D([], [], color="0.4", lw=1, label="latent path (colour: episode)"),
-               Line2D([], [], color="k", marker="o", ls="", label="start"),
-               Line2D([], [], color="k", marker="x", ls="", label="end"),
-               Line2D([], [], color="k", marker="*", ms=10, ls="", label="goal (encoded goal image)")]  # fmt: skip
+    handles = [
+        Line2D([], [], color="0.4", lw=1, label="latent path (colour: episode)"),
+        Line2D([], [], color="k", marker="o", ls="", label="start"),
+        Line2D([], [], color="k", marker="x", ls="", label="end"),
+        Line2D([], [], color="k", marker="*", ms=10, ls="", label="goal (encoded goal image)"),
+    ]
     ax.legend(handles=handles, fontsize=7, loc="best")
     ax.set_xlabel(f"latent x[{i0}]")
     if i1 is None:

@@ -57,12 +57,17 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5, edge: flo
             raise UserError(
                 f"the environment's final distance ({e['final_distance']:.4g}) is not the norm of the first {k} "
                 "position coordinates: pass --dims"
-            )  # fmt: skip
+            )
         errors.append(true)
-        rows.append({"true": float(np.linalg.norm(true)), "seen": float(np.linalg.norm(seen)),
-                     "unseen": float(np.linalg.norm(true - seen)),
-                     "moving": float(np.linalg.norm(p[-1] - p[-1 - tail])),
-                     "at_edge": bool(np.any((p[-1] <= lo + margin) | (p[-1] >= hi - margin)))})  # fmt: skip
+        rows.append(
+            {
+                "true": float(np.linalg.norm(true)),
+                "seen": float(np.linalg.norm(seen)),
+                "unseen": float(np.linalg.norm(true - seen)),
+                "moving": float(np.linalg.norm(p[-1] - p[-1 - tail])),
+                "at_edge": bool(np.any((p[-1] <= lo + margin) | (p[-1] >= hi - margin))),
+            }
+        )
     true = np.array([r["true"] for r in rows])
     seen = np.array([r["seen"] for r in rows])
     unseen = np.array([r["unseen"] for r in rows])
@@ -71,10 +76,16 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5, edge: flo
     fail = true >= threshold
     errors = np.abs(np.array(errors))
     return {
-        "controller": result["controller"], "episodes": len(rows), "threshold": threshold,
+        "controller": result["controller"],
+        "episodes": len(rows),
+        "threshold": threshold,
         "success_rate": float((~fail).mean()),
-        "median": {"true": float(np.median(true)), "seen": float(np.median(seen)),
-                   "unseen": float(np.median(unseen)), "moving": float(np.median(moving))},
+        "median": {
+            "true": float(np.median(true)),
+            "seen": float(np.median(seen)),
+            "unseen": float(np.median(unseen)),
+            "moving": float(np.median(moving)),
+        },
         "failures": int(fail.sum()),
         # of the failures: the latent reports it is within half the threshold (an encoding limit) ...
         "failures_seen_close": int((fail & (seen < threshold / 2)).sum()),
@@ -86,23 +97,25 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5, edge: flo
         "failure_error_per_coordinate": errors[fail].mean(0).tolist() if fail.any() else [0.0] * k,
         "fit_rmse": float(np.sqrt(np.mean((lat - lat.mean(0) - (pos - pos.mean(0)) @ W) ** 2))),
         "per_episode": rows,
-    }  # fmt: skip
+    }
 
 
 def markdown(budget: dict, unit: str = "") -> str:
     m = budget["median"]
-    return "\n".join([
-        f"{budget['controller']}: {100 * budget['success_rate']:.0f}% of {budget['episodes']} episodes within "
-        f"{budget['threshold']:g}{unit}",
-        f"median final error: true {m['true']:.4f}, reported by the latent {m['seen']:.4f}, not seen by it "
-        f"{m['unseen']:.4f}; moved over the last 5 steps {m['moving']:.4f}",
-        f"failures: {budget['failures']}; of them the latent reports < half the threshold: "
-        f"{budget['failures_seen_close']}; still moving > half the threshold: {budget['failures_still_moving']}; "
-        f"ended at the edge of the visited workspace: {budget['failures_at_edge']} "
-        f"(all episodes: {100 * budget['share_at_edge']:.0f}%)",
-        "failures' mean |final error| per coordinate: "
-        + ", ".join(f"{i}: {v:.4f}" for i, v in enumerate(budget["failure_error_per_coordinate"])),
-    ])  # fmt: skip
+    return "\n".join(
+        [
+            f"{budget['controller']}: {100 * budget['success_rate']:.0f}% of {budget['episodes']} episodes within "
+            f"{budget['threshold']:g}{unit}",
+            f"median final error: true {m['true']:.4f}, reported by the latent {m['seen']:.4f}, not seen by it "
+            f"{m['unseen']:.4f}; moved over the last 5 steps {m['moving']:.4f}",
+            f"failures: {budget['failures']}; of them the latent reports < half the threshold: "
+            f"{budget['failures_seen_close']}; still moving > half the threshold: {budget['failures_still_moving']}; "
+            f"ended at the edge of the visited workspace: {budget['failures_at_edge']} "
+            f"(all episodes: {100 * budget['share_at_edge']:.0f}%)",
+            "failures' mean |final error| per coordinate: "
+            + ", ".join(f"{i}: {v:.4f}" for i, v in enumerate(budget["failure_error_per_coordinate"])),
+        ]
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -122,8 +135,9 @@ def main(argv: list[str] | None = None) -> int:
         missing = [c for c in labels if c not in controllers]
         if missing:
             raise UserError(f"--controller {missing[0]}: not in {args.control_json} ({', '.join(controllers)})")
-        out = {label: error_budget({**controllers[label], "threshold": result["threshold"]}, args.dims)
-               for label in labels}  # fmt: skip
+        out = {
+            label: error_budget({**controllers[label], "threshold": result["threshold"]}, args.dims) for label in labels
+        }
     except UserError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -37,6 +37,12 @@ def latent_stats(model: LatentModel, frames: torch.Tensor, positions: np.ndarray
         if len(axes) > 1:
             folded = scattered_fold_fraction(xa, p)
     return {
-        "low": q[0].tolist(), "high": q[1].tolist(), "mean": x.mean(0).tolist(), "std": x.std(0).tolist(),
-        "axes": axes, "signs": signs, "folded": folded, "corr": corr,
-    }  # fmt: skip
+        "low": q[0].tolist(),
+        "high": q[1].tolist(),
+        "mean": x.mean(0).tolist(),
+        "std": x.std(0).tolist(),
+        "axes": axes,
+        "signs": signs,
+        "folded": folded,
+        "corr": corr,
+    }

@@ -130,9 +130,15 @@ class LatentPIDPolicy:
     same controller called as a stable-baselines3 policy is, so code written for one (a loop over
     a ``VecEnv``, ``stable_baselines3.common.evaluation.evaluate_policy``) runs it unchanged."""
 
-    def __init__(self, policy_dir: str | Path, goal_frame: np.ndarray | None = None,
-                 goal_latent: np.ndarray | None = None, gains: PIDGains | None = None, threads: int = 1,
-                 allow_torchscript: bool = False):  # fmt: skip
+    def __init__(
+        self,
+        policy_dir: str | Path,
+        goal_frame: np.ndarray | None = None,
+        goal_latent: np.ndarray | None = None,
+        gains: PIDGains | None = None,
+        threads: int = 1,
+        allow_torchscript: bool = False,
+    ):
         policy_dir = Path(policy_dir)
         self.meta = json.loads((policy_dir / "policy.json").read_text())
         if self.meta.get("version") != FORMAT_VERSION:
@@ -143,8 +149,14 @@ class LatentPIDPolicy:
         self.signs = np.asarray(self.meta["signs"], float)
         g = gains or PIDGains(**self.meta["gains"])
         scale = np.asarray(self.meta["latent_half_range"], float)[self.axes]
-        self.pid = PID(g, self.meta["dt"], np.asarray(self.meta["action_low"]), np.asarray(self.meta["action_high"]),
-                       self.meta.get("anti_windup", True), scale)  # fmt: skip
+        self.pid = PID(
+            g,
+            self.meta["dt"],
+            np.asarray(self.meta["action_low"]),
+            np.asarray(self.meta["action_high"]),
+            self.meta.get("anti_windup", True),
+            scale,
+        )
         self.x_goal = None
         self._state = None
         if goal_frame is not None or goal_latent is not None:
@@ -171,9 +183,13 @@ class LatentPIDPolicy:
         """The action ``(du,)`` for one frame ``(H, W, 3)`` (or ``(N, du)`` for a batch ``(N, H, W, 3)``)."""
         return self.predict(frame)[0]
 
-    def predict(self, obs: np.ndarray, state: tuple[np.ndarray, np.ndarray] | None = None,
-                episode_start: np.ndarray | bool | None = None,
-                deterministic: bool = True) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:  # fmt: skip
+    def predict(
+        self,
+        obs: np.ndarray,
+        state: tuple[np.ndarray, np.ndarray] | None = None,
+        episode_start: np.ndarray | bool | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
         """stable-baselines3's ``predict``: ``(action, state)`` for ``obs``, one frame ``(H, W, 3)``
         (action ``(du,)``) or a ``VecEnv``'s batch ``(N, H, W, 3)`` (actions ``(N, du)``), uint8 RGB.
 

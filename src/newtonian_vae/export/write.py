@@ -126,13 +126,21 @@ def onnx_metadata(meta: dict) -> dict[str, str]:
     ``dt``, the controller's settings and the versions (package, code, policy format)."""
     controller = {k: meta[k] for k in ("axes", "signs", "latent_half_range", "gains", "anti_windup")}
     return {
-        "newtonian_vae.version": package_version(), "newtonian_vae.code_version": meta["code_version"]["version"],
-        "policy_format_version": str(meta["version"]), "env": meta["env"], "model": meta["model"],
-        "input": meta["input"], "output": meta["output"], "image_size": str(meta["image_size"]),
-        "preprocessing": PREPROCESSING.format(s=meta["image_size"]), "dt": json.dumps(meta["dt"]),
-        "action_low": json.dumps(meta["action_low"]), "action_high": json.dumps(meta["action_high"]),
-        "action_bounds_from": meta["action_bounds_from"], "controller": json.dumps(controller),
-    }  # fmt: skip
+        "newtonian_vae.version": package_version(),
+        "newtonian_vae.code_version": meta["code_version"]["version"],
+        "policy_format_version": str(meta["version"]),
+        "env": meta["env"],
+        "model": meta["model"],
+        "input": meta["input"],
+        "output": meta["output"],
+        "image_size": str(meta["image_size"]),
+        "preprocessing": PREPROCESSING.format(s=meta["image_size"]),
+        "dt": json.dumps(meta["dt"]),
+        "action_low": json.dumps(meta["action_low"]),
+        "action_high": json.dumps(meta["action_high"]),
+        "action_bounds_from": meta["action_bounds_from"],
+        "controller": json.dumps(controller),
+    }
 
 
 class _DropTorchvisionNotice(logging.Filter):
@@ -170,10 +178,16 @@ def _write_encoder(wrapper, probe: torch.Tensor, path: Path, fmt: str, meta: dic
             torch.jit.trace(wrapper, probe).save(str(path))
             return
         torch.onnx.export(
-            wrapper, (probe,), str(path), input_names=["frames"], output_names=["x"],
-            dynamic_shapes={"frames": {0: torch.export.Dim("batch", min=1, max=4096)}}, dynamo=True,
-            external_data=False, verbose=False,  # one self-contained file
-        )  # fmt: skip
+            wrapper,
+            (probe,),
+            str(path),
+            input_names=["frames"],
+            output_names=["x"],
+            dynamic_shapes={"frames": {0: torch.export.Dim("batch", min=1, max=4096)}},
+            dynamo=True,
+            external_data=False,
+            verbose=False,  # one self-contained file
+        )
     import onnx
 
     model = onnx.load(str(path))
@@ -217,8 +231,11 @@ def _check(folder: Path, wrapper, probe: torch.Tensor, meta: dict, stats: dict, 
     policy = LatentPIDPolicy(folder, goal_frame=frames[-1], allow_torchscript=True)
     axes = stats.get("axes", list(range(got.shape[1])))
     scale = latent_half_range(stats)[axes]
-    pid = OnAxes(PID(gains, meta["dt"], np.asarray(meta["action_low"]), np.asarray(meta["action_high"]),
-                     scale=scale), axes, stats.get("signs", [1] * len(axes)))  # fmt: skip
+    pid = OnAxes(
+        PID(gains, meta["dt"], np.asarray(meta["action_low"]), np.asarray(meta["action_high"]), scale=scale),
+        axes,
+        stats.get("signs", [1] * len(axes)),
+    )
     x_goal = encoder(frames[-1:])[0].astype(np.float64)
     for frame in frames:  # one frame at a time, as the policy encodes them
         action, reference = policy(frame), pid(encoder(frame[None])[0].astype(np.float64), x_goal)
@@ -227,8 +244,9 @@ def _check(folder: Path, wrapper, probe: torch.Tensor, meta: dict, stats: dict, 
     return {"max_abs_error_vs_pytorch": error, "frames_checked": int(len(probe))}
 
 
-def export_policy(model, run_cfg, state: dict, out: Path, episodes, fmt: str = "onnx",
-                  gains: PIDGains | None = None) -> dict:  # fmt: skip
+def export_policy(
+    model, run_cfg, state: dict, out: Path, episodes, fmt: str = "onnx", gains: PIDGains | None = None
+) -> dict:
     """Write ``out/encoder.onnx`` (or ``encoder.pt``) and ``out/policy.json`` (see the module's
     docstring for how ``out`` is replaced); returns the check against PyTorch on
     :data:`PROBE_FRAMES` frames of ``episodes``, the run's own data. The action bounds are the
@@ -244,16 +262,26 @@ def export_policy(model, run_cfg, state: dict, out: Path, episodes, fmt: str = "
     low, high, bounds_from = action_bounds(run_cfg, episodes)
     gains = gains or PIDGains()
     meta = {
-        "kind": POLICY_MARKER, "version": FORMAT_VERSION, "format": fmt, "env": run_cfg.env, "model": run_cfg.model,
-        "image_size": run_cfg.image_size, "latent_dim": model.latent_dim, "dt": run_cfg.dt,
+        "kind": POLICY_MARKER,
+        "version": FORMAT_VERSION,
+        "format": fmt,
+        "env": run_cfg.env,
+        "model": run_cfg.model,
+        "image_size": run_cfg.image_size,
+        "latent_dim": model.latent_dim,
+        "dt": run_cfg.dt,
         "axes": list(stats.get("axes", range(model.latent_dim))),
         "signs": list(stats.get("signs", [1] * model.latent_dim)),
         "latent_half_range": latent_half_range(stats).tolist(),
-        "gains": {"K_p": gains.K_p, "K_i": gains.K_i, "K_d": gains.K_d}, "anti_windup": True,
-        "action_low": low, "action_high": high, "action_bounds_from": bounds_from,
+        "gains": {"K_p": gains.K_p, "K_i": gains.K_i, "K_d": gains.K_d},
+        "anti_windup": True,
+        "action_low": low,
+        "action_high": high,
+        "action_bounds_from": bounds_from,
         "input": f"uint8 RGB frames (N, {run_cfg.image_size}, {run_cfg.image_size}, 3), values 0-255",
-        "output": "posterior mean x (N, D)", "code_version": code_version(),
-    }  # fmt: skip
+        "output": "posterior mean x (N, D)",
+        "code_version": code_version(),
+    }
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new.", dir=out.parent))
     umask = os.umask(0)
@@ -294,7 +322,12 @@ def benchmark(policy_dir: Path, frames: np.ndarray, seconds: float = 10.0, allow
     total = time.perf_counter() - start
     ms = 1e3 * np.asarray(times)
     return {
-        "median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99)), "loop_hz": float(len(ms) / total),
-        "frames": len(ms), "seconds": total, "format": policy.encoder.format, "threads": 1,
+        "median_ms": float(np.median(ms)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "loop_hz": float(len(ms) / total),
+        "frames": len(ms),
+        "seconds": total,
+        "format": policy.encoder.format,
+        "threads": 1,
         "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
-    }  # fmt: skip
+    }

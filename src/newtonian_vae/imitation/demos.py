@@ -36,9 +36,7 @@ class LatentDemos:
         return self.x.shape[0]
 
     def first(self, n: int) -> LatentDemos:
-        return LatentDemos(
-            self.x[:n], self.u[:n], self.v[:n], self.states[:n], self.dt, self.scale, self.center
-        )  # fmt: skip
+        return LatentDemos(self.x[:n], self.u[:n], self.v[:n], self.states[:n], self.dt, self.scale, self.center)
 
     def normalise(self, x: np.ndarray) -> np.ndarray:
         return (np.asarray(x) - self.center) / self.scale

@@ -80,9 +80,13 @@ class LatentDMP:
         self.alpha = c.alpha if c.alpha is not None else 2 * c.omega_dt * (len(x) - 1)
         self.beta = c.beta if c.beta is not None else self.alpha / 4
         self._dmp = DMP(
-            d, execution_time=self.duration, dt=dt, n_weights_per_dim=c.weights_per_dim,
-            alpha_y=self.alpha, beta_y=self.beta,
-        )  # fmt: skip
+            d,
+            execution_time=self.duration,
+            dt=dt,
+            n_weights_per_dim=c.weights_per_dim,
+            alpha_y=self.alpha,
+            beta_y=self.beta,
+        )
         self.goal = x[-1].copy()
         held = [i for i in range(d) if i not in dims]
         self.goal[held] = x[0, held]
@@ -128,9 +132,15 @@ class LatentDMP:
 
 
 def action_for(
-    model: LatentModel, x_prev: np.ndarray, x: np.ndarray, a: np.ndarray, dt: float,
-    low: np.ndarray, high: np.ndarray, iterations: int = 5,
-) -> np.ndarray:  # fmt: skip
+    model: LatentModel,
+    x_prev: np.ndarray,
+    x: np.ndarray,
+    a: np.ndarray,
+    dt: float,
+    low: np.ndarray,
+    high: np.ndarray,
+    iterations: int = 5,
+) -> np.ndarray:
     """The action in ``[low, high]`` whose predicted next latent is closest to ``x + dt v + dt^2 a``
     (``v = (x - x_prev) / dt``): projected Gauss-Newton steps on the model's own transition."""
     kw = {"dtype": torch.float32, "device": next(model.parameters()).device}

@@ -65,8 +65,9 @@ def _join_equal(segments: list[list[int]]) -> list[list[int]]:
     return joined
 
 
-def drop_transits(segments: list[tuple[int, int, int]], z: np.ndarray, goals: np.ndarray, ratio: float = 0.5
-                  ) -> list[tuple[int, int, int]]:  # fmt: skip
+def drop_transits(
+    segments: list[tuple[int, int, int]], z: np.ndarray, goals: np.ndarray, ratio: float = 0.5
+) -> list[tuple[int, int, int]]:
     """``segments`` without the runs whose closest approach to their own goal is farther than
     ``ratio`` times that goal's distance to the nearest other goal: the arm passes through a
     component's region on its way between two other goals without visiting it. Each such run
@@ -130,14 +131,20 @@ class GoalFSM:
 
     def summary(self) -> dict:
         return {
-            "order": self.order, "termination": [asdict(t) for t in self.termination],
+            "order": self.order,
+            "termination": [asdict(t) for t in self.termination],
             "initiation": [asdict(i) for i in self.initiation],
             "transitions": [{"from": a, "to": b, "count": n} for (a, b), n in self.transitions.items()],
-        }  # fmt: skip
+        }
 
 
-def from_segmentation(segmentations: list[list[tuple[int, int, int]]], z: list[np.ndarray], speed: list[np.ndarray],
-                      goals: np.ndarray, settle: int = 3) -> GoalFSM:  # fmt: skip
+def from_segmentation(
+    segmentations: list[list[tuple[int, int, int]]],
+    z: list[np.ndarray],
+    speed: list[np.ndarray],
+    goals: np.ndarray,
+    settle: int = 3,
+) -> GoalFSM:
     """The FSM of demonstrations with runs ``segmentations[i]``, normalised latents ``z[i] (T, D)``
     and latent speeds ``speed[i] (T,)``, over goals ``(N, D)`` (normalised). The termination
     thresholds are the largest distance and speed over the last ``settle`` frames before each

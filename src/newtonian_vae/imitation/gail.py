@@ -59,9 +59,12 @@ class Discriminator(nn.Module):
     def __init__(self, state_dim: int = 4, action_dim: int = 2, hidden: int = 64):
         super().__init__()
         self.net = nn.Sequential(
-            nn.Linear(state_dim + action_dim, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(),
+            nn.Linear(state_dim + action_dim, hidden),
+            nn.Tanh(),
+            nn.Linear(hidden, hidden),
+            nn.Tanh(),
             nn.Linear(hidden, 1),
-        )  # fmt: skip
+        )
         self.register_buffer("scale", torch.as_tensor(np.concatenate([_STATE_SCALE, np.ones(action_dim, np.float32)])))
 
     def forward(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
@@ -82,8 +85,9 @@ class Discriminator(nn.Module):
         return loss, {"disc_loss": float(loss.detach()), "disc_accuracy": float(acc)}
 
 
-def train_discriminator(disc: Discriminator, opt, expert_s, expert_a, policy_s, policy_a, updates: int, batch: int,
-                        rng: np.random.Generator) -> dict:  # fmt: skip
+def train_discriminator(
+    disc: Discriminator, opt, expert_s, expert_a, policy_s, policy_a, updates: int, batch: int, rng: np.random.Generator
+) -> dict:
     """``updates`` minibatch steps on balanced expert/policy samples; returns the last metrics."""
     metrics = {}
     for _ in range(updates):
@@ -123,8 +127,9 @@ def _vec_env(cfg: GAILConfig, disc: Discriminator):
     return DiscriminatorReward(venv)
 
 
-def train_gail(expert_states: np.ndarray, expert_actions: np.ndarray, cfg: GAILConfig, progress: bool = True,
-               log=print) -> tuple[GAILPolicy, dict]:  # fmt: skip
+def train_gail(
+    expert_states: np.ndarray, expert_actions: np.ndarray, cfg: GAILConfig, progress: bool = True, log=print
+) -> tuple[GAILPolicy, dict]:
     """Train GAIL on expert pairs ``states (M, 4)``, ``actions (M, 2)``; returns the policy and a
     log with the task reward of the generator's episodes over training."""
     from stable_baselines3 import PPO
@@ -140,9 +145,17 @@ def train_gail(expert_states: np.ndarray, expert_actions: np.ndarray, cfg: GAILC
     ea = torch.as_tensor(np.clip(expert_actions, -1, 1), dtype=torch.float32)
     venv = _vec_env(cfg, disc)
     ppo = PPO(
-        "MlpPolicy", venv, learning_rate=cfg.lr, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
-        n_epochs=cfg.n_epochs, gamma=cfg.gamma, seed=cfg.seed, device="cpu", verbose=0,
-    )  # fmt: skip
+        "MlpPolicy",
+        venv,
+        learning_rate=cfg.lr,
+        n_steps=cfg.n_steps,
+        batch_size=cfg.batch_size,
+        n_epochs=cfg.n_epochs,
+        gamma=cfg.gamma,
+        seed=cfg.seed,
+        device="cpu",
+        verbose=0,
+    )
     history: list[dict] = []
     bar = progress_bar(total=cfg.timesteps, desc="GAIL", unit="step", progress=progress)
 
@@ -168,8 +181,12 @@ def train_gail(expert_states: np.ndarray, expert_actions: np.ndarray, cfg: GAILC
             pa = torch.as_tensor(np.clip(buf.actions.reshape(-1, buf.actions.shape[-1]), -1, 1), dtype=torch.float32)
             m = train_discriminator(disc, disc_opt, es, ea, ps, pa, cfg.disc_updates, cfg.disc_batch, rng)
             recent = self.task_rewards[-100:]
-            row = {"timesteps": int(self.num_timesteps), "episodes": len(self.task_rewards),
-                   "task_reward": float(np.mean(recent)) if recent else 0.0, **m}  # fmt: skip
+            row = {
+                "timesteps": int(self.num_timesteps),
+                "episodes": len(self.task_rewards),
+                "task_reward": float(np.mean(recent)) if recent else 0.0,
+                **m,
+            }
             history.append(row)
             bar.set_postfix(task=f"{row['task_reward']:.2f}", disc=f"{m['disc_accuracy']:.2f}")
 

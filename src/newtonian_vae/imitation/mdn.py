@@ -83,9 +83,19 @@ class MDNConfig:
 class MixtureOfPControllers(nn.Module):
     """``N`` P-controllers ``u = K_n (g_n - z)`` and a gate ``pi(z)`` over normalised latents ``z``."""
 
-    def __init__(self, dim: int, action_dim: int, components: int, gate: str = "linear", gain: str = "full",
-                 hidden: int = 32, bounds: tuple | None = (-1.0, 1.0), min_sigma: float = 0.01,
-                 min_gain: float = 0.0, goal_bound: float = float("inf")):  # fmt: skip
+    def __init__(
+        self,
+        dim: int,
+        action_dim: int,
+        components: int,
+        gate: str = "linear",
+        gain: str = "full",
+        hidden: int = 32,
+        bounds: tuple | None = (-1.0, 1.0),
+        min_sigma: float = 0.01,
+        min_gain: float = 0.0,
+        goal_bound: float = float("inf"),
+    ):
         """``bounds``: the action bounds at which recorded actions were clipped; an action on a
         bound counts as censored (``P(K_n (g_n - z) + noise beyond the bound)``). ``None``: the
         paper's plain Gaussian for every action. ``min_gain`` floors diagonal gains;
@@ -114,7 +124,7 @@ class MixtureOfPControllers(nn.Module):
         else:
             self.gate = nn.Sequential(
                 nn.Linear(dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, components)
-            )  # fmt: skip
+            )
 
     def gains(self) -> torch.Tensor:
         """``K (N, du, D)``."""
@@ -240,11 +250,14 @@ class FittedMDN:
 
     def summary(self) -> dict:
         return {
-            "config": asdict(self.config), "components": self.model.components,
-            "goals": self.goals_latent().tolist(), "gains": self.gains_latent().tolist(),
+            "config": asdict(self.config),
+            "components": self.model.components,
+            "goals": self.goals_latent().tolist(),
+            "gains": self.gains_latent().tolist(),
             "sigma": self.model.sigma().detach().numpy().tolist(),
-            "log_likelihood": self.log_likelihood, "restart_log_likelihoods": self.restart_log_likelihoods,
-        }  # fmt: skip
+            "log_likelihood": self.log_likelihood,
+            "restart_log_likelihoods": self.restart_log_likelihoods,
+        }
 
 
 def _initial_goals(z: np.ndarray, speed: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -258,8 +271,15 @@ def _initial_goals(z: np.ndarray, speed: np.ndarray, n: int, rng: np.random.Gene
     return np.array(goals)
 
 
-def _regressions(z: np.ndarray, u: np.ndarray, r: np.ndarray, free: np.ndarray, gain: str, min_gain: float = 0.0,
-                 goal_bound: float = float("inf")):  # fmt: skip
+def _regressions(
+    z: np.ndarray,
+    u: np.ndarray,
+    r: np.ndarray,
+    free: np.ndarray,
+    gain: str,
+    min_gain: float = 0.0,
+    goal_bound: float = float("inf"),
+):
     """M-step of a mixture of P-laws: per component, the weighted least-squares fit of
     ``u = K_n (g_n - z)`` (an affine map of ``z``) with weights ``r[:, n]`` over the steps whose
     actions are ``free (T, du)`` (not on a bound); returns goals ``(N, D)``, gains
@@ -353,8 +373,15 @@ def _lbfgs(params: list, objective, iterations: int) -> None:
     opt.step(closure)
 
 
-def fit_mdn(z: np.ndarray, u: np.ndarray, speed: np.ndarray, cfg: MDNConfig, center: np.ndarray,
-            scale: np.ndarray, bounds: tuple = (-1.0, 1.0)) -> FittedMDN:  # fmt: skip
+def fit_mdn(
+    z: np.ndarray,
+    u: np.ndarray,
+    speed: np.ndarray,
+    cfg: MDNConfig,
+    center: np.ndarray,
+    scale: np.ndarray,
+    bounds: tuple = (-1.0, 1.0),
+) -> FittedMDN:
     """Fit eq. (mdn) to normalised latents ``z (T, D)`` and actions ``u (T, du)``.
 
     Each restart places its first goals by k-means++ over the slower half of the frames
@@ -371,9 +398,18 @@ def fit_mdn(z: np.ndarray, u: np.ndarray, speed: np.ndarray, cfg: MDNConfig, cen
     best, best_obj, lls = None, np.inf, []
     for r in range(cfg.restarts):
         torch.manual_seed(cfg.seed * 1000 + r)
-        m = MixtureOfPControllers(z.shape[1], u.shape[1], cfg.components, cfg.gate, cfg.gain, cfg.hidden,
-                                  bounds if cfg.censored else None, cfg.min_sigma,
-                                  0.0 if cfg.gain == "full" else cfg.min_gain, cfg.goal_bound)  # fmt: skip
+        m = MixtureOfPControllers(
+            z.shape[1],
+            u.shape[1],
+            cfg.components,
+            cfg.gate,
+            cfg.gain,
+            cfg.hidden,
+            bounds if cfg.censored else None,
+            cfg.min_sigma,
+            0.0 if cfg.gain == "full" else cfg.min_gain,
+            cfg.goal_bound,
+        )
         try:
             _em(m, z, u, _initial_goals(z, speed, cfg.components, rng), cfg, EM_ITERATIONS)
             _lbfgs(list(m.parameters()), lambda: _objective(m, zt, ut, cfg.entropy_weight), cfg.iterations)  # noqa: B023
@@ -426,8 +462,13 @@ def choose_components(demos, cfg: MDNConfig, candidates=range(1, 7), folds: int 
                 fitted = fit_mdn(*_demo_arrays(demos, train), _with(cfg, c), demos.center, demos.scale)
                 z, u, _ = _demo_arrays(demos, split[f])
                 scores.append(float(fitted.model.log_likelihood(_t(z), _t(u)).mean().detach()))
-            rows.append({"components": c, "held_out_log_likelihood": float(np.mean(scores)),
-                         "standard_error": float(np.std(scores) / np.sqrt(k))})  # fmt: skip
+            rows.append(
+                {
+                    "components": c,
+                    "held_out_log_likelihood": float(np.mean(scores)),
+                    "standard_error": float(np.std(scores) / np.sqrt(k)),
+                }
+            )
         best = max(rows, key=lambda r: r["held_out_log_likelihood"])
         bar = best["held_out_log_likelihood"] - best["standard_error"]
         chosen = min(r["components"] for r in rows if r["held_out_log_likelihood"] >= bar)

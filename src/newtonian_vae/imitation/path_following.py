@@ -88,8 +88,12 @@ def rollout(model, env, policy: DMPPolicy, start: np.ndarray, steps: int, keep_f
         actions.append(u)
         if keep_frames:
             frames.append(frame)
-    return {"positions": np.asarray(positions), "latents": np.asarray(latents), "actions": np.asarray(actions),
-            "frames": np.asarray(frames)}  # fmt: skip
+    return {
+        "positions": np.asarray(positions),
+        "latents": np.asarray(latents),
+        "actions": np.asarray(actions),
+        "frames": np.asarray(frames),
+    }
 
 
 class LatentToTrue:
@@ -97,8 +101,7 @@ class LatentToTrue:
     nearest in latent space, over a grid of rendered configurations in the path's plane (the
     other coordinates at ``base``)."""
 
-    def __init__(self, model, env, base: np.ndarray, dims, n: int, scale: np.ndarray, k: int = 9,
-                 latent_dims=(0, 1)):  # fmt: skip
+    def __init__(self, model, env, base: np.ndarray, dims, n: int, scale: np.ndarray, k: int = 9, latent_dims=(0, 1)):
         low, high = env.position_range
         axes = np.meshgrid(*[np.linspace(low[i], high[i], n) for i in dims], indexing="ij")
         self.configs = np.repeat(np.asarray(base, float)[None], n ** len(dims), axis=0)
@@ -152,8 +155,9 @@ def check_demo_episode(episodes, env_name: str, source: str) -> None:
         raise ValueError(f"{source}: {episodes.frames.shape[1]} frames; a path needs at least 10")
 
 
-def run_path_following(model, env, latent_stats: dict, cfg: PathConfig, out: Path, demo_episodes=None,
-                       log=print, name: str | None = None) -> dict:  # fmt: skip
+def run_path_following(
+    model, env, latent_stats: dict, cfg: PathConfig, out: Path, demo_episodes=None, log=print, name: str | None = None
+) -> dict:
     """Fit the DMP to the demonstration, run every rollout, score them and draw Fig. 7; ``name``
     (e.g. "newtonian on point_mass") titles the figures."""
     from ..eval.dmp_plots import frame_strip, path_figure
@@ -200,27 +204,54 @@ def run_path_following(model, env, latent_stats: dict, cfg: PathConfig, out: Pat
     for i, (offset, start) in enumerate(offset_starts(env, base, cfg.start_offsets, cfg.rollouts, cfg.seed)):
         r = rollout(model, env, policy, start, total, keep_frames=(i == 0))
         score = path_error(r["positions"], demo_true, env)
-        rows.append({"demo": cfg.demo, "start_offset": offset, "start": start.tolist(), **score,
-                     "saturated_share": float(np.mean(np.abs(r["actions"]) >= 0.999))})  # fmt: skip
+        rows.append(
+            {
+                "demo": cfg.demo,
+                "start_offset": offset,
+                "start": start.tolist(),
+                **score,
+                "saturated_share": float(np.mean(np.abs(r["actions"]) >= 0.999)),
+            }
+        )
         executed.append(r)
-        log(f"{cfg.demo} offset {offset:.3f} m rollout {i % cfg.rollouts}: rms {100 * score['rms_m']:.2f} cm, "
-            f"final {100 * score['final_error_m']:.2f} cm (delay {score['lag_steps']} steps)")  # fmt: skip
+        log(
+            f"{cfg.demo} offset {offset:.3f} m rollout {i % cfg.rollouts}: rms {100 * score['rms_m']:.2f} cm, "
+            f"final {100 * score['final_error_m']:.2f} cm (delay {score['lag_steps']} steps)"
+        )
     summary = []
     for offset in cfg.start_offsets:
         sel = [r for r in rows if r["start_offset"] == offset]
         rms = np.array([r["rms_m"] for r in sel])
         fin = np.array([r["final_error_m"] for r in sel])
-        summary.append({"demo": cfg.demo, "start_offset": float(offset), "rollouts": len(sel),
-                        "rms_m_mean": float(rms.mean()), "rms_m_max": float(rms.max()),
-                        "final_error_m_mean": float(fin.mean()), "final_error_m_max": float(fin.max())})  # fmt: skip
+        summary.append(
+            {
+                "demo": cfg.demo,
+                "start_offset": float(offset),
+                "rollouts": len(sel),
+                "rms_m_mean": float(rms.mean()),
+                "rms_m_max": float(rms.max()),
+                "final_error_m_mean": float(fin.mean()),
+                "final_error_m_max": float(fin.max()),
+            }
+        )
     out.mkdir(parents=True, exist_ok=True)
     figures = [
         path_figure(out / f"dmp_{cfg.demo}_paths.png", env, demo_latent, demo_true, executed, rows, dims, name),
         frame_strip(out / f"dmp_{cfg.demo}_frames.png", executed[0]["frames"], env.dt, name=name),
     ]
     return {
-        "env": env.name, "rollouts": rows, "summary": summary, "demonstration": demo_info,
-        "settings": {"steps": cfg.steps, "rollout_steps": total, "dt": env.dt, "path": cfg.path,
-                     "dmp": {k: v for k, v in cfg.dmp.__dict__.items()}, "seed": cfg.seed},
-        "figures": [str(f) for f in figures], "seconds": time.time() - t_start,
-    }  # fmt: skip
+        "env": env.name,
+        "rollouts": rows,
+        "summary": summary,
+        "demonstration": demo_info,
+        "settings": {
+            "steps": cfg.steps,
+            "rollout_steps": total,
+            "dt": env.dt,
+            "path": cfg.path,
+            "dmp": {k: v for k, v in cfg.dmp.__dict__.items()},
+            "seed": cfg.seed,
+        },
+        "figures": [str(f) for f in figures],
+        "seconds": time.time() - t_start,
+    }

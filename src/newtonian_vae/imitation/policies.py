@@ -19,8 +19,9 @@ class SwitchingPPolicy:
 
     observation = "latent"
 
-    def __init__(self, mdn: FittedMDN, fsm: GoalFSM, dt: float, low: np.ndarray, high: np.ndarray,
-                 consecutive: bool = True):  # fmt: skip
+    def __init__(
+        self, mdn: FittedMDN, fsm: GoalFSM, dt: float, low: np.ndarray, high: np.ndarray, consecutive: bool = True
+    ):
         """``consecutive``: the termination condition must hold on ``dwell`` frames in a row;
         ``False``: on ``dwell`` frames since the goal became current."""
         self.mdn, self.fsm, self.dt, self.consecutive = mdn, fsm, dt, consecutive

@@ -62,8 +62,9 @@ def rollout(env, model, policy, start: np.ndarray, steps: int, noise_std: float,
     return Rollout(states, np.asarray(actions), np.asarray(latents), sequential_reward(states))
 
 
-def evaluate(env, model, policy, start_states: np.ndarray, steps: int, noise_std: float, seed: int,
-             progress=None) -> list[Rollout]:  # fmt: skip
+def evaluate(
+    env, model, policy, start_states: np.ndarray, steps: int, noise_std: float, seed: int, progress=None
+) -> list[Rollout]:
     """One rollout per start state; the noise of rollout ``i`` is drawn from ``(seed, i)``."""
     out = []
     for i, s in enumerate(start_states):
@@ -91,8 +92,11 @@ def per_ball(rollouts: list[Rollout], balls: np.ndarray = BALL_POSITIONS) -> lis
             slow = np.linalg.norm(r.states[:, 2:4], axis=-1) < SPEED_TOLERANCE
             d = np.linalg.norm(forward_kinematics(r.states[:, :2]) - ball, axis=-1)
             closest.append(float(d[slow].min()) if slow.any() else float("inf"))
-        rows.append({
-            "ball": b, "reached_share": float(np.mean([r.reward > b for r in rollouts])),
-            "median_closest_slow_distance": float(np.median(closest)),
-        })  # fmt: skip
+        rows.append(
+            {
+                "ball": b,
+                "reached_share": float(np.mean([r.reward > b for r in rollouts])),
+                "median_closest_slow_distance": float(np.median(closest)),
+            }
+        )
     return rows

@@ -27,13 +27,28 @@ BALL_NAMES = ("red", "green", "blue")
 
 #: Table 1 of the paper: mean reward (max 3) and the 95% interval over 100 rollouts.
 PAPER_TABLE = {
-    1: {"switching-p clean": "3.0 ± 0.0", "switching-p noisy": "2.17 ± 0.32", "lstm clean": "0.81 ± 0.35",
-        "lstm noisy": "0.27 ± 0.20", "gail": "---"},
-    10: {"switching-p clean": "3.0 ± 0.0", "switching-p noisy": "2.01 ± 0.34", "lstm clean": "3.00 ± 0.00",
-         "lstm noisy": "1.42 ± 0.34", "gail": "---"},
-    100: {"switching-p clean": "3.0 ± 0.0", "switching-p noisy": "2.06 ± 0.30", "lstm clean": "3.00 ± 0.00",
-          "lstm noisy": "1.23 ± 0.30", "gail": "0.62"},
-}  # fmt: skip
+    1: {
+        "switching-p clean": "3.0 ± 0.0",
+        "switching-p noisy": "2.17 ± 0.32",
+        "lstm clean": "0.81 ± 0.35",
+        "lstm noisy": "0.27 ± 0.20",
+        "gail": "---",
+    },
+    10: {
+        "switching-p clean": "3.0 ± 0.0",
+        "switching-p noisy": "2.01 ± 0.34",
+        "lstm clean": "3.00 ± 0.00",
+        "lstm noisy": "1.42 ± 0.34",
+        "gail": "---",
+    },
+    100: {
+        "switching-p clean": "3.0 ± 0.0",
+        "switching-p noisy": "2.06 ± 0.30",
+        "lstm clean": "3.00 ± 0.00",
+        "lstm noisy": "1.23 ± 0.30",
+        "gail": "0.62",
+    },
+}
 
 
 @dataclass
@@ -91,10 +106,14 @@ def preset(name: str, cfg: ImitateConfig) -> ImitateConfig:
     if name != "tiny":
         raise ValueError(f"--preset must be default or tiny, got {name!r}")
     return replace(
-        cfg, clean_steps=12, noisy_steps=16, reach_steps=8,
-        mdn=replace(cfg.mdn, restarts=2, iterations=60), lstm=replace(cfg.lstm, iterations=20),
+        cfg,
+        clean_steps=12,
+        noisy_steps=16,
+        reach_steps=8,
+        mdn=replace(cfg.mdn, restarts=2, iterations=60),
+        lstm=replace(cfg.lstm, iterations=20),
         gail=replace(cfg.gail, episodes=4, horizon=16, envs=1, n_steps=32, batch_size=16, n_epochs=1),
-    )  # fmt: skip
+    )
 
 
 @dataclass
@@ -157,23 +176,39 @@ def goal_report(sp: SwitchingP, demos: LatentDemos, env, model, cfg: ImitateConf
         d = np.linalg.norm(BALL_POSITIONS - finger, axis=1)
         ball = int(d.argmin())
         nearest = s_all[np.argmin(np.linalg.norm(x_all - goals[c], axis=1))]
-        rows.append({
-            "component": c, "ball": ball, "end_effector_error": float(d[ball]),
-            "nearest_frame_error": float(np.linalg.norm(forward_kinematics(nearest[:2]) - BALL_POSITIONS[ball])),
-            "goal": goals[c].tolist(), "reached_speed": float(np.linalg.norm(r.states[-1, 2:4])),
-        })  # fmt: skip
+        rows.append(
+            {
+                "component": c,
+                "ball": ball,
+                "end_effector_error": float(d[ball]),
+                "nearest_frame_error": float(np.linalg.norm(forward_kinematics(nearest[:2]) - BALL_POSITIONS[ball])),
+                "goal": goals[c].tolist(),
+                "reached_speed": float(np.linalg.norm(r.states[-1, 2:4])),
+            }
+        )
     return rows
 
 
 def _row(method, n, noise, steps, rollouts, seconds, **extra) -> dict:
     rewards = [int(r.reward) for r in rollouts]
     mean, ci = mean_ci95(rewards)
-    return {"method": method, "demos": n, "noise": noise, "steps": steps, "rewards": rewards, "mean": mean,
-            "ci95": ci, "per_ball": per_ball(rollouts), "seconds": seconds, **extra}  # fmt: skip
+    return {
+        "method": method,
+        "demos": n,
+        "noise": noise,
+        "steps": steps,
+        "rewards": rewards,
+        "mean": mean,
+        "ci95": ci,
+        "per_ball": per_ball(rollouts),
+        "seconds": seconds,
+        **extra,
+    }
 
 
-def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progress: bool = True, log=print,
-                  device: str = "cpu") -> dict:  # fmt: skip
+def run_imitation(
+    run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progress: bool = True, log=print, device: str = "cpu"
+) -> dict:
     """Everything of Table 1 for one trained run and one set of demonstrations; the run's model
     encodes on ``device``, the small policies (mixture, LSTM, GAIL) train on the CPU."""
     from ..train.run_files import load_model
@@ -197,8 +232,12 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
         rows, goals, fits, plots_data = [], [], {}, {}
 
         def score(policy, label, n, noise, steps):
-            bar = progress_bar(total=len(start_states), desc=f"{label} x{n} {'noisy' if noise else 'clean'}",
-                       progress=progress, leave=False)  # fmt: skip
+            bar = progress_bar(
+                total=len(start_states),
+                desc=f"{label} x{n} {'noisy' if noise else 'clean'}",
+                progress=progress,
+                leave=False,
+            )
             t = time.time()
             result = evaluate(env, model, policy, start_states, steps, noise, cfg.seed + 202, bar.update)
             bar.close()
@@ -217,9 +256,12 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
                 report = goal_report(sp, demos, env, model, cfg)
                 goals += [{"demos": n, **g} for g in report]
                 fits[f"switching-p x{n}"] = {
-                    "mdn": sp.mdn.summary(), "fsm": sp.fsm.summary(), "component_selection": sp.selection,
-                    "fsm_balls": [report[c]["ball"] for c in sp.fsm.order], "fit_seconds": fit_s,
-                }  # fmt: skip
+                    "mdn": sp.mdn.summary(),
+                    "fsm": sp.fsm.summary(),
+                    "component_selection": sp.selection,
+                    "fsm_balls": [report[c]["ball"] for c in sp.fsm.order],
+                    "fit_seconds": fit_s,
+                }
                 policy = SwitchingPPolicy(
                     sp.mdn, sp.fsm, demos.dt, env.action_low, env.action_high, cfg.dwell_consecutive
                 )
@@ -258,15 +300,23 @@ def run_imitation(run: Path, demo_episodes, cfg: ImitateConfig, out: Path, progr
         env.close()
     seconds["total"] = time.time() - t_start
     return {
-        "run": str(run), "rows": rows, "goals": goals, "fits": fits, "seconds": seconds, "figures": figures,
-        "config": {k: v for k, v in asdict(cfg).items()}, "paper": {str(k): v for k, v in PAPER_TABLE.items()},
-    }  # fmt: skip
+        "run": str(run),
+        "rows": rows,
+        "goals": goals,
+        "fits": fits,
+        "seconds": seconds,
+        "figures": figures,
+        "config": {k: v for k, v in asdict(cfg).items()},
+        "paper": {str(k): v for k, v in PAPER_TABLE.items()},
+    }
 
 
 def _line(row: dict) -> str:
     regime = "noisy" if row["noise"] else "clean"
-    return (f"{row['method']:<11} {row['demos']:>3} demos, {regime} {row['steps']} steps: reward {row['mean']:.2f} "
-            f"± {row['ci95']:.2f} over {len(row['rewards'])} rollouts")  # fmt: skip
+    return (
+        f"{row['method']:<11} {row['demos']:>3} demos, {regime} {row['steps']} steps: reward {row['mean']:.2f} "
+        f"± {row['ci95']:.2f} over {len(row['rewards'])} rollouts"
+    )
 
 
 def _grid(sp: SwitchingP, points: np.ndarray, n: int = 120):
@@ -279,8 +329,9 @@ def _grid(sp: SwitchingP, points: np.ndarray, n: int = 120):
     return labels, (lo[0], hi[0], lo[1], hi[1])
 
 
-def _goal_figures(out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model, report, n, name: str = "reacher"
-                  ) -> list[str]:  # fmt: skip
+def _goal_figures(
+    out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model, report, n, name: str = "reacher"
+) -> list[str]:
     from ..eval import imitation_plots as ip
 
     goals = sp.mdn.goals_latent()
@@ -293,16 +344,27 @@ def _goal_figures(out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model
         device = next(model.parameters()).device
         images = model.decode(torch.as_tensor(goals, dtype=torch.float32, device=device))
     images = (images.clamp(0, 1).movedim(-3, -1) * 255).round().byte().cpu().numpy()
-    captions = [f"goal {r['component']}: ball {r['ball']} ({BALL_NAMES[r['ball']]})\n"
-                f"P-law ends {100 * r['end_effector_error']:.1f} cm off" for r in report]  # fmt: skip
+    captions = [
+        f"goal {r['component']}: ball {r['ball']} ({BALL_NAMES[r['ball']]})\n"
+        f"P-law ends {100 * r['end_effector_error']:.1f} cm off"
+        for r in report
+    ]
     order = " -> ".join(f"{c} (ball {report[c]['ball']})" for c in sp.fsm.order)
     paths = [out / "goals.png", out / "segmentation.png"]
     ip.goals_figure(
-        paths[0], labels, extent, [demos.x[i] for i in range(shown)], sp.labels[:shown], goals, images, captions,
+        paths[0],
+        labels,
+        extent,
+        [demos.x[i] for i in range(shown)],
+        sp.labels[:shown],
+        goals,
+        images,
+        captions,
         f"{name}: MDN of {len(goals)} P-controllers on {n} demonstration(s) ({shown} shown)\nFSM order {order}",
-    )  # fmt: skip
-    ip.segmentation_figure(paths[1], episodes.frames[0], sp.labels[0],
-                           f"{name}: demonstration 0, framed by active component")  # fmt: skip
+    )
+    ip.segmentation_figure(
+        paths[1], episodes.frames[0], sp.labels[0], f"{name}: demonstration 0, framed by active component"
+    )
     return [str(p) for p in paths]
 
 
@@ -318,13 +380,19 @@ def _rollout_figure(out: Path, data: dict, n: int, name: str = "reacher") -> str
             if result is not None:
                 shown = result[:8]
                 mean = np.mean([r.reward for r in result])
-                panels.append((f"{method}, {regime}, {n} demo(s)\n{len(shown)} of {len(result)} rollouts, "
-                               f"mean reward {mean:.2f}", [r.latents for r in shown]))  # fmt: skip
+                panels.append(
+                    (
+                        f"{method}, {regime}, {n} demo(s)\n{len(shown)} of {len(result)} rollouts, "
+                        f"mean reward {mean:.2f}",
+                        [r.latents for r in shown],
+                    )
+                )
     pts = np.concatenate([np.concatenate([t for _, ts in panels for t in ts]), goals])
     labels, extent = _grid(sp, pts)
     path = out / "rollouts.png"
-    ip.rollouts_figure(path, panels, labels, extent, goals,
-                       title=f"{name}: rollouts in latent space, {n} demonstration(s)")  # fmt: skip
+    ip.rollouts_figure(
+        path, panels, labels, extent, goals, title=f"{name}: rollouts in latent space, {n} demonstration(s)"
+    )
     return str(path)
 
 
@@ -337,10 +405,11 @@ def markdown(result: dict) -> str:
     cols = ["switching-p clean", "switching-p noisy", "lstm clean", "lstm noisy", "gail"]
     n_roll = len(result["rows"][0]["rewards"]) if result["rows"] else 0
     lines = [
-        f"# Table 1: imitation on the reacher (mean reward of 3, 95% interval over {n_roll} rollouts)", "",
+        f"# Table 1: imitation on the reacher (mean reward of 3, 95% interval over {n_roll} rollouts)",
+        "",
         "| demos | | Switching-P clean | Switching-P noisy | LSTM clean | LSTM noisy | GAIL (proprioception) |",
         "|---|---|---|---|---|---|---|",
-    ]  # fmt: skip
+    ]
     for n in sorted(cells):
         if n == 0:  # the demonstrator's row: what the task allows under each regime
             ceiling = [cells[0].get(f"demonstrator {r}", "---") for r in ("clean", "noisy")]
@@ -358,7 +427,9 @@ def markdown(result: dict) -> str:
             "|---|---|---|---|---|",
         ]
         for g in result["goals"]:
-            lines.append(f"| {g['demos']} | {g['component']} | {g['ball']} | {100 * g['end_effector_error']:.2f} | "
-                         f"{100 * g['nearest_frame_error']:.2f} |")  # fmt: skip
+            lines.append(
+                f"| {g['demos']} | {g['component']} | {g['ball']} | {100 * g['end_effector_error']:.2f} | "
+                f"{100 * g['nearest_frame_error']:.2f} |"
+            )
     lines += ["", f"Wall time: {result['seconds']['total'] / 60:.1f} min. Run: `{result['run']}`."]
     return "\n".join(lines) + "\n"

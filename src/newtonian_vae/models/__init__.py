@@ -30,6 +30,15 @@ def build_model(cfg) -> LatentModel:
 
 
 __all__ = [
-    "Batch", "LatentModel", "NewtonianConfig", "NewtonianVAE", "E2C", "E2CConfig", "VAE", "VAEConfig",
-    "build_model", "MODELS", "ALL_MODELS",
-]  # fmt: skip
+    "Batch",
+    "LatentModel",
+    "NewtonianConfig",
+    "NewtonianVAE",
+    "E2C",
+    "E2CConfig",
+    "VAE",
+    "VAEConfig",
+    "build_model",
+    "MODELS",
+    "ALL_MODELS",
+]

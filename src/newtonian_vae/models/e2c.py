@@ -61,9 +61,12 @@ class LocallyLinear(nn.Module):
         super().__init__()
         self.dim, self.action_dim = dim, action_dim
         self.h = nn.Sequential(
-            nn.Linear(dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+            nn.Linear(dim, hidden),
+            nn.ReLU(),
+            nn.Linear(hidden, hidden),
+            nn.ReLU(),
             nn.Linear(hidden, dim * dim + dim * action_dim + dim),
-        )  # fmt: skip
+        )
         with torch.no_grad():
             self.h[-1].weight.mul_(0.1)
             self.h[-1].bias.zero_()
@@ -139,8 +142,12 @@ class E2C(PixelCodec):
         recon_next_t, kl_trans_t = torch.stack(recon_next).mean(), torch.stack(kl_trans).mean()
         loss = -(recon_t + recon_next_t) + kl_weight * (kl_prior + c.transition_kl * kl_trans_t)
         metrics = {
-            "loss": loss.item(), "recon": (recon_t + recon_next_t).item() / 2, "kl": kl_trans_t.item(),
-            "kl_weight": kl_weight, "prior_kl": kl_prior.item(), "posterior_std": std.mean().item(),
+            "loss": loss.item(),
+            "recon": (recon_t + recon_next_t).item() / 2,
+            "kl": kl_trans_t.item(),
+            "kl_weight": kl_weight,
+            "prior_kl": kl_prior.item(),
+            "posterior_std": std.mean().item(),
             **batch_health(mean),
-        }  # fmt: skip
+        }
         return loss, metrics

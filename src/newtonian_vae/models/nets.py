@@ -28,11 +28,15 @@ class ConvEncoder(nn.Module):
         c = channels
         self.register_buffer("coords", _coords(image_size, image_size), persistent=False)
         self.conv = nn.Sequential(
-            nn.Conv2d(5, c, 4, 2, 1), nn.ReLU(),
-            nn.Conv2d(c, c, 4, 2, 1), nn.ReLU(),
-            nn.Conv2d(c, 2 * c, 4, 2, 1), nn.ReLU(),
-            nn.Conv2d(2 * c, 2 * c, 4, 2, 1), nn.ReLU(),
-        )  # fmt: skip
+            nn.Conv2d(5, c, 4, 2, 1),
+            nn.ReLU(),
+            nn.Conv2d(c, c, 4, 2, 1),
+            nn.ReLU(),
+            nn.Conv2d(c, 2 * c, 4, 2, 1),
+            nn.ReLU(),
+            nn.Conv2d(2 * c, 2 * c, 4, 2, 1),
+            nn.ReLU(),
+        )
         feat = 2 * c * (image_size // 16) ** 2
         self.head = nn.Sequential(nn.Flatten(), nn.Linear(feat, 128), nn.ReLU(), nn.Linear(128, 2 * latent_dim))
 
@@ -57,11 +61,14 @@ class KeypointEncoder(nn.Module):
         self.register_buffer("coords", _coords(image_size, image_size), persistent=False)
         self.register_buffer("grid", _coords(image_size // 4, image_size // 4).flatten(1), persistent=False)
         self.conv = nn.Sequential(
-            nn.Conv2d(5, c, 4, 2, 1), nn.ReLU(),
-            nn.Conv2d(c, c, 4, 2, 1), nn.ReLU(),
-            nn.Conv2d(c, c, 3, 1, 1), nn.ReLU(),
+            nn.Conv2d(5, c, 4, 2, 1),
+            nn.ReLU(),
+            nn.Conv2d(c, c, 4, 2, 1),
+            nn.ReLU(),
+            nn.Conv2d(c, c, 3, 1, 1),
+            nn.ReLU(),
             nn.Conv2d(c, keypoints, 3, 1, 1),
-        )  # fmt: skip
+        )
         self.log_temperature = nn.Parameter(torch.zeros(()))
         self.head = nn.Sequential(nn.Linear(2 * keypoints, 128), nn.ReLU(), nn.Linear(128, 2 * latent_dim))
 
@@ -127,11 +134,14 @@ class DeconvDecoder(nn.Module):
         self.fc = nn.Sequential(nn.Linear(latent_dim, 2 * c * 16), nn.ReLU())
         self.c = c
         self.net = nn.Sequential(
-            nn.ConvTranspose2d(2 * c, 2 * c, 4, 2, 1), nn.ReLU(),
-            nn.ConvTranspose2d(2 * c, c, 4, 2, 1), nn.ReLU(),
-            nn.ConvTranspose2d(c, c, 4, 2, 1), nn.ReLU(),
+            nn.ConvTranspose2d(2 * c, 2 * c, 4, 2, 1),
+            nn.ReLU(),
+            nn.ConvTranspose2d(2 * c, c, 4, 2, 1),
+            nn.ReLU(),
+            nn.ConvTranspose2d(c, c, 4, 2, 1),
+            nn.ReLU(),
             nn.ConvTranspose2d(c, 3, 4, 2, 1),
-        )  # fmt: skip
+        )
 
     @property
     def input_layer(self) -> nn.Linear:

@@ -135,9 +135,19 @@ class Transition(nn.Module):
     ``C = s (c_min + exp(f_C))`` (``observe`` updates ``s`` in training).
     """
 
-    def __init__(self, dim: int, hidden: int = 16, c_init: float = 0.0, c_min: float = 0.0, b_max: float = 0.0,
-                 relative: bool = False, momentum: float = 0.95, track_spread: bool = False,
-                 constant_start: bool = False, c_min_spread: float = 0.0):  # fmt: skip
+    def __init__(
+        self,
+        dim: int,
+        hidden: int = 16,
+        c_init: float = 0.0,
+        c_min: float = 0.0,
+        b_max: float = 0.0,
+        relative: bool = False,
+        momentum: float = 0.95,
+        track_spread: bool = False,
+        constant_start: bool = False,
+        c_min_spread: float = 0.0,
+    ):
         super().__init__()
         self.c_min, self.b_max, self.relative, self.momentum = c_min, b_max, relative, momentum
         self.c_min_spread = c_min_spread
@@ -147,7 +157,7 @@ class Transition(nn.Module):
             self.register_buffer("observed", torch.zeros((), dtype=torch.bool))
         self.f = nn.Sequential(
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 3 * dim)
-        )  # fmt: skip
+        )
         with torch.no_grad():
             if constant_start:  # f's output starts constant: A = 0, log(-B) = 0, log C from its bias
                 self.f[-1].weight.zero_()
@@ -205,7 +215,7 @@ class FullTransition(nn.Module):
         out = 3 * dim * dim
         self.f = nn.Sequential(
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, out)
-        )  # fmt: skip
+        )
         with torch.no_grad():  # start where the diagonal model starts: C = c_init I, B = -I
             eye = torch.eye(dim).flatten()
             self.f[-1].bias.copy_(torch.cat([torch.zeros(dim * dim), -eye, c_init * eye]))
@@ -254,10 +264,13 @@ class NewtonianVAE(PixelCodec):
             c_min = self.config.action_gain_min / self.config.dt**2
             b_max = self.config.damping_max / self.config.dt
             relative = self.config.action_gain_per == "spread"
-            spread = dict(relative=relative, momentum=self.config.spread_momentum,
-                          track_spread=self.config.transition_std_per == "spread",
-                          constant_start=self.config.transition_warmup > 0,
-                          c_min_spread=self.config.action_gain_min_spread / self.config.dt**2)  # fmt: skip
+            spread = dict(
+                relative=relative,
+                momentum=self.config.spread_momentum,
+                track_spread=self.config.transition_std_per == "spread",
+                constant_start=self.config.transition_warmup > 0,
+                c_min_spread=self.config.action_gain_min_spread / self.config.dt**2,
+            )
             self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max, **spread)
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2

@@ -40,7 +40,11 @@ class VAE(PixelCodec):
         kl = gaussian_kl(mean, std, torch.zeros_like(mean), torch.ones_like(std)).mean()
         loss = -recon + kl_weight * kl
         metrics = {
-            "loss": loss.item(), "recon": recon.item(), "kl": kl.item(), "kl_weight": kl_weight,
-            "posterior_std": std.mean().item(), **batch_health(mean),
-        }  # fmt: skip
+            "loss": loss.item(),
+            "recon": recon.item(),
+            "kl": kl.item(),
+            "kl_weight": kl_weight,
+            "posterior_std": std.mean().item(),
+            **batch_health(mean),
+        }
         return loss, metrics

@@ -41,8 +41,9 @@ def collapse_warnings(x: np.ndarray, min_spread: float = 1e-2, max_corr: float =
 POINT_POSTERIOR = 1e-3
 
 
-def early_failures(row: dict, min_recon_gain: float = 1.0, flips: bool = True, dt: float | None = None,
-                   weak_ratio: float = 0.0) -> list[str]:  # fmt: skip
+def early_failures(
+    row: dict, min_recon_gain: float = 1.0, flips: bool = True, dt: float | None = None, weak_ratio: float = 0.0
+) -> list[str]:
     """Reasons to give up on a run after its first epochs (see ``TrainConfig.restarts``); empty
     when it may go on. Three dead ends are seen early in the reacher (``docs/reliability.md``,
     ``docs/reacher.md``): an axis that the action does not accelerate its own way
@@ -102,9 +103,17 @@ class CollapseMonitor:
     """
 
     def __init__(
-        self, latent_dim: int, min_spread: float = 1e-2, drop: float = 0.1, grace_epochs: int = 2,
-        c_drop: float = 0.35, flip_epochs: int = 3, weak_max: float = 0.3, weak_after: int = 15, weak_epochs: int = 5,
-    ):  # fmt: skip
+        self,
+        latent_dim: int,
+        min_spread: float = 1e-2,
+        drop: float = 0.1,
+        grace_epochs: int = 2,
+        c_drop: float = 0.35,
+        flip_epochs: int = 3,
+        weak_max: float = 0.3,
+        weak_after: int = 15,
+        weak_epochs: int = 5,
+    ):
         self.latent_dim = latent_dim
         self.min_spread, self.drop, self.grace_epochs, self.c_drop = min_spread, drop, grace_epochs, c_drop
         self.flip_epochs = flip_epochs
@@ -120,10 +129,15 @@ class CollapseMonitor:
 
     def state_dict(self) -> dict:
         return {
-            "peak": self.peak, "c_peak": self.c_peak, "c_warned": self.c_warned, "flip_warned": self.flip_warned,
-            "flipped_epochs": self.flipped_epochs, "weak_run": self.weak_run, "weak_warned": self.weak_warned,
+            "peak": self.peak,
+            "c_peak": self.c_peak,
+            "c_warned": self.c_warned,
+            "flip_warned": self.flip_warned,
+            "flipped_epochs": self.flipped_epochs,
+            "weak_run": self.weak_run,
+            "weak_warned": self.weak_warned,
             "warnings": self.warnings,
-        }  # fmt: skip
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.peak = list(state.get("peak", self.peak))

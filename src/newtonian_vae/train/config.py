@@ -123,8 +123,9 @@ class RunConfig:
         if self.model in ("newtonian", "full-newtonian", "fixed-newtonian") and self.train.window < need:
             raise UserError(f"--window must be at least 2 + --horizon = {need} frames, got {self.train.window}")
         if self.model == "e2c" and self.train.window < 1 + self.e2c.horizon:
-            raise UserError(f"--window must be at least 1 + e2c.horizon = {1 + self.e2c.horizon} frames, "
-                            f"got {self.train.window}")  # fmt: skip
+            raise UserError(
+                f"--window must be at least 1 + e2c.horizon = {1 + self.e2c.horizon} frames, got {self.train.window}"
+            )
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -24,10 +24,14 @@ def response_row(model: LatentModel, episodes: Episodes, device, n: int = 8, n_l
     if not model.designated_position or model.latent_dim != episodes.action_dim:
         return {}
     m = min(max(n, n_local), episodes.num_episodes)
-    x = np.concatenate([
-        model.encode_mean(torch.from_numpy(episodes.frames[i : min(i + 8, m)]).to(device).flatten(0, 1)).cpu().numpy()
-        for i in range(0, m, 8)
-    ]).reshape(m, episodes.num_steps + 1, -1)  # fmt: skip
+    x = np.concatenate(
+        [
+            model.encode_mean(torch.from_numpy(episodes.frames[i : min(i + 8, m)]).to(device).flatten(0, 1))
+            .cpu()
+            .numpy()
+            for i in range(0, m, 8)
+        ]
+    ).reshape(m, episodes.num_steps + 1, -1)
     r = action_response(x[:n], episodes.actions[:n])
     weak = weak_response_fraction(local_action_response(x[:n_local], episodes.actions[:n_local]))
     return {

@@ -43,10 +43,14 @@ def check_same_data(run: Path, run_data: str, run_digest: str | None, data: str,
     if run_digest is None or run_digest == digest:
         return
     if run_data == data:
-        raise UserError(f"--out {run}: {data} has changed since this run trained on it (sha256 {run_digest[:12]} "
-                        f"then, {digest[:12]} now); give a new --out to train on it")  # fmt: skip
-    raise UserError(f"--out {run}: this run was trained on {run_data} (sha256 {run_digest[:12]}), not on {data} "
-                    f"(sha256 {digest[:12]}); resume it on its own data or give a new --out")  # fmt: skip
+        raise UserError(
+            f"--out {run}: {data} has changed since this run trained on it (sha256 {run_digest[:12]} "
+            f"then, {digest[:12]} now); give a new --out to train on it"
+        )
+    raise UserError(
+        f"--out {run}: this run was trained on {run_data} (sha256 {run_digest[:12]}), not on {data} "
+        f"(sha256 {digest[:12]}); resume it on its own data or give a new --out"
+    )
 
 
 def load_model(run: Path, device: str = "cpu") -> tuple[LatentModel, RunConfig, dict]:
@@ -110,17 +114,34 @@ def _not_a_checkpoint(path: Path) -> str:
 
 
 def save_checkpoint(
-    path: Path, model, opt, epoch: int, cfg: RunConfig, monitor, stats, restarts: list[dict],
-    reflected: list[dict], starts,
-) -> None:  # fmt: skip
+    path: Path,
+    model,
+    opt,
+    epoch: int,
+    cfg: RunConfig,
+    monitor,
+    stats,
+    restarts: list[dict],
+    reflected: list[dict],
+    starts,
+) -> None:
     with atomic_path(path) as tmp:
         torch.save(
-            {"model": model.state_dict(), "optimizer": opt.state_dict(), "epoch": epoch,
-             "config": cfg.to_dict(), "warnings": monitor.warnings, "monitor": monitor.state_dict(),
-             "latent_stats": stats, "attempt": len(restarts), "restarts": restarts,
-             "reflected": reflected, "starts": asdict(starts)},
+            {
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "epoch": epoch,
+                "config": cfg.to_dict(),
+                "warnings": monitor.warnings,
+                "monitor": monitor.state_dict(),
+                "latent_stats": stats,
+                "attempt": len(restarts),
+                "restarts": restarts,
+                "reflected": reflected,
+                "starts": asdict(starts),
+            },
             tmp,
-        )  # fmt: skip
+        )
 
 
 def copy_text(src: Path, dst: Path) -> None:

@@ -52,12 +52,16 @@ def check_data_size(episodes, t_cfg: TrainConfig, data="the data") -> None:
     if t1 - held >= w:
         return
     if held:
-        short = (f"leave {t1 - held} to train on after --val-frames {t_cfg.val_frames} and --test-frames "
-                 f"{t_cfg.test_frames}, fewer than")  # fmt: skip
+        short = (
+            f"leave {t1 - held} to train on after --val-frames {t_cfg.val_frames} and --test-frames "
+            f"{t_cfg.test_frames}, fewer than"
+        )
     else:
         short = "are shorter than"
-    raise UserError(f"{data}: episodes of {t1} frames {short} one training window (--window {w}); record at least "
-                    f"{w - 1 + held} steps per episode or lower --window")  # fmt: skip
+    raise UserError(
+        f"{data}: episodes of {t1} frames {short} one training window (--window {w}); record at least "
+        f"{w - 1 + held} steps per episode or lower --window"
+    )
 
 
 def split_frames(episodes, val_frames: int, test_frames: int):
@@ -69,12 +73,18 @@ def split_frames(episodes, val_frames: int, test_frames: int):
         return episodes, None
     t1 = episodes.frames.shape[1]
     if t1 - held < 4:
-        raise UserError(f"--val-frames {val_frames} and --test-frames {test_frames} leave {t1 - held} of the "
-                        f"episodes' {t1} frames to train on")  # fmt: skip
+        raise UserError(
+            f"--val-frames {val_frames} and --test-frames {test_frames} leave {t1 - held} of the "
+            f"episodes' {t1} frames to train on"
+        )
 
     def part(a: int, b: int):
-        return replace(episodes, frames=episodes.frames[:, a:b], actions=episodes.actions[:, a : b - 1],
-                       states=episodes.states[:, a:b])  # fmt: skip
+        return replace(
+            episodes,
+            frames=episodes.frames[:, a:b],
+            actions=episodes.actions[:, a : b - 1],
+            states=episodes.states[:, a:b],
+        )
 
     train_end = t1 - held
     return part(0, train_end), (part(train_end, train_end + val_frames) if val_frames else None)
@@ -164,8 +174,9 @@ class _State:
     epoch: int = 0
 
     def save(self, path: Path, cfg: RunConfig, epoch: int, stats: dict) -> None:
-        files.save_checkpoint(path, self.model, self.opt, epoch, cfg, self.monitor, stats, self.restarts,
-                              self.reflected, self.starts)  # fmt: skip
+        files.save_checkpoint(
+            path, self.model, self.opt, epoch, cfg, self.monitor, stats, self.restarts, self.reflected, self.starts
+        )
 
 
 @dataclass
@@ -262,9 +273,14 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     if writer is not None:
         writer.close()
     summary.update(
-        seconds=time.time() - t0, run_seconds=run_train_seconds(run), warnings=list(st.monitor.warnings),
-        restarts=st.restarts, reflected=st.reflected, starts=st.starts.candidates, selected=st.starts.selected,
-    )  # fmt: skip
+        seconds=time.time() - t0,
+        run_seconds=run_train_seconds(run),
+        warnings=list(st.monitor.warnings),
+        restarts=st.restarts,
+        reflected=st.reflected,
+        starts=st.starts.candidates,
+        selected=st.starts.selected,
+    )
     st.model.eval()
     return st.model, summary
 
@@ -300,11 +316,18 @@ def _open(run: Path, episodes: Episodes, cfg: RunConfig, device, rank: int, worl
     rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines() if x]
     st.model.eval()
     return st, {
-        "epochs": st.epoch, "frames_per_s": rows[-1]["frames_per_s"] if rows else None,
-        "last": rows[-1] if rows else None, "seconds": 0.0, "run_seconds": run_train_seconds(run),
-        "warnings": list(st.monitor.warnings), "restarts": restarts, "reflected": reflected,
-        "starts": starts.candidates, "selected": starts.selected, "reused": True,
-    }  # fmt: skip
+        "epochs": st.epoch,
+        "frames_per_s": rows[-1]["frames_per_s"] if rows else None,
+        "last": rows[-1] if rows else None,
+        "seconds": 0.0,
+        "run_seconds": run_train_seconds(run),
+        "warnings": list(st.monitor.warnings),
+        "restarts": restarts,
+        "reflected": reflected,
+        "starts": starts.candidates,
+        "selected": starts.selected,
+        "reused": True,
+    }
 
 
 def _train_epoch(ctx: _Context, st: _State, step_loss, sampler: WindowSampler, seed: int, progress: bool):
@@ -422,8 +445,10 @@ def _select_start(ctx: _Context, st: _State, row: dict, stats: dict, seed: int):
     if not (t_cfg.starts > 1 and starts.selected is None and epoch + 1 == min(t_cfg.select_epoch, t_cfg.epochs)):
         return None
     starts.candidates.append({"start": starts.start, "seed": seed, "recon_gain": row["recon_gain"]})
-    ctx.log(f"start {starts.start + 1}/{t_cfg.starts} (seed {seed}): recon gain {row['recon_gain']:.1f} "
-            f"nats/frame at epoch {epoch + 1}")  # fmt: skip
+    ctx.log(
+        f"start {starts.start + 1}/{t_cfg.starts} (seed {seed}): recon gain {row['recon_gain']:.1f} "
+        f"nats/frame at epoch {epoch + 1}"
+    )
     if len(starts.candidates) < t_cfg.starts:  # keep this start aside and begin the next
         if ctx.rank == 0:
             st.save(run / f"start{starts.start}.pt", ctx.cfg, epoch + 1, stats)
@@ -459,5 +484,7 @@ def _non_finite(what: str, epoch: int, batch: int, ckpt: Path, lr: float) -> Use
     where = f"non-finite {what} at epoch {epoch + 1}, batch {batch + 1}"
     if not ckpt.exists():
         return UserError(f"{where}, before the first checkpoint (nothing is kept): train again with {way_out}")
-    return UserError(f"{where}: stopped; the last good checkpoint is epoch {epoch} ({ckpt}); run the same command "
-                     f"again with {way_out}: the run resumes from it at that rate")  # fmt: skip
+    return UserError(
+        f"{where}: stopped; the last good checkpoint is epoch {epoch} ({ckpt}); run the same command "
+        f"again with {way_out}: the run resumes from it at that rate"
+    )
