@@ -49,3 +49,69 @@ def test_the_evaluation_protocol_sits_below_everything_and_its_numbers_are_typed
     for path in ROOT.rglob("*.py"):
         if path.name != "protocol.py":
             assert not _constants(path) & protocol, f"{path.name}: these belong in protocol.py"
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Every module of the package -> the package modules it imports (at the top or in a function)."""
+    mods = {}
+    for p in ROOT.rglob("*.py"):
+        parts = p.relative_to(ROOT).with_suffix("").parts
+        mods[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = p
+
+    def known(name):
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph = {}
+    for m, p in mods.items():
+        pkg = m.split(".") if p.name == "__init__.py" else m.split(".")[:-1]
+        out = set()
+        for n in ast.walk(ast.parse(p.read_text())):
+            if isinstance(n, ast.ImportFrom) and n.level:
+                base = ".".join([*(pkg[: len(pkg) - n.level + 1] if n.level > 1 else pkg),
+                                 *(n.module.split(".") if n.module else [])])  # fmt: skip
+            elif isinstance(n, ast.ImportFrom) and (n.module or "").startswith("newtonian_vae."):
+                base = n.module.removeprefix("newtonian_vae.")
+            else:
+                continue
+            out |= {t for a in n.names if (t := known(f"{base}.{a.name}" if base else a.name) or known(base))}
+        graph[m] = out - {m}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while not comp or comp[-1] != v:
+                comp.append(stack.pop())
+                on.discard(comp[-1])
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_import_cycles_and_the_environments_import_no_layer_above_them():
+    graph = _module_graph()
+    assert _cycles(graph) == []
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]  # the check itself
+    for m, deps in graph.items():
+        if m.startswith("envs"):
+            assert all(d.startswith(("envs", "errors", "io", "progress", "protocol")) for d in deps), (m, deps)

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from .data.collect import random_rollouts
+from .data.demos import record_demonstrations
 from .data.episodes import Episodes, load
 from .errors import UserError
 from .io import write_json
@@ -54,7 +55,7 @@ def collect(args: argparse.Namespace) -> int:
         t0 = time.time()
         if args.demos:
             try:
-                episodes = env.demonstrations(args.demos, args.steps, args.seed, progress=not args.no_progress)
+                episodes = record_demonstrations(env, args.demos, args.steps, args.seed, progress=not args.no_progress)
             except NotImplementedError as e:
                 raise UserError(f"--demos: {e}") from None
         else:

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from newtonian_vae.data.demos import record_demonstrations
 from newtonian_vae.envs import make
 from newtonian_vae.envs.reacher import (
     BALL_POSITIONS,
@@ -14,7 +15,6 @@ from newtonian_vae.envs.reacher_task import (
     REACH_TOLERANCE,
     SPEED_TOLERANCE,
     demo_start,
-    demonstrations,
     sequential_reward,
 )
 
@@ -95,14 +95,14 @@ def test_demo_start_respects_the_wrist_limit():
 
 
 def test_demonstrations_score_three(reacher):
-    ep = demonstrations(reacher, 5, 120, seed=4, progress=False)
+    ep = record_demonstrations(reacher, 5, 120, seed=4, progress=False)
     assert ep.demonstration.all() and ep.frames.shape == (5, 121, 64, 64, 3)
     assert [sequential_reward(s) for s in ep.states] == [3] * 5
 
 
 def test_noisy_demonstrations_add_the_stated_noise(reacher):
-    clean = demonstrations(reacher, 1, 30, seed=5, progress=False)
-    noisy = demonstrations(reacher, 1, 30, seed=5, noise_std=NOISE_STD, progress=False)
+    clean = record_demonstrations(reacher, 1, 30, seed=5, progress=False)
+    noisy = record_demonstrations(reacher, 1, 30, seed=5, noise_std=NOISE_STD, progress=False)
     assert not np.array_equal(clean.actions, noisy.actions)
     assert np.abs(noisy.actions).max() <= 1.0
 

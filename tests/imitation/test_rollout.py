@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
+from newtonian_vae.data.demos import record_demonstrations
 from newtonian_vae.envs import make
 from newtonian_vae.envs.gym_reacher import ProprioceptiveReacher
-from newtonian_vae.envs.reacher_task import ScriptedReacher, demonstrations, sequential_reward
+from newtonian_vae.envs.reacher_task import ScriptedReacher, sequential_reward
 from newtonian_vae.imitation.policies import DemonstratorPolicy
 from newtonian_vae.imitation.rollout import mean_ci95, rollout, starts
 
@@ -16,7 +17,7 @@ def reacher():
 
 
 def test_state_rollout_replays_the_recorded_demonstration(reacher):
-    demo = demonstrations(reacher, 1, 100, seed=4, progress=False)
+    demo = record_demonstrations(reacher, 1, 100, seed=4, progress=False)
     r = rollout(reacher, None, DemonstratorPolicy(), demo.states[0, 0], 100, 0.0, np.random.default_rng(0))
     # The demonstrations apply their actions as stored (float32): equal to rounding.
     assert np.allclose(r.states, demo.states[0], atol=1e-6) and np.allclose(r.actions, demo.actions[0], atol=1e-6)

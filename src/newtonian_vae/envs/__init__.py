@@ -6,7 +6,7 @@ from .base import Env
 
 _REGISTRY = {
     "point_mass": ("newtonian_vae.envs.point_mass", "PointMass"),
-    "reacher": ("newtonian_vae.envs.reacher", "Reacher"),
+    "reacher": ("newtonian_vae.envs.reacher_task", "ReacherTask"),
     "fetch": ("newtonian_vae.envs.fetch", "Fetch"),
 }
 

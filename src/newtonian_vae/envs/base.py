@@ -78,9 +78,13 @@ class Env(abc.ABC):
         self.set_state(saved)
         return frame
 
-    def demonstrations(self, episodes: int, steps: int, seed: int, progress: bool = True):
-        """Scripted demonstrations as :class:`~newtonian_vae.data.episodes.Episodes` with
-        ``demonstration`` set; environments without a scripted task raise ``NotImplementedError``."""
+    def demonstrator(self):
+        """The task's scripted demonstrator, a callable ``true state -> action`` with ``reset()``;
+        environments without a scripted task raise ``NotImplementedError``."""
+        raise NotImplementedError(f"{self.name} has no scripted demonstrations")
+
+    def demo_start(self, rng: np.random.Generator) -> np.ndarray:
+        """The configuration a demonstration starts from."""
         raise NotImplementedError(f"{self.name} has no scripted demonstrations")
 
     def goal_distance(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:

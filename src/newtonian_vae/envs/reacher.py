@@ -18,7 +18,9 @@ Changes to the stock task:
 * no time limit.
 
 State is ``(theta1, theta2, dtheta1, dtheta2)`` in radians; the end-effector position is
-:meth:`Reacher.end_effector`.
+:meth:`Reacher.end_effector`. This module is the arm (its physics, camera and kinematics); the
+sequential task on it (reward, scripted demonstrator, the registered environment) is
+:mod:`newtonian_vae.envs.reacher_task`, as dm_control separates a Physics from its Task.
 """
 
 from __future__ import annotations
@@ -128,6 +130,8 @@ def _model_xml() -> tuple[str, dict]:
 
 
 class Reacher(MujocoEnv):
+    """The arm alone: no task (see :class:`~newtonian_vae.envs.reacher_task.ReacherTask`)."""
+
     name = "reacher"
     dt = CONTROL_TIMESTEP
     action_dim = 2
@@ -151,24 +155,6 @@ class Reacher(MujocoEnv):
     def end_effector(self) -> np.ndarray:
         """``(x, y)`` of the finger in metres."""
         return self.data.geom_xpos[self._finger, :2].copy()
-
-    def demonstrations(self, episodes: int, steps: int, seed: int, progress: bool = True):
-        from .reacher_task import demonstrations
-
-        return demonstrations(self, episodes, steps, seed, progress=progress)
-
-    def task_precision(self, state: np.ndarray, goal: np.ndarray) -> dict:
-        """The imitation task's reward condition (Appendix B) against the goal's finger position:
-        the finger within 0.015 of it with a joint speed below 0.2."""
-        from .reacher_task import REACH_TOLERANCE, SPEED_TOLERANCE
-
-        error = float(np.linalg.norm(forward_kinematics(state[:2]) - forward_kinematics(goal)))
-        speed = float(np.linalg.norm(state[2:4]))
-        return {
-            "end_effector_error": error,
-            "speed": speed,
-            "reward_condition": bool(error < REACH_TOLERANCE and speed < SPEED_TOLERANCE),
-        }
 
     def goal_distance(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Largest joint error as a fraction of that joint's range."""

@@ -72,24 +72,24 @@ class ScriptedReacher:
         return np.clip(self.K_p * (goal - theta) - self.K_d * dtheta, -1.0, 1.0)
 
 
-def demonstrations(env: Reacher, episodes: int, steps: int, seed: int, noise_std: float = 0.0, progress=True):
-    """Scripted demonstrations recorded as :class:`Episodes` with ``demonstration`` set."""
-    from ..data.episodes import Episodes
-    from ..progress import bar
+class ReacherTask(Reacher):
+    """The reacher with its sequential task: what ``make("reacher")`` builds. Control episodes
+    report the task's reward condition at the goal; ``nvae collect reacher --demos N`` records the
+    scripted demonstrator from the task's starts (:func:`newtonian_vae.data.demos.record_demonstrations`)."""
 
-    rng = np.random.default_rng(seed)
-    s = env.image_size
-    frames = np.empty((episodes, steps + 1, s, s, 3), np.uint8)
-    actions = np.empty((episodes, steps, 2), np.float32)
-    states = np.empty((episodes, steps + 1, 4))
-    policy = ScriptedReacher()
-    for n in bar(range(episodes), desc="demonstrations", progress=progress):
-        frames[n, 0] = env.set_state(np.concatenate([demo_start(rng), np.zeros(2)]))
-        states[n, 0] = env.state()
-        policy.reset()
-        for t in range(steps):
-            u = policy(states[n, t]) + noise_std * rng.normal(size=2)
-            actions[n, t] = np.clip(u, -1, 1)
-            frames[n, t + 1] = env.step(actions[n, t])
-            states[n, t + 1] = env.state()
-    return Episodes(frames, actions, states, env.dt, env.name, seed, demonstration=np.ones(episodes, bool))
+    def task_precision(self, state: np.ndarray, goal: np.ndarray) -> dict:
+        """The imitation task's reward condition (Appendix B) against the goal's finger position:
+        the finger within 0.015 of it with a joint speed below 0.2."""
+        error = float(np.linalg.norm(forward_kinematics(state[:2]) - forward_kinematics(goal)))
+        speed = float(np.linalg.norm(state[2:4]))
+        return {
+            "end_effector_error": error,
+            "speed": speed,
+            "reward_condition": bool(error < REACH_TOLERANCE and speed < SPEED_TOLERANCE),
+        }
+
+    def demonstrator(self) -> ScriptedReacher:
+        return ScriptedReacher()
+
+    def demo_start(self, rng: np.random.Generator) -> np.ndarray:
+        return demo_start(rng)
