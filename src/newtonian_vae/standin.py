@@ -14,7 +14,7 @@ true gripper positions, targets and segment labels are kept aside for scoring on
 
     python benchmarks/recorded_standin.py --seed S --json PATH [--epochs E] [--out DIR]
 
-(``benchmarks/recorded_standin.py`` calls :func:`main`; ``nvae reproduce`` calls :func:`run_standin`.)
+(``benchmarks/recorded_standin.py`` and ``nvae reproduce`` run :func:`main`.)
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import UserError
 from .io import write_json
 
 #: The demonstrator is a P-law on the gripper position, ``u = KP (target - p)`` (``KV`` damps with the
@@ -208,10 +209,14 @@ def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Pat
     return path
 
 
-def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float = 1.0, log=print) -> dict | None:
+def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float = 1.0, log=print) -> dict:
     """Record, export, import, train and segment in ``out / f"seed_{seed}"``; each finished phase
-    is reused. Returns the result (``None`` if a ``nvae`` step failed; it printed why)."""
-    from .cli import main as nvae
+    is reused. The import and the training are those of ``nvae import SRC --minari --dt 0.1`` and
+    ``nvae train DATA --preset small-data --epochs EPOCHS --seed SEED``, called as library functions."""
+    from .data.episodes import load
+    from .data.importer import import_minari
+    from .settings import resolve
+    from .workflow import run_training
 
     out = Path(out) / f"seed_{seed}"
     out.mkdir(parents=True, exist_ok=True)
@@ -228,31 +233,19 @@ def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float =
         export_minari(frames, actions, root, dataset)
     data = out / "data"
     if not (data / "episodes.npz").exists():
-        if nvae(["import", str(root / dataset), "--minari", "--dt", "0.1", "--out", str(data)]) != 0:
-            return None
+        data.mkdir(parents=True, exist_ok=True)
+        import_minari(str(root / dataset), 0.1, None, None).save(data / "episodes.npz")
     seconds["export_import"] = time.time() - t0
     t0 = time.time()
     run = out / "run"
     log(f"training the small-data model for {epochs} epochs on {len(frames)} frames")
-    if (
-        nvae(
-            [
-                "train",
-                str(data),
-                "--out",
-                str(run),
-                "--preset",
-                "small-data",
-                "--epochs",
-                str(epochs),
-                "--seed",
-                str(seed),
-                "--no-progress",
-            ]
-        )
-        != 0
-    ):
-        return None
+    episodes = load(data, mmap=True)
+    cfg = resolve(
+        env=episodes.env, dt=episodes.dt, action_dim=episodes.action_dim, image_size=episodes.image_size,
+        data=str(data.resolve()), preset="small-data",
+        flags={"train.epochs": epochs, "train.seed": seed, "train.device": "cpu"},
+    ).config  # fmt: skip
+    run_training(run, episodes, cfg, progress=False, log=log)
     seconds["train"] = time.time() - t0
     t0 = time.time()
     result = score(run, data, positions, labels, targets, seed, entropy_weight, out)
@@ -285,9 +278,11 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    result = run_standin(args.seed, args.out, args.epochs, args.entropy_weight)
-    if result is None:
-        return 1
+    try:
+        result = run_standin(args.seed, args.out, args.epochs, args.entropy_weight)
+    except UserError as e:
+        print(f"standin: error: {e}", file=sys.stderr)
+        return 2
     write_json(args.json, result)
     print(json.dumps({k: result[k] for k in ("frames", "goal_errors_m", "segment_accuracy", "seconds")}, indent=1))
     return 0
