@@ -32,7 +32,8 @@ def test_only_the_cli_imports_commands_and_workflow_imports_no_composition_layer
 
 
 def test_reproduce_runs_the_cli_as_child_processes_and_imports_no_command():
-    assert not _imports(ROOT / "reproduce.py") & {"commands", "cli", "compare", "demo", "pipeline", "standin"}
+    for path in (ROOT / "reproduce").glob("*.py"):
+        assert not _imports(path) & {"commands", "cli", "compare", "demo", "pipeline", "standin"}, path
 
 
 def _constants(path: Path) -> set:

@@ -45,9 +45,9 @@ def test_jobs_reach_every_compare_step_and_do_not_stop_a_finished_step_being_reu
     (tmp_path / "steps").mkdir()
     record = {"command": step.command(), "key": reproduce.step_key(step, CODE), "code": CODE, "seconds": 1.0}
     (tmp_path / "steps" / f"{step.name}.json").write_text(json.dumps(record))
-    assert reproduce._finished(tmp_path, two.steps[0], reproduce.step_key(two.steps[0], CODE)) == (record, False)
+    assert reproduce.runner._finished(tmp_path, two.steps[0], reproduce.step_key(two.steps[0], CODE)) == (record, False)
     other = reproduce.Step(step.name, (*step.argv, "--epochs", "3"), 1.0)
-    assert reproduce._finished(tmp_path, other, reproduce.step_key(other, CODE)) == (None, False)
+    assert reproduce.runner._finished(tmp_path, other, reproduce.step_key(other, CODE)) == (None, False)
 
 
 def test_unknown_budget_is_a_user_error(tmp_path):
@@ -69,8 +69,8 @@ def _small(out):
 @pytest.mark.slow
 def test_report_has_every_section_and_a_second_call_reuses_everything(tmp_path, monkeypatch):
     out = tmp_path / "rep"
-    monkeypatch.setattr(reproduce, "HEARTBEAT_S", 1.0)
-    monkeypatch.setattr(reproduce, "code_version", lambda: CODE)  # others may commit while it runs
+    monkeypatch.setattr(reproduce.runner, "HEARTBEAT_S", 1.0)
+    monkeypatch.setattr(reproduce.runner, "code_version", lambda: CODE)  # others may commit while it runs
     lines = []
     report = reproduce.run_reproduce(out, seed=0, log=lines.append, steps=_small(out))
     assert any(" min in (about " in line for line in lines)  # progress while a step runs
@@ -161,7 +161,7 @@ def _fake_child(ran):
         else:
             row = {"demo": "visual", "start_offset": 0.0, "rollouts": 2, "rms_m_mean": 0.01, "final_error_m_mean": 0.01}
             result = {"env": "point_mass", "summary": [row], "figures": []}
-        reproduce.write_json(path, result)
+        reproduce.runner.write_json(path, result)
         return 0
 
     return child
@@ -180,8 +180,8 @@ def _made_by(out, budget, version):
 @pytest.mark.parametrize("made_by", [OTHER, None], ids=["other code", "no code recorded"])
 def test_a_step_made_by_other_code_is_rerun(tmp_path, monkeypatch, made_by):
     out, ran = tmp_path / "rep", []
-    monkeypatch.setattr(reproduce, "_run_child", _fake_child(ran))
-    monkeypatch.setattr(reproduce, "code_version", lambda: CODE)
+    monkeypatch.setattr(reproduce.runner, "_run_child", _fake_child(ran))
+    monkeypatch.setattr(reproduce.runner, "code_version", lambda: CODE)
     b = _fake_steps(out)
     reproduce.run_reproduce(out, log=lambda *_: None, steps=b)  # the results files
     _made_by(out, b, made_by)
@@ -201,8 +201,8 @@ def test_a_step_made_by_other_code_is_rerun(tmp_path, monkeypatch, made_by):
 @pytest.mark.parametrize("made_by", [OTHER, None], ids=["other code", "no code recorded"])
 def test_reuse_stale_reuses_a_step_made_by_other_code_and_says_so(tmp_path, monkeypatch, made_by):
     out, ran = tmp_path / "rep", []
-    monkeypatch.setattr(reproduce, "_run_child", _fake_child(ran))
-    monkeypatch.setattr(reproduce, "code_version", lambda: CODE)
+    monkeypatch.setattr(reproduce.runner, "_run_child", _fake_child(ran))
+    monkeypatch.setattr(reproduce.runner, "code_version", lambda: CODE)
     b = _fake_steps(out)
     reproduce.run_reproduce(out, log=lambda *_: None, steps=b)
     _made_by(out, b, made_by)
@@ -226,8 +226,8 @@ def test_reuse_stale_reuses_a_step_made_by_other_code_and_says_so(tmp_path, monk
 
 def test_report_only_names_a_stale_step_and_gives_no_verdict_from_it(tmp_path, monkeypatch):
     out, ran = tmp_path / "rep", []
-    monkeypatch.setattr(reproduce, "_run_child", _fake_child(ran))
-    monkeypatch.setattr(reproduce, "code_version", lambda: CODE)
+    monkeypatch.setattr(reproduce.runner, "_run_child", _fake_child(ran))
+    monkeypatch.setattr(reproduce.runner, "code_version", lambda: CODE)
     b = _fake_steps(out)
     reproduce.run_reproduce(out, log=lambda *_: None, steps=b)
     _made_by(out, reproduce.Budget("tiny", b.steps[:1]), OTHER)  # the contrast by other code, the DMP by this
@@ -253,12 +253,12 @@ def test_the_cli_takes_reuse_stale():
 
 def test_a_stale_step_whose_rerun_fails_leaves_no_record_to_reuse(tmp_path, monkeypatch):
     out, ran = tmp_path / "rep", []
-    monkeypatch.setattr(reproduce, "_run_child", _fake_child(ran))
-    monkeypatch.setattr(reproduce, "code_version", lambda: CODE)
+    monkeypatch.setattr(reproduce.runner, "_run_child", _fake_child(ran))
+    monkeypatch.setattr(reproduce.runner, "code_version", lambda: CODE)
     b = reproduce.Budget("tiny", _fake_steps(out).steps[:1])
     reproduce.run_reproduce(out, log=lambda *_: None, steps=b)
     _made_by(out, b, OTHER)
-    monkeypatch.setattr(reproduce, "_run_child", lambda *args: 1)
+    monkeypatch.setattr(reproduce.runner, "_run_child", lambda *args: 1)
     report = reproduce.run_reproduce(out, log=lambda *_: None, steps=b)
     assert report["steps"]["contrast_point_mass"]["status"] == "failed"
     assert not (out / "steps" / "contrast_point_mass.json").exists()

@@ -53,7 +53,7 @@ def _sections(tmp_path, budget, results):
     if budget == "two_envs":
         models = ("newtonian", "full-newtonian", "e2c", "vae")
         b = reproduce.Budget(
-            "quick", [reproduce._compare(env, out, 0, 1.0, models) for env in ("point_mass", "reacher")]
+            "quick", [reproduce.steps._compare(env, out, 0, 1.0, models) for env in ("point_mass", "reacher")]
         )
     else:
         b = reproduce.budget(budget, out)
@@ -255,7 +255,7 @@ def test_the_rules_are_pure_functions_of_parsed_results():
     verdict, notes = reproduce.contrast_verdict(
         {"point_mass": _compare("point_mass"), "reacher": None},
         models,
-        reproduce._min_corr,
+        reproduce.sections._min_corr,
         "min |correlation|",
         0.95,
         0.03,

@@ -1,0 +1,336 @@
+"""The report's sections: per paper item its claim, table, figures, commands and verdict."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..protocol import (
+    PATH_TOLERANCE_M,
+    TEST_DEMO_SEED,
+    TEST_ROLLOUT_SEED,
+)
+from .steps import Budget, first_run, made_by
+from .verdicts import (
+    GOAL_RADIUS_M,
+    INCOMPLETE,
+    NOT_RUN,
+    ONE_DEMO,
+    PAPER_ENVS,
+    STANDIN_GOAL_M,
+    contrast_verdict,
+    dmp_verdict,
+    goals_verdict,
+    standin_verdict,
+    table1_verdict,
+)
+
+
+def _result(out: Path, name: str, records: dict) -> dict | None:
+    if records.get(name, {}).get("status") != "ok":
+        return None
+    path = out / "results" / f"{name}.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _missing(records: dict, names) -> str:
+    why = []
+    for n in names:
+        r = records.get(n)
+        if r is None:
+            why.append(f"`{n}` is not part of this budget")
+        elif r["status"] == "stale":
+            why.append(f"`{n}` was made by {made_by({'code': r.get('made_by')})}: rerun it, or `--reuse-stale`")
+        elif r["status"] != "ok":
+            why.append(f"`{n}` {r['status']}" + (f" (log: {r['log']})" if r.get("log") else ""))
+    return "; ".join(why)
+
+
+def _not_run(records: dict, names) -> bool:
+    """Every one of ``names`` is outside the budget or has not run yet (none failed, was skipped or is stale)."""
+    return all(records.get(n, {}).get("status", "not run yet") == "not run yet" for n in names)
+
+
+def _section(title, claim, records, names, **kw) -> dict:
+    steps = [records[n] for n in names if n in records]
+    notes = [
+        f"`{n}` is stale: made by {made_by(records[n])}, reused with --reuse-stale"
+        for n in names
+        if records.get(n, {}).get("stale")
+    ]
+    return {
+        "title": title,
+        "claim": claim,
+        "needs": list(names),
+        "commands": [s["command"] for s in steps],
+        "seconds": sum(s["seconds"] for s in steps),
+        "rows": [],
+        "figures": [],
+        "notes": notes,
+        **kw,
+    }
+
+
+def _judge(s: dict, records: dict, verdict: tuple[str, list[str]]) -> dict:
+    """Set the section's verdict: "not run" where none of its steps is in the budget or has run yet;
+    "incomplete" where one of them did not finish (a result reused from before it included); else the
+    rule's. The steps that did not finish are named."""
+    if _not_run(records, s["needs"]):
+        s["verdict"] = NOT_RUN
+    else:
+        finished = all(records.get(n, {}).get("status") == "ok" for n in s["needs"])
+        s["verdict"] = verdict[0] if finished else INCOMPLETE
+        s["notes"] += verdict[1]
+    if missing := _missing(records, s["needs"]):
+        s["notes"].append("not measured: " + missing)
+    return s
+
+
+def _cm(metres) -> str:
+    return "n/a" if metres is None else f"{100 * metres:.2f}"
+
+
+def _pct(x) -> str:
+    return "n/a" if x is None else f"{100 * x:.0f}%"
+
+
+def _stat(a: dict | None, scale=1.0, fmt="{:.3f}") -> str:
+    if not a:
+        return "n/a"
+    text = fmt.format(scale * a["mean"])
+    return text + (f" ± {fmt.format(scale * a['sd'])}" if a.get("sd") else "")
+
+
+def _contrast_rows(result: dict, env: str) -> list[list[str]]:
+    rows = []
+    for model, m in result["models"].items():
+        a, n = m["aggregate"], len(m["per_seed"])
+        pct = {
+            k: _stat(a["success"][k], 100, "{:.0f}") + " %" if k in a["success"] else "n/a" for k in ("P", "PID", "MPC")
+        }
+        rows.append(
+            [
+                env,
+                model + (f" ({n} seeds)" if n > 1 else ""),
+                _stat(a["min_abs_correlation"]),
+                _stat(a["folded_fraction"], 100, "{:.1f}") + " %",
+                pct["P"],
+                pct["PID"],
+                pct["MPC"],
+            ]
+        )
+    return rows
+
+
+def _min_corr(a: dict) -> float | None:
+    return (a["min_abs_correlation"] or {}).get("mean")
+
+
+def _pid_success(a: dict) -> float | None:
+    return (a["success"].get("PID") or {}).get("mean")
+
+
+def _contrast_models(b: Budget) -> dict[str, tuple[str, ...]]:
+    """Each environment of the budget's contrast with the models its ``nvae compare`` step trains."""
+    out = {}
+    for st in b.steps:
+        if st.name.startswith("contrast_"):
+            models = st.flag("--models")
+            if models is None:
+                from ..models import MODELS
+
+                models = list(MODELS)
+            out[st.name.removeprefix("contrast_")] = tuple(models)
+    return out
+
+
+def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
+    wanted = _contrast_models(b)
+    contrast = {env: _result(out, f"contrast_{env}", records) for env in wanted}
+    measured = {env: r for env, r in contrast.items() if r is not None}
+    names = [f"contrast_{env}" for env in wanted]
+    not_here = [env for env in PAPER_ENVS if env not in wanted]
+    columns = ["environment", "model", "min abs correlation", "folded", "P success", "PID success", "MPC success"]
+    rows = [row for env, r in measured.items() for row in _contrast_rows(r, env)]
+    sections = []
+
+    fig2 = _section(
+        "Fig. 2: latent spaces",
+        "Only the NewtonianVAE's latent space correlates with the true position "
+        "(point mass, reacher-2D, fetch-3D); E2C and the VAE mix or fold the coordinates.",
+        records,
+        names,
+        columns=columns[:4],
+        rows=[r[:4] for r in rows],
+    )
+    _judge(fig2, records, contrast_verdict(contrast, wanted, _min_corr, "min |correlation|", bar=0.95, margin=0.03))
+    fig2["figures"] = [str(out / env / "latent_spaces.png") for env in measured]
+    if not_here:
+        fig2["notes"].append(f"{', '.join(not_here)}: not part of the {b.name} budget")
+    sections.append(fig2)
+
+    fig4 = _section(
+        "Fig. 4: P-control trajectories, PID and MPC convergence",
+        "Only in the NewtonianVAE's latent does a "
+        "P-controller (K_p 8) lead the system from the start to the goal image; PID (8, 2, 0.5) converges for it "
+        "and not for the baselines; MPC with CEM is the contrast.",
+        records,
+        names,
+        columns=columns[:2] + columns[4:],
+        rows=[r[:2] + r[4:] for r in rows],
+    )
+    _judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", bar=0.9, margin=0.2))
+    for env, r in measured.items():
+        fig4["figures"] += [str(out / env / "convergence_PID.png")]
+        fig4["figures"] += [
+            str(first_run(out, env, m, r["seed"]) / "control" / "trajectories_P.png") for m in r["models"]
+        ]
+        fig4["notes"].append(f"{env}: success = final true distance < {r['threshold']:g}, on {r['goals']}")
+    if not_here:
+        fig4["notes"].append(f"{', '.join(not_here)}: not part of the {b.name} budget")
+    sections.append(fig4)
+
+    sections += _imitation_sections(out, b, records)
+    sections.append(_standin_section(out, records))
+    sections.append(_dmp_section(out, b, records))
+    return sections
+
+
+def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
+    names = ["contrast_reacher", "reacher_demos", "table1"]
+    step = next((st for st in b.steps if st.name == "table1"), None)
+    methods = tuple(",".join(step.flag("--methods") or []).split(",")) if step else ()
+    r = _result(out, "table1", records)
+    t1 = _section(
+        "Table 1: imitation from demonstrations (reacher, reward max 3.0)",
+        "Switching P-controllers found by "
+        "the MDN reach all three balls in order from a single demonstration (3.0 clean, 2.17 with action noise); "
+        "an LSTM needs 10 (0.81 with one); GAIL with 100 demonstrations reaches 0.62.",
+        records,
+        names,
+        columns=["demos", "method", "clean (ours)", "noisy (ours)", "clean (paper)", "noisy (paper)"],
+    )
+    f5 = _section(
+        "Fig. 5: the mixture of P-controllers and the rollouts",
+        "From one demonstration the MDN's components "
+        "tile the latent space, one goal at each ball, and the FSM over them reproduces the task; "
+        "the LSTM's rollouts drift.",
+        records,
+        names,
+        columns=["demos", "component", "ball", "final finger error (cm)"],
+    )
+    _judge(t1, records, table1_verdict(r, methods))
+    _judge(f5, records, goals_verdict(r))
+    if r is None:
+        return [t1, f5]
+    cells = {(row["demos"], row["method"], row["noise"] > 0): row for row in r["rows"]}
+    paper = r.get("paper", {})
+    for n in r["config"]["demos"]:
+        for method in r["config"]["methods"]:
+            if method == "gail":
+                if (n, "gail", False) in cells:
+                    c = cells[(n, "gail", False)]
+                    t1["rows"].append(
+                        [
+                            str(n),
+                            "gail",
+                            f"{c['mean']:.2f} ± {c['ci95']:.2f}",
+                            "",
+                            paper.get(str(n), {}).get("gail", ""),
+                            "",
+                        ]
+                    )
+                continue
+            clean, noisy = cells.get((n, method, False)), cells.get((n, method, True))
+            p = paper.get(str(n), {})
+            t1["rows"].append(
+                [str(n), method]
+                + [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a" for c in (clean, noisy)]
+                + [p.get(f"{method} clean", ""), p.get(f"{method} noisy", "")]
+            )
+    clean, noisy = cells.get((0, "demonstrator", False)), cells.get((0, "demonstrator", True))
+    if clean or noisy:  # the ceiling: the scripted demonstrator from the true state, same starts and noise
+        scores = [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a" for c in (clean, noisy)]
+        t1["rows"].append(["ceiling", "scripted demonstrator (true state)", *scores, "", ""])
+    t1["notes"].append(
+        f"{r['config']['rollouts']} rollouts per cell, ± 95% interval; demonstrations of seed "
+        f"{TEST_DEMO_SEED} and rollouts of seed {TEST_ROLLOUT_SEED} (settings were chosen on seed 100)"
+    )
+    t1["figures"] = [f for f in r["figures"] if Path(f).name == "rollouts.png"]
+    goals = [g for g in r["goals"] if g["demos"] == ONE_DEMO]
+    f5["rows"] = [
+        [str(g["demos"]), str(g["component"]), str(g["ball"]), f"{100 * g['end_effector_error']:.2f}"] for g in goals
+    ]
+    f5["figures"] = [f for f in r["figures"] if Path(f).name in ("goals.png", "rollouts.png")]
+    f5["notes"].append(f"a goal counts where its P-law ends within {GOAL_RADIUS_M:g} of its ball (the reward's radius)")
+    return [t1, f5]
+
+
+def _standin_section(out: Path, records: dict) -> dict:
+    r = _result(out, "standin", records)
+    s = _section(
+        "Fig. 6: goals and segmentation from recorded frames (PR2 stand-in)",
+        "From 836 recorded frames and "
+        "actions, no true state, the small-data model (A = 0, B = 0, C = 1, KL to N(0, 1)) and the MDN with the "
+        "entropy term find the six goals of the PR2's hexagon and segment the sequence.",
+        records,
+        ["standin"],
+        columns=["target", "goal error (cm)"],
+    )
+    s["notes"].append(
+        "no PR2 recording is reachable here: Fetch's arm driven through six targets in a hexagon, "
+        "exported as a Minari dataset without states (docs/recorded.md)"
+    )
+    _judge(s, records, standin_verdict(r))
+    if r is None:
+        return s
+    errors = r.get("goal_errors_m") or []
+    s["rows"] = [[str(k), f"{100 * e:.1f}"] for k, e in enumerate(errors) if e is not None]
+    if r.get("segment_accuracy") is not None:
+        s["rows"].append(["held-out frames segmented correctly", f"{100 * r['segment_accuracy']:.0f}%"])
+    within = sum(e is not None and e < STANDIN_GOAL_M for e in errors)
+    s["notes"].append(
+        f"{within} of 6 goals within 3 cm of their targets; seed {r['seed']} (a test seed: the "
+        f"settings were chosen on seed 0), {r['epochs']} epochs"
+    )
+    s["figures"] = [r["figure"]] if r.get("figure") else []
+    return s
+
+
+def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
+    dmp_steps = [st for st in b.steps if st.name.startswith("dmp_")]
+    names = [f"contrast_{b.dmp_env}"] + [st.name for st in dmp_steps]
+    s = _section(
+        "Fig. 7: DMP path following in the latent space",
+        "A DMP fitted to a demonstration in the NewtonianVAE's "
+        "latent space follows the path from pixels (fetch-3D), also from a moved start.",
+        records,
+        names,
+        columns=["demonstration", "start moved (cm)", "rollouts", "RMS path error (cm)", "final error (cm)"],
+    )
+    offsets = {
+        st.name: tuple(float(v) for v in ",".join(st.flag("--start-offsets") or ["0,0.05"]).split(",") if v)
+        for st in dmp_steps
+    }
+    results = {name: _result(out, name, records) for name in offsets}
+    _judge(s, records, dmp_verdict(results, offsets))
+    for r in results.values():
+        if r is None:
+            continue
+        for row in r["summary"]:
+            s["rows"].append(
+                [
+                    row["demo"],
+                    f"{100 * row['start_offset']:g}",
+                    str(row["rollouts"]),
+                    _cm(row.get("rms_m_mean")),
+                    _cm(row.get("final_error_m_mean")),
+                ]
+            )
+        s["figures"] += r["figures"]
+    if any(r is not None for r in results.values()):
+        s["notes"].append(
+            f"a path counts as followed within {100 * PATH_TOLERANCE_M:g} cm RMS; the G path of "
+            "docs/dmp.md, drawn by a scripted tracker (visual) or in latent coordinates (latent)"
+        )
+    return s

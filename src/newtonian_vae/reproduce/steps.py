@@ -1,0 +1,214 @@
+"""The steps of ``nvae reproduce``: each a project command with its arguments, per budget, and the key
+that says whether a finished step is still valid (its command and the code version)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import UserError
+from ..protocol import (
+    STANDIN_TEST_SEED,
+    TEST_CONTROL_SEED,
+    TEST_DEMO_SEED,
+    TEST_ROLLOUT_SEED,
+    run_dir,
+)
+from ..provenance import settings_key
+
+PAPER = "Jaques, Burke, Hospedales, CVPR 2021"
+
+
+@dataclass(frozen=True)
+class Step:
+    """One command of the reproduction. ``minutes``: its expected wall time on a 2-core CPU."""
+
+    name: str
+    argv: tuple[str, ...]
+    minutes: float
+    module: str = "newtonian_vae.cli"
+    needs: tuple[str, ...] = ()
+
+    def command(self) -> str:
+        prog = "nvae" if self.module == "newtonian_vae.cli" else f"python -m {self.module}"
+        return " ".join([prog, *self.argv])
+
+    def flag(self, name: str) -> list[str] | None:
+        """The words after ``name`` in ``argv``, up to the next flag; ``None`` where it is not given."""
+        if name not in self.argv:
+            return None
+        words = []
+        for word in self.argv[self.argv.index(name) + 1 :]:
+            if word.startswith("--"):
+                break
+            words.append(word)
+        return words
+
+
+def same_results(command: str) -> str:
+    """A step's command less ``--jobs N``, which changes its wall time and its runs' thread count,
+    not its settings: a step finished with one number of jobs is reused with another."""
+    words = command.split()
+    for i in range(len(words) - 1, -1, -1):
+        if words[i] == "--jobs":
+            del words[i : i + 2]
+    return " ".join(words)
+
+
+@dataclass
+class Budget:
+    name: str
+    steps: list[Step] = field(default_factory=list)
+    #: The environment of the run the DMP uses (its ``contrast_ENV`` step's NewtonianVAE).
+    dmp_env: str = "point_mass"
+
+    @property
+    def contrast(self) -> tuple[str, ...]:
+        """Environments of the controllability contrast, each an ``nvae compare`` report in OUT/ENV."""
+        return tuple(s.name.removeprefix("contrast_") for s in self.steps if s.name.startswith("contrast_"))
+
+
+def _compare(
+    env: str, out: Path, seed: int, minutes: float, models=(), epochs=None, seeds=1, episodes=None, jobs: int = 1
+) -> Step:
+    argv = ["compare", env, "--seed", str(seed), "--seeds", str(seeds), "--control-seed", str(TEST_CONTROL_SEED)]
+    argv += ["--jobs", str(jobs)] if jobs > 1 else []
+    argv += ["--epochs", str(epochs)] if epochs else []
+    argv += ["--episodes", str(episodes)] if episodes else []
+    argv += ["--models", *models] if models else []
+    argv += ["--out", str(out / env), "--json", str(out / "results" / f"contrast_{env}.json")]
+    return Step(f"contrast_{env}", tuple(argv), minutes)
+
+
+def first_run(out: Path, env: str, model: str, seed: int) -> Path:
+    return run_dir(out / env, model, seed)
+
+
+def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: int = 1) -> Budget:
+    """The steps of budget ``quick`` (about 75 minutes on an idle 2-core CPU, from a fresh clone: 44.9
+    measured before the point mass trained 3 starts per run), ``full``
+    (the demo budgets on every environment and model, the paper's 1,000 sequences on the point mass
+    and the reacher: many hours), or ``tiny`` (seconds, for tests). ``jobs``: runs at a time in each
+    ``nvae compare`` step (``--jobs``)."""
+    out = Path(out)
+    if name not in ("quick", "full", "tiny"):
+        raise UserError(f"--budget must be quick or full, got {name!r}")
+    tiny = name == "tiny"
+    b = Budget(name)
+    all_models = ("newtonian", "full-newtonian", "e2c", "vae")
+    if name == "full":
+        contrast = [
+            _compare("point_mass", out, seed, 600, all_models, seeds=3, episodes=1000, jobs=jobs),
+            _compare("reacher", out, seed, 900, all_models, episodes=1000, jobs=jobs),
+            _compare("fetch", out, seed, 360, all_models, jobs=jobs),
+        ]
+        demos, counts, methods, rollouts, standin_epochs = 100, "1,10,100", "switching-p,lstm,gail", 100, 300
+        b.dmp_env = "fetch"
+    else:
+        epochs_pm, epochs_reacher = (1, 1) if tiny else (10, 20)
+        contrast = [
+            _compare("point_mass", out, seed, 57, all_models, epochs=epochs_pm, jobs=jobs),
+            _compare("reacher", out, seed, 14, ("newtonian",), epochs=epochs_reacher, jobs=jobs),
+        ]
+        demos, counts, methods, rollouts, standin_epochs = 10, "1,10", "switching-p,lstm", 20, 100
+        if tiny:
+            demos, counts, rollouts, standin_epochs = 2, "1,2", 2, 1
+    if tiny:
+        contrast = [Step(s.name, (*s.argv, "--preset", "tiny"), 0.2) for s in contrast]
+    b.steps += contrast
+    reacher_run = first_run(out, "reacher", "newtonian", seed)
+    b.steps.append(
+        Step(
+            "reacher_demos",
+            (
+                "collect",
+                "reacher",
+                "--demos",
+                str(demos),
+                "--steps",
+                "100",
+                "--seed",
+                str(TEST_DEMO_SEED + seed),
+                "--out",
+                str(out / "reacher_demos"),
+            ),
+            0.1 if tiny else demos * 0.02,
+        )
+    )
+    imitate = [
+        "imitate",
+        str(reacher_run),
+        str(out / "reacher_demos"),
+        "--demos",
+        counts,
+        "--methods",
+        methods,
+        "--rollouts",
+        str(rollouts),
+        "--seed",
+        str(TEST_ROLLOUT_SEED + seed),
+        "--out",
+        str(out / "table1"),
+        "--json",
+        str(out / "results" / "table1.json"),
+        "--no-progress",
+    ]
+    imitate += ["--preset", "tiny"] if tiny else []
+    b.steps.append(
+        Step(
+            "table1",
+            tuple(imitate),
+            0.3 if tiny else (15 if name == "full" else 2),
+            needs=("contrast_reacher", "reacher_demos"),
+        )
+    )
+    b.steps.append(
+        Step(
+            "standin",
+            (
+                "--seed",
+                str(STANDIN_TEST_SEED + seed),
+                "--epochs",
+                str(standin_epochs),
+                "--out",
+                str(out / "standin"),
+                "--json",
+                str(out / "results" / "standin.json"),
+            ),
+            0.3 if tiny else standin_epochs * 0.035,
+            module="newtonian_vae.standin",
+        )
+    )
+    dmp_run = first_run(out, b.dmp_env, "newtonian", seed)
+    for demo in ("visual", "latent") if name == "full" else ("visual",):
+        argv = [
+            "dmp",
+            str(dmp_run),
+            "--demo",
+            demo,
+            "--path",
+            "g",
+            "--start-offsets",
+            "0,0.05",
+            "--rollouts",
+            "2" if tiny else "10",
+            "--seed",
+            str(seed),
+            "--out",
+            str(out / f"dmp_{demo}"),
+            "--json",
+            str(out / "results" / f"dmp_{demo}.json"),
+        ]
+        argv += ["--preset", "tiny"] if tiny else []
+        b.steps.append(Step(f"dmp_{demo}", tuple(argv), 0.2 if tiny else 1, needs=(f"contrast_{b.dmp_env}",)))
+    return b
+
+
+def step_key(step: Step, version: dict) -> str:
+    """The key a finished step is reused on: its command less ``--jobs`` and the code version
+    (:func:`provenance.code_version`)."""
+    return settings_key({"command": same_results(step.command())}, version)
+
+
+def made_by(record: dict) -> str:
+    return (record.get("code") or {}).get("version") or "unrecorded code"
