@@ -7,6 +7,7 @@ from .base import Env
 _REGISTRY = {
     "point_mass": ("newtonian_vae.envs.point_mass", "PointMass"),
     "reacher": ("newtonian_vae.envs.reacher_task", "ReacherTask"),
+    "reacher_stock": ("newtonian_vae.envs.reacher_task", "StockReacherTask"),
     "fetch": ("newtonian_vae.envs.fetch", "Fetch"),
 }
 

@@ -42,6 +42,13 @@ JOINT_DAMPING = 0.05
 #: system the NewtonianVAE's diagonal transition can describe. (0.02 with a 2.5x gear, coupling
 #: at most 0.11 and time constants of 4-5 steps, trained worse: docs/reacher.md, run r_w.)
 JOINT_ARMATURE = 0.005
+#: The arm's joint physics: ``project`` (this project's reacher, as trained and reported) or ``stock``
+#: (dm_control's damping 0.01 and no rotor inertia; the same limits, balls, camera and dt), a named
+#: variant to measure what the heavier damping changes (e.g. Table 1's noisy column).
+PHYSICS = {
+    "project": {"damping": JOINT_DAMPING, "armature": JOINT_ARMATURE},
+    "stock": {"damping": 0.01, "armature": 0.0},
+}
 #: Torque (N m) of a full action: dm_control's.
 ACTUATOR_GEAR = 0.05
 CONTROL_TIMESTEP = 0.1
@@ -83,7 +90,7 @@ def inverse_kinematics(xy: np.ndarray) -> np.ndarray:
 BALL_POSITIONS = forward_kinematics(BALL_ANGLES)
 
 
-def _model_xml() -> tuple[str, dict]:
+def _model_xml(physics: str = "project") -> tuple[str, dict]:
     from dm_control.suite import reacher
 
     xml, assets = reacher.get_model_and_assets()
@@ -94,8 +101,8 @@ def _model_xml() -> tuple[str, dict]:
             lo, hi = np.rad2deg(SHOULDER_RANGE if name == "shoulder" else WRIST_RANGE)
             joint.set("limited", "true")
             joint.set("range", f"{lo:g} {hi:g}")
-            joint.set("damping", f"{JOINT_DAMPING}")
-            joint.set("armature", f"{JOINT_ARMATURE}")
+            joint.set("damping", f"{PHYSICS[physics]['damping']}")
+            joint.set("armature", f"{PHYSICS[physics]['armature']}")
             joint.set("solreflimit", "0.01 1")
     for motor in root.iter("motor"):
         motor.set("gear", f"{ACTUATOR_GEAR}")
@@ -140,8 +147,11 @@ class Reacher(MujocoEnv):
     success_threshold = 0.05
     distance_unit = "largest joint error / joint range"
 
+    #: Which :data:`PHYSICS` the arm has.
+    physics = "project"
+
     def __init__(self, image_size: int = 64, renders: bool = True):
-        super().__init__(*_model_xml(), image_size, renders)
+        super().__init__(*_model_xml(self.physics), image_size, renders)
         self._finger = self.model.geom("finger").id
 
     @property

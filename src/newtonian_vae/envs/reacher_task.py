@@ -93,3 +93,11 @@ class ReacherTask(Reacher):
 
     def demo_start(self, rng: np.random.Generator) -> np.ndarray:
         return demo_start(rng)
+
+
+class StockReacherTask(ReacherTask):
+    """The same task on the stock-like arm (:data:`~newtonian_vae.envs.reacher.PHYSICS` ``stock``:
+    dm_control's joint damping, no rotor inertia): ``make("reacher_stock")``."""
+
+    name = "reacher_stock"
+    physics = "stock"
