@@ -55,9 +55,8 @@ def measure(rollouts: int, seed: int) -> dict:
         for std in NOISE:
             steps = CLEAN_HORIZON if std == 0 else NOISY_HORIZON
             t0 = time.time()
-            rewards = [
-                r.reward for r in evaluate(env, None, DemonstratorPolicy(), start_states, steps, std, seed + 202)
-            ]
+            policy = DemonstratorPolicy(env.demonstrator())
+            rewards = [r.reward for r in evaluate(env, None, policy, start_states, steps, std, seed + 202)]
             mean, ci = mean_ci95(rewards)
             row = {"noise_std": std, "steps": steps, "demonstrator_reward": mean, "ci95": ci}
             if std > 0:

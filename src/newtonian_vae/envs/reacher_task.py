@@ -101,3 +101,9 @@ class StockReacherTask(ReacherTask):
 
     name = "reacher_stock"
     physics = "stock"
+
+    def demonstrator(self) -> ScriptedReacher:
+        """The PD law retuned for the lighter arm: with the project arm's gains (5, 0.05) it never
+        settles below the speed bound (reward 0 clean); (1, 0.2) scored 3.0 clean on 20 validation
+        starts (seed 100) in a grid of K_p 1-5, K_d 0.05-0.4 (benchmarks/reacher_physics.py reports test starts)."""
+        return ScriptedReacher(K_p=1.0, K_d=0.2)

@@ -76,10 +76,11 @@ class DemonstratorPolicy:
 
     observation = "state"
 
-    def __init__(self):
+    def __init__(self, scripted=None):
+        """``scripted``: the environment's demonstrator (``env.demonstrator()``), else the reacher's."""
         from ..envs.reacher_task import ScriptedReacher
 
-        self.scripted = ScriptedReacher()
+        self.scripted = scripted if scripted is not None else ScriptedReacher()
 
     def reset(self, state) -> None:
         self.scripted.reset()

@@ -244,7 +244,7 @@ def run_imitation(
             return result, time.time() - t
 
         for _regime, noise, steps in regimes:  # the ceiling: the scripted demonstrator from the true state
-            result, s = score(DemonstratorPolicy(), "demonstrator", 0, noise, steps)
+            result, s = score(DemonstratorPolicy(env.demonstrator()), "demonstrator", 0, noise, steps)
             rows.append(_row("demonstrator", 0, noise, steps, result, s))
             log(_line(rows[-1]))
         for n in cfg.demos:
