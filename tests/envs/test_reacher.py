@@ -115,3 +115,20 @@ def test_task_precision_is_the_reward_condition_at_the_goal(reacher):
     assert not moving["reward_condition"] and moving["speed"] == pytest.approx(0.3)
     off = reacher.task_precision(np.concatenate([goal + [0.1, 0.0], [0.0, 0.0]]), goal)
     assert off["end_effector_error"] > REACH_TOLERANCE and not off["reward_condition"]
+
+
+def test_the_stock_arm_is_the_same_task_with_dm_controls_damping_and_its_own_demonstrator_scores_3():
+    from newtonian_vae.envs.reacher import PHYSICS
+    from newtonian_vae.imitation.policies import DemonstratorPolicy
+    from newtonian_vae.imitation.rollout import evaluate, starts
+
+    stock = make("reacher_stock")
+    try:
+        assert stock.name == "reacher_stock" and list(stock.model.dof_damping) == [0.01, 0.01]
+        assert list(stock.model.dof_armature) == [0.0, 0.0] and PHYSICS["project"]["damping"] == 0.05
+        rollouts = evaluate(stock, None, DemonstratorPolicy(stock.demonstrator()), starts(3, 7), 120, 0.0, 1)
+        assert [r.reward for r in rollouts] == [3, 3, 3]
+        # the project arm's gains do not settle the lighter arm below the speed bound
+        assert max(r.reward for r in evaluate(stock, None, DemonstratorPolicy(), starts(3, 7), 120, 0.0, 1)) < 3
+    finally:
+        stock.close()
