@@ -105,6 +105,8 @@ def test_path_error_finds_the_delay():
     late = np.concatenate([np.repeat(demo[:1], 3, 0), demo])
     score = pf.path_error(late, demo, PointMass.__new__(PointMass))
     assert score["lag_steps"] == 3 and score["rms_m"] == 0.0 and score["final_error_m"] == 0.0
+    no_delay = np.sqrt(np.mean(np.linalg.norm(late[: len(demo)] - demo, axis=-1) ** 2))
+    assert score["rms_m_no_delay"] == pytest.approx(no_delay) and no_delay > 0.2
 
 
 @pytest.mark.parametrize("demo", ["visual", "latent"])

@@ -61,15 +61,21 @@ class PathConfig:
 
 
 def path_error(executed: np.ndarray, demo: np.ndarray, env) -> dict:
-    """``rms_m`` after the best delay of ``executed (T_e+1, d)`` against ``demo (T+1, d)`` and the
-    final-point error; ``T_e >= T``."""
+    """``rms_m`` after the best delay of ``executed (T_e+1, d)`` against ``demo (T+1, d)``, the RMS
+    at no delay (``rms_m_no_delay``, step ``t`` against step ``t``) and the final-point error; ``T_e >= T``."""
     n = len(demo)
-    best = None
+    best, zero = None, None
     for lag in range(len(executed) - n + 1):
         rms = float(np.sqrt(np.mean(env.goal_distance(executed[lag : lag + n], demo) ** 2)))
+        zero = rms if lag == 0 else zero
         if best is None or rms < best[0]:
             best = (rms, lag)
-    return {"rms_m": best[0], "lag_steps": best[1], "final_error_m": float(env.goal_distance(executed[-1], demo[-1]))}
+    return {
+        "rms_m": best[0],
+        "lag_steps": best[1],
+        "rms_m_no_delay": zero,
+        "final_error_m": float(env.goal_distance(executed[-1], demo[-1])),
+    }
 
 
 def rollout(model, env, policy: DMPPolicy, start: np.ndarray, steps: int, keep_frames: bool = False) -> dict:
@@ -230,6 +236,10 @@ def run_path_following(
                 "rollouts": len(sel),
                 "rms_m_mean": float(rms.mean()),
                 "rms_m_max": float(rms.max()),
+                "rms_m_no_delay_mean": float(np.mean([r["rms_m_no_delay"] for r in sel])),
+                "lag_steps": {
+                    str(k): sum(r["lag_steps"] == k for r in sel) for k in sorted({r["lag_steps"] for r in sel})
+                },
                 "final_error_m_mean": float(fin.mean()),
                 "final_error_m_max": float(fin.max()),
             }
