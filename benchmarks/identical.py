@@ -81,7 +81,7 @@ def digest(run: Path) -> dict[str, str]:
     parts = {
         "model": ckpt["model"],
         "optimizer": ckpt["optimizer"],
-        "state": {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "config")},
+        "state": {k: v for k, v in ckpt.items() if k not in ("model", "optimizer", "config", "code")},
         "metrics": [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line.strip()],
     }
     out = {}

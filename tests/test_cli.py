@@ -455,3 +455,15 @@ def test_every_command_that_runs_a_model_takes_device(tmp_path, capsys, trained)
         err = _error(capsys, command, *rest, "--device", "tpu")
         assert "--device must be cpu or cuda, got 'tpu'" in err, command
     assert not out.exists()
+
+
+def test_checkpoints_and_result_files_record_the_code_that_made_them(trained, tmp_path):
+    import torch
+
+    from newtonian_vae.provenance import code_version
+
+    root, run = trained
+    here = code_version()["version"]
+    assert torch.load(run / "checkpoint.pt", weights_only=True)["code"]["version"] == here
+    assert nvae("eval", run, "--episodes", 2, "--steps", 5, "--json", tmp_path / "eval.json") == 0
+    assert json.loads((tmp_path / "eval.json").read_text())["code_version"]["version"] == here

@@ -15,6 +15,7 @@ from .data.episodes import Episodes, load
 from .errors import UserError
 from .io import write_json
 from .protocol import DEFAULT_GAINS
+from .provenance import stamped
 from .workflow import FOLD_GRID, control_run, evaluate_run, prepare_run, run_training  # noqa: F401
 from .workflow import make_env as _make_env
 
@@ -188,7 +189,7 @@ def eval(args: argparse.Namespace) -> int:  # noqa: A001
         )
     print("figures: " + ", ".join(result["figures"]))
     if args.json:
-        write_json(args.json, result)
+        write_json(args.json, stamped(result))
     return 0
 
 
@@ -238,7 +239,7 @@ def control(args: argparse.Namespace) -> int:
             )
     print("figures: " + ", ".join(result["figures"]))
     if args.json:
-        write_json(args.json, result)
+        write_json(args.json, stamped(result))
     return 0
 
 
@@ -248,7 +249,7 @@ def demo(args: argparse.Namespace) -> int:
 
     summary = run_demo(args.env, args.out, args.preset, args.seed, _device(args.device), epochs=args.epochs)
     if args.json:
-        write_json(args.json, summary)
+        write_json(args.json, stamped(summary))
     return 0
 
 
@@ -273,7 +274,7 @@ def compare(args: argparse.Namespace) -> int:
     )
     print((out / "report.md").read_text())
     if args.json:
-        write_json(args.json, result)
+        write_json(args.json, stamped(result))
     return 0
 
 
@@ -340,7 +341,7 @@ def sweep(args: argparse.Namespace) -> int:
     )
     print((out / "sweep.md").read_text())
     if args.json:
-        write_json(args.json, result)
+        write_json(args.json, stamped(result))
     return 0
 
 
@@ -420,9 +421,9 @@ def imitate(args: argparse.Namespace) -> int:
     )
     table = markdown(result)
     write_text(out / "table.md", table)
-    write_json(out / "imitation.json", result)
+    write_json(out / "imitation.json", stamped(result))
     if args.json:
-        write_json(args.json, result)
+        write_json(args.json, stamped(result))
     print(table)
     print("figures: " + ", ".join(result["figures"]))
     return 0
@@ -498,9 +499,9 @@ def dmp(args: argparse.Namespace) -> int:
         raise UserError(str(e)) from None
     finally:
         env.close()
-    write_json(out / "dmp.json", result)
+    write_json(out / "dmp.json", stamped(result))
     if args.json:
-        write_json(args.json, result)
+        write_json(args.json, stamped(result))
     for row in result["summary"]:
         print(
             f"{row['demo']} demonstration, start moved {100 * row['start_offset']:g} cm, {row['rollouts']} rollouts: "
@@ -586,7 +587,7 @@ def export(args: argparse.Namespace) -> int:
             f"loop {result['loop_hz']:.0f} Hz over {result['seconds']:.1f} s"
         )
     if args.json:
-        write_json(args.json, result)
+        write_json(args.json, stamped(result))
     return 0
 
 

@@ -27,6 +27,7 @@ from .io import atomic_path, read_keyed, write_json, write_keyed, write_text  # 
 from .jobs import map_runs  # noqa: E402
 from .pipeline import collect_or_reuse, folded_percent, get_preset, run_config, task_cell  # noqa: E402
 from .protocol import EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED, goals_label, run_dir  # noqa: E402
+from .provenance import stamped
 
 CONTROL_SEED = VALIDATION_CONTROL_SEED
 #: Models that get MPC: those with latent dynamics (the paper applied MPC to E2C).
@@ -191,7 +192,7 @@ def run_compare(
         "command": f"nvae compare {env} --preset {preset}{budget} --models {' '.join(models)} --seed {seed}"
         f" --seeds {seeds} --control-seed {control_seed} --out {out}",
     }
-    write_json(out / "report.json", result)
+    write_json(out / "report.json", stamped(result))
     write_text(out / "report.md", markdown(result))
     return result
 

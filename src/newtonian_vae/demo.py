@@ -8,6 +8,7 @@ from pathlib import Path
 from .io import write_json, write_text
 from .pipeline import collect_or_reuse, get_preset, run_config, train_eval_control
 from .protocol import EVAL_SEED, VALIDATION_CONTROL_SEED
+from .provenance import stamped
 
 
 def run_demo(
@@ -29,7 +30,7 @@ def run_demo(
     log("")
     for line in lines:
         log(line)
-    write_json(out / "summary.json", summary)
+    write_json(out / "summary.json", stamped(summary))
     write_text(out / "summary.md", "# " + lines[0] + "\n\n" + "\n".join(f"-{line[1:]}" for line in lines[1:]) + "\n")
     return summary
 

@@ -61,3 +61,8 @@ def settings_key(settings, version: dict) -> str:
     the same settings run by the same code."""
     text = json.dumps({"settings": settings, "version": version["version"]}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def stamped(result: dict) -> dict:
+    """``result`` with the code version that made it (``code_version``), for every result file."""
+    return result if "code_version" in result else {**result, "code_version": code_version()}

@@ -24,6 +24,7 @@ from .pipeline import (
     train_eval_control,
 )
 from .protocol import EVAL_SEED, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED, goals_label
+from .provenance import stamped
 
 DATA_SEED, CONTROL_SEED = SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 
@@ -78,7 +79,7 @@ def run_sweep(
         "runs": rows,
         "spread": spread(rows),
     }
-    write_json(out / "sweep.json", result)
+    write_json(out / "sweep.json", stamped(result))
     write_text(out / "sweep.md", markdown_table(result))
     return result
 

@@ -21,6 +21,7 @@ from ..errors import UserError
 from ..io import atomic_path
 from ..models import build_model
 from ..models.base import LatentModel
+from ..provenance import code_version
 from .config import RunConfig, load_run_config
 
 
@@ -138,6 +139,7 @@ def save_checkpoint(
                 "attempt": len(restarts),
                 "restarts": restarts,
                 "reflected": reflected,
+                "code": code_version(),
                 "starts": asdict(starts),
             },
             tmp,
