@@ -36,6 +36,7 @@ _EXAMPLES = """examples:
   nvae train DATA --out RUN --seed 1                     trains, or resumes RUN from its last checkpoint
   nvae eval RUN && nvae control RUN --episodes 50        the latent's figures; P / PID from pixels
   nvae sweep reacher --seeds 3 --first-seed 51 --jobs 2  three training seeds on one data set
+  nvae config reacher --preset default --changed        the settings a run gets, and where each comes from
   nvae reproduce --budget quick                          every figure and table of the paper, one report
 each command: nvae COMMAND --help"""
 

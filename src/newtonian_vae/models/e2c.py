@@ -12,7 +12,7 @@ and the E2C objective (Watter et al., eq. 12): reconstruction of ``I_t`` from ``
 transition applied to ``q(z_t)``: mean ``A mu_t + B u_t + c``, covariance ``A Sigma_t A^T +
 sigma_w^2 I``.
 
-Variant: ``A`` is a full matrix from ``h`` (as the issue asks) rather than the original
+Variant: ``A`` is a full matrix from ``h`` rather than the original
 rank-one ``I + v r^T``; the full covariance of ``Q^`` is kept in the KL. Frames are encoded
 one at a time (the original planar-system setting), so velocity is not observable from the
 encoder: the velocity coordinates are carried by the transition, and the position
