@@ -389,7 +389,8 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
     from newtonian_vae.cli import _parser
     from newtonian_vae.commands import _train_config_from_args
     from newtonian_vae.data.episodes import Episodes
-    from newtonian_vae.pipeline import ENV_SETTINGS, get_preset, run_config
+    from newtonian_vae.pipeline import get_preset, run_config
+    from newtonian_vae.presets import ENV_SETTINGS
 
     rng = np.random.default_rng(0)
     episodes = Episodes(

@@ -79,21 +79,19 @@ def collect(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------- train
-#: ``nvae train --preset small-data`` (Appendix B, PR2): what it sets where the flag was left at its default.
-def _train_flag_key(dest: str) -> str | None:
-    """The setting a ``nvae train`` flag gives (``SECTION.NAME``, ``codec.NAME`` or ``model``)."""
+def _train_flag_keys() -> dict[str, str]:
+    """Each ``nvae train`` flag's setting: ``model``, ``codec.NAME`` (an encoder / decoder field,
+    which every model gets), else ``newtonian.NAME`` or ``train.NAME``."""
     from dataclasses import fields
 
     from .models.codec import CodecConfig
     from .models.newtonian import NewtonianConfig
     from .train.config import TrainConfig
 
-    if dest == "model":
-        return "model"
-    for section, cls in (("codec", CodecConfig), ("newtonian", NewtonianConfig), ("train", TrainConfig)):
-        if dest in {f.name for f in fields(cls)}:
-            return f"{section}.{dest}"
-    return None
+    keys = {"model": "model"}
+    for section, cls in (("train", TrainConfig), ("newtonian", NewtonianConfig), ("codec", CodecConfig)):
+        keys |= {f.name: f"{section}.{f.name}" for f in fields(cls)}  # later sections win: codec over newtonian
+    return keys
 
 
 def _train_config_from_args(args, episodes: Episodes):
@@ -101,11 +99,8 @@ def _train_config_from_args(args, episodes: Episodes):
     given, in that order (:func:`settings.resolve`)."""
     from .settings import resolve
 
-    flags = {}
-    for dest, value in vars(args).items():
-        key = _train_flag_key(dest) if dest not in ("data", "out", "preset", "command", "no_progress") else None
-        if key is not None and value is not None:
-            flags[key] = value
+    keys = _train_flag_keys()
+    flags = {keys[dest]: value for dest, value in vars(args).items() if dest in keys and value is not None}
     flags["train.device"] = _device(args.device)
     return resolve(
         env=episodes.env,

@@ -7,7 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from .errors import UserError
-from .presets import ENV_SETTINGS, PRESETS, Preset, env_settings  # noqa: F401
+from .presets import PRESETS, Preset
 
 
 def get_preset(env: str, name: str, epochs: int | None = None, episodes: int | None = None) -> Preset:

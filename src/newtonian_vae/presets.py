@@ -62,7 +62,3 @@ ENV_SETTINGS: dict[str, dict[str, str]] = {
     },
     "fetch": dict(_ACTION_DRIVEN),
 }
-
-
-def env_settings(env: str) -> dict[str, str]:
-    return dict(ENV_SETTINGS.get(env, {}))

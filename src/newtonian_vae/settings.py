@@ -88,8 +88,11 @@ def parse_overrides(items: list[str]) -> dict[str, str]:
 @dataclass(frozen=True)
 class Resolved:
     config: RunConfig
-    #: ``SECTION.NAME`` (and ``model``) -> the layer that set it (``default`` where none did).
-    sources: dict[str, str]
+
+    @property
+    def sources(self) -> dict[str, str]:
+        """``SECTION.NAME`` (and ``model``) -> the layer that set it (``default`` where none did)."""
+        return self.config.sources
 
     def rows(self) -> list[tuple[str, object, str]]:
         """``(key, value, source)`` for every setting of the config, in section order."""
@@ -130,9 +133,7 @@ def _convert(key: str, value, current, where: str):
     return value
 
 
-def _boolean(text) -> bool:
-    if isinstance(text, bool):
-        return text
+def _boolean(text: str) -> bool:
     if str(text).lower() in ("1", "true", "yes", "on"):
         return True
     if str(text).lower() in ("0", "false", "no", "off"):
@@ -172,14 +173,13 @@ def resolve(
     values: dict[str, object] = {}
     sources: dict[str, str] = {}
     for source, layer in layers:
-        where = "--set" if source == "--set" else source
         for key, value in layer.items():
-            for k, v in _expand(key, value, where).items():
+            for k, v in _expand(key, value, source).items():
                 section, _, name = k.partition(".")
                 if k != "model" and (section not in defaults or not hasattr(defaults[section], name)):
-                    raise UserError(f"{where} {key}: unknown setting (use {'|'.join(['codec', *SECTIONS])}.NAME)")
+                    raise UserError(f"{source} {key}: unknown setting (use {'|'.join(['codec', *SECTIONS])}.NAME)")
                 current = getattr(defaults[section], name) if k != "model" else "newtonian"
-                values[k], sources[k] = _convert(key, v, current, where), source
+                values[k], sources[k] = _convert(key, v, current, source), source
     sections = {}
     for section, obj in defaults.items():
         given = {k.partition(".")[2]: v for k, v in values.items() if k.partition(".")[0] == section}
@@ -197,4 +197,4 @@ def resolve(
         **sections,
         sources=dict(sorted(sources.items())),
     )
-    return Resolved(config, sources)
+    return Resolved(config)

@@ -20,6 +20,7 @@ nearest points of a grid of rendered configurations in the path's plane, encoded
 from __future__ import annotations
 
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,16 +65,15 @@ def path_error(executed: np.ndarray, demo: np.ndarray, env) -> dict:
     """``rms_m`` after the best delay of ``executed (T_e+1, d)`` against ``demo (T+1, d)``, the RMS
     at no delay (``rms_m_no_delay``, step ``t`` against step ``t``) and the final-point error; ``T_e >= T``."""
     n = len(demo)
-    best, zero = None, None
-    for lag in range(len(executed) - n + 1):
-        rms = float(np.sqrt(np.mean(env.goal_distance(executed[lag : lag + n], demo) ** 2)))
-        zero = rms if lag == 0 else zero
-        if best is None or rms < best[0]:
-            best = (rms, lag)
+    rms = [
+        float(np.sqrt(np.mean(env.goal_distance(executed[lag : lag + n], demo) ** 2)))
+        for lag in range(len(executed) - n + 1)
+    ]
+    lag = int(np.argmin(rms))  # the first of equal minima, as before
     return {
-        "rms_m": best[0],
-        "lag_steps": best[1],
-        "rms_m_no_delay": zero,
+        "rms_m": rms[lag],
+        "lag_steps": lag,
+        "rms_m_no_delay": rms[0],
         "final_error_m": float(env.goal_distance(executed[-1], demo[-1])),
     }
 
@@ -237,9 +237,7 @@ def run_path_following(
                 "rms_m_mean": float(rms.mean()),
                 "rms_m_max": float(rms.max()),
                 "rms_m_no_delay_mean": float(np.mean([r["rms_m_no_delay"] for r in sel])),
-                "lag_steps": {
-                    str(k): sum(r["lag_steps"] == k for r in sel) for k in sorted({r["lag_steps"] for r in sel})
-                },
+                "lag_steps": {str(k): v for k, v in sorted(Counter(r["lag_steps"] for r in sel).items())},
                 "final_error_m_mean": float(fin.mean()),
                 "final_error_m_max": float(fin.max()),
             }

@@ -163,7 +163,7 @@ def _fresh(cfg: RunConfig, seed: int, device):
 @dataclass
 class _State:
     """What one training run carries from epoch to epoch: the current attempt (model, optimiser,
-    monitor, loss) and the records the checkpoint keeps (restarts, mirrored axes, starts)."""
+    monitor) and the records the checkpoint keeps (restarts, mirrored axes, starts)."""
 
     model: LatentModel
     opt: torch.optim.Optimizer
