@@ -7,6 +7,9 @@ it (clean and noisy rollouts from the same test starts); the report gives every 
 their mean, sample sd, min and max::
 
     python benchmarks/single_demo_spread.py RUN --seeds 2026-2035 --out runs/spread --json PATH [--jobs 2]
+
+``--no-ordered-start`` fits the mixture from its k-means++ starts alone (``nvae imitate
+--no-ordered-start``), as before the start from the time order was added.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ def _seeds(text: str) -> list[int]:
     return list(range(int(lo), int(hi) + 1)) if sep else [int(s) for s in text.split(",")]
 
 
-def one(run: Path, out: Path, seed: int, rollouts: int) -> dict:
+def one(run: Path, out: Path, seed: int, rollouts: int, extra: tuple[str, ...] = ()) -> dict:
     demos, table = out / f"demos_{seed}", out / f"imitate_{seed}"
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     if not (demos / "episodes.npz").exists():
@@ -56,6 +59,7 @@ def one(run: Path, out: Path, seed: int, rollouts: int) -> dict:
             str(table),
             "--json",
             str(result_path),
+            *extra,
         ]
         subprocess.run([*cmd, "--no-progress"], check=True, env=env, capture_output=True)
     rows = json.loads(result_path.read_text())["rows"]
@@ -81,12 +85,14 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, required=True, help="working folder (finished seeds are reused)")
     p.add_argument("--json", type=Path, required=True, help="where to write the report")
     p.add_argument("--jobs", type=int, default=1, help="seeds at a time, one thread each")
+    p.add_argument("--no-ordered-start", action="store_true", help="k-means++ starts only (nvae imitate's flag)")
     a = p.parse_args(argv)
     if not (a.run / "checkpoint.pt").is_file():
         p.error(f"{a.run}: not a trained run (no checkpoint.pt)")
     seeds = _seeds(a.seeds)
+    extra = ("--no-ordered-start",) if a.no_ordered_start else ()
     with ThreadPoolExecutor(max(1, a.jobs)) as pool:
-        per_seed = list(pool.map(lambda s: one(a.run, a.out, s, a.rollouts), seeds))
+        per_seed = list(pool.map(lambda s: one(a.run, a.out, s, a.rollouts, extra), seeds))
     for r in per_seed:
         print(
             f"demonstration seed {r['demo_seed']}: clean {r.get('clean', float('nan')):.2f}, "
@@ -96,11 +102,12 @@ def main(argv=None) -> int:
         "run": str(a.run),
         "rollouts": a.rollouts,
         "rollout_seed": TEST_ROLLOUT_SEED,
+        "ordered_start": not a.no_ordered_start,
         "per_seed": per_seed,
         **{regime: _stats([r[regime] for r in per_seed if regime in r]) for regime in ("clean", "noisy")},
         "code_version": code_version(),
         "command": f"python benchmarks/single_demo_spread.py {a.run} --seeds {a.seeds} --rollouts {a.rollouts} "
-        f"--out {a.out} --json {a.json} --jobs {a.jobs}",
+        f"--out {a.out} --json {a.json} --jobs {a.jobs}" + (" --no-ordered-start" if a.no_ordered_start else ""),
     }
     write_json(a.json, report)
     print(json.dumps({k: report[k] for k in ("clean", "noisy")}))

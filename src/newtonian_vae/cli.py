@@ -243,6 +243,11 @@ def _parser() -> argparse.ArgumentParser:
         help="K_n: floored diagonal plus ridge-penalised couplings, the diagonal alone, or unconstrained",
     )
     i.add_argument("--entropy-weight", type=float, default=0.0, help="weight of the batch-wise entropy term L^ENT")
+    i.add_argument(
+        "--no-ordered-start",
+        action="store_true",
+        help="fit the mixture from k-means++ starts only, without the start cut from the demonstrations' time order",
+    )
     i.add_argument("--gail-episodes", type=int, default=5000, help="GAIL generator episodes (paper: 5000)")
     i.add_argument("--gail-demos", default="100", help="demonstration counts at which GAIL is trained")
     i.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")

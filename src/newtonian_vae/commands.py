@@ -397,7 +397,13 @@ def imitate(args: argparse.Namespace) -> int:
             rollouts=args.rollouts,
             seed=args.seed,
             gail_demos=_counts("gail-demos", args.gail_demos),
-            mdn=MDNConfig(components=components, gate=args.gate, gain=args.gain, entropy_weight=args.entropy_weight),
+            mdn=MDNConfig(
+                components=components,
+                gate=args.gate,
+                gain=args.gain,
+                entropy_weight=args.entropy_weight,
+                ordered_start=not args.no_ordered_start,
+            ),
         )
         cfg = preset(args.preset, cfg)
         cfg = replace(

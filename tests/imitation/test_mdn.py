@@ -3,7 +3,14 @@ import pytest
 import torch
 
 from newtonian_vae.imitation.demos import LatentDemos
-from newtonian_vae.imitation.mdn import MDNConfig, MixtureOfPControllers, choose_components, fit_demos
+from newtonian_vae.imitation.mdn import (
+    MDNConfig,
+    MixtureOfPControllers,
+    choose_components,
+    fit_demos,
+    fit_mdn,
+    ordered_segments,
+)
 
 GOALS = np.array([[-0.6, 0.5], [0.5, 0.4], [0.1, -0.6]])
 K = np.array([[1.5, 0.2], [-0.1, 1.2]])
@@ -120,3 +127,60 @@ def test_entropy_term_matches_its_formula_on_a_known_pi():
         batch_mean = torch.tensor([0.4, 0.6, 0.0])
         expected = -torch.log(batch_mean + 1e-12).mean()
         assert float(m.entropy_term(z)) == pytest.approx(float(expected), rel=1e-4)
+
+
+def sequential_demo(seed: int, steps: int = 100, dt: float = 0.1) -> tuple[LatentDemos, np.ndarray]:
+    """One demonstration in the reacher's manner: a second-order system (``v += dt (3 u - 2 v)``)
+    started at rest far from every goal, driven by ``u = clip(4 K (g_k - x) - 0.3 v, -1, 1)``,
+    moving on once it has been within 0.03 of its goal and slow for 4 steps; returns the
+    demonstration and the goal index of every step."""
+    rng = np.random.default_rng(seed)
+    x, v, k, held = np.array([0.9, -0.9]) + rng.uniform(-0.1, 0.1, 2), np.zeros(2), 0, 0
+    xs, us, target = [x.copy()], [], []
+    for _ in range(steps):
+        if k < 2 and np.linalg.norm(x - GOALS[k]) < 0.03 and np.linalg.norm(v) < 0.2:
+            held += 1
+            if held >= 4:
+                k, held = k + 1, 0
+        target.append(k)
+        u = np.clip(4.0 * K @ (GOALS[k] - x) - 0.3 * v + 0.02 * rng.normal(size=2), -1, 1)
+        v = v + dt * (3.0 * u - 2.0 * v)
+        x = x + dt * v
+        xs.append(x.copy())
+        us.append(u)
+    x, u = np.array([xs]), np.array([us])
+    vel = np.zeros_like(x)
+    vel[:, 1:] = np.diff(x, axis=1) / dt
+    return LatentDemos(x, u, vel, np.zeros((*x.shape[:2], 4)), dt, np.ones(2), np.zeros(2)), np.array(target)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ordered_segments_finds_the_switches_of_a_sequential_demonstration(seed):
+    demo, target = sequential_demo(seed)
+    u = demo.u[0]
+    labels = ordered_segments(demo.x[0, :-1], u, np.abs(u) < 1 - 1e-4, 3)
+    assert np.array_equal(np.flatnonzero(np.diff(labels)), np.flatnonzero(np.diff(target)))
+
+
+def test_ordered_start_finds_the_goals_where_the_k_means_starts_do_not():
+    """k-means++ starts placed among frames of the first transit (``speed`` says only those are
+    slow) end in a wrong basin; the start from the time order reaches every goal."""
+    demo, _ = sequential_demo(2)
+    z, u = demo.x[0, :-1], demo.u[0]
+    speed = np.where(np.arange(len(z)) < 25, 0.0, 1.0)
+
+    def worst_goal_error(ordered: bool) -> float:
+        cfg = MDNConfig(components=3, restarts=2, seed=2, ordered_start=ordered)
+        fitted = fit_mdn(z, u, speed, cfg, demo.center, demo.scale, lengths=[len(z)])
+        assert len(fitted.restart_log_likelihoods) == 2 + ordered
+        goals = fitted.goals_latent()
+        return float(np.abs(goals[_match(goals)] - GOALS).max())
+
+    assert worst_goal_error(False) > 0.05
+    assert worst_goal_error(True) < 0.02
+
+
+def test_ordered_start_needs_lengths_that_cover_every_step():
+    demo, _ = sequential_demo(0)
+    with pytest.raises(ValueError, match="lengths"):
+        fit_mdn(demo.x[0, :-1], demo.u[0], np.ones(100), MDNConfig(restarts=1), demo.center, demo.scale, lengths=[50])

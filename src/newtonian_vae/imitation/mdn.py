@@ -63,6 +63,13 @@ class MDNConfig:
     entropy_weight: float = 0.0
     #: Independent fits from different starts; the one with the best objective is kept.
     restarts: int = 8
+    #: Add one start from the demonstrations' time order (:func:`ordered_segments`: each
+    #: demonstration cut into ``components`` contiguous runs, one P-law each, the ``k``-th run of
+    #: every demonstration to component ``k``). The k-means++ starts alone missed the basin of a
+    #: goal in 7 of 10 single reacher demonstrations, where starting from the demonstrator's own
+    #: segmentation reached a lower objective with every goal within 1.2 cm (docs/imitation.md);
+    #: ``False``: k-means++ starts only.
+    ordered_start: bool = True
     #: L-BFGS iterations of the joint refinement per restart (full batch).
     iterations: int = 200
     seed: int = 0
@@ -328,14 +335,62 @@ def _set_laws(m: MixtureOfPControllers, goals, gains, sigma) -> None:
         m.log_sigma.copy_(_t(np.log(np.maximum(sigma, 1e-6))))
 
 
-def _em(m: MixtureOfPControllers, z, u, goals, cfg: MDNConfig, iterations: int) -> np.ndarray:
-    """EM for the mixture of experts from first goals ``(N, D)``: closed-form P-laws per
-    component (M-step), the gate fitted to the responsibilities by L-BFGS, responsibilities
-    under the model (E-step). Leaves the result in ``m``; returns the last responsibilities."""
-    n, du, d = len(goals), u.shape[1], z.shape[1]
-    zt, ut = _t(z), _t(u)
-    up, lo = m.censored_mask(ut)
+def _ordered_cost(z: np.ndarray, u: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """``cost[a, b]``: residual sum of squares of one affine law ``u = c + W z`` fitted by
+    least squares (ridge 1e-3) to the free steps of ``[a, b)``, for every ``0 <= a < b <= T``."""
+    t, d = z.shape
+    X = np.concatenate([np.ones((t, 1)), z], 1) * free.all(1, keepdims=True)
+    U = u * free.all(1, keepdims=True)
+    cxx = np.concatenate([np.zeros((1, d + 1, d + 1)), np.cumsum(X[:, :, None] * X[:, None], 0)])
+    cxu = np.concatenate([np.zeros((1, d + 1, u.shape[1])), np.cumsum(X[:, :, None] * U[:, None], 0)])
+    cuu = np.concatenate([[0.0], np.cumsum((U**2).sum(1))])
+    cost = np.full((t + 1, t + 1), np.inf)
+    ridge = 1e-3 * np.eye(d + 1)
+    for a in range(t):
+        sxx, sxu = cxx[a + 1 :] - cxx[a], cxu[a + 1 :] - cxu[a]
+        coef = np.linalg.solve(sxx + ridge, sxu)
+        cost[a, a + 1 :] = cuu[a + 1 :] - cuu[a] - np.einsum("bij,bij->b", coef, sxu)
+    return cost
+
+
+def ordered_segments(z: np.ndarray, u: np.ndarray, free: np.ndarray, n: int, min_length: int = 5) -> np.ndarray:
+    """Labels ``(T,)`` cutting one demonstration into ``n`` contiguous runs of at least
+    ``min_length`` steps, each explained by one affine law of the latent, with the least total
+    residual (dynamic programming over the cut points; a change-point fit). Uses only the
+    latent, the actions and their order."""
+    t = len(z)
+    if t < n * min_length:
+        return np.minimum(np.arange(t) * n // max(t, 1), n - 1)
+    cost = _ordered_cost(z, u, free)
+    best = np.full((n + 1, t + 1), np.inf)
+    back = np.zeros((n + 1, t + 1), int)
+    best[0, 0] = 0.0
+    for k in range(1, n + 1):
+        for b in range(k * min_length, t - (n - k) * min_length + 1):
+            a = np.arange((k - 1) * min_length, b - min_length + 1)
+            c = best[k - 1, a] + cost[a, b]
+            i = int(np.argmin(c))
+            best[k, b], back[k, b] = c[i], a[i]
+    labels, b = np.zeros(t, int), t
+    for k in range(n, 0, -1):
+        a = back[k, b]
+        labels[a:b] = k - 1
+        b = a
+    return labels
+
+
+def _em(
+    m: MixtureOfPControllers, z, u, goals, cfg: MDNConfig, iterations: int, assignment: np.ndarray | None = None
+) -> np.ndarray:
+    """EM for the mixture of experts from first goals ``(N, D)`` (or from a first hard
+    ``assignment (T,)`` of steps to components): closed-form P-laws per component (M-step),
+    the gate fitted to the responsibilities by L-BFGS, responsibilities under the model
+    (E-step). Leaves the result in ``m``; returns the last responsibilities."""
+    n, du, d = m.components, u.shape[1], z.shape[1]
+    up, lo = m.censored_mask(_t(u))
     free = ~(up | lo).numpy()
+    if assignment is not None:
+        return _em_steps(m, z, u, np.eye(n)[assignment], free, cfg, iterations)
     # A common starting gain: the global least-squares scale of u against (g_nearest - z).
     e = goals[np.linalg.norm(z[:, None] - goals[None], axis=-1).argmin(1)] - z
     k0 = max(float((e * u[:, :d]).sum() / max((e * e).sum(), 1e-8)), 0.1) if du == d else 1.0
@@ -346,6 +401,11 @@ def _em(m: MixtureOfPControllers, z, u, goals, cfg: MDNConfig, iterations: int) 
     # The first assignment is hard (each step to the law that predicts its action best): soft
     # responsibilities under a wide initial std would average every component into one fit.
     r = np.eye(n)[m.responsibilities(z, u).argmax(1)]
+    return _em_steps(m, z, u, r, free, cfg, iterations)
+
+
+def _em_steps(m: MixtureOfPControllers, z, u, r: np.ndarray, free: np.ndarray, cfg: MDNConfig, iterations: int):
+    zt = _t(z)
     for _ in range(iterations):
         _set_laws(m, *_regressions(z, u, r, free, cfg.gain, m.min_gain, m.goal_bound))
         target = _t(r)
@@ -381,6 +441,7 @@ def fit_mdn(
     center: np.ndarray,
     scale: np.ndarray,
     bounds: tuple = (-1.0, 1.0),
+    lengths: list[int] | None = None,
 ) -> FittedMDN:
     """Fit eq. (mdn) to normalised latents ``z (T, D)`` and actions ``u (T, du)``.
 
@@ -388,15 +449,20 @@ def fit_mdn(
     (``speed (T,)``: demonstrations dwell at their goals), runs EM for the mixture of experts
     (closed-form weighted least squares per P-law, the gate ``pi(z)`` fitted to the
     responsibilities), then refines every parameter jointly with up to ``cfg.iterations``
-    full-batch L-BFGS iterations on ``-mean log P(u | z) + entropy_weight * L^ENT``. The restart
-    with the lowest objective is kept.
+    full-batch L-BFGS iterations on ``-mean log P(u | z) + entropy_weight * L^ENT``. With
+    ``cfg.ordered_start`` and ``lengths`` (the steps of each demonstration, in order, summing
+    to ``T``) one more start begins from :func:`ordered_segments` of every demonstration. The
+    start with the lowest objective is kept.
     """
     if cfg.components < 1:
         raise ValueError("fit_mdn needs a number of components; use choose_components for an automatic one")
     rng = np.random.default_rng(cfg.seed)
     zt, ut = _t(z), _t(u)
     best, best_obj, lls = None, np.inf, []
-    for r in range(cfg.restarts):
+    starts: list[np.ndarray | None] = [None] * cfg.restarts
+    if cfg.ordered_start and lengths is not None:
+        starts.append(_ordered_assignment(z, u, lengths, cfg.components, bounds if cfg.censored else None))
+    for r, assignment in enumerate(starts):
         torch.manual_seed(cfg.seed * 1000 + r)
         m = MixtureOfPControllers(
             z.shape[1],
@@ -411,7 +477,8 @@ def fit_mdn(
             cfg.goal_bound,
         )
         try:
-            _em(m, z, u, _initial_goals(z, speed, cfg.components, rng), cfg, EM_ITERATIONS)
+            goals = _initial_goals(z, speed, cfg.components, rng) if assignment is None else None
+            _em(m, z, u, goals, cfg, EM_ITERATIONS, assignment)
             _lbfgs(list(m.parameters()), lambda: _objective(m, zt, ut, cfg.entropy_weight), cfg.iterations)  # noqa: B023
         except (RuntimeError, np.linalg.LinAlgError):  # a diverged restart (overflow, singular fit)
             lls.append(float("nan"))
@@ -428,6 +495,16 @@ def fit_mdn(
     return FittedMDN(best, cfg, np.asarray(center, float), np.asarray(scale, float), ll, lls)
 
 
+def _ordered_assignment(z, u, lengths, n: int, bounds) -> np.ndarray:
+    if sum(lengths) != len(z):
+        raise ValueError(f"lengths sum to {sum(lengths)}, but there are {len(z)} steps")
+    low, high = bounds if bounds is not None else (-np.inf, np.inf)
+    free = (u < high - 1e-4) & (u > low + 1e-4)
+    cuts = np.cumsum([0, *lengths])
+    runs = zip(cuts[:-1], cuts[1:], strict=True)
+    return np.concatenate([ordered_segments(z[a:b], u[a:b], free[a:b], n) for a, b in runs])
+
+
 def _demo_arrays(demos, index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     sub = demos.x[index][:, :-1]
     z = demos.normalise(sub).reshape(-1, sub.shape[-1])
@@ -436,10 +513,15 @@ def _demo_arrays(demos, index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return z, u, speed
 
 
+def _lengths(demos, index) -> list[int]:
+    u = demos.u[index]
+    return [u.shape[1]] * u.shape[0]
+
+
 def fit_demos(demos, cfg: MDNConfig) -> FittedMDN:
     """Fit to every step of every demonstration of a :class:`LatentDemos`."""
     z, u, speed = _demo_arrays(demos, slice(None))
-    return fit_mdn(z, u, speed, cfg, demos.center, demos.scale)
+    return fit_mdn(z, u, speed, cfg, demos.center, demos.scale, lengths=_lengths(demos, slice(None)))
 
 
 def choose_components(demos, cfg: MDNConfig, candidates=range(1, 7), folds: int = 5) -> tuple[int, list[dict]]:
@@ -459,7 +541,8 @@ def choose_components(demos, cfg: MDNConfig, candidates=range(1, 7), folds: int 
             scores = []
             for f in range(k):
                 train = np.setdiff1d(np.arange(n), split[f])
-                fitted = fit_mdn(*_demo_arrays(demos, train), _with(cfg, c), demos.center, demos.scale)
+                z, u, speed = _demo_arrays(demos, train)
+                fitted = fit_mdn(z, u, speed, _with(cfg, c), demos.center, demos.scale, lengths=_lengths(demos, train))
                 z, u, _ = _demo_arrays(demos, split[f])
                 scores.append(float(fitted.model.log_likelihood(_t(z), _t(u)).mean().detach()))
             rows.append(
@@ -475,7 +558,7 @@ def choose_components(demos, cfg: MDNConfig, candidates=range(1, 7), folds: int 
         return chosen, rows
     z, u, speed = _demo_arrays(demos, slice(None))
     for c in candidates:
-        fitted = fit_mdn(z, u, speed, _with(cfg, c), demos.center, demos.scale)
+        fitted = fit_mdn(z, u, speed, _with(cfg, c), demos.center, demos.scale, lengths=_lengths(demos, slice(None)))
         ll_total = fitted.log_likelihood * len(z)
         bic = -2 * ll_total + fitted.model.num_parameters() * np.log(len(z))
         rows.append({"components": c, "log_likelihood": fitted.log_likelihood, "bic": float(bic)})
