@@ -65,24 +65,23 @@ def one(model, state, env, demos_dir: Path, cfg: ImitateConfig) -> dict:
     z, u = lat.normalise(lat.x[0][:-1]), lat.u[0]
     targets = _demonstrator_targets(lat.states[0], len(u))
     row: dict = {"demos": str(demos_dir)}
+    fits = {}
     for name, ordered in (("kmeans", False), ("ordered", True)):
-        sp = fit_switching_p(lat, replace(cfg, mdn=replace(cfg.mdn, ordered_start=ordered)))
-        lls = sp.mdn.restart_log_likelihoods
+        sp = fits[name] = fit_switching_p(lat, replace(cfg, mdn=replace(cfg.mdn, ordered_start=ordered)))
         row[name] = {"objective": _objective(sp.mdn.model, z, u), **_goals(sp, lat, env, model, cfg)}
-        if ordered:
-            row[name]["ordered_start_kept"] = bool(np.nanargmax(lls) == len(lls) - 1)
-    # The demonstrator's segmentation as the one start: closed-form laws and gate on it, then the
-    # same joint refinement every start gets.
-    sp = fit_switching_p(lat, replace(cfg, mdn=replace(cfg.mdn, ordered_start=False)))
+    lls = fits["ordered"].mdn.restart_log_likelihoods  # the ordered start is the last one
+    row["ordered"]["ordered_start_kept"] = bool(np.nanargmax(lls) == len(lls) - 1)
+    # The demonstrator's segmentation as the one start (on the k-means fit's model, already
+    # recorded): closed-form laws and gate on it, then the joint refinement every start gets.
+    sp = fits["kmeans"]
     m = sp.mdn.model
-    free = np.abs(u) < 1 - 1e-4
     M._em(m, z, u, None, cfg.mdn, M.EM_ITERATIONS, targets)
     M._lbfgs(list(m.parameters()), lambda: M._objective(m, M._t(z), M._t(u), 0.0), cfg.mdn.iterations)
     with torch.no_grad():
         labels = m.responsibilities(z, u).argmax(1)
     sp.labels[0] = np.concatenate([labels, labels[-1:]])
     row["demonstrator"] = {"objective": _objective(m, z, u), **_goals(sp, lat, env, model, cfg)}
-    cuts = M.ordered_segments(z, u, free, cfg.mdn.components)
+    cuts = M._ordered_assignment(z, u, [len(u)], cfg.mdn.components, (-1.0, 1.0))
     row["cuts"] = {
         "demonstrator": (np.flatnonzero(np.diff(targets)) + 1).tolist(),
         "ordered_segments": (np.flatnonzero(np.diff(cuts)) + 1).tolist(),

@@ -65,10 +65,9 @@ class MDNConfig:
     restarts: int = 8
     #: Add one start from the demonstrations' time order (:func:`ordered_segments`: each
     #: demonstration cut into ``components`` contiguous runs, one P-law each, the ``k``-th run of
-    #: every demonstration to component ``k``). The k-means++ starts alone missed the basin of a
-    #: goal in 7 of 10 single reacher demonstrations, where starting from the demonstrator's own
-    #: segmentation reached a lower objective with every goal within 1.2 cm (docs/imitation.md);
-    #: ``False``: k-means++ starts only.
+    #: every demonstration to component ``k``). On single reacher demonstrations the k-means++
+    #: starts alone often missed a goal's basin (docs/imitation.md, "One demonstration, many
+    #: different ones"); ``False``: k-means++ starts only.
     ordered_start: bool = True
     #: L-BFGS iterations of the joint refinement per restart (full batch).
     iterations: int = 200
