@@ -298,8 +298,9 @@ def test_compare_tiny_preset_end_to_end(tmp_path, monkeypatch):
     assert nvae("compare", "point_mass", "--preset", "tiny", "--out", out, "--models", "newtonian", "e2c", "vae") == 0
     report = json.loads((out / "report.json").read_text())
     assert set(report["models"]) == {"newtonian", "e2c", "vae"}
-    assert "MPC" in report["models"]["e2c"]["success"] and "MPC" not in report["models"]["vae"]["success"]
-    assert report["models"]["newtonian"]["control_axes"] == [0, 1]
+    first = {m: v["per_seed"][0] for m, v in report["models"].items()}
+    assert "MPC" in first["e2c"]["success"] and "MPC" not in first["vae"]["success"]
+    assert first["newtonian"]["control_axes"] == [0, 1]
     assert (out / "latent_spaces.png").exists() and (out / "convergence_PID.png").exists()
     assert "| e2c | 0 |" in (out / "report.md").read_text()
     assert "validation goals (seed 777" in (out / "report.md").read_text()

@@ -13,6 +13,8 @@ from newtonian_vae.cli import _parser
 from newtonian_vae.errors import UserError
 from newtonian_vae.standin import parser as standin_parser
 
+from .fakes import compare_report
+
 TITLES = ("Fig. 2", "Fig. 4", "Table 1", "Fig. 5", "Fig. 6", "Fig. 7")
 CODE = {"version": "c0de-dirty", "commit": "c0de", "dirty": True}
 OTHER = {"version": "0ther", "commit": "0ther", "dirty": False}
@@ -145,19 +147,7 @@ def _fake_child(ran):
         ran.append(step.name)
         path = step.argv[step.argv.index("--json") + 1]
         if step.name.startswith("contrast_"):
-            a = {
-                "min_abs_correlation": {"mean": 0.99, "sd": 0.0},
-                "folded_fraction": None,
-                "success": {"PID": {"mean": 1.0, "sd": 0.0}},
-            }
-            result = {
-                "env": "point_mass",
-                "seed": 0,
-                "seeds": [0],
-                "threshold": 0.05,
-                "goals": "test goals",
-                "models": {"newtonian": {"aggregate": a, "per_seed": [{}]}},
-            }
+            result = compare_report("point_mass", {"newtonian": (0.99, 1.0)})
         else:
             row = {"demo": "visual", "start_offset": 0.0, "rollouts": 2, "rms_m_mean": 0.01, "final_error_m_mean": 0.01}
             result = {"env": "point_mass", "summary": [row], "figures": []}

@@ -10,23 +10,17 @@ import json
 import pytest
 
 from newtonian_vae import reproduce
+from newtonian_vae.reports import CompareReport
+
+from .fakes import compare_report
 
 GOOD = {"newtonian": (0.99, 1.0), "full-newtonian": (0.80, 0.5), "e2c": (0.80, 0.5), "vae": (0.70, 0.4)}
 
 
 def _compare(env, models=None, **change):
     """An ``nvae compare`` report: ``models`` maps each model to (min |correlation|, PID success), either
-    ``None`` for a missing number."""
-    models = dict(GOOD if models is None else models, **change)
-    rows = {}
-    for m, (corr, pid) in models.items():
-        success = {} if pid is None else {"P": {"mean": pid, "sd": 0.0}, "PID": {"mean": pid, "sd": 0.0}}
-        corr = None if corr is None else {"mean": corr, "sd": 0.0}
-        rows[m] = {
-            "per_seed": [{}],
-            "aggregate": {"min_abs_correlation": corr, "folded_fraction": None, "success": success},
-        }
-    return {"env": env, "seed": 0, "seeds": [0], "threshold": 0.05, "goals": "test goals", "models": rows}
+    ``None`` for a missing number (a missing correlation: a report that does not read)."""
+    return compare_report(env, dict(GOOD if models is None else models, **change))
 
 
 def _without(result, model):
@@ -253,7 +247,7 @@ def test_the_rules_are_pure_functions_of_parsed_results():
     is missing."""
     models = {"point_mass": tuple(GOOD), "reacher": ("newtonian",)}
     verdict, notes = reproduce.contrast_verdict(
-        {"point_mass": _compare("point_mass"), "reacher": None},
+        {"point_mass": CompareReport.model_validate(_compare("point_mass")), "reacher": None},
         models,
         reproduce.sections._min_corr,
         "min |correlation|",

@@ -269,7 +269,7 @@ def compare(args: argparse.Namespace) -> int:
     )
     print((out / "report.md").read_text())
     if args.json:
-        write_json(args.json, stamped(result))
+        result.write(args.json)
     return 0
 
 

@@ -17,24 +17,24 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
-import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.image as mpimg  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .io import atomic_path, read_keyed, write_json, write_keyed, write_text  # noqa: E402
+from .io import atomic_path, read_keyed, write_keyed, write_text  # noqa: E402
 from .jobs import map_runs  # noqa: E402
-from .pipeline import collect_or_reuse, folded_percent, get_preset, run_config, task_cell  # noqa: E402
+from .pipeline import collect_or_reuse, get_preset, run_config  # noqa: E402
 from .protocol import EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED, goals_label, run_dir  # noqa: E402
-from .provenance import stamped
+from .provenance import code_version
+from .reports import CompareReport, ModelResult, SeedResult, Stat
 
 CONTROL_SEED = VALIDATION_CONTROL_SEED
 #: Models that get MPC: those with latent dynamics (the paper applied MPC to E2C).
 MPC_MODELS = ("newtonian", "e2c")
 
 
-def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, device, log) -> tuple[dict, dict]:
+def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, device, log) -> tuple[SeedResult, dict]:
     from . import workflow
     from .control.cem import CEMConfig
     from .control.pid import PIDGains
@@ -64,29 +64,29 @@ def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, devic
     else:
         log(f"{name} seed {seed}: reusing its control results ({run / 'control' / CONTROL_CACHE})")
     first = next(iter(ctl["controllers"].values()))
-    row = {
-        "seed": seed,
-        "correlations": ev["axes"],
-        "min_abs_correlation": ev["min_abs_correlation"],
-        "fold": ev.get("fold"),
-        "control_axes": first["axes"],
-        "control_signs": first["signs"],
-        "success": {k: v["success_rate"] for k, v in ctl["controllers"].items()},
-        "mean_final_distance": {k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
-        "task_precision": {k: v.get("task_precision") for k, v in ctl["controllers"].items()},
-        "ms_per_step": {k: 1e3 * v["seconds_per_step"] for k, v in ctl["controllers"].items()},
-        "train_seconds": summary["run_seconds"],
-        "epochs": summary["epochs"],
-        "warnings": summary["warnings"],
-        "threshold": ctl["threshold"],
-        "commands": [
+    row = SeedResult(
+        seed=seed,
+        correlations=ev["axes"],
+        min_abs_correlation=ev["min_abs_correlation"],
+        fold=ev.get("fold"),
+        control_axes=first["axes"],
+        control_signs=first["signs"],
+        success={k: v["success_rate"] for k, v in ctl["controllers"].items()},
+        mean_final_distance={k: v["mean_final_distance"] for k, v in ctl["controllers"].items()},
+        task_precision={k: v.get("task_precision") for k, v in ctl["controllers"].items()},
+        ms_per_step={k: 1e3 * v["seconds_per_step"] for k, v in ctl["controllers"].items()},
+        train_seconds=summary["run_seconds"],
+        epochs=summary["epochs"],
+        warnings=summary["warnings"],
+        threshold=ctl["threshold"],
+        commands=[
             f"nvae train {data_path} --out {run} --model {name} --epochs {p.epochs} --kl-start {p.kl_start:g} "
             f"--kl-end {p.kl_end:g} --seed {seed}",
             f"nvae eval {run} --episodes {p.eval_episodes} --steps {p.steps} --seed {EVAL_SEED}",
             f"nvae control {run} --episodes {p.control_episodes} --steps {p.control_steps} --seed {control_seed}"
             f" --gains {P_GAINS} --gains {PID_GAINS}" + (" --mpc" if name in MPC_MODELS else ""),
         ],
-    }
+    )
     return row, ctl["controllers"]
 
 
@@ -103,33 +103,6 @@ def _cache_control(run: Path, key: dict, ctl: dict) -> None:
     write_keyed(run / "control" / CONTROL_CACHE, key, ctl)  # what ``nvae control --json`` writes
 
 
-def _mean_sd(values) -> dict | None:
-    values = [v for v in values if v is not None]
-    if not values:
-        return None
-    return {
-        "mean": float(np.mean(values)),
-        "sd": float(np.std(values, ddof=1)) if len(values) > 1 else 0.0,
-        "min": float(np.min(values)),
-        "max": float(np.max(values)),
-    }
-
-
-def aggregate(per_seed: list[dict]) -> dict:
-    """Mean, spread (sample sd), min and max over training seeds of every number of the table."""
-    out = {
-        "min_abs_correlation": _mean_sd([r["min_abs_correlation"] for r in per_seed]),
-        "folded_fraction": _mean_sd([(r.get("fold") or {}).get("folded_fraction") for r in per_seed]),
-    }
-    for key in ("success", "mean_final_distance"):
-        out[key] = {c: _mean_sd([r[key].get(c) for r in per_seed]) for c in per_seed[0][key]}
-    out["task_precision"] = {}
-    for c, t in per_seed[0]["task_precision"].items():
-        if t:
-            out["task_precision"][c] = {k: _mean_sd([r["task_precision"][c][k] for r in per_seed]) for k in t}
-    return out
-
-
 def run_compare(
     env: str,
     out: Path,
@@ -143,7 +116,7 @@ def run_compare(
     epochs: int | None = None,
     episodes: int | None = None,
     jobs: int = 1,
-) -> dict:
+) -> CompareReport:
     """Every model in ``models`` trained on seeds ``seed .. seed + seeds - 1`` on the same data
     (collected with ``seed``), with the same budget and codec, scored on the same goals; ``jobs``
     runs at a time (``jobs.map_runs``)."""
@@ -170,8 +143,8 @@ def run_compare(
             row, ctl = next(results)
             per_seed.append(row)
             controls.setdefault(name, []).append(ctl)
-        rows[name] = {**per_seed[0], "per_seed": per_seed, "aggregate": aggregate(per_seed)}
-    threshold = rows[models[0]]["threshold"]
+        rows[name] = ModelResult.of(per_seed)
+    threshold = rows[models[0]].per_seed[0].threshold
     _convergence_figures(out, controls, threshold, env, _distance_unit(env), train_seeds, goals_label(control_seed))
     first_runs = [run_dir(out, m, seed) for m in models]
     _tile(
@@ -180,19 +153,20 @@ def run_compare(
         out / "latent_spaces.png",
         title=f"{env}: every model's latent (training seed {seed}), coloured by the true position",
     )
-    result = {
-        "env": env,
-        "preset": preset,
-        "seed": seed,
-        "seeds": train_seeds,
-        "control_seed": control_seed,
-        "goals": goals_label(control_seed),
-        "threshold": threshold,
-        "models": rows,
-        "command": f"nvae compare {env} --preset {preset}{budget} --models {' '.join(models)} --seed {seed}"
+    result = CompareReport(
+        env=env,
+        preset=preset,
+        seed=seed,
+        seeds=train_seeds,
+        control_seed=control_seed,
+        goals=goals_label(control_seed),
+        threshold=threshold,
+        models=rows,
+        command=f"nvae compare {env} --preset {preset}{budget} --models {' '.join(models)} --seed {seed}"
         f" --seeds {seeds} --control-seed {control_seed} --out {out}",
-    }
-    write_json(out / "report.json", stamped(result))
+        code_version=code_version(),
+    )
+    result.write(out / "report.json")
     write_text(out / "report.md", markdown(result))
     return result
 
@@ -247,42 +221,36 @@ def _tile(paths: list[Path], titles: list[str], path: Path, cols: int = 3, *, ti
     plt.close(fig)
 
 
-def _pm(stat: dict | None, fmt: str = "{:.2f}", scale: float = 1.0) -> str:
+def _pm(stat: Stat | None, fmt: str = "{:.2f}", scale: float = 1.0) -> str:
     if not stat:
         return "n/a"
-    return (fmt + " ± " + fmt).format(scale * stat["mean"], scale * stat["sd"])
+    return (fmt + " ± " + fmt).format(scale * stat.mean, scale * stat.sd)
 
 
-def _row_cells(r: dict) -> list[str]:
-    corr = "; ".join(f"{m['axis']}: {m['coordinate']} {m['correlation']:+.3f}" for m in r["correlations"])
-    pairs = zip(r["control_axes"], r["control_signs"], strict=True)
+def _row_cells(r: SeedResult) -> list[str]:
+    corr = "; ".join(f"{m.axis}: {m.coordinate} {m.correlation:+.3f}" for m in r.correlations)
+    pairs = zip(r.control_axes, r.control_signs, strict=True)
     axes = ", ".join(f"{a} ({'+' if sign > 0 else '-'})" for a, sign in pairs)
-    success, d = r["success"], r["mean_final_distance"]
+    success, d = r.success, r.mean_final_distance
     pct = {k: f"{100 * success[k]:.0f}%" if k in success else "n/a" for k in ("P", "PID", "MPC")}
     dist = " / ".join(f"{d[k]:.3f}" if k in d else "n/a" for k in ("P", "PID", "MPC"))
-    mpc_ms = f"{r['ms_per_step']['MPC']:.0f}" if "MPC" in r["ms_per_step"] else "n/a"
-    return [
-        corr,
-        folded_percent(r),
-        axes,
-        pct["P"],
-        pct["PID"],
-        pct["MPC"],
-        dist,
-        task_cell(r),
-        mpc_ms,
-        f"{r['train_seconds']:.0f}",
-    ]
+    mpc_ms = f"{r.ms_per_step['MPC']:.0f}" if "MPC" in r.ms_per_step else "n/a"
+    folded = "n/a" if not r.fold else f"{100 * r.fold.folded_fraction:.1f}%"
+    task = r.task_precision.get("PID")
+    task_txt = (
+        "n/a" if not task else f"{100 * task.mean_end_effector_error:.1f} cm, {100 * task.reward_condition_share:.0f}%"
+    )
+    return [corr, folded, axes, pct["P"], pct["PID"], pct["MPC"], dist, task_txt, mpc_ms, f"{r.train_seconds:.0f}"]
 
 
-def markdown(result: dict) -> str:
-    seeds = result.get("seeds", [result["seed"]])
+def markdown(result: CompareReport) -> str:
+    seeds = result.seeds
     lines = [
-        f"# Controllability contrast on `{result['env']}` ({result['preset']} preset, data seed {result['seed']}, "
+        f"# Controllability contrast on `{result.env}` ({result.preset} preset, data seed {result.seed}, "
         f"training seeds {', '.join(str(s) for s in seeds)})",
         "",
-        f"Regenerate: `{result['command']}`. Scored on {result.get('goals', goals_label(CONTROL_SEED))}.",
-        f"Success: final true distance to the goal < {result['threshold']:g}. Every model gets the same data, epochs, "
+        f"Regenerate: `{result.command}`. Scored on {result.goals}.",
+        f"Success: final true distance to the goal < {result.threshold:g}. Every model gets the same data, epochs, "
         "batch, codec settings (encoder, decoder, decoder std) and, where it has one, initial action scale.",
         "PID gains K_p = 8, K_i = 2, K_d = 0.5 (P: K_p = 8), error in units of each latent's training range;",
         "models without designated position coordinates act on the coordinates matched to the true",
@@ -302,20 +270,20 @@ def markdown(result: dict) -> str:
             "| mean final distance P / PID / MPC | PID task error cm, condition % |",
             "|---|---|---|---|---|---|---|---|",
         ]
-        for name, m in result["models"].items():
-            a = m["aggregate"]
-            succ, dist = a["success"], a["mean_final_distance"]
-            task = a["task_precision"].get("PID")
+        for name, m in result.models.items():
+            a = m.aggregate
+            succ, dist = a.success, a.mean_final_distance
+            task = a.task_precision.get("PID")
             task_txt = (
                 "n/a"
                 if not task
                 else (
-                    f"{_pm(task['mean_end_effector_error'], '{:.1f}', 100)}, "
-                    f"{_pm(task['reward_condition_share'], '{:.0f}', 100)}"
+                    f"{_pm(task.mean_end_effector_error, '{:.1f}', 100)}, "
+                    f"{_pm(task.reward_condition_share, '{:.0f}', 100)}"
                 )
             )
             lines.append(
-                f"| {name} | {_pm(a['min_abs_correlation'], '{:.3f}')} | {_pm(a['folded_fraction'], '{:.1f}', 100)} "
+                f"| {name} | {_pm(a.min_abs_correlation, '{:.3f}')} | {_pm(a.folded_fraction, '{:.1f}', 100)} "
                 f"| {_pm(succ.get('P'), '{:.0f}', 100)} | {_pm(succ.get('PID'), '{:.0f}', 100)} "
                 f"| {_pm(succ.get('MPC'), '{:.0f}', 100)} "
                 f"| {' / '.join(_pm(dist.get(k), '{:.3f}') for k in ('P', 'PID', 'MPC'))} | {task_txt} |"
@@ -326,11 +294,11 @@ def markdown(result: dict) -> str:
         "| MPC success | mean final distance P / PID / MPC | PID task precision | MPC ms/step | train s |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for name, m in result["models"].items():
-        for r in m.get("per_seed", [m]):
-            lines.append(f"| {name} | {r.get('seed', result['seed'])} | " + " | ".join(_row_cells(r)) + " |")
+    for name, m in result.models.items():
+        for r in m.per_seed:
+            lines.append(f"| {name} | {r.seed} | " + " | ".join(_row_cells(r)) + " |")
     lines += ["", "![PID convergence](convergence_PID.png) ![P convergence](convergence_P.png)", "", "Commands:", ""]
-    for name, m in result["models"].items():
-        for r in m.get("per_seed", [m]):
-            lines += [f"- {name}, seed {r.get('seed', result['seed'])}:"] + [f"  - `{c}`" for c in r["commands"]]
+    for name, m in result.models.items():
+        for r in m.per_seed:
+            lines += [f"- {name}, seed {r.seed}:"] + [f"  - `{c}`" for c in r.commands]
     return "\n".join(lines) + "\n"

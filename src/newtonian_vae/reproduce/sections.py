@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..errors import UserError
 from ..protocol import (
     PATH_TOLERANCE_M,
     TEST_DEMO_SEED,
     TEST_ROLLOUT_SEED,
 )
+from ..reports import Aggregate, CompareReport, load_compare
 from .steps import Budget, first_run, made_by
 from .verdicts import (
     GOAL_RADIUS_M,
@@ -31,6 +33,19 @@ def _result(out: Path, name: str, records: dict) -> dict | None:
         return None
     path = out / "results" / f"{name}.json"
     return json.loads(path.read_text()) if path.exists() else None
+
+
+def _compare_result(out: Path, env: str, records: dict, unreadable: list[str]) -> CompareReport | None:
+    """The ``nvae compare`` report of step ``contrast_ENV``; ``None`` where the step did not finish or
+    its report does not read (the reason appended to ``unreadable``)."""
+    name = f"contrast_{env}"
+    if records.get(name, {}).get("status") != "ok" or not (out / "results" / f"{name}.json").exists():
+        return None
+    try:
+        return load_compare(out / "results" / f"{name}.json")
+    except UserError as e:
+        unreadable.append(f"`{name}`'s report does not read: {e}")
+        return None
 
 
 def _missing(records: dict, names) -> str:
@@ -94,26 +109,24 @@ def _pct(x) -> str:
     return "n/a" if x is None else f"{100 * x:.0f}%"
 
 
-def _stat(a: dict | None, scale=1.0, fmt="{:.3f}") -> str:
+def _stat(a, scale=1.0, fmt="{:.3f}") -> str:
     if not a:
         return "n/a"
-    text = fmt.format(scale * a["mean"])
-    return text + (f" ± {fmt.format(scale * a['sd'])}" if a.get("sd") else "")
+    text = fmt.format(scale * a.mean)
+    return text + (f" ± {fmt.format(scale * a.sd)}" if a.sd else "")
 
 
-def _contrast_rows(result: dict, env: str) -> list[list[str]]:
+def _contrast_rows(result: CompareReport, env: str) -> list[list[str]]:
     rows = []
-    for model, m in result["models"].items():
-        a, n = m["aggregate"], len(m["per_seed"])
-        pct = {
-            k: _stat(a["success"][k], 100, "{:.0f}") + " %" if k in a["success"] else "n/a" for k in ("P", "PID", "MPC")
-        }
+    for model, m in result.models.items():
+        a, n = m.aggregate, len(m.per_seed)
+        pct = {k: _stat(a.success[k], 100, "{:.0f}") + " %" if k in a.success else "n/a" for k in ("P", "PID", "MPC")}
         rows.append(
             [
                 env,
                 model + (f" ({n} seeds)" if n > 1 else ""),
-                _stat(a["min_abs_correlation"]),
-                _stat(a["folded_fraction"], 100, "{:.1f}") + " %",
+                _stat(a.min_abs_correlation),
+                _stat(a.folded_fraction, 100, "{:.1f}") + " %",
                 pct["P"],
                 pct["PID"],
                 pct["MPC"],
@@ -122,12 +135,13 @@ def _contrast_rows(result: dict, env: str) -> list[list[str]]:
     return rows
 
 
-def _min_corr(a: dict) -> float | None:
-    return (a["min_abs_correlation"] or {}).get("mean")
+def _min_corr(a: Aggregate) -> float | None:
+    return a.min_abs_correlation.mean if a.min_abs_correlation else None
 
 
-def _pid_success(a: dict) -> float | None:
-    return (a["success"].get("PID") or {}).get("mean")
+def _pid_success(a: Aggregate) -> float | None:
+    pid = a.success.get("PID")
+    return pid.mean if pid else None
 
 
 def _contrast_models(b: Budget) -> dict[str, tuple[str, ...]]:
@@ -146,7 +160,8 @@ def _contrast_models(b: Budget) -> dict[str, tuple[str, ...]]:
 
 def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     wanted = _contrast_models(b)
-    contrast = {env: _result(out, f"contrast_{env}", records) for env in wanted}
+    unreadable = []
+    contrast = {env: _compare_result(out, env, records, unreadable) for env in wanted}
     measured = {env: r for env, r in contrast.items() if r is not None}
     names = [f"contrast_{env}" for env in wanted]
     not_here = [env for env in PAPER_ENVS if env not in wanted]
@@ -164,6 +179,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         rows=[r[:4] for r in rows],
     )
     _judge(fig2, records, contrast_verdict(contrast, wanted, _min_corr, "min |correlation|", bar=0.95, margin=0.03))
+    fig2["notes"] += unreadable
     fig2["figures"] = [str(out / env / "latent_spaces.png") for env in measured]
     if not_here:
         fig2["notes"].append(f"{', '.join(not_here)}: not part of the {b.name} budget")
@@ -182,10 +198,8 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     _judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", bar=0.9, margin=0.2))
     for env, r in measured.items():
         fig4["figures"] += [str(out / env / "convergence_PID.png")]
-        fig4["figures"] += [
-            str(first_run(out, env, m, r["seed"]) / "control" / "trajectories_P.png") for m in r["models"]
-        ]
-        fig4["notes"].append(f"{env}: success = final true distance < {r['threshold']:g}, on {r['goals']}")
+        fig4["figures"] += [str(first_run(out, env, m, r.seed) / "control" / "trajectories_P.png") for m in r.models]
+        fig4["notes"].append(f"{env}: success = final true distance < {r.threshold:g}, on {r.goals}")
     if not_here:
         fig4["notes"].append(f"{', '.join(not_here)}: not part of the {b.name} budget")
     sections.append(fig4)

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from ..protocol import (
-    PATH_TOLERANCE_M,
-)
+from ..protocol import PATH_TOLERANCE_M
+from ..reports import CompareReport
 
 #
 # One pure function per paper item: the parsed results in, ``(verdict, notes)`` out. A rule first
@@ -24,10 +23,16 @@ STANDIN_GOAL_M = 0.03
 
 
 def contrast_verdict(
-    results: dict[str, dict | None], models: dict[str, tuple[str, ...]], metric, what: str, bar: float, margin: float
+    results: dict[str, CompareReport | None],
+    models: dict[str, tuple[str, ...]],
+    metric,
+    what: str,
+    bar: float,
+    margin: float,
 ) -> tuple[str, list[str]]:
     """Figs. 2 and 4. ``models``: the environments the budget runs, each with the models its step
-    trains; ``results``: each one's ``nvae compare`` report, ``None`` where its step did not finish;
+    trains; ``results``: each one's ``nvae compare`` report, ``None`` where its step did not finish or
+    its report does not read;
     ``metric(aggregate) -> number or None`` (``what`` names it in the notes).
 
     incomplete: an environment without a result, or a model (the NewtonianVAE always) or its number
@@ -42,9 +47,9 @@ def contrast_verdict(
             missing.append(f"{env}: no result")
             continue
         for m in dict.fromkeys(("newtonian", *wanted)):
-            if m not in r["models"]:
+            if m not in r.models:
                 missing.append(f"{env}: no {m} row")
-            elif metric(r["models"][m]["aggregate"]) is None:
+            elif metric(r.models[m].aggregate) is None:
                 missing.append(f"{env}: no {what} for {m}")
     if not models:
         missing.append("no environment run")
@@ -52,9 +57,9 @@ def contrast_verdict(
         return INCOMPLETE, missing
     verdicts = []
     for env in models:
-        r = results[env]["models"]
-        own = metric(r["newtonian"]["aggregate"])
-        best = max((metric(v["aggregate"]) for m, v in r.items() if m != "newtonian"), default=None)
+        r = results[env].models
+        own = metric(r["newtonian"].aggregate)
+        best = max((metric(v.aggregate) for m, v in r.items() if m != "newtonian"), default=None)
         if best is None:
             notes.append(f"{env}: no baseline at this budget (`--budget full` runs them)")
             verdicts.append("partly" if own >= bar else "not")
