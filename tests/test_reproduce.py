@@ -13,7 +13,7 @@ from newtonian_vae.cli import _parser
 from newtonian_vae.errors import UserError
 from newtonian_vae.standin import parser as standin_parser
 
-from .fakes import compare_report
+from .fakes import compare_report, dmp_report
 
 TITLES = ("Fig. 2", "Fig. 4", "Table 1", "Fig. 5", "Fig. 6", "Fig. 7")
 CODE = {"version": "c0de-dirty", "commit": "c0de", "dirty": True}
@@ -149,8 +149,7 @@ def _fake_child(ran):
         if step.name.startswith("contrast_"):
             result = compare_report("point_mass", {"newtonian": (0.99, 1.0)})
         else:
-            row = {"demo": "visual", "start_offset": 0.0, "rollouts": 2, "rms_m_mean": 0.01, "final_error_m_mean": 0.01}
-            result = {"env": "point_mass", "summary": [row], "figures": []}
+            result = dmp_report("point_mass", "visual", [(0.0, 0.01)])
         reproduce.runner.write_json(path, result)
         return 0
 

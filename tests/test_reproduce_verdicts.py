@@ -10,9 +10,9 @@ import json
 import pytest
 
 from newtonian_vae import reproduce
-from newtonian_vae.reports import CompareReport
+from newtonian_vae.reports import CompareReport, DmpReport, ImitationReport, StandinReport
 
-from .fakes import compare_report
+from .fakes import compare_report, dmp_report, imitation_report, standin_report
 
 GOOD = {"newtonian": (0.99, 1.0), "full-newtonian": (0.80, 0.5), "e2c": (0.80, 0.5), "vae": (0.70, 0.4)}
 
@@ -131,18 +131,15 @@ def test_fig4_rule(tmp_path, budget, results, verdict):
 def _imitate(clean=3.0, noisy=2.2, lstm=0.8, gail=0.6, goals=((0, 0.004), (1, 0.004), (2, 0.01))):
     """An ``nvae imitate`` report: rows from one demonstration (``None``: the row is missing), GAIL's
     from 100, and the goals (ball, final finger error in m) read from one demonstration."""
-    rows = []
-    for method, noise, mean, n in [
-        ("switching-p", 0.0, clean, 1),
-        ("switching-p", 0.3, noisy, 1),
-        ("lstm", 0.0, lstm, 1),
-        ("gail", 0.0, gail, 100),
-    ]:
-        if mean is not None:
-            rows.append({"demos": n, "method": method, "noise": noise, "mean": mean, "ci95": 0.1})
-    goals = [{"demos": 1, "component": k, "ball": ball, "end_effector_error": e} for k, (ball, e) in enumerate(goals)]
+    cells = [
+        (1, "switching-p", 0.0, clean),
+        (1, "switching-p", 0.3, noisy),
+        (1, "lstm", 0.0, lstm),
+        (100, "gail", 0.0, gail),
+    ]
     config = {"demos": [1, 10, 100], "methods": ["switching-p", "lstm", "gail"], "rollouts": 2}
-    return {"rows": rows, "goals": goals, "figures": [], "config": config, "paper": {}}
+    rows = [cell for cell in cells if cell[-1] is not None]
+    return imitation_report(rows, [(1, ball, e) for ball, e in goals], config)
 
 
 def _t1(result) -> dict:
@@ -186,7 +183,7 @@ def test_fig5_rule(tmp_path, budget, results, verdict):
 
 
 def _standin(errors=(0.01,) * 6, accuracy=0.95):
-    return {"goal_errors_m": list(errors), "segment_accuracy": accuracy, "seed": 1, "epochs": 1, "figure": "none.png"}
+    return standin_report(errors, accuracy)
 
 
 FIG6_CASES = {
@@ -206,11 +203,7 @@ def test_fig6_rule(tmp_path, result, verdict):
 
 
 def _dmp(env="fetch", demo="visual", rms=(0.01, 0.01)):
-    summary = [
-        {"demo": demo, "start_offset": o, "rollouts": 2, "rms_m_mean": e, "final_error_m_mean": e}
-        for o, e in zip((0.0, 0.05), rms, strict=True)
-    ]
-    return {"env": env, "summary": summary, "figures": []}
+    return dmp_report(env, demo, list(zip((0.0, 0.05), rms, strict=True)))
 
 
 FULL_DMP = {"contrast_fetch": _compare("fetch"), "dmp_visual": _dmp(), "dmp_latent": _dmp(demo="latent")}
@@ -255,10 +248,24 @@ def test_the_rules_are_pure_functions_of_parsed_results():
         0.03,
     )
     assert verdict == "incomplete" and notes == ["reacher: no result"]
-    assert reproduce.table1_verdict(_imitate(lstm=None), ("switching-p", "lstm"))[0] == "incomplete"
-    assert reproduce.table1_verdict(_imitate(), ("switching-p", "lstm", "gail")) == ("reproduced", [])
+    table1 = ImitationReport.model_validate
+    assert reproduce.table1_verdict(table1(_imitate(lstm=None)), ("switching-p", "lstm"))[0] == "incomplete"
+    assert reproduce.table1_verdict(table1(_imitate()), ("switching-p", "lstm", "gail")) == ("reproduced", [])
     assert reproduce.goals_verdict(None) == ("incomplete", ["no result"])
-    assert reproduce.standin_verdict(_standin()) == ("reproduced", [])
+    assert reproduce.standin_verdict(StandinReport.model_validate(_standin())) == ("reproduced", [])
     assert reproduce.dmp_verdict({}, {}) == ("incomplete", ["no DMP step"])
-    verdict, notes = reproduce.dmp_verdict({"dmp_visual": {**_dmp(), "summary": []}}, {"dmp_visual": (0.0, 0.05)})
+    empty = DmpReport.model_validate({**_dmp(), "summary": []})
+    verdict, notes = reproduce.dmp_verdict({"dmp_visual": empty}, {"dmp_visual": (0.0, 0.05)})
     assert verdict == "incomplete" and "`dmp_visual`: empty summary" in notes
+
+
+def test_a_result_that_does_not_read_is_incomplete_and_the_note_names_its_field(tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    fig6 = _sections(tmp_path / "a", "full", {"standin": _standin(accuracy=None)})["Fig. 6"]
+    assert fig6["verdict"] == "incomplete"
+    assert any("`standin`'s result does not read" in n and "segment_accuracy" in n for n in fig6["notes"])
+    broken = _but(FULL_CONTRAST, contrast_reacher=_compare("reacher", newtonian=(None, 1.0)))
+    fig2 = _sections(tmp_path / "b", "full", broken)["Fig. 2"]
+    assert fig2["verdict"] == "incomplete"
+    assert any("min_abs_correlation" in n for n in fig2["notes"])

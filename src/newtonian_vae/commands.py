@@ -16,6 +16,7 @@ from .errors import UserError
 from .io import write_json
 from .protocol import DEFAULT_GAINS
 from .provenance import stamped
+from .reports import DmpReport, ImitationReport
 from .workflow import FOLD_GRID, control_run, evaluate_run, prepare_run, run_training  # noqa: F401
 from .workflow import make_env as _make_env
 
@@ -422,9 +423,10 @@ def imitate(args: argparse.Namespace) -> int:
     )
     table = markdown(result)
     write_text(out / "table.md", table)
-    write_json(out / "imitation.json", stamped(result))
+    report = ImitationReport.model_validate(stamped(result))
+    report.write(out / "imitation.json")
     if args.json:
-        write_json(args.json, stamped(result))
+        report.write(args.json)
     print(table)
     print("figures: " + ", ".join(result["figures"]))
     return 0
@@ -500,9 +502,10 @@ def dmp(args: argparse.Namespace) -> int:
         raise UserError(str(e)) from None
     finally:
         env.close()
-    write_json(out / "dmp.json", stamped(result))
+    report = DmpReport.model_validate(stamped(result))
+    report.write(out / "dmp.json")
     if args.json:
-        write_json(args.json, stamped(result))
+        report.write(args.json)
     for row in result["summary"]:
         print(
             f"{row['demo']} demonstration, start moved {100 * row['start_offset']:g} cm, {row['rollouts']} rollouts: "

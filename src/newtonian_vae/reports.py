@@ -1,10 +1,11 @@
-"""The schema of ``nvae compare``'s ``report.json``: the one place that writes it and reads it back.
+"""The schemas of the result files that one experiment writes and another reads: ``nvae compare``'s
+report, ``nvae imitate``'s Table 1, the recorded-data stand-in's and ``nvae dmp``'s results.
 
-``compare`` builds a :class:`CompareReport` and writes it with :meth:`CompareReport.write`;
-``reproduce`` reads it with :func:`load_compare`, which refuses a file that lacks a field or holds a
-value of the wrong type in one line naming the file and the field. The types are pydantic models,
-so a reader gets attributes (``report.models["newtonian"].aggregate.success["PID"].mean``) instead
-of nested string keys.
+A writer validates its result through its schema and writes it (:meth:`_Schema.write`); a reader
+(``reproduce``) loads it with :func:`load`, which refuses a file that lacks a field or holds a value
+of the wrong type in one line naming the file and the field. The types are pydantic models, so a
+reader gets attributes (``report.models["newtonian"].aggregate.success["PID"].mean``) instead of
+nested string keys. Free-form parts (fit logs, settings) stay dictionaries.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError
@@ -22,6 +24,14 @@ from .io import write_json
 
 class _Schema(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+    def write(self, path: str | Path) -> None:
+        """Write the report as JSON, atomically."""
+        write_json(path, self.model_dump())
+
+
+#: What made a result (``provenance.code_version``); ``None`` in files written before it was recorded.
+CodeVersion = dict[str, str | bool | None] | None
 
 
 class Stat(_Schema):
@@ -157,22 +167,126 @@ class CompareReport(_Schema):
     threshold: float
     models: dict[str, ModelResult]
     command: str
-    code_version: dict[str, str | bool | None] | None = None
-
-    def write(self, path: str | Path) -> None:
-        write_json(path, self.model_dump(exclude_none=False))
+    code_version: CodeVersion = None
 
 
-def load_compare(path: str | Path) -> CompareReport:
-    """The report at ``path``; a :class:`UserError` naming the file and the first bad field."""
+class BallReached(_Schema):
+    """Of one cell's rollouts: the share that scored ``ball`` and the finger's median closest approach
+    to it at joint speed < 0.2 (m; ``None`` where none came slow)."""
+
+    ball: int
+    reached_share: float
+    median_closest_slow_distance: float | None
+
+
+class ImitationRow(_Schema):
+    """One cell of Table 1: a method from ``demos`` demonstrations (0: the scripted demonstrator), with
+    action noise of std ``noise``, scored over rollouts of ``steps`` steps."""
+
+    method: str
+    demos: int
+    noise: float
+    steps: int
+    rewards: list[int]
+    mean: float
+    ci95: float
+    per_ball: list[BallReached]
+    seconds: float
+    train_seconds: float | None = None
+
+
+class GoalRow(_Schema):
+    """A goal of the mixture fitted on ``demos`` demonstrations (Fig. 5): the ball its P-law reaches and
+    how close the finger ends to it (m)."""
+
+    demos: int
+    component: int
+    ball: int
+    end_effector_error: float
+    nearest_frame_error: float
+    goal: list[float]
+    reached_speed: float
+
+
+class ImitationReport(_Schema):
+    """``nvae imitate``'s result: Table 1's cells, Fig. 5's goals, the fits and the settings."""
+
+    run: str
+    rows: list[ImitationRow]
+    goals: list[GoalRow]
+    fits: dict[str, dict[str, Any]]
+    seconds: dict[str, float]
+    figures: list[str]
+    config: dict[str, Any]
+    paper: dict[str, dict[str, str]]
+    code_version: CodeVersion = None
+
+
+class StandinReport(_Schema):
+    """The recorded-data stand-in's result (Fig. 6): each of the six goals' distance to its target (m),
+    ordered by target, and the share of held-out frames segmented to the right target."""
+
+    frames: int
+    goal_errors_m: list[float]
+    segment_accuracy: float
+    test_frames: int
+    mdn_fit_seconds: float
+    goal_components_by_target: list[int]
+    figure: str
+    seed: int
+    epochs: int
+    entropy_weight: float
+    seconds: dict[str, float]
+    machine: dict[str, Any]
+    code_version: CodeVersion = None
+
+
+class DmpSummary(_Schema):
+    """Fig. 7, one start offset (m): the path error over its rollouts (m), at the best delay and (in
+    results made since it was recorded) at none, with the count of rollouts per delay."""
+
+    demo: str
+    start_offset: float
+    rollouts: int
+    rms_m_mean: float
+    rms_m_max: float
+    final_error_m_mean: float
+    final_error_m_max: float
+    rms_m_no_delay_mean: float | None = None
+    lag_steps: dict[str, int] | None = None
+
+
+class DmpReport(_Schema):
+    """``nvae dmp``'s result: per rollout and per start offset, the path error of the DMP in the latent."""
+
+    env: str
+    rollouts: list[dict[str, Any]]
+    summary: list[DmpSummary]
+    demonstration: dict[str, Any]
+    settings: dict[str, Any]
+    figures: list[str] = []
+    seconds: float
+    code_version: CodeVersion = None
+
+
+Report = TypeVar("Report", bound=_Schema)
+
+
+def load(path: str | Path, schema: type[Report]) -> Report:
+    """The report of type ``schema`` at ``path``; a :class:`UserError` naming the file and the first bad
+    field."""
     path = Path(path)
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as e:
         raise UserError(f"{path}: not a readable report ({e})") from None
     try:
-        return CompareReport.model_validate(data)
+        return schema.model_validate(data)
     except ValidationError as e:
         err = e.errors()[0]
         where = ".".join(str(p) for p in err["loc"]) or "(top level)"
         raise UserError(f"{path}: field {where}: {err['msg']}") from None
+
+
+def load_compare(path: str | Path) -> CompareReport:
+    return load(path, CompareReport)

@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .io import write_json
+from .provenance import stamped
+from .reports import StandinReport
 
 #: The demonstrator is a P-law on the gripper position, ``u = KP (target - p)`` (``KV`` damps with the
 #: hidden speed of Fetch's target integrator). With ``KP 8, KV 2`` the first 2-3 actions of every
@@ -283,7 +284,7 @@ def main(argv=None) -> int:
     except UserError as e:
         print(f"standin: error: {e}", file=sys.stderr)
         return 2
-    write_json(args.json, result)
+    StandinReport.model_validate(stamped(result)).write(args.json)
     print(json.dumps({k: result[k] for k in ("frames", "goal_errors_m", "segment_accuracy", "seconds")}, indent=1))
     return 0
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..errors import UserError
@@ -11,7 +10,7 @@ from ..protocol import (
     TEST_DEMO_SEED,
     TEST_ROLLOUT_SEED,
 )
-from ..reports import Aggregate, CompareReport, load_compare
+from ..reports import Aggregate, CompareReport, DmpReport, ImitationReport, Report, StandinReport, load
 from .steps import Budget, first_run, made_by
 from .verdicts import (
     GOAL_RADIUS_M,
@@ -28,23 +27,16 @@ from .verdicts import (
 )
 
 
-def _result(out: Path, name: str, records: dict) -> dict | None:
-    if records.get(name, {}).get("status") != "ok":
-        return None
+def _result(out: Path, name: str, records: dict, schema: type[Report], unreadable: list[str]) -> Report | None:
+    """The result of step ``name`` read through ``schema``; ``None`` where the step did not finish, its
+    result is not there or does not read (the reason appended to ``unreadable``)."""
     path = out / "results" / f"{name}.json"
-    return json.loads(path.read_text()) if path.exists() else None
-
-
-def _compare_result(out: Path, env: str, records: dict, unreadable: list[str]) -> CompareReport | None:
-    """The ``nvae compare`` report of step ``contrast_ENV``; ``None`` where the step did not finish or
-    its report does not read (the reason appended to ``unreadable``)."""
-    name = f"contrast_{env}"
-    if records.get(name, {}).get("status") != "ok" or not (out / "results" / f"{name}.json").exists():
+    if records.get(name, {}).get("status") != "ok" or not path.exists():
         return None
     try:
-        return load_compare(out / "results" / f"{name}.json")
+        return load(path, schema)
     except UserError as e:
-        unreadable.append(f"`{name}`'s report does not read: {e}")
+        unreadable.append(f"`{name}`'s result does not read: {e}")
         return None
 
 
@@ -161,7 +153,7 @@ def _contrast_models(b: Budget) -> dict[str, tuple[str, ...]]:
 def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     wanted = _contrast_models(b)
     unreadable = []
-    contrast = {env: _compare_result(out, env, records, unreadable) for env in wanted}
+    contrast = {env: _result(out, f"contrast_{env}", records, CompareReport, unreadable) for env in wanted}
     measured = {env: r for env, r in contrast.items() if r is not None}
     names = [f"contrast_{env}" for env in wanted]
     not_here = [env for env in PAPER_ENVS if env not in wanted]
@@ -214,7 +206,8 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     names = ["contrast_reacher", "reacher_demos", "table1"]
     step = next((st for st in b.steps if st.name == "table1"), None)
     methods = tuple(",".join(step.flag("--methods") or []).split(",")) if step else ()
-    r = _result(out, "table1", records)
+    unreadable = []
+    r = _result(out, "table1", records, ImitationReport, unreadable)
     t1 = _section(
         "Table 1: imitation from demonstrations (reacher, reward max 3.0)",
         "Switching P-controllers found by "
@@ -233,14 +226,16 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         names,
         columns=["demos", "component", "ball", "final finger error (cm)"],
     )
+    t1["notes"] += unreadable
+    f5["notes"] += unreadable
     _judge(t1, records, table1_verdict(r, methods))
     _judge(f5, records, goals_verdict(r))
     if r is None:
         return [t1, f5]
-    cells = {(row["demos"], row["method"], row["noise"] > 0): row for row in r["rows"]}
-    paper = r.get("paper", {})
-    for n in r["config"]["demos"]:
-        for method in r["config"]["methods"]:
+    cells = {(row.demos, row.method, row.noise > 0): row for row in r.rows}
+    paper = r.paper
+    for n in r.config["demos"]:
+        for method in r.config["methods"]:
             if method == "gail":
                 if (n, "gail", False) in cells:
                     c = cells[(n, "gail", False)]
@@ -248,7 +243,7 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
                         [
                             str(n),
                             "gail",
-                            f"{c['mean']:.2f} ± {c['ci95']:.2f}",
+                            f"{c.mean:.2f} ± {c.ci95:.2f}",
                             "",
                             paper.get(str(n), {}).get("gail", ""),
                             "",
@@ -259,29 +254,28 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
             p = paper.get(str(n), {})
             t1["rows"].append(
                 [str(n), method]
-                + [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a" for c in (clean, noisy)]
+                + [f"{c.mean:.2f} ± {c.ci95:.2f}" if c else "n/a" for c in (clean, noisy)]
                 + [p.get(f"{method} clean", ""), p.get(f"{method} noisy", "")]
             )
     clean, noisy = cells.get((0, "demonstrator", False)), cells.get((0, "demonstrator", True))
     if clean or noisy:  # the ceiling: the scripted demonstrator from the true state, same starts and noise
-        scores = [f"{c['mean']:.2f} ± {c['ci95']:.2f}" if c else "n/a" for c in (clean, noisy)]
+        scores = [f"{c.mean:.2f} ± {c.ci95:.2f}" if c else "n/a" for c in (clean, noisy)]
         t1["rows"].append(["ceiling", "scripted demonstrator (true state)", *scores, "", ""])
     t1["notes"].append(
-        f"{r['config']['rollouts']} rollouts per cell, ± 95% interval; demonstrations of seed "
+        f"{r.config['rollouts']} rollouts per cell, ± 95% interval; demonstrations of seed "
         f"{TEST_DEMO_SEED} and rollouts of seed {TEST_ROLLOUT_SEED} (settings were chosen on seed 100)"
     )
-    t1["figures"] = [f for f in r["figures"] if Path(f).name == "rollouts.png"]
-    goals = [g for g in r["goals"] if g["demos"] == ONE_DEMO]
-    f5["rows"] = [
-        [str(g["demos"]), str(g["component"]), str(g["ball"]), f"{100 * g['end_effector_error']:.2f}"] for g in goals
-    ]
-    f5["figures"] = [f for f in r["figures"] if Path(f).name in ("goals.png", "rollouts.png")]
+    t1["figures"] = [f for f in r.figures if Path(f).name == "rollouts.png"]
+    goals = [g for g in r.goals if g.demos == ONE_DEMO]
+    f5["rows"] = [[str(g.demos), str(g.component), str(g.ball), f"{100 * g.end_effector_error:.2f}"] for g in goals]
+    f5["figures"] = [f for f in r.figures if Path(f).name in ("goals.png", "rollouts.png")]
     f5["notes"].append(f"a goal counts where its P-law ends within {GOAL_RADIUS_M:g} of its ball (the reward's radius)")
     return [t1, f5]
 
 
 def _standin_section(out: Path, records: dict) -> dict:
-    r = _result(out, "standin", records)
+    unreadable = []
+    r = _result(out, "standin", records, StandinReport, unreadable)
     s = _section(
         "Fig. 6: goals and segmentation from recorded frames (PR2 stand-in)",
         "From 836 recorded frames and "
@@ -295,19 +289,18 @@ def _standin_section(out: Path, records: dict) -> dict:
         "no PR2 recording is reachable here: Fetch's arm driven through six targets in a hexagon, "
         "exported as a Minari dataset without states (docs/recorded.md)"
     )
+    s["notes"] += unreadable
     _judge(s, records, standin_verdict(r))
     if r is None:
         return s
-    errors = r.get("goal_errors_m") or []
-    s["rows"] = [[str(k), f"{100 * e:.1f}"] for k, e in enumerate(errors) if e is not None]
-    if r.get("segment_accuracy") is not None:
-        s["rows"].append(["held-out frames segmented correctly", f"{100 * r['segment_accuracy']:.0f}%"])
-    within = sum(e is not None and e < STANDIN_GOAL_M for e in errors)
+    s["rows"] = [[str(k), f"{100 * e:.1f}"] for k, e in enumerate(r.goal_errors_m)]
+    s["rows"].append(["held-out frames segmented correctly", f"{100 * r.segment_accuracy:.0f}%"])
+    within = sum(e < STANDIN_GOAL_M for e in r.goal_errors_m)
     s["notes"].append(
-        f"{within} of 6 goals within 3 cm of their targets; seed {r['seed']} (a test seed: the "
-        f"settings were chosen on seed 0), {r['epochs']} epochs"
+        f"{within} of 6 goals within 3 cm of their targets; seed {r.seed} (a test seed: the "
+        f"settings were chosen on seed 0), {r.epochs} epochs"
     )
-    s["figures"] = [r["figure"]] if r.get("figure") else []
+    s["figures"] = [r.figure]
     return s
 
 
@@ -326,22 +319,24 @@ def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
         st.name: tuple(float(v) for v in ",".join(st.flag("--start-offsets") or ["0,0.05"]).split(",") if v)
         for st in dmp_steps
     }
-    results = {name: _result(out, name, records) for name in offsets}
+    unreadable = []
+    results = {name: _result(out, name, records, DmpReport, unreadable) for name in offsets}
+    s["notes"] += unreadable
     _judge(s, records, dmp_verdict(results, offsets))
     for r in results.values():
         if r is None:
             continue
-        for row in r["summary"]:
+        for row in r.summary:
             s["rows"].append(
                 [
-                    row["demo"],
-                    f"{100 * row['start_offset']:g}",
-                    str(row["rollouts"]),
-                    _cm(row.get("rms_m_mean")),
-                    _cm(row.get("final_error_m_mean")),
+                    row.demo,
+                    f"{100 * row.start_offset:g}",
+                    str(row.rollouts),
+                    _cm(row.rms_m_mean),
+                    _cm(row.final_error_m_mean),
                 ]
             )
-        s["figures"] += r["figures"]
+        s["figures"] += r.figures
     if any(r is not None for r in results.values()):
         s["notes"].append(
             f"a path counts as followed within {100 * PATH_TOLERANCE_M:g} cm RMS; the G path of "

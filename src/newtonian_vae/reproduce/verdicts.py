@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..protocol import PATH_TOLERANCE_M
-from ..reports import CompareReport
+from ..reports import CompareReport, DmpReport, ImitationReport, StandinReport
 
 #
 # One pure function per paper item: the parsed results in, ``(verdict, notes)`` out. A rule first
@@ -77,7 +77,7 @@ def contrast_verdict(
     return "partly", notes
 
 
-def table1_verdict(result: dict | None, methods: tuple[str, ...]) -> tuple[str, list[str]]:
+def table1_verdict(result: ImitationReport | None, methods: tuple[str, ...]) -> tuple[str, list[str]]:
     """Table 1. ``result``: the ``nvae imitate`` report, ``None`` where its step did not finish;
     ``methods``: the methods the step was asked for.
 
@@ -87,8 +87,8 @@ def table1_verdict(result: dict | None, methods: tuple[str, ...]) -> tuple[str, 
     above every GAIL row; partly otherwise (GAIL not asked for included)."""
     if result is None:
         return INCOMPLETE, ["no result"]
-    cells = {(row["demos"], row["method"], row["noise"] > 0): row for row in result["rows"]}
-    gail = [row["mean"] for row in result["rows"] if row["method"] == "gail"]
+    cells = {(row.demos, row.method, row.noise > 0): row for row in result.rows}
+    gail = [row.mean for row in result.rows if row.method == "gail"]
     needed = {
         "switching-p clean": (ONE_DEMO, "switching-p", False),
         "switching-p noisy": (ONE_DEMO, "switching-p", True),
@@ -101,7 +101,7 @@ def table1_verdict(result: dict | None, methods: tuple[str, ...]) -> tuple[str, 
         missing.append("GAIL was asked for and has no row")
     if missing:
         return INCOMPLETE, missing
-    clean, noisy, lstm = (cells[key]["mean"] for key in needed.values())
+    clean, noisy, lstm = (cells[key].mean for key in needed.values())
     notes = [] if "gail" in methods else ["GAIL and the 100-demonstration row are in `--budget full` only"]
     if clean < 2.0:
         return "not", notes
@@ -121,39 +121,40 @@ def table1_verdict(result: dict | None, methods: tuple[str, ...]) -> tuple[str, 
     return "reproduced", notes
 
 
-def goals_verdict(result: dict | None) -> tuple[str, list[str]]:
+def goals_verdict(result: ImitationReport | None) -> tuple[str, list[str]]:
     """Fig. 5. ``result``: the ``nvae imitate`` report, ``None`` where its step did not finish.
 
     incomplete: no result, or no goal read from one demonstration. Else reproduced: the goals find all
     three balls and every P-law ends within 0.015 of its ball; partly: two balls found; not: fewer."""
     if result is None:
         return INCOMPLETE, ["no result"]
-    goals = [g for g in result["goals"] if g["demos"] == ONE_DEMO]
+    goals = [g for g in result.goals if g.demos == ONE_DEMO]
     if not goals:
         return INCOMPLETE, [f"no goals read from {ONE_DEMO} demonstration"]
-    balls = {g["ball"] for g in goals}
-    if len(balls) == 3 and all(g["end_effector_error"] < GOAL_RADIUS_M for g in goals):
+    balls = {g.ball for g in goals}
+    if len(balls) == 3 and all(g.end_effector_error < GOAL_RADIUS_M for g in goals):
         return "reproduced", []
     return ("partly" if len(balls) >= 2 else "not"), []
 
 
-def standin_verdict(result: dict | None) -> tuple[str, list[str]]:
+def standin_verdict(result: StandinReport | None) -> tuple[str, list[str]]:
     """Fig. 6. ``result``: the stand-in's report, ``None`` where its step did not finish.
 
-    incomplete: no result, or not six goal errors and a segmentation accuracy. Else reproduced: six
-    goals within 3 cm and ≥ 90% of held-out frames segmented right; partly: ≥ 4 goals or ≥ 70%; not."""
+    incomplete: no result (one without a segmentation accuracy does not read), or not six goal errors.
+    Else reproduced: six goals within 3 cm and ≥ 90% of held-out frames segmented right; partly: ≥ 4
+    goals or ≥ 70%; not."""
     if result is None:
         return INCOMPLETE, ["no result"]
-    errors, accuracy = result.get("goal_errors_m") or [], result.get("segment_accuracy")
-    if len(errors) != 6 or accuracy is None or any(e is None for e in errors):
-        return INCOMPLETE, [f"{len(errors)} goal errors of 6" + ("" if accuracy is not None else ", no segmentation")]
+    errors, accuracy = result.goal_errors_m, result.segment_accuracy
+    if len(errors) != 6:
+        return INCOMPLETE, [f"{len(errors)} goal errors of 6"]
     within = sum(e < STANDIN_GOAL_M for e in errors)
     if within == 6 and accuracy >= 0.9:
         return "reproduced", []
     return ("partly" if within >= 4 or accuracy >= 0.7 else "not"), []
 
 
-def dmp_verdict(results: dict[str, dict | None], offsets: dict[str, tuple[float, ...]]) -> tuple[str, list[str]]:
+def dmp_verdict(results: dict[str, DmpReport | None], offsets: dict[str, tuple[float, ...]]) -> tuple[str, list[str]]:
     """Fig. 7. ``offsets``: each ``nvae dmp`` step of the budget with the start offsets (m) it was
     asked for; ``results``: each one's report, ``None`` where it did not finish.
 
@@ -166,18 +167,18 @@ def dmp_verdict(results: dict[str, dict | None], offsets: dict[str, tuple[float,
         if r is None:
             missing.append(f"`{name}`: no result")
             continue
-        have = [row["start_offset"] for row in r["summary"] if row.get("rms_m_mean") is not None]
+        have = [row.start_offset for row in r.summary]
         missing += [
             f"`{name}`: no RMS error from a start moved {100 * o:g} cm"
             for o in wanted
             if not any(abs(h - o) < 1e-9 for h in have)
         ]
-        if not r["summary"]:
+        if not r.summary:
             missing.append(f"`{name}`: empty summary")
     if missing:
         return INCOMPLETE, missing
-    worst = max(row["rms_m_mean"] for name in offsets for row in results[name]["summary"])
-    envs = {results[name]["env"] for name in offsets}
+    worst = max(row.rms_m_mean for name in offsets for row in results[name].summary)
+    envs = {results[name].env for name in offsets}
     if worst >= PATH_TOLERANCE_M:
         return "not", []
     if envs == {"fetch"}:
