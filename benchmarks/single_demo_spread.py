@@ -59,6 +59,7 @@ def one(run: Path, out: Path, seed: int, rollouts: int, extra: tuple[str, ...] =
             str(table),
             "--json",
             str(result_path),
+            "--no-ceiling",
             *extra,
         ]
         subprocess.run([*cmd, "--no-progress"], check=True, env=env, capture_output=True)

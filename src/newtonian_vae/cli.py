@@ -248,6 +248,11 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="fit the mixture from k-means++ starts only, without the start cut from the demonstrations' time order",
     )
+    i.add_argument(
+        "--no-ceiling",
+        action="store_true",
+        help="do not score the scripted demonstrator (Table 1's ceiling row: 200 rollouts from the true state)",
+    )
     i.add_argument("--gail-episodes", type=int, default=5000, help="GAIL generator episodes (paper: 5000)")
     i.add_argument("--gail-demos", default="100", help="demonstration counts at which GAIL is trained")
     i.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")

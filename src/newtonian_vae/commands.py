@@ -398,6 +398,7 @@ def imitate(args: argparse.Namespace) -> int:
             rollouts=args.rollouts,
             seed=args.seed,
             gail_demos=_counts("gail-demos", args.gail_demos),
+            ceiling=not args.no_ceiling,
             mdn=MDNConfig(
                 components=components,
                 gate=args.gate,

@@ -84,6 +84,16 @@ def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
     assert again["goals"] == result["goals"]
 
 
+def test_no_ceiling_leaves_out_the_demonstrator_and_nothing_else(reacher_run, tmp_path):
+    base = ["imitate", reacher_run / "run", reacher_run / "demos", "--demos", "1", "--methods", "switching-p"]
+    base += ["--rollouts", 2, "--preset", "tiny", "--no-progress", "--seed", 3]
+    assert nvae(*base, "--out", tmp_path / "a", "--json", tmp_path / "a.json") == 0
+    assert nvae(*base, "--no-ceiling", "--out", tmp_path / "b", "--json", tmp_path / "b.json") == 0
+    with_ceiling, without = (json.loads((tmp_path / f"{k}.json").read_text())["rows"] for k in "ab")
+    assert [r["method"] for r in with_ceiling] == ["demonstrator"] * 2 + ["switching-p"] * 2
+    assert [r["rewards"] for r in without] == [r["rewards"] for r in with_ceiling[2:]]
+
+
 @pytest.mark.parametrize(
     "change, message",
     [

@@ -80,6 +80,8 @@ class ImitateConfig:
     dwell_consecutive: bool = False
     #: Steps of one component's P-law alone when measuring where its goal takes the arm.
     reach_steps: int = 60
+    #: Score the scripted demonstrator from the true state (Table 1's ceiling row) on the same starts.
+    ceiling: bool = True
     seed: int = 0
     mdn: MDNConfig = field(default_factory=MDNConfig)
     lstm: LSTMConfig = field(default_factory=LSTMConfig)
@@ -243,7 +245,7 @@ def run_imitation(
             bar.close()
             return result, time.time() - t
 
-        for _regime, noise, steps in regimes:  # the ceiling: the scripted demonstrator from the true state
+        for _regime, noise, steps in regimes if cfg.ceiling else []:  # the scripted demonstrator, true state
             result, s = score(DemonstratorPolicy(env.demonstrator()), "demonstrator", 0, noise, steps)
             rows.append(_row("demonstrator", 0, noise, steps, result, s))
             log(_line(rows[-1]))
