@@ -253,6 +253,14 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="do not score the scripted demonstrator (Table 1's ceiling row: 200 rollouts from the true state)",
     )
+    i.add_argument("--lstm-iterations", type=int, default=2000, help="the LSTM's full-batch Adam steps")
+    i.add_argument("--lstm-lr", type=float, default=3e-3, help="the LSTM's learning rate")
+    i.add_argument(
+        "--lstm-input-noise",
+        type=float,
+        default=0.0,
+        help="std of noise added to the LSTM's normalised latent inputs in training (0: none)",
+    )
     i.add_argument("--gail-episodes", type=int, default=5000, help="GAIL generator episodes (paper: 5000)")
     i.add_argument("--gail-demos", default="100", help="demonstration counts at which GAIL is trained")
     i.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")

@@ -355,6 +355,7 @@ def _counts(flag: str, text: str) -> list[int]:
 def imitate(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
+    from .imitation.lstm import LSTMConfig
     from .imitation.mdn import MDNConfig
     from .imitation.table import ImitateConfig, markdown, preset, run_imitation
     from .io import write_text
@@ -362,7 +363,10 @@ def imitate(args: argparse.Namespace) -> int:
 
     counts = _counts("demos", args.demos)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    _check_positive(rollouts=args.rollouts, gail_episodes=args.gail_episodes)
+    _check_positive(rollouts=args.rollouts, gail_episodes=args.gail_episodes, lstm_iterations=args.lstm_iterations)
+    if not args.lstm_lr > 0 or args.lstm_input_noise < 0:
+        bad = f"--lstm-lr must be positive, got {args.lstm_lr}" if not args.lstm_lr > 0 else None
+        raise UserError(bad or f"--lstm-input-noise must not be negative, got {args.lstm_input_noise}")
     components = 0 if args.components == "auto" else None
     if components is None:
         try:
@@ -399,6 +403,7 @@ def imitate(args: argparse.Namespace) -> int:
             seed=args.seed,
             gail_demos=_counts("gail-demos", args.gail_demos),
             ceiling=not args.no_ceiling,
+            lstm=LSTMConfig(iterations=args.lstm_iterations, lr=args.lstm_lr, input_noise=args.lstm_input_noise),
             mdn=MDNConfig(
                 components=components,
                 gate=args.gate,

@@ -102,6 +102,9 @@ def test_no_ceiling_leaves_out_the_demonstrator_and_nothing_else(reacher_run, tm
         ({"--methods": "switching-p,dagger"}, "--methods must be among"),
         ({"--components": "many"}, "--components must be a number or 'auto'"),
         ({"--rollouts": "0"}, "--rollouts must be at least 1"),
+        ({"--lstm-iterations": "0"}, "--lstm-iterations must be at least 1"),
+        ({"--lstm-lr": "0"}, "--lstm-lr must be positive"),
+        ({"--lstm-input-noise": "-0.1"}, "--lstm-input-noise must not be negative"),
     ],
 )
 def test_bad_flags_fail_in_one_line_and_write_nothing(reacher_run, tmp_path, capsys, change, message):

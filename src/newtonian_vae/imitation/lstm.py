@@ -17,11 +17,16 @@ class LSTMConfig:
     #: Full-batch Adam steps over every demonstration, and their learning rate.
     iterations: int = 2000
     lr: float = 3e-3
+    #: Std of Gaussian noise added to the normalised latent inputs at every training step (noise
+    #: injection, so the policy sees states off the demonstrations' path); 0: none.
+    input_noise: float = 0.0
     seed: int = 0
 
     def __post_init__(self):
         if self.hidden < 1 or self.iterations < 1 or not self.lr > 0:
             raise ValueError("LSTM hidden, iterations and lr must be positive")
+        if self.input_noise < 0:
+            raise ValueError(f"LSTM input noise must not be negative, got {self.input_noise}")
 
 
 class LSTMNet(nn.Module):
@@ -45,7 +50,8 @@ def fit_lstm(demos, cfg: LSTMConfig) -> tuple[LSTMNet, float]:
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     for _ in range(cfg.iterations):
         opt.zero_grad()
-        loss = ((net(z)[0] - u) ** 2).mean()
+        z_in = z + cfg.input_noise * torch.randn_like(z) if cfg.input_noise > 0 else z
+        loss = ((net(z_in)[0] - u) ** 2).mean()
         loss.backward()
         nn.utils.clip_grad_norm_(net.parameters(), 10.0)
         opt.step()
