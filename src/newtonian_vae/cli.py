@@ -249,6 +249,11 @@ def _parser() -> argparse.ArgumentParser:
         help="fit the mixture from k-means++ starts only, without the start cut from the demonstrations' time order",
     )
     i.add_argument(
+        "--noise-std",
+        type=float,
+        help="std of the action noise of the noisy rollouts (default: Appendix B's 0.25)",
+    )
+    i.add_argument(
         "--no-ceiling",
         action="store_true",
         help="do not score the scripted demonstrator (Table 1's ceiling row: 200 rollouts from the true state)",

@@ -364,6 +364,8 @@ def imitate(args: argparse.Namespace) -> int:
     counts = _counts("demos", args.demos)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     _check_positive(rollouts=args.rollouts, gail_episodes=args.gail_episodes, lstm_iterations=args.lstm_iterations)
+    if args.noise_std is not None and not args.noise_std > 0:
+        raise UserError(f"--noise-std must be positive, got {args.noise_std}")
     if not args.lstm_lr > 0 or args.lstm_input_noise < 0:
         bad = f"--lstm-lr must be positive, got {args.lstm_lr}" if not args.lstm_lr > 0 else None
         raise UserError(bad or f"--lstm-input-noise must not be negative, got {args.lstm_input_noise}")
@@ -403,6 +405,7 @@ def imitate(args: argparse.Namespace) -> int:
             seed=args.seed,
             gail_demos=_counts("gail-demos", args.gail_demos),
             ceiling=not args.no_ceiling,
+            **({} if args.noise_std is None else {"noise_std": args.noise_std}),
             lstm=LSTMConfig(iterations=args.lstm_iterations, lr=args.lstm_lr, input_noise=args.lstm_input_noise),
             mdn=MDNConfig(
                 components=components,

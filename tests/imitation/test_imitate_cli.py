@@ -84,7 +84,7 @@ def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
     assert again["goals"] == result["goals"]
 
 
-def test_no_ceiling_leaves_out_the_demonstrator_and_nothing_else(reacher_run, tmp_path):
+def test_no_ceiling_leaves_out_the_demonstrator_and_noise_std_sets_the_noisy_rows(reacher_run, tmp_path):
     base = ["imitate", reacher_run / "run", reacher_run / "demos", "--demos", "1", "--methods", "switching-p"]
     base += ["--rollouts", 2, "--preset", "tiny", "--no-progress", "--seed", 3]
     assert nvae(*base, "--out", tmp_path / "a", "--json", tmp_path / "a.json") == 0
@@ -92,6 +92,8 @@ def test_no_ceiling_leaves_out_the_demonstrator_and_nothing_else(reacher_run, tm
     with_ceiling, without = (json.loads((tmp_path / f"{k}.json").read_text())["rows"] for k in "ab")
     assert [r["method"] for r in with_ceiling] == ["demonstrator"] * 2 + ["switching-p"] * 2
     assert [r["rewards"] for r in without] == [r["rewards"] for r in with_ceiling[2:]]
+    assert nvae(*base, "--no-ceiling", "--noise-std", 0.5, "--out", tmp_path / "c", "--json", tmp_path / "c.json") == 0
+    assert [r["noise"] for r in json.loads((tmp_path / "c.json").read_text())["rows"]] == [0.0, 0.5]
 
 
 @pytest.mark.parametrize(
@@ -102,6 +104,7 @@ def test_no_ceiling_leaves_out_the_demonstrator_and_nothing_else(reacher_run, tm
         ({"--methods": "switching-p,dagger"}, "--methods must be among"),
         ({"--components": "many"}, "--components must be a number or 'auto'"),
         ({"--rollouts": "0"}, "--rollouts must be at least 1"),
+        ({"--noise-std": "0"}, "--noise-std must be positive"),
         ({"--lstm-iterations": "0"}, "--lstm-iterations must be at least 1"),
         ({"--lstm-lr": "0"}, "--lstm-lr must be positive"),
         ({"--lstm-input-noise": "-0.1"}, "--lstm-input-noise must not be negative"),
