@@ -34,7 +34,12 @@ CONTROL_SEED = VALIDATION_CONTROL_SEED
 MPC_MODELS = ("newtonian", "e2c")
 
 
-def _one(name: str, run: Path, episodes, data_path, p, seed, control_seed, device, log) -> tuple[SeedResult, dict]:
+def _train_and_score(
+    name: str, run: Path, episodes, data_path, p, seed, control_seed, device, log
+) -> tuple[SeedResult, dict]:
+    """Train (or resume) model ``name`` in ``run``, evaluate its latent and run P, PID and (where it has
+    latent dynamics) MPC from the goals of ``control_seed``: its row of the report and the control
+    results per controller (for the convergence figures)."""
     from . import workflow
     from .control.cem import CEMConfig
     from .control.pid import PIDGains
@@ -135,7 +140,7 @@ def run_compare(
         for name in models
         for s in train_seeds
     ]
-    results = iter(map_runs(_one, tasks, episodes, data_path, jobs, log))
+    results = iter(map_runs(_train_and_score, tasks, episodes, data_path, jobs, log))
     rows, controls = {}, {}
     for name in models:
         per_seed = []
