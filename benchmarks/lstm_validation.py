@@ -75,11 +75,12 @@ def main(argv=None) -> int:
     }
     settings = [dict(zip(grid, values, strict=True)) for values in itertools.product(*grid.values())]
     a.out.mkdir(parents=True, exist_ok=True)
-    args = (a.run, a.demos, a.out)
-    with ProcessPoolExecutor(a.jobs) as pool:
-        studies = list(
-            pool.map(score_setting, *zip(*[(*args, s, counts, a.rollouts, a.seed) for s in settings], strict=True))
-        )
+    calls = [(a.run, a.demos, a.out, s, counts, a.rollouts, a.seed) for s in settings]
+    if a.jobs == 1:
+        studies = [score_setting(*c) for c in calls]
+    else:
+        with ProcessPoolExecutor(a.jobs) as pool:
+            studies = list(pool.map(score_setting, *zip(*calls, strict=True)))
     for st in studies:
         cells = " ".join(f"{c['demos']}{c['regime'][0]} {c['mean']:.2f}" for c in st["cells"])
         print(f"{st['setting']}: score {st['score']:.2f} ({cells})")
