@@ -85,8 +85,8 @@ def first_run(out: Path, env: str, model: str, seed: int) -> Path:
 
 
 def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: int = 1) -> Budget:
-    """The steps of budget ``quick`` (about 75 minutes on an idle 2-core CPU, from a fresh clone: 44.9
-    measured before the point mass trained 3 starts per run), ``full``
+    """The steps of budget ``quick`` (124 minutes from a fresh clone on a 2-core CPU at commit 2ecbbfe,
+    docs/reproduce.md; each quick step's estimate is its measured time), ``full``
     (the demo budgets on every environment and model, the paper's 1,000 sequences on the point mass
     and the reacher: many hours), or ``tiny`` (seconds, for tests). ``jobs``: runs at a time in each
     ``nvae compare`` step (``--jobs``)."""
@@ -107,8 +107,8 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
     else:
         epochs_pm, epochs_reacher = (1, 1) if tiny else (10, 20)
         contrast = [
-            _compare("point_mass", out, seed, 57, all_models, epochs=epochs_pm, jobs=jobs),
-            _compare("reacher", out, seed, 14, ("newtonian",), epochs=epochs_reacher, jobs=jobs),
+            _compare("point_mass", out, seed, 94, all_models, epochs=epochs_pm, jobs=jobs),
+            _compare("reacher", out, seed, 20, ("newtonian",), epochs=epochs_reacher, jobs=jobs),
         ]
         demos, counts, methods, rollouts, standin_epochs = 10, "1,10", "switching-p,lstm", 20, 100
         if tiny:
@@ -158,7 +158,7 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
         Step(
             "table1",
             tuple(imitate),
-            0.3 if tiny else (15 if name == "full" else 2),
+            0.3 if tiny else (15 if name == "full" else 3),
             needs=("contrast_reacher", "reacher_demos"),
         )
     )
@@ -175,7 +175,7 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
                 "--json",
                 str(out / "results" / "standin.json"),
             ),
-            0.3 if tiny else standin_epochs * 0.035,
+            0.3 if tiny else standin_epochs * 0.056,
             module="newtonian_vae.standin",
         )
     )
