@@ -67,6 +67,7 @@ def main(argv=None) -> int:
     p.add_argument("--json", type=Path, required=True, help="where to write the study")
     p.add_argument("--jobs", type=int, default=1, help="settings scored at a time, one thread each")
     a = p.parse_args(argv)
+    version = code_version()  # the code that runs, taken before a long study lets HEAD move
     counts = [int(c) for c in a.counts.split(",")]
     grid = {
         "iterations": [int(v) for v in _floats(a.iterations)],
@@ -98,7 +99,7 @@ def main(argv=None) -> int:
         "best": best["setting"],
         "best_score": best["score"],
         "default_score": default["score"] if default else None,
-        "code_version": code_version(),
+        "code_version": version,
     }
     write_json(a.json, report)
     print(f"best {best['setting']}: {best['score']:.2f}" + (f" (default: {default['score']:.2f})" if default else ""))
