@@ -8,7 +8,7 @@ import pytest
 
 from newtonian_vae import compare
 from newtonian_vae.errors import UserError
-from newtonian_vae.reports import ModelResult, Stat, load_compare
+from newtonian_vae.reports import CompareReport, ModelResult, Stat, load
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 COMMITTED = sorted(p.parent.name for p in DOCS.glob("compare_*/report.json"))
@@ -21,7 +21,7 @@ def test_there_are_committed_reports_to_read():
 @pytest.mark.parametrize("name", COMMITTED)
 def test_a_committed_report_reads_and_writes_back_what_it_held(name, tmp_path):
     path = DOCS / name / "report.json"
-    report = load_compare(path)
+    report = load(path, CompareReport)
     stored = json.loads(path.read_text())
     for m, result in report.models.items():
         # The aggregate is what the per-seed rows give, to the last digit.
@@ -54,16 +54,16 @@ def _broken(tmp_path, edit) -> Path:
 def test_a_malformed_report_is_refused_naming_the_file_and_the_field(tmp_path, edit, field):
     path = _broken(tmp_path, edit)
     with pytest.raises(UserError) as e:
-        load_compare(path)
+        load(path, CompareReport)
     assert str(path) in str(e.value) and field in str(e.value) and "\n" not in str(e.value)
 
 
 def test_an_unreadable_file_is_refused_in_one_line(tmp_path):
     (tmp_path / "report.json").write_text("{not json")
     with pytest.raises(UserError, match="not a readable report"):
-        load_compare(tmp_path / "report.json")
+        load(tmp_path / "report.json", CompareReport)
     with pytest.raises(UserError, match="missing.json"):
-        load_compare(tmp_path / "missing.json")
+        load(tmp_path / "missing.json", CompareReport)
 
 
 def test_stat_is_the_sample_spread_of_the_numbers_there():

@@ -286,7 +286,3 @@ def load(path: str | Path, schema: type[Report]) -> Report:
         err = e.errors()[0]
         where = ".".join(str(p) for p in err["loc"]) or "(top level)"
         raise UserError(f"{path}: field {where}: {err['msg']}") from None
-
-
-def load_compare(path: str | Path) -> CompareReport:
-    return load(path, CompareReport)

@@ -188,6 +188,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         rows=[r[:2] + r[4:] for r in rows],
     )
     _judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", bar=0.9, margin=0.2))
+    fig4["notes"] += unreadable
     for env, r in measured.items():
         fig4["figures"] += [str(out / env / "convergence_PID.png")]
         fig4["figures"] += [str(first_run(out, env, m, r.seed) / "control" / "trajectories_P.png") for m in r.models]
