@@ -110,13 +110,13 @@ def _error(capsys, *args) -> str:
 def test_an_output_that_cannot_be_written_fails_before_the_work(tmp_path, capsys, trained, monkeypatch):
     """--out or --json under a regular file, or --json naming a folder: one line, and the work
     (collection, the eval) never starts, so nothing is lost."""
-    from newtonian_vae import commands
+    from newtonian_vae.cli import data, evaluate
 
     def started(*_, **__):
         raise AssertionError("the work started before the output was checked")
 
-    monkeypatch.setattr(commands, "random_rollouts", started)
-    monkeypatch.setattr(commands, "evaluate_run", started)
+    monkeypatch.setattr(data, "random_rollouts", started)
+    monkeypatch.setattr(evaluate, "evaluate_run", started)
     root, run = trained
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")
@@ -388,7 +388,7 @@ def test_pipeline_commands_reject_unknown_envs_and_settings(tmp_path, capsys):
 
 def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path):
     from newtonian_vae.cli import _parser
-    from newtonian_vae.commands import _train_config_from_args
+    from newtonian_vae.cli.train import config_from_args
     from newtonian_vae.data.episodes import Episodes
     from newtonian_vae.pipeline import get_preset, run_config
     from newtonian_vae.presets import ENV_SETTINGS
@@ -404,7 +404,7 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
     )
     reacher = ENV_SETTINGS["reacher"]
     args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r")])
-    cfg = _train_config_from_args(args, episodes)
+    cfg = config_from_args(args, episodes)
     std = float(reacher["codec.decoder_std"])
     assert cfg.newtonian.decoder_std == cfg.e2c.decoder_std == cfg.vae.decoder_std == std  # every model's codec
     assert cfg.newtonian.action_gain_min == float(reacher["newtonian.action_gain_min"])
@@ -412,9 +412,9 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
     assert cfg.newtonian.transition_warmup == int(reacher["newtonian.transition_warmup"]) == 3
     assert cfg.newtonian.transition_std == float(reacher["newtonian.transition_std"]) == 0.03
     args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r"), "--transition-std", "0.1"])
-    assert _train_config_from_args(args, episodes).newtonian.transition_std == 0.1  # a flag given wins
+    assert config_from_args(args, episodes).newtonian.transition_std == 0.1  # a flag given wins
     args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r"), "--decoder-std", "0.1"])
-    assert _train_config_from_args(args, episodes).newtonian.decoder_std == 0.1
+    assert config_from_args(args, episodes).newtonian.decoder_std == 0.1
     preset = get_preset("reacher", "tiny")
     cfg = run_config(episodes, tmp_path / "data.npz", preset, 0, "cpu", {"newtonian.decoder_std": "0.2"})
     assert cfg.newtonian.decoder_std == 0.2 and cfg.train.kl_low == float(reacher["train.kl_low"])

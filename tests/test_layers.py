@@ -1,4 +1,4 @@
-"""Data flows one way: no module below the CLI imports ``commands``, and the workflow steps import
+"""Data flows one way: no module below the CLI imports it, and the workflow steps import
 none of the layers composed on top of them."""
 
 import ast
@@ -23,17 +23,17 @@ def _imports(path: Path) -> set[str]:
     return out
 
 
-def test_only_the_cli_imports_commands_and_workflow_imports_no_composition_layer():
+def test_nothing_imports_the_cli_and_workflow_imports_no_composition_layer():
     for path in ROOT.rglob("*.py"):
-        if path.name in ("cli.py", "commands.py"):
+        if path.parent.name == "cli":
             continue
-        assert "commands" not in _imports(path), path
-    assert not _imports(ROOT / "workflow.py") & {"commands", "pipeline", "compare", "sweep", "demo", "cli"}
+        assert "cli" not in _imports(path), path
+    assert not _imports(ROOT / "workflow.py") & {"pipeline", "compare", "sweep", "demo", "cli"}
 
 
 def test_reproduce_runs_the_cli_as_child_processes_and_imports_no_command():
     for path in (ROOT / "reproduce").glob("*.py"):
-        assert not _imports(path) & {"commands", "cli", "compare", "demo", "pipeline", "standin"}, path
+        assert not _imports(path) & {"cli", "compare", "demo", "pipeline", "standin"}, path
 
 
 def _constants(path: Path) -> set:

@@ -1,0 +1,121 @@
+"""``nvae collect`` (random rollouts, scripted demonstrations) and ``nvae import`` (recorded episodes)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from ..data.collect import random_rollouts
+from ..data.demos import record_demonstrations
+from ..data.importer import import_folder, import_minari, parse_crop
+from ..envs import names
+from ..errors import UserError
+from ..eval.plots import frame_grid
+from ..workflow import make_env
+from .common import Defaults, add_seed, check_positive, data_target
+
+
+def add_collect(sub) -> None:
+    c = sub.add_parser("collect", help="record random-action rollouts", formatter_class=Defaults)
+    c.add_argument("env", help=f"environment: {', '.join(names())}")
+    c.add_argument("--episodes", type=int, default=200, help="number of episodes")
+    c.add_argument("--steps", type=int, default=100, help="actions per episode (frames = steps + 1)")
+    c.add_argument(
+        "--action-hold",
+        type=int,
+        default=1,
+        metavar="K",
+        help="apply each random action for K steps (default: 1, a new action every step)",
+    )
+    c.add_argument(
+        "--limit-margin",
+        type=float,
+        default=0.0,
+        metavar="D",
+        help="within D of a position bound (radians for the reacher), point the random action away from it "
+        "(default: 0, off)",
+    )
+    c.add_argument(
+        "--demos",
+        type=int,
+        default=None,
+        metavar="N",
+        help="record N scripted demonstrations instead of random rollouts (reacher)",
+    )
+    c.add_argument("--out", required=True, type=Path, help="output directory (episodes.npz is written in it)")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
+    add_seed(c)
+    c.set_defaults(handler=collect)
+
+
+def collect(args: argparse.Namespace) -> int:
+    check_positive(episodes=args.episodes, steps=args.steps, demos=args.demos, action_hold=args.action_hold)
+    if args.limit_margin < 0:
+        raise UserError(f"--limit-margin must not be negative, got {args.limit_margin}")
+    target = data_target(args)
+    env = make_env(args.env)
+    try:
+        t0 = time.time()
+        if args.demos:
+            try:
+                episodes = record_demonstrations(env, args.demos, args.steps, args.seed, progress=not args.no_progress)
+            except NotImplementedError as e:
+                raise UserError(f"--demos: {e}") from None
+        else:
+            episodes = random_rollouts(
+                env, args.episodes, args.steps, args.seed, not args.no_progress, args.action_hold, args.limit_margin
+            )
+        seconds = time.time() - t0
+    finally:
+        env.close()
+    episodes.save(target)
+    n = episodes.num_episodes * args.steps
+    kind = "demonstrations" if args.demos else "episodes"
+    print(f"wrote {target}: {episodes.num_episodes} {kind} x {args.steps} steps ({n / seconds:.0f} steps+renders/s)")
+    if args.demos:
+        frame_grid(episodes.frames[0], target.parent / "demonstration_0.png")
+        print(f"first demonstration as a frame grid: {target.parent / 'demonstration_0.png'}")
+    return 0
+
+
+def add_import(sub) -> None:
+    im = sub.add_parser(
+        "import", help="recorded episodes (frames and actions, no true state) into DATA", formatter_class=Defaults
+    )
+    im.add_argument(
+        "src",
+        type=Path,
+        help='folder with meta.json ({"dt": seconds}) and one subfolder per episode holding frames/ '
+        "(T+1 images of one size, in the order of the number in their names: 0.png, 1.png, ..., 10.png) and "
+        "actions.npy or actions.csv (T rows)",
+    )
+    im.add_argument(
+        "--minari", action="store_true", help="SRC is a Minari dataset (local id or folder) of RGB image observations"
+    )
+    im.add_argument("--dt", type=float, help="with --minari: seconds between frames (Minari stores none)")
+    im.add_argument("--out", type=Path, required=True, help="data directory to write episodes.npz into")
+    im.add_argument("--crop", help="x0,y0,x1,y1: crop every frame to this box (pixels) before the resize to 64x64")
+    im.add_argument("--length", type=int, help="cut episodes into consecutive pieces of this many steps")
+    im.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
+    add_seed(im)
+    im.set_defaults(handler=import_)
+
+
+def import_(args: argparse.Namespace) -> int:
+    target = data_target(args)
+    crop = parse_crop(args.crop)
+    t0 = time.time()
+    if args.minari:
+        episodes = import_minari(str(args.src), args.dt, crop, args.length)
+    else:
+        if args.dt is not None:
+            raise UserError("--dt goes with --minari (a folder gives dt in its meta.json)")
+        episodes = import_folder(Path(args.src), crop, args.length)
+    episodes.save(target)
+    n, t = episodes.frames.shape[:2]
+    print(
+        f"wrote {target}: {n} episodes x {t - 1} steps, {episodes.action_dim}-D actions, dt {episodes.dt:g} s, "
+        f"frames {episodes.image_size}x{episodes.image_size}, no true state ({time.time() - t0:.1f} s)"
+    )
+    return 0

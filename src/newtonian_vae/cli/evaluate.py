@@ -1,0 +1,184 @@
+"""``nvae eval`` (the latent against the true state), ``nvae control`` (P / PID and MPC from pixels)
+and ``nvae config`` (a run's settings and their sources)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..control.cem import CEMConfig
+from ..control.pid import PIDGains
+from ..envs import UnknownEnvironment, env_class, names
+from ..errors import UserError
+from ..io import write_json
+from ..models import ALL_MODELS
+from ..protocol import DEFAULT_GAINS, EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED
+from ..provenance import stamped
+from ..settings import parse_overrides, resolve
+from ..workflow import control_run, evaluate_run
+from .common import Defaults, add_seed, check_device, check_positive
+
+
+def add_eval(sub) -> None:
+    e = sub.add_parser(
+        "eval", help="latent-space figures and correlations on held-out rollouts", formatter_class=Defaults
+    )
+    e.add_argument("run", type=Path, help="run directory")
+    e.add_argument("--episodes", type=int, default=20, help="held-out episodes to collect")
+    e.add_argument("--steps", type=int, default=100, help="steps per held-out episode")
+    e.add_argument("--json", type=Path, help="write the results here")
+    e.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_seed(e, EVAL_SEED)
+    e.set_defaults(handler=eval_)
+
+
+def eval_(args: argparse.Namespace) -> int:
+    check_positive(episodes=args.episodes, steps=args.steps)
+    result = evaluate_run(Path(args.run), args.episodes, args.steps, args.seed, check_device(args.device))
+    for m in result["axes"]:
+        print(f"latent axis {m['axis']} <-> true {m['coordinate']}: correlation {m['correlation']:+.4f}")
+    print(f"best linear map from latent to position: RMS error {result['linear_fit_rmse']:.4f}")
+    for i in result["axes_against_action"]:
+        print(
+            f"warning: latent axis {i} accelerates against action {i} on held-out episodes "
+            f"({result['action_response'][i][i]:+.3g} per unit action); P-control along it diverges"
+        )
+    if "weak_response" in result:
+        weak = ", ".join(f"{w:.1%}" for w in result["weak_response"])
+        print(f"frames where the action's local effect on each axis is weak or reversed (< 1/4 of its mean): {weak}")
+    r2 = ", ".join(f"{v:.4f}" for v in result["cubic_fit_r2"])
+    print(f"latent axes as cubic polynomials of the true position: R^2 {r2}")
+    if "fold" in result:
+        f = result["fold"]
+        print(
+            f"latent orientation over a {f['grid'][0]}x{f['grid'][1]} grid of true positions: folded on "
+            f"{f['folded_fraction']:.1%}, nearly flat (< 0.2 of the median Jacobian) on {f['weak_fraction']:.1%}"
+        )
+    print("figures: " + ", ".join(result["figures"]))
+    if args.json:
+        write_json(args.json, stamped(result))
+    return 0
+
+
+def add_control(sub) -> None:
+    k = sub.add_parser("control", help="PID control from pixels to random goal images", formatter_class=Defaults)
+    k.add_argument("run", type=Path, help="run directory")
+    k.add_argument("--episodes", type=int, default=50, help="episodes")
+    k.add_argument("--steps", type=int, default=50, help="control steps per episode")
+    k.add_argument(
+        "--gains",
+        action="append",
+        default=None,
+        help=f"K_p[,K_i,K_d]; repeat to compare controllers (default: {PID_GAINS} and {P_GAINS} for P-only)",
+    )
+    k.add_argument("--no-anti-windup", action="store_true", help="integrate the error even while saturated (paper)")
+    k.add_argument("--mpc", action="store_true", help="also run MPC with CEM planning in the latent space")
+    k.add_argument("--cem-horizon", type=int, default=10, help="MPC planning horizon (steps)")
+    k.add_argument("--cem-population", type=int, default=500, help="CEM samples per iteration")
+    k.add_argument("--cem-elites", type=int, default=50, help="CEM elites refitted per iteration")
+    k.add_argument("--cem-iterations", type=int, default=5, help="CEM iterations per control step")
+    k.add_argument(
+        "--units",
+        default="range",
+        choices=["range", "raw"],
+        help="error in units of the latent's training range, or in raw latent units (paper)",
+    )
+    k.add_argument("--json", type=Path, help="write the results here")
+    k.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_seed(k, VALIDATION_CONTROL_SEED)
+    k.set_defaults(handler=control)
+
+
+def _parse_gains(values):
+    try:
+        return [PIDGains.parse(v) for v in (DEFAULT_GAINS if values is None else values)]
+    except ValueError as e:
+        raise UserError(str(e)) from None
+
+
+def control(args: argparse.Namespace) -> int:
+    check_positive(episodes=args.episodes, steps=args.steps)
+    gains = _parse_gains(args.gains)
+    mpc = None
+    if args.mpc:
+        try:
+            mpc = CEMConfig(args.cem_horizon, args.cem_population, args.cem_elites, args.cem_iterations)
+        except ValueError as e:
+            raise UserError(str(e).replace("cem.", "--cem-")) from None
+    result = control_run(
+        Path(args.run),
+        gains,
+        args.episodes,
+        args.steps,
+        args.seed,
+        not args.no_anti_windup,
+        args.units,
+        check_device(args.device),
+        mpc,
+    )
+    for label, res in result["controllers"].items():
+        print(
+            f"{label}: success {100 * res['success_rate']:.0f}% of {len(res['episodes'])} episodes "
+            f"(final distance < {res['threshold']:g}), mean final distance {res['mean_final_distance']:.4f}, "
+            f"{1e3 * res['seconds_per_step']:.1f} ms per step"
+        )
+        if res.get("task_precision"):
+            t = res["task_precision"]
+            print(
+                f"{label}: task precision: mean end-effector error {t['mean_end_effector_error']:.4f}, "
+                f"{100 * t['reward_condition_share']:.0f}% end within the task's reward condition"
+            )
+    print("figures: " + ", ".join(result["figures"]))
+    if args.json:
+        write_json(args.json, stamped(result))
+    return 0
+
+
+def add_config(sub) -> None:
+    g = sub.add_parser(
+        "config", help="the settings a run of ENV gets, and where each value comes from", formatter_class=Defaults
+    )
+    g.add_argument("env", help=f"environment: {', '.join(names())}")
+    g.add_argument("--preset", default=None, help="default, tiny or small-data (default: none, as nvae train)")
+    g.add_argument("--model", default=None, choices=ALL_MODELS, help="latent model (default: newtonian)")
+    g.add_argument(
+        "--set", action="append", default=[], metavar="SECTION.NAME=VALUE", help="override a setting, as in nvae sweep"
+    )
+    g.add_argument("--changed", action="store_true", help="only the settings that differ from the defaults")
+    g.add_argument("--json", type=Path, help="also write the settings and their sources here")
+    g.set_defaults(handler=config)
+
+
+def config(args: argparse.Namespace) -> int:
+    """Print the resolved settings of a run of ``args.env`` with the source of each value."""
+    try:
+        cls = env_class(args.env)
+    except UnknownEnvironment as e:
+        raise UserError(str(e)) from None
+    resolved = resolve(
+        env=args.env,
+        dt=cls.dt,
+        action_dim=cls.action_dim,
+        image_size=cls.image_size,
+        data="DATA",
+        preset=args.preset,
+        flags={"model": args.model} if args.model else {},
+        overrides=parse_overrides(args.set),
+    )
+    model = resolved.config.model
+    rows = [r for r in resolved.rows() if not args.changed or r[2] != "default"]
+    width = max(len(k) for k, _, _ in rows)
+    print(f"settings of a {model} run on {args.env}" + (f", preset {args.preset}" if args.preset else ""))
+    for key, value, source in rows:
+        print(f"  {key:<{width}}  {value!s:<16}  {source}")
+    if args.json:
+        write_json(
+            args.json,
+            {
+                "env": args.env,
+                "preset": args.preset,
+                "model": model,
+                "settings": {k: {"value": v, "source": s} for k, v, s in rows},
+            },
+        )
+    return 0

@@ -1,0 +1,180 @@
+"""The experiments: ``nvae demo``, ``nvae compare``, ``nvae sweep`` and ``nvae reproduce``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..compare import run_compare
+from ..demo import run_demo
+from ..envs import names
+from ..errors import UserError
+from ..io import write_json
+from ..models import ALL_MODELS, MODELS
+from ..protocol import SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
+from ..provenance import stamped
+from ..reproduce import run_reproduce
+from ..settings import parse_overrides
+from ..sweep import run_sweep
+from .common import Defaults, add_jobs, add_seed, check_device, check_positive
+
+
+def add_demo(sub) -> None:
+    d = sub.add_parser("demo", help="collect -> train -> eval -> control on a CPU budget", formatter_class=Defaults)
+    d.add_argument("env", help=f"environment: {', '.join(names())}")
+    d.add_argument("--out", type=Path, default=None, help="demo directory (default: runs/demo_ENV)")
+    d.add_argument("--preset", default="default", help="default or tiny (seconds-long, for tests)")
+    d.add_argument("--epochs", type=int, default=None, help="training epochs in place of the preset's")
+    d.add_argument("--json", type=Path, help="write the summary here")
+    d.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_seed(d)
+    d.set_defaults(handler=demo)
+
+
+def demo(args: argparse.Namespace) -> int:
+    summary = run_demo(args.env, args.out, args.preset, args.seed, check_device(args.device), epochs=args.epochs)
+    if args.json:
+        write_json(args.json, stamped(summary))
+    return 0
+
+
+def add_compare(sub) -> None:
+    m = sub.add_parser(
+        "compare", help="every model on the same data: the controllability contrast", formatter_class=Defaults
+    )
+    m.add_argument("env", help=f"environment: {', '.join(names())}")
+    m.add_argument("--out", type=Path, default=None, help="report directory (default: runs/compare_ENV)")
+    m.add_argument("--preset", default="default", help="default or tiny")
+    m.add_argument("--epochs", type=int, default=None, help="training epochs in place of the preset's")
+    m.add_argument(
+        "--episodes", type=int, default=None, help="random training episodes in place of the preset's (the paper: 1000)"
+    )
+    m.add_argument("--models", nargs="+", default=list(MODELS), choices=ALL_MODELS, help="models to compare")
+    m.add_argument("--seeds", type=int, default=1, help="training seeds per model: --seed, --seed + 1, ...")
+    m.add_argument(
+        "--control-seed",
+        type=int,
+        default=VALIDATION_CONTROL_SEED,
+        help=f"seed of the control goals; {VALIDATION_CONTROL_SEED} is the validation seed the settings were chosen on",
+    )
+    m.add_argument("--json", type=Path, help="also write the report's data here")
+    m.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_jobs(m)
+    add_seed(m)
+    m.set_defaults(handler=compare)
+
+
+def compare(args: argparse.Namespace) -> int:
+    check_positive(seeds=args.seeds, jobs=args.jobs)
+    out = Path(args.out or f"runs/compare_{args.env}")
+    result = run_compare(
+        args.env,
+        out,
+        args.preset,
+        args.seed,
+        args.models,
+        check_device(args.device),
+        seeds=args.seeds,
+        control_seed=args.control_seed,
+        epochs=args.epochs,
+        episodes=args.episodes,
+        jobs=args.jobs,
+    )
+    print((out / "report.md").read_text())
+    if args.json:
+        result.write(args.json)
+    return 0
+
+
+def add_sweep(sub) -> None:
+    w = sub.add_parser(
+        "sweep", help="train K seeds on the same data; table of quality per seed", formatter_class=Defaults
+    )
+    w.add_argument("env", help=f"environment: {', '.join(names())}")
+    w.add_argument("--seeds", type=int, default=5, help="number of training seeds")
+    w.add_argument("--first-seed", type=int, default=0, help="first training seed")
+    w.add_argument("--data-seed", type=int, default=SWEEP_DATA_SEED, help="seed of the shared training data")
+    w.add_argument(
+        "--control-seed", type=int, default=VALIDATION_CONTROL_SEED, help="seed of the control starts and goals"
+    )
+    w.add_argument("--out", type=Path, default=None, help="sweep directory (default: runs/sweep_ENV)")
+    w.add_argument("--preset", default="default", help="default or tiny")
+    w.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.NAME=VALUE",
+        help="override a setting for every seed, e.g. newtonian.decoder=deconv or train.kl_start=0",
+    )
+    w.add_argument(
+        "--model",
+        default="newtonian",
+        choices=ALL_MODELS,
+        help="the model every seed trains (fixed-newtonian: A = 0, B = 0, constant C)",
+    )
+    w.add_argument("--json", type=Path, help="also write the table's data here")
+    w.add_argument("--device", default="cpu", help="cpu or cuda")
+    add_jobs(w)
+    w.set_defaults(handler=sweep)
+
+
+def sweep(args: argparse.Namespace) -> int:
+    check_positive(seeds=args.seeds, jobs=args.jobs)
+
+    overrides = parse_overrides(args.set)
+    out = Path(args.out or f"runs/sweep_{args.env}")
+    result = run_sweep(
+        args.env,
+        args.seeds,
+        out,
+        args.preset,
+        overrides,
+        check_device(args.device),
+        args.first_seed,
+        data_seed=args.data_seed,
+        control_seed=args.control_seed,
+        model=args.model,
+        jobs=args.jobs,
+    )
+    print((out / "sweep.md").read_text())
+    if args.json:
+        write_json(args.json, stamped(result))
+    return 0
+
+
+def add_reproduce(sub) -> None:
+    r = sub.add_parser(
+        "reproduce", help="every figure and table of the paper, run or reused, in one report", formatter_class=Defaults
+    )
+    r.add_argument(
+        "--budget",
+        default="quick",
+        choices=["quick", "full", "tiny"],
+        help="quick: about 75 min on a 2-core CPU; full: every model on every environment at the "
+        "demo budgets (many hours); tiny: seconds, for tests",
+    )
+    r.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="report directory")
+    r.add_argument(
+        "--report-only", action="store_true", help="write the report from the steps finished so far, run none"
+    )
+    r.add_argument("--jobs", type=int, default=1, help="runs at a time in each nvae compare step (its --jobs)")
+    r.add_argument(
+        "--reuse-stale",
+        action="store_true",
+        help="reuse a step finished by other code (the report marks it stale), not rerun it",
+    )
+    add_seed(r)
+    r.set_defaults(handler=reproduce)
+
+
+def reproduce(args: argparse.Namespace) -> int:
+    check_positive(jobs=args.jobs)
+    report = run_reproduce(
+        args.out, args.budget, args.seed, report_only=args.report_only, jobs=args.jobs, reuse_stale=args.reuse_stale
+    )
+    failed = [name for name, r in report["steps"].items() if r["status"] == "failed"]
+    if failed:
+        raise UserError(
+            f"steps failed: {', '.join(failed)} (logs in {args.out / 'logs'}); the report says what is missing"
+        )
+    return 0

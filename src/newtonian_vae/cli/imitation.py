@@ -1,0 +1,289 @@
+"""``nvae imitate`` (Table 1: switching P-controllers, LSTM, GAIL) and ``nvae dmp`` (Fig. 7)."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ..data.episodes import load
+from ..data.paths import PATH_SETTINGS
+from ..errors import UserError
+from ..imitation.dmp import DMPConfig
+from ..imitation.lstm import LSTMConfig
+from ..imitation.mdn import MDNConfig
+from ..imitation.path_following import PathConfig, check_demo_episode, run_path_following
+from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
+from ..io import write_text
+from ..provenance import stamped
+from ..reports import DmpReport, ImitationReport
+from ..train.config import load_run_config
+from ..train.run_files import load_model
+from ..workflow import make_env
+from .common import Defaults, add_seed, check_device, check_positive
+
+
+def add_imitate(sub) -> None:
+    i = sub.add_parser(
+        "imitate",
+        help="imitation from demonstrations: switching P-controllers, LSTM, GAIL (Table 1)",
+        formatter_class=Defaults,
+    )
+    i.add_argument("run", type=Path, help="a trained reacher run directory")
+    i.add_argument("demos_dir", metavar="DEMOS", type=Path, help="folder written by 'nvae collect reacher --demos N'")
+    i.add_argument("--demos", default="1,10,100", help="demonstration counts, one table row each")
+    i.add_argument("--methods", default="switching-p,lstm,gail", help="methods: switching-p, lstm, gail")
+    i.add_argument("--rollouts", type=int, default=100, help="rollouts per cell of the table")
+    i.add_argument(
+        "--components",
+        default="3",
+        help="mixture components, or 'auto' (held-out likelihood; BIC for one demonstration; on ten reacher "
+        "demonstrations it picks 6 and the FSM stalls, docs/imitation.md)",
+    )
+    i.add_argument("--gate", default="linear", choices=["linear", "mlp"], help="pi(x): linear softmax (paper) or MLP")
+    i.add_argument(
+        "--gain",
+        default="coupled",
+        choices=["coupled", "diagonal", "full"],
+        help="K_n: floored diagonal plus ridge-penalised couplings, the diagonal alone, or unconstrained",
+    )
+    i.add_argument("--entropy-weight", type=float, default=0.0, help="weight of the batch-wise entropy term L^ENT")
+    i.add_argument(
+        "--no-ordered-start",
+        action="store_true",
+        help="fit the mixture from k-means++ starts only, without the start cut from the demonstrations' time order",
+    )
+    i.add_argument(
+        "--noise-std",
+        type=float,
+        help="std of the action noise of the noisy rollouts (default: Appendix B's 0.25)",
+    )
+    i.add_argument(
+        "--no-ceiling",
+        action="store_true",
+        help="do not score the scripted demonstrator (Table 1's ceiling row: 200 rollouts from the true state)",
+    )
+    i.add_argument("--lstm-iterations", type=int, default=2000, help="the LSTM's full-batch Adam steps")
+    i.add_argument("--lstm-lr", type=float, default=3e-3, help="the LSTM's learning rate")
+    i.add_argument(
+        "--lstm-input-noise",
+        type=float,
+        default=0.0,
+        help="std of noise added to the LSTM's normalised latent inputs in training (0: none)",
+    )
+    i.add_argument("--gail-episodes", type=int, default=5000, help="GAIL generator episodes (paper: 5000)")
+    i.add_argument("--gail-demos", default="100", help="demonstration counts at which GAIL is trained")
+    i.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")
+    i.add_argument("--out", type=Path, default=Path("runs/imitate"), help="output directory")
+    i.add_argument("--json", type=Path, help="also write the results here")
+    i.add_argument("--device", default="cpu", help="cpu or cuda: where the run's encoder runs")
+    add_seed(i)
+    i.set_defaults(handler=imitate)
+
+
+def _counts(flag: str, text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise UserError(f"--{flag} must be comma-separated whole numbers, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise UserError(f"--{flag} must be positive counts, got {text!r}")
+    return sorted(set(values))
+
+
+def imitate(args: argparse.Namespace) -> int:
+    counts = _counts("demos", args.demos)
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    check_positive(rollouts=args.rollouts, gail_episodes=args.gail_episodes, lstm_iterations=args.lstm_iterations)
+    if args.noise_std is not None and not args.noise_std > 0:
+        raise UserError(f"--noise-std must be positive, got {args.noise_std}")
+    if not args.lstm_lr > 0 or args.lstm_input_noise < 0:
+        bad = f"--lstm-lr must be positive, got {args.lstm_lr}" if not args.lstm_lr > 0 else None
+        raise UserError(bad or f"--lstm-input-noise must not be negative, got {args.lstm_input_noise}")
+    components = 0 if args.components == "auto" else None
+    if components is None:
+        try:
+            components = int(args.components)
+        except ValueError:
+            raise UserError(f"--components must be a number or 'auto', got {args.components!r}") from None
+        check_positive(components=components)
+    if args.entropy_weight < 0:
+        raise UserError(f"--entropy-weight must not be negative, got {args.entropy_weight}")
+    device = check_device(args.device)
+    run_cfg = load_run_config(Path(args.run))
+    if run_cfg.env != "reacher":
+        raise UserError(f"{args.run}: a run on {run_cfg.env} data; imitation's task (Table 1) is the reacher's")
+    episodes = load(args.demos_dir)
+    if episodes.env != run_cfg.env:
+        raise UserError(f"{args.demos_dir}: demonstrations of {episodes.env}, but the run is on {run_cfg.env}")
+    demo_index = np.flatnonzero(episodes.demonstration)
+    if len(demo_index) == 0:
+        raise UserError(
+            f"{args.demos_dir}: holds no demonstrations (record them with 'nvae collect reacher --demos N')"
+        )
+    if max(counts) > len(demo_index):
+        raise UserError(
+            f"--demos {args.demos}: asks for {max(counts)} demonstrations, {args.demos_dir} holds {len(demo_index)}"
+        )
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    try:
+        cfg = ImitateConfig(
+            demos=counts,
+            methods=methods,
+            rollouts=args.rollouts,
+            seed=args.seed,
+            gail_demos=_counts("gail-demos", args.gail_demos),
+            ceiling=not args.no_ceiling,
+            **({} if args.noise_std is None else {"noise_std": args.noise_std}),
+            lstm=LSTMConfig(iterations=args.lstm_iterations, lr=args.lstm_lr, input_noise=args.lstm_input_noise),
+            mdn=MDNConfig(
+                components=components,
+                gate=args.gate,
+                gain=args.gain,
+                entropy_weight=args.entropy_weight,
+                ordered_start=not args.no_ordered_start,
+            ),
+        )
+        cfg = preset(args.preset, cfg)
+        cfg = replace(
+            cfg, gail=replace(cfg.gail, episodes=args.gail_episodes if args.preset == "default" else cfg.gail.episodes)
+        )
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    result = run_imitation(
+        Path(args.run),
+        episodes.subset(demo_index),
+        cfg,
+        out,
+        progress=not args.no_progress,
+        log=lambda line: print(line, flush=True),
+        device=device,
+    )
+    table = markdown(result)
+    write_text(out / "table.md", table)
+    report = ImitationReport.model_validate(stamped(result))
+    report.write(out / "imitation.json")
+    if args.json:
+        report.write(args.json)
+    print(table)
+    print("figures: " + ", ".join(result["figures"]))
+    return 0
+
+
+def add_dmp(sub) -> None:
+    m = sub.add_parser(
+        "dmp", help="path following with a DMP in the latent space, from pixels (Fig. 7)", formatter_class=Defaults
+    )
+    m.add_argument("run", type=Path, help="a trained point_mass or fetch run directory")
+    m.add_argument(
+        "--demo",
+        default="visual",
+        choices=["visual", "latent"],
+        help="visual: an episode of the robot moving along the path, encoded; latent: the path drawn in the "
+        "first two latent coordinates (the paper's)",
+    )
+    m.add_argument("--path", default="g", choices=["g"], help="the demonstrated path's shape")
+    m.add_argument(
+        "--demo-episodes",
+        type=Path,
+        help="with --demo visual: a recorded episodes file whose first episode is the demonstration "
+        "(instead of the scripted one)",
+    )
+    m.add_argument("--start-offsets", default="0,0.05", help="distances (m) the rollouts' starts are moved by")
+    m.add_argument("--rollouts", type=int, default=10, help="rollouts per start offset")
+    m.add_argument("--steps", type=int, default=100, help="steps of the demonstration (the paper: 100)")
+    m.add_argument("--dims", help="latent coordinates the forcing term shapes, e.g. 0,1 (all if not given)")
+    m.add_argument("--weights", type=int, default=50, help="basis functions of the forcing term per coordinate")
+    m.add_argument("--omega-dt", type=float, default=0.5, help="stiffness of the DMP's PD part: omega * dt")
+    m.add_argument(
+        "--action",
+        default="model",
+        choices=["model", "raw"],
+        help="model: the action the learned transition needs for the DMP's acceleration; raw: the "
+        "acceleration itself (the paper)",
+    )
+    m.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")
+    m.add_argument("--out", type=Path, default=Path("runs/dmp"), help="output directory")
+    m.add_argument("--json", type=Path, help="also write the results here")
+    m.add_argument("--device", default="cpu", help="cpu or cuda: where the run's model runs")
+    add_seed(m)
+    m.set_defaults(handler=dmp)
+
+
+def dmp(args: argparse.Namespace) -> int:
+    try:
+        offsets = [float(v) for v in args.start_offsets.split(",") if v.strip()]
+    except ValueError:
+        raise UserError(
+            f"--start-offsets must be comma-separated distances in metres, got {args.start_offsets!r}"
+        ) from None
+    dims = None
+    if args.dims:
+        try:
+            dims = tuple(int(v) for v in args.dims.split(","))
+        except ValueError:
+            raise UserError(f"--dims must be comma-separated latent coordinates, got {args.dims!r}") from None
+    device = check_device(args.device)
+    run_cfg = load_run_config(Path(args.run))
+    if run_cfg.env not in PATH_SETTINGS:
+        raise UserError(f"{args.run}: a run on {run_cfg.env}; paths are defined for {', '.join(PATH_SETTINGS)}")
+    if args.demo_episodes is not None and args.demo != "visual":
+        raise UserError("--demo-episodes goes with --demo visual")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    tiny = args.preset == "tiny"
+    try:
+        cfg = PathConfig(
+            demo=args.demo,
+            path=args.path,
+            steps=20 if tiny else args.steps,
+            start_offsets=offsets,
+            rollouts=args.rollouts,
+            grid=7 if tiny else 21,
+            seed=args.seed,
+            dmp=DMPConfig(
+                weights_per_dim=10 if tiny else args.weights, omega_dt=args.omega_dt, dims=dims, action=args.action
+            ),
+        )
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    episodes = None
+    if args.demo_episodes is not None:
+        episodes = load(args.demo_episodes)
+    model, run_cfg, state = load_model(Path(args.run), device)
+    env = make_env(run_cfg.env)
+    try:
+        if episodes is not None:
+            check_demo_episode(episodes, run_cfg.env, f"--demo-episodes {args.demo_episodes}")
+            episodes = episodes.subset(slice(0, 1))
+        result = run_path_following(
+            model,
+            env,
+            state["latent_stats"],
+            cfg,
+            out,
+            episodes,
+            log=lambda line: print(line, flush=True),
+            name=f"{run_cfg.model} on {run_cfg.env}",
+        )
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    finally:
+        env.close()
+    report = DmpReport.model_validate(stamped(result))
+    report.write(out / "dmp.json")
+    if args.json:
+        report.write(args.json)
+    for row in result["summary"]:
+        print(
+            f"{row['demo']} demonstration, start moved {100 * row['start_offset']:g} cm, {row['rollouts']} rollouts: "
+            f"RMS {100 * row['rms_m_mean']:.2f} cm (max {100 * row['rms_m_max']:.2f}), final error "
+            f"{100 * row['final_error_m_mean']:.2f} cm"
+        )
+    print("figures: " + ", ".join(result["figures"]))
+    return 0
