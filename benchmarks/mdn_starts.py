@@ -9,7 +9,7 @@ P-controllers is fitted to the run's latent three ways, each scored by its objec
 - ``demonstrator``: one start from the scripted demonstrator's own segmentation (the ball it was
   heading for, from the true state: a diagnosis, not a method), refined as every start is;
 - ``ordered``: the k-means++ starts plus the start from the time order (the default), with the
-  cut points of :func:`newtonian_vae.imitation.mdn.ordered_segments` beside the demonstrator's.
+  cut points of :func:`newtonian_vae.imitation.mdn_fit.ordered_segments` beside the demonstrator's.
 
 ::
 
@@ -28,7 +28,7 @@ import torch
 
 from newtonian_vae.data.episodes import load
 from newtonian_vae.envs.reacher_task import ScriptedReacher
-from newtonian_vae.imitation import mdn as M
+from newtonian_vae.imitation import mdn_fit as M
 from newtonian_vae.imitation.demos import encode_demos
 from newtonian_vae.imitation.table import ImitateConfig, fit_switching_p, goal_report
 from newtonian_vae.io import write_json
@@ -48,7 +48,7 @@ def _demonstrator_targets(states: np.ndarray, steps: int) -> np.ndarray:
 
 def _objective(m, z, u) -> float:
     with torch.no_grad():
-        return float(M._objective(m, M._t(z), M._t(u), 0.0))
+        return float(M._objective(m, M.as_tensor(z), M.as_tensor(u), 0.0))
 
 
 def _goals(sp, lat, env, model, cfg) -> dict:
@@ -76,7 +76,7 @@ def one(model, state, env, demos_dir: Path, cfg: ImitateConfig) -> dict:
     sp = fits["kmeans"]
     m = sp.mdn.model
     M._em(m, z, u, None, cfg.mdn, M.EM_ITERATIONS, targets)
-    M._lbfgs(list(m.parameters()), lambda: M._objective(m, M._t(z), M._t(u), 0.0), cfg.mdn.iterations)
+    M._lbfgs(list(m.parameters()), lambda: M._objective(m, M.as_tensor(z), M.as_tensor(u), 0.0), cfg.mdn.iterations)
     with torch.no_grad():
         labels = m.responsibilities(z, u).argmax(1)
     sp.labels[0] = np.concatenate([labels, labels[-1:]])

@@ -33,9 +33,6 @@ def _episode():
 
 
 def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentation(tmp_path, monkeypatch):
-    from newtonian_vae.data import episodes as episodes_module
-    from newtonian_vae.imitation import mdn as mdn_module
-    from newtonian_vae.train import run_files
 
     positions, labels, targets, offsets, dwell = _episode()
     inverse = np.argsort(PERM)  # the component of each target
@@ -53,9 +50,9 @@ def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentatio
     low, high = positions.min(0) - 0.1, positions.max(0) + 0.1
     cfg = SimpleNamespace(train=SimpleNamespace(val_frames=VAL, test_frames=TEST))
     state = {"latent_stats": {"low": low.tolist(), "high": high.tolist()}}
-    monkeypatch.setattr(run_files, "load_model", lambda run: (Model(), cfg, state))
+    monkeypatch.setattr(standin, "load_model", lambda run: (Model(), cfg, state))
     episodes = SimpleNamespace(frames=np.arange(T)[None], actions=np.zeros((1, T - 1, 3), np.float32))
-    monkeypatch.setattr(episodes_module, "load", lambda data: episodes)
+    monkeypatch.setattr(standin, "load", lambda data: episodes)
     fitted = []
 
     class Mixture:
@@ -70,7 +67,7 @@ def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentatio
         fitted.append((len(z), len(u), len(speed), cfg.components))
         return Mixture()
 
-    monkeypatch.setattr(mdn_module, "fit_mdn", fit)
+    monkeypatch.setattr(standin, "fit_mdn", fit)
     result = standin.score(tmp_path / "run", tmp_path / "data", positions, labels, targets, 0, 1.0, tmp_path)
     assert fitted == [(T - TEST - 1,) * 3 + (6,)]  # fitted on the training and validation frames
     assert result["goal_components_by_target"] == inverse.tolist()

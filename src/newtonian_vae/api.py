@@ -25,15 +25,17 @@ import torch
 
 from .control.evaluate import OnAxes, latent_half_range
 from .control.pid import PID, PIDGains
+from .data.episodes import load
+from .envs import names
 from .export.runtime import as_frames
+from .export.write import action_bounds
+from .train.run_files import load_model
 
 
 def load_run(path: str | Path, device: str = "cpu") -> Run:
     """The run at ``path`` (a folder written by ``nvae train``): its model of the last checkpoint,
     in eval mode on ``device``, and its resolved config. A folder that is not a run, or has no
     readable checkpoint, raises :class:`~newtonian_vae.errors.UserError` in one line."""
-    from .train.run_files import load_model
-
     model, config, state = load_model(Path(path), device)
     return Run(Path(path), model, config, state)
 
@@ -72,10 +74,6 @@ class Run:
         """``(low (du,), high (du,))``: the environment's action bounds, or for recorded data (no
         simulator) the smallest and largest recorded action per dimension, as ``nvae export`` writes."""
         if self._bounds is None:
-            from .data.episodes import load
-            from .envs import names
-            from .export.write import action_bounds
-
             episodes = None if self.config.env in names() else load(self.config.data)
             low, high, _ = action_bounds(self.config, episodes)
             self._bounds = np.asarray(low, float), np.asarray(high, float)

@@ -22,12 +22,17 @@ matplotlib.use("Agg")
 import matplotlib.image as mpimg  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
+from . import workflow
+from .control.cem import CEMConfig
+from .control.pid import PIDGains
+from .eval import plots
 from .io import atomic_path, read_keyed, write_keyed, write_text  # noqa: E402
 from .jobs import map_runs  # noqa: E402
 from .pipeline import collect_or_reuse, get_preset, run_config  # noqa: E402
 from .protocol import EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED, goals_label, run_dir  # noqa: E402
 from .provenance import code_version
 from .reports import CompareReport, ModelResult, SeedResult, Stat
+from .workflow import make_env
 
 CONTROL_SEED = VALIDATION_CONTROL_SEED
 #: Models that get MPC: those with latent dynamics (the paper applied MPC to E2C).
@@ -40,10 +45,6 @@ def _train_and_score(
     """Train (or resume) model ``name`` in ``run``, evaluate its latent and run P, PID and (where it has
     latent dynamics) MPC from the goals of ``control_seed``: its row of the report and the control
     results per controller (for the convergence figures)."""
-    from . import workflow
-    from .control.cem import CEMConfig
-    from .control.pid import PIDGains
-
     log(f"{name} seed {seed}: training {p.epochs} epochs")
     _, summary = workflow.run_training(
         run, episodes, run_config(episodes, data_path, p, seed, device, model=name), log=log
@@ -178,8 +179,6 @@ def run_compare(
 
 def _distance_unit(env: str) -> str:
     """Unit of ``env``'s true goal distance (metres, or a fraction of the joint range)."""
-    from .workflow import make_env
-
     e = make_env(env)
     try:
         return e.distance_unit
@@ -192,8 +191,6 @@ def _convergence_figures(
 ) -> None:
     """``convergence_PID.png`` (PID and, where run, MPC) and ``convergence_P.png``: one panel per
     model, over all training seeds; ``controls``: per model, one control result per seed."""
-    from .eval import plots
-
     for label in ("PID", "P"):
         shown = ("PID", "MPC") if label == "PID" else ("P",)
         panels = {

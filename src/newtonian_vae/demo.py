@@ -9,6 +9,8 @@ from .io import write_json, write_text
 from .pipeline import collect_or_reuse, get_preset, run_config, train_eval_control
 from .protocol import EVAL_SEED, VALIDATION_CONTROL_SEED
 from .provenance import stamped
+from .train.config import is_run
+from .train.run_files import read_checkpoint
 
 
 def run_demo(
@@ -36,9 +38,6 @@ def run_demo(
 
 
 def _finished(run: Path, epochs: int) -> bool:
-    from .train.config import is_run
-    from .train.run_files import read_checkpoint
-
     path = run / "checkpoint.pt"
     return is_run(run) and path.exists() and read_checkpoint(path).get("epoch", 0) >= epochs
 

@@ -16,6 +16,8 @@ from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
 
+from .data.episodes import load
+
 
 def _worker_init() -> None:
     import torch
@@ -27,8 +29,6 @@ def _worker_init() -> None:
 @lru_cache(maxsize=1)
 def _episodes(data_path: str):
     """The data file, read once per worker however many of its tasks the worker runs."""
-    from .data.episodes import load
-
     return load(Path(data_path))
 
 

@@ -2,18 +2,24 @@
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import replace
 from pathlib import Path
 
+from . import workflow
+from .control.pid import PIDGains
+from .data.collect import random_rollouts
+from .data.episodes import load
 from .errors import UserError
+from .io import read_keyed, write_keyed
 from .presets import PRESETS, Preset
+from .settings import resolve
+from .workflow import make_env as _make_env
 
 
 def get_preset(env: str, name: str, epochs: int | None = None, episodes: int | None = None) -> Preset:
     """The budget ``name`` of ``env``, with ``epochs`` and ``episodes`` in place of its own where given."""
-    from .workflow import make_env as _make_env
-
     if env not in PRESETS:
         _make_env(env)  # an unknown name gets the registry's message
         raise UserError(f"no preset for environment {env!r} yet; presets exist for: {', '.join(sorted(PRESETS))}")
@@ -29,10 +35,6 @@ def get_preset(env: str, name: str, epochs: int | None = None, episodes: int | N
 
 
 def collect_or_reuse(env: str, path: Path, preset: Preset, seed: int, log=print):
-    from .data.collect import random_rollouts
-    from .data.episodes import load
-    from .workflow import make_env as _make_env
-
     if path.exists():
         log(f"reusing {path}")
         return load(path)
@@ -49,8 +51,6 @@ def collect_or_reuse(env: str, path: Path, preset: Preset, seed: int, log=print)
 
 def check_overrides(preset: Preset, overrides: dict | None, device: str = "cpu", env: str = "point_mass") -> None:
     """Fail on a bad ``--set`` before any data is collected or trained."""
-    from .settings import resolve
-
     resolve(
         env=env,
         dt=0.5,
@@ -74,8 +74,6 @@ def run_config(
 ):
     """The run config of a pipeline run: the environment's settings, the budget ``preset``,
     ``model``, ``seed`` and ``device``, then ``overrides`` (``--set``), through :func:`settings.resolve`."""
-    from .settings import resolve
-
     return resolve(
         env=episodes.env,
         dt=episodes.dt,
@@ -110,8 +108,6 @@ ROW_CACHE = "pipeline_row.json"
 
 
 def _row_key(run: Path, preset: Preset, eval_seed: int, control_seed: int, gains) -> dict:
-    import hashlib
-
     digest = hashlib.sha256((run / "checkpoint.pt").read_bytes()).hexdigest()
     return {
         "version": 1,
@@ -131,10 +127,6 @@ def train_eval_control(run: Path, episodes, cfg, preset: Preset, eval_seed: int,
 
     A run already trained to the end with the same settings returns the summary written the
     first time (``RUN/pipeline_row.json``, with ``reused_row`` true) instead of evaluating again."""
-    from . import workflow
-    from .control.pid import PIDGains
-    from .io import read_keyed, write_keyed
-
     t0 = time.time()
     _, train_summary = workflow.run_training(run, episodes, cfg, log=log)
     t_train = time.time() - t0

@@ -25,13 +25,23 @@ import os
 import platform
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from .data.episodes import load
+from .data.importer import import_minari
+from .envs import make
 from .errors import UserError
+from .imitation.demos import latent_frame
+from .imitation.mdn import MDNConfig
+from .imitation.mdn_fit import fit_mdn
 from .provenance import stamped
 from .reports import StandinReport
+from .settings import resolve
+from .train.run_files import load_model
+from .workflow import run_training
 
 #: The demonstrator is a P-law on the gripper position, ``u = KP (target - p)`` (``KV`` damps with the
 #: hidden speed of Fetch's target integrator). With ``KP 8, KV 2`` the first 2-3 actions of every
@@ -50,8 +60,6 @@ def hexagon(center: np.ndarray, phase: float) -> np.ndarray:
 def scripted_episode(seed: int):
     """Frames ``(FRAMES, 64, 64, 3)``, actions ``(FRAMES - 1, 4)``, true gripper positions, the
     label (target being approached) of every action, and the targets."""
-    from .envs import make
-
     rng = np.random.default_rng(seed)
     env = make("fetch")
     try:
@@ -96,7 +104,6 @@ def export_minari(frames, actions, root: Path, dataset_id: str) -> None:
             infos={},
         )
     ]
-    import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # no environment spec: recorded data
@@ -112,11 +119,6 @@ def export_minari(frames, actions, root: Path, dataset_id: str) -> None:
 def score(run: Path, data: Path, positions, labels, targets, seed: int, entropy_weight: float, out: Path) -> dict:
     import torch
     from scipy.optimize import linear_sum_assignment
-
-    from .data.episodes import load
-    from .imitation.demos import latent_frame
-    from .imitation.mdn import MDNConfig, fit_mdn
-    from .train.run_files import load_model
 
     model, cfg, state = load_model(run)
     episodes = load(data)
@@ -214,11 +216,6 @@ def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float =
     """Record, export, import, train and segment in ``out / f"seed_{seed}"``; each finished phase
     is reused. The import and the training are those of ``nvae import SRC --minari --dt 0.1`` and
     ``nvae train DATA --preset small-data --epochs EPOCHS --seed SEED``, called as library functions."""
-    from .data.episodes import load
-    from .data.importer import import_minari
-    from .settings import resolve
-    from .workflow import run_training
-
     out = Path(out) / f"seed_{seed}"
     out.mkdir(parents=True, exist_ok=True)
     seconds = {}

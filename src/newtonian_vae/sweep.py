@@ -25,6 +25,7 @@ from .pipeline import (
 )
 from .protocol import EVAL_SEED, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED, goals_label
 from .provenance import stamped
+from .train.state import attempt_seed
 
 DATA_SEED, CONTROL_SEED = SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 
@@ -117,8 +118,6 @@ def _response(r: dict) -> str:
 
 def _seed(r: dict) -> str:
     """The seed, with what the early check did: restarted attempts and mirrored axes."""
-    from .train.trainer import attempt_seed
-
     notes = []
     restarts = r.get("restarts", [])
     if restarts:

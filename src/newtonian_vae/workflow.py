@@ -13,14 +13,19 @@ import numpy as np
 import torch
 
 from . import envs
+from .control.evaluate import ControlConfig, run_control
 from .data.collect import random_rollouts
 from .data.episodes import Episodes
+from .data.importer import RECORDED
 from .errors import UserError
+from .eval import latent as lat
+from .eval import plots
+from .train.config import TrainConfig, is_run, load_run_config
+from .train.run_files import check_same_data, data_digest, load_model
+from .train.trainer import check_data_size, train
 
 
 def make_env(name: str) -> envs.Env:
-    from .data.importer import RECORDED
-
     if name == RECORDED:
         raise UserError(
             "this run's data are recorded episodes (nvae import): no simulator and no true state, which this "
@@ -39,10 +44,6 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
     budget (``epochs``, ``minutes``) and a learning rate other than the default (the way past a
     non-finite loss); one line names the other settings of ``fresh_cfg`` that differ from the
     run's, which it ignores. Returns (config, is_new)."""
-    from .train.config import TrainConfig, is_run, load_run_config
-    from .train.run_files import check_same_data, data_digest
-    from .train.trainer import check_data_size
-
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
     if out.is_dir() and any(out.iterdir()) and not is_run(out):
@@ -93,8 +94,6 @@ def run_training(
     out: Path, episodes: Episodes, fresh_cfg, progress: bool = True, rank: int = 0, log=print
 ) -> tuple[object, dict]:
     """Train or resume ``out``; a new run that fails before its first checkpoint leaves nothing."""
-    from .train.trainer import train
-
     cfg, is_new = prepare_run(out, episodes, fresh_cfg, log=log if rank == 0 else (lambda *_: None))
     existed = out.exists()
     try:
@@ -124,10 +123,6 @@ def _position_grid(env: envs.Env, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
-    from .eval import latent as lat
-    from .eval import plots
-    from .train.run_files import load_model
-
     model, cfg, _ = load_model(run, device)
     env = make_env(cfg.env)
     try:
@@ -226,10 +221,6 @@ def control_run(
 ) -> dict:
     """PID/P control for every gains in ``gains_list``, plus MPC when ``mpc`` (a
     :class:`CEMConfig`) is given and the model has latent dynamics."""
-    from .control.evaluate import ControlConfig, run_control
-    from .eval import plots
-    from .train.run_files import load_model
-
     model, cfg, state = load_model(run, device)
     env = make_env(cfg.env)
     results = {}

@@ -75,9 +75,9 @@ def test_gail_moves_the_policy_towards_a_constant_expert(monkeypatch):
     (the logged task reward) falls by more than 0.25 over 20 rollouts and its mean action is within
     0.8 of the start's distance. (The reward the discriminator pays is no measure of progress: the
     discriminator learns as the policy does, and it rose and fell over these runs.)"""
-    from newtonian_vae.envs import gym_reacher
+    from newtonian_vae.imitation import gail
 
-    monkeypatch.setattr(gym_reacher, "ProprioceptiveReacher", _toy_env())
+    monkeypatch.setattr(gail, "ProprioceptiveReacher", _toy_env())
     rng = np.random.default_rng(0)
     s = rng.uniform(-1, 1, (512, 4))
     a = _EXPERT_ACTION + rng.normal(0, 0.05, (512, 2))

@@ -3,14 +3,8 @@ import pytest
 import torch
 
 from newtonian_vae.imitation.demos import LatentDemos
-from newtonian_vae.imitation.mdn import (
-    MDNConfig,
-    MixtureOfPControllers,
-    choose_components,
-    fit_demos,
-    fit_mdn,
-    ordered_segments,
-)
+from newtonian_vae.imitation.mdn import MDNConfig, MixtureOfPControllers
+from newtonian_vae.imitation.mdn_fit import choose_components, fit_demos, fit_mdn, ordered_segments
 
 GOALS = np.array([[-0.6, 0.5], [0.5, 0.4], [0.1, -0.6]])
 K = np.array([[1.5, 0.2], [-0.1, 1.2]])

@@ -5,9 +5,11 @@ import pytest
 import torch
 
 from newtonian_vae.models.newtonian import NewtonianConfig
+from newtonian_vae.train import starts as decisions
 from newtonian_vae.train.config import RunConfig, TrainConfig
 from newtonian_vae.train.run_files import load_model
 from newtonian_vae.train.schedule import kl_weight
+from newtonian_vae.train.state import attempt_seed
 from newtonian_vae.train.trainer import train
 from newtonian_vae.train.windows import WindowSampler
 
@@ -214,7 +216,7 @@ def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_p
         calls.append(row["attempt"])
         return ["forced failure"] if row["attempt"] == 0 else []
 
-    monkeypatch.setattr(trainer, "early_failures", fail_first)
+    monkeypatch.setattr(decisions, "early_failures", fail_first)
     cfg = _cfg(tiny_episodes, 2)
     cfg = replace(cfg, train=replace(cfg.train, restarts=2, restart_epoch=1))
     run, ref = tmp_path / "run", tmp_path / "ref"
@@ -222,8 +224,8 @@ def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_p
     _, summary = train(run, tiny_episodes, cfg, progress=False)
     assert calls == [0, 1]  # checked once per attempt, after epoch 1
     assert summary["restarts"] == [{"seed": 0, "epoch": 1, "reasons": ["forced failure"], "start": 0}]
-    monkeypatch.setattr(trainer, "early_failures", lambda row, flips=True, dt=None, weak_ratio=None: [])
-    train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=trainer.attempt_seed(0, 1)), progress=False)
+    monkeypatch.setattr(decisions, "early_failures", lambda row, flips=True, dt=None, weak_ratio=None: [])
+    train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=attempt_seed(0, 1)), progress=False)
     a = torch.load(run / "checkpoint.pt", weights_only=True)
     b = torch.load(ref / "checkpoint.pt", weights_only=True)
     assert a["attempt"] == 1 and a["epoch"] == 2
@@ -252,7 +254,7 @@ def test_several_starts_continue_the_one_with_the_largest_recon_gain(tmp_path, t
     run.mkdir(), ref.mkdir()
     _, summary = train(run, tiny_episodes, cfg, progress=False)
     assert [c["seed"] for c in summary["starts"]] == [0, 1_000_000, 2_000_000] and summary["selected"] == 1
-    train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=trainer.attempt_seed(0, 0, 1)), progress=False)
+    train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=attempt_seed(0, 0, 1)), progress=False)
     a = torch.load(run / "checkpoint.pt", weights_only=True)
     b = torch.load(ref / "checkpoint.pt", weights_only=True)
     for k in a["model"]:
@@ -328,9 +330,7 @@ def test_the_early_check_mirrors_an_axis_that_the_action_moves_the_wrong_way(tmp
 def test_a_run_out_of_restarts_goes_on_with_a_warning(tmp_path, tiny_episodes, monkeypatch):
     from dataclasses import replace
 
-    from newtonian_vae.train import trainer
-
-    monkeypatch.setattr(trainer, "early_failures", lambda row, flips=True, dt=None, weak_ratio=None: ["forced failure"])
+    monkeypatch.setattr(decisions, "early_failures", lambda row, **_: ["forced failure"])
     cfg = _cfg(tiny_episodes, 2)
     cfg = replace(cfg, train=replace(cfg.train, restarts=1, restart_epoch=1))
     run = tmp_path / "run"
@@ -489,7 +489,7 @@ def test_every_restart_takes_a_seed_not_tried_before(tmp_path, tiny_episodes, mo
     gains = iter([1.0, 5.0])  # start 2 (seed 1,000,000) is selected
     monkeypatch.setattr(trainer, "recon_gain", lambda model, frames: next(gains, 0.0))
     failures = iter([["forced failure"]] * 2)
-    monkeypatch.setattr(trainer, "early_failures", lambda row, **_: next(failures, []))
+    monkeypatch.setattr(decisions, "early_failures", lambda row, **_: next(failures, []))
     cfg = _cfg(tiny_episodes, 2)
     cfg = replace(
         cfg, train=replace(cfg.train, starts=2, select_epoch=select_epoch, restarts=2, restart_epoch=restart_epoch)
@@ -503,10 +503,10 @@ def test_every_restart_takes_a_seed_not_tried_before(tmp_path, tiny_episodes, mo
     assert len(again) == 2 and len(set(tried)) == len(tried), logs
     assert len({r["seed"] for r in summary["restarts"]}) == 2
     if select_epoch < restart_epoch:  # the run ends as the run of the selected start's third attempt seed
-        assert again == [trainer.attempt_seed(0, 1, 1), trainer.attempt_seed(0, 2, 1)]
+        assert again == [attempt_seed(0, 1, 1), attempt_seed(0, 2, 1)]
         ref = tmp_path / "ref"
         ref.mkdir()
-        monkeypatch.setattr(trainer, "early_failures", lambda row, **_: [])
+        monkeypatch.setattr(decisions, "early_failures", lambda row, **_: [])
         train(ref, tiny_episodes, _cfg(tiny_episodes, 2, seed=again[-1]), progress=False)
         a = torch.load(run / "checkpoint.pt", weights_only=True)
         b = torch.load(ref / "checkpoint.pt", weights_only=True)
@@ -569,7 +569,7 @@ def test_a_run_killed_before_any_file_step_resumes_to_the_files_of_one_never_sto
 
     # deterministic in the model's state, so that a resumed run takes the same decisions
     monkeypatch.setattr(trainer, "recon_gain", lambda model, frames: float(next(model.parameters()).detach().sum()))
-    monkeypatch.setattr(trainer, "early_failures", lambda row, **_: ["forced failure"] if row["attempt"] == 0 else [])
+    monkeypatch.setattr(decisions, "early_failures", lambda row, **_: ["forced failure"] if row["attempt"] == 0 else [])
     cfg = _cfg(tiny_episodes, 3)
     cfg = replace(cfg, train=replace(cfg.train, starts=2, select_epoch=2, restarts=1, restart_epoch=1))
     steps = ("save_checkpoint", "copy_text", "move", "remove", "append_jsonl")

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
+from ..io import write_json
 
 
 def affine_map(positions: np.ndarray, latents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -144,8 +145,6 @@ def main(argv: list[str] | None = None) -> int:
     for label in labels:
         print(markdown(out[label]))
     if args.json:
-        from ..io import write_json
-
         write_json(args.json, out)
     return 0
 

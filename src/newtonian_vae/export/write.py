@@ -34,9 +34,10 @@ from torch import nn
 
 from ..control.evaluate import OnAxes, latent_half_range
 from ..control.pid import PID, PIDGains
+from ..envs import make
 from ..errors import UserError
 from ..provenance import code_version, package_version
-from .runtime import ENCODER_FILES, FORMAT_VERSION, POLICY_MARKER, LatentPIDPolicy
+from .runtime import ENCODER_FILES, FORMAT_VERSION, POLICY_MARKER, Encoder, LatentPIDPolicy
 
 #: Frames of the run's data the exported encoder is checked on.
 PROBE_FRAMES = 16
@@ -65,8 +66,6 @@ def spread_frames(episodes, count: int) -> np.ndarray:
 def action_bounds(run_cfg, episodes) -> tuple[list[float], list[float], str]:
     """``(low (du,), high (du,), source)``: the environment's action bounds, or for recorded data
     (no simulator) the smallest and largest recorded action per dimension."""
-    from ..envs import make
-
     try:
         env = make(run_cfg.env)
     except ValueError:
@@ -218,8 +217,6 @@ def _check(folder: Path, wrapper, probe: torch.Tensor, meta: dict, stats: dict, 
     (a batch and a single frame) to :data:`TOLERANCE`, and the runtime policy's actions against the
     in-package PID fed the same latents (so the axes, signs, scale, gains, ``dt`` and bounds in
     ``policy.json`` are the run's). Raises ``ValueError`` on a difference."""
-    from .runtime import Encoder
-
     with torch.no_grad():
         expected = wrapper(probe).numpy()
     frames = probe.numpy()

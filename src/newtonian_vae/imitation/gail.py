@@ -18,6 +18,9 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ..envs.gym_reacher import ProprioceptiveReacher
+from ..progress import bar as progress_bar
+
 #: Fixed input scaling of the discriminator: angles in radians, speeds in rad/s.
 _STATE_SCALE = np.array([np.pi, np.pi, 3.0, 3.0], np.float32)
 
@@ -103,8 +106,6 @@ def train_discriminator(
 def _vec_env(cfg: GAILConfig, disc: Discriminator):
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper
 
-    from ..envs.gym_reacher import ProprioceptiveReacher
-
     class DiscriminatorReward(VecEnvWrapper):
         """Replaces the task reward by the discriminator's; keeps the task reward in ``info``."""
 
@@ -134,8 +135,6 @@ def train_gail(
     log with the task reward of the generator's episodes over training."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
-
-    from ..progress import bar as progress_bar
 
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)

@@ -29,6 +29,7 @@ import torch
 
 from ..control.evaluate import encode_frame, encode_frames
 from ..data.paths import default_start, path_demonstration, path_settings, reference_path, unit_path
+from ..eval.dmp_plots import frame_strip, path_figure
 from .demos import latent_frame
 from .dmp import DMPConfig, DMPPolicy, LatentDMP
 
@@ -166,8 +167,6 @@ def run_path_following(
 ) -> dict:
     """Fit the DMP to the demonstration, run every rollout, score them and draw Fig. 7; ``name``
     (e.g. "newtonian on point_mass") titles the figures."""
-    from ..eval.dmp_plots import frame_strip, path_figure
-
     t_start = time.time()
     torch.set_num_threads(1)
     name = name or f"{type(model).__name__} on {env.name}"

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..envs.reacher_task import ScriptedReacher
 from .fsm import GoalFSM
 from .mdn import FittedMDN
 
@@ -78,8 +79,6 @@ class DemonstratorPolicy:
 
     def __init__(self, scripted=None):
         """``scripted``: the environment's demonstrator (``env.demonstrator()``), else the reacher's."""
-        from ..envs.reacher_task import ScriptedReacher
-
         self.scripted = scripted if scripted is not None else ScriptedReacher()
 
     def reset(self, state) -> None:

@@ -12,12 +12,16 @@ import torch
 
 from ..envs.reacher import BALL_POSITIONS, forward_kinematics
 from ..envs.reacher_task import CLEAN_HORIZON, NOISE_STD, NOISY_HORIZON
+from ..eval import imitation_plots as ip
 from ..progress import bar as progress_bar
+from ..train.run_files import load_model
+from ..workflow import make_env as _make_env
 from .demos import LatentDemos, encode_demos
 from .fsm import GoalFSM, drop_transits, from_segmentation, runs
-from .gail import GAILConfig
-from .lstm import LSTMConfig
-from .mdn import FittedMDN, MDNConfig, choose_components, fit_demos
+from .gail import GAILConfig, train_gail
+from .lstm import LSTMConfig, LSTMPolicy, fit_lstm
+from .mdn import FittedMDN, MDNConfig
+from .mdn_fit import choose_components, fit_demos
 from .policies import DemonstratorPolicy, SingleP, SwitchingPPolicy
 from .rollout import evaluate, mean_ci95, per_ball, rollout, starts
 
@@ -213,11 +217,6 @@ def run_imitation(
 ) -> dict:
     """Everything of Table 1 for one trained run and one set of demonstrations; the run's model
     encodes on ``device``, the small policies (mixture, LSTM, GAIL) train on the CPU."""
-    from ..train.run_files import load_model
-    from ..workflow import make_env as _make_env
-    from .gail import train_gail
-    from .lstm import LSTMPolicy, fit_lstm
-
     t_start = time.time()
     seconds: dict[str, float] = {}
     model, run_cfg, state = load_model(run, device)
@@ -334,8 +333,6 @@ def _grid(sp: SwitchingP, points: np.ndarray, n: int = 120):
 def _goal_figures(
     out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model, report, n, name: str = "reacher"
 ) -> list[str]:
-    from ..eval import imitation_plots as ip
-
     goals = sp.mdn.goals_latent()
     if goals.shape[1] != 2:
         return []
@@ -371,8 +368,6 @@ def _goal_figures(
 
 
 def _rollout_figure(out: Path, data: dict, n: int, name: str = "reacher") -> str:
-    from ..eval import imitation_plots as ip
-
     sp: SwitchingP = data["sp"]
     goals = sp.mdn.goals_latent()
     panels = []

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import UserError
+from ..models import MODELS
 from ..protocol import (
     PATH_TOLERANCE_M,
     TEST_DEMO_SEED,
@@ -143,8 +144,6 @@ def _contrast_models(b: Budget) -> dict[str, tuple[str, ...]]:
         if st.name.startswith("contrast_"):
             models = st.flag("--models")
             if models is None:
-                from ..models import MODELS
-
                 models = list(MODELS)
             out[st.name.removeprefix("contrast_")] = tuple(models)
     return out

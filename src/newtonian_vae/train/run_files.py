@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import pickle
+import re
 from dataclasses import asdict
 from pathlib import Path
 
@@ -74,9 +76,6 @@ def read_checkpoint(path: Path, device="cpu") -> dict:
     """A checkpoint's tensors and plain data, loaded with ``weights_only=True``. A file that is not
     a PyTorch checkpoint is named for what it is; one that holds anything else (a pickled object,
     which could run code when loaded) is refused."""
-    import pickle
-    import re
-
     kind = _not_a_checkpoint(path)
     if kind:
         raise UserError(f"{path}: not a PyTorch checkpoint ({kind}; torch.save writes a zip archive)")

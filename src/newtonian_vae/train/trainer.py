@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -30,17 +30,18 @@ from ..data.episodes import Episodes
 from ..errors import UserError
 from ..eval.true_state import latent_stats
 from ..io import write_json
-from ..models import build_model
 from ..models.base import Batch, LatentModel
 from ..models.newtonian import NewtonianVAE
 from ..progress import bar as progress_bar
 from . import run_files as files
-from .collapse import CollapseMonitor, early_failures, flipped_axes
+from .collapse import flipped_axes
 from .config import RunConfig, TrainConfig
 from .diagnostics import recon_gain, response_row, signed_axes
 from .distributed import barrier, broadcast, finite_on_every_rank, loss_fn, mean_over_ranks, rank_and_world
 from .run_files import check_same_data, data_digest, read_checkpoint, run_train_seconds
 from .schedule import kl_weight
+from .starts import early_check, select_start, start_tag
+from .state import Context, Starts, State, fresh
 from .windows import WindowSampler
 
 
@@ -107,43 +108,9 @@ def validation_loss(model: LatentModel, episodes, t_cfg: TrainConfig, device) ->
     return {f"val_{k}": v / max(n, 1) for k, v in sums.items()}
 
 
-def attempt_seed(seed: int, attempt: int, start: int = 0) -> int:
-    """Seed of attempt ``attempt`` (0 is the first) of start ``start`` of a run with seed ``seed``."""
-    return seed + 10_000 * attempt + 1_000_000 * start
-
-
-def _attempts(restarts: list[dict], start: int) -> int:
-    """Restarts so far within start ``start`` (entries without a start are start 0's)."""
-    return sum(1 for r in restarts if r.get("start", 0) == start)
-
-
 def _seed_epoch(seed: int, epoch: int) -> np.random.Generator:
     torch.manual_seed(seed * 100_003 + epoch)
     return np.random.default_rng([seed, epoch])
-
-
-@dataclass
-class _Starts:
-    """Where a run with several starts stands: the current start, the finished candidates and,
-    once chosen, the selected start."""
-
-    start: int = 0
-    candidates: list[dict] = field(default_factory=list)
-    selected: int | None = None
-
-    @property
-    def current(self) -> int:
-        """The start being trained: the selected one once chosen."""
-        return self.start if self.selected is None else self.selected
-
-    def seed(self, t_cfg: TrainConfig, restarts: list[dict]) -> int:
-        """The seed of the current attempt. After the selection, the selected start's seed, then for
-        each restart after the selection (entries marked ``after_selection``) its next attempt seed:
-        never a seed tried before."""
-        if self.selected is not None:
-            chosen = next(c["seed"] for c in self.candidates if c["start"] == self.selected)
-            return chosen + attempt_seed(0, sum(1 for r in restarts if r.get("after_selection")))
-        return attempt_seed(t_cfg.seed, _attempts(restarts, self.start), self.start)
 
 
 def _freeze_transition(model: LatentModel, epoch: int) -> None:
@@ -152,59 +119,6 @@ def _freeze_transition(model: LatentModel, epoch: int) -> None:
     if isinstance(model, NewtonianVAE) and model.config.transition_warmup > 0:
         for p in model.transition.parameters():
             p.requires_grad_(epoch >= model.config.transition_warmup)
-
-
-def _fresh(cfg: RunConfig, seed: int, device):
-    torch.manual_seed(seed)
-    model = build_model(cfg).to(device)
-    return model, torch.optim.Adam(model.parameters(), lr=cfg.train.lr), CollapseMonitor(model.latent_dim)
-
-
-@dataclass
-class _State:
-    """What one training run carries from epoch to epoch: the current attempt (model, optimiser,
-    monitor) and the records the checkpoint keeps (restarts, mirrored axes, starts)."""
-
-    model: LatentModel
-    opt: torch.optim.Optimizer
-    monitor: CollapseMonitor
-    restarts: list[dict]
-    reflected: list[dict]
-    starts: _Starts
-    epoch: int = 0
-
-    def save(self, path: Path, cfg: RunConfig, epoch: int, stats: dict) -> None:
-        files.save_checkpoint(
-            path, self.model, self.opt, epoch, cfg, self.monitor, stats, self.restarts, self.reflected, self.starts
-        )
-
-
-@dataclass
-class _Context:
-    """What stays fixed over a run: its folder, config, data and process."""
-
-    run: Path
-    cfg: RunConfig
-    device: torch.device
-    rank: int
-    world: int
-    episodes: Episodes
-    val_episodes: Episodes | None
-    all_frames: torch.Tensor
-    positions: np.ndarray
-    log: object
-
-    @property
-    def ckpt(self) -> Path:
-        return self.run / "checkpoint.pt"
-
-    def begin(self, st: _State):
-        """A fresh attempt of the current start, checkpointed at epoch 0; returns its loss."""
-        st.model, st.opt, st.monitor = _fresh(self.cfg, st.starts.seed(self.cfg.train, st.restarts), self.device)
-        st.model.prepare(self.all_frames)
-        if self.rank == 0:
-            st.save(self.ckpt, self.cfg, 0, latent_stats(st.model, self.all_frames, self.positions))
-        return loss_fn(st.model, self.world)
 
 
 def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, log=print) -> tuple[LatentModel, dict]:
@@ -224,7 +138,7 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     train_part, val_part = split_frames(episodes, t_cfg.val_frames, t_cfg.test_frames)
     all_frames = torch.from_numpy(train_part.frames.reshape(-1, *train_part.frames.shape[2:])).to(device)
     positions = train_part.states[..., : train_part.action_dim].reshape(len(all_frames), -1)  # (M, 0): no true state
-    ctx = _Context(run, cfg, device, rank, world, train_part, val_part, all_frames, positions, log)
+    ctx = Context(run, cfg, device, rank, world, train_part, val_part, all_frames, positions, log)
     if st.epoch == 0:
         st.model.prepare(all_frames)
     if rank == 0:
@@ -241,13 +155,13 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         row, fps = _train_epoch(ctx, st, step_loss, sampler, seed, progress)
         stats = _measure(ctx, st, row, seed)
         _log_row(ctx, st, row, writer)
-        if _early_check(ctx, st, row, seed):
+        if early_check(ctx, st, row, seed):
             step_loss = ctx.begin(st)  # its checkpoint records the restart: the commit
             if rank == 0:
                 files.move(run / "metrics.jsonl", run / f"metrics_attempt{len(st.restarts) - 1}.jsonl")
             st.epoch = 0
             continue
-        choice = _select_start(ctx, st, row, stats, seed)
+        choice = select_start(ctx, st, row, stats, seed)
         if choice == "next":
             step_loss = ctx.begin(st)  # the commit: a resume truncates metrics.jsonl
             st.epoch = 0
@@ -296,8 +210,8 @@ def _open(run: Path, episodes: Episodes, cfg: RunConfig, device, rank: int, worl
         check_same_data(run, recorded.get("data"), recorded.get("data_digest"), cfg.data, cfg.data_digest)
     restarts = list(state.get("restarts", [])) if state else []
     reflected = list(state.get("reflected", [])) if state else []
-    starts = _Starts(**state["starts"]) if state and "starts" in state else _Starts()
-    st = _State(*_fresh(cfg, starts.seed(t_cfg, restarts), device), restarts, reflected, starts)
+    starts = Starts(**state["starts"]) if state and "starts" in state else Starts()
+    st = State(*fresh(cfg, starts.seed(t_cfg, restarts), device), restarts, reflected, starts)
     if state is None:
         return st, None
     st.model.load_state_dict(state["model"])
@@ -330,7 +244,7 @@ def _open(run: Path, episodes: Episodes, cfg: RunConfig, device, rank: int, worl
     }
 
 
-def _train_epoch(ctx: _Context, st: _State, step_loss, sampler: WindowSampler, seed: int, progress: bool):
+def _train_epoch(ctx: Context, st: State, step_loss, sampler: WindowSampler, seed: int, progress: bool):
     """One pass over the windows of the training episodes: the epoch's mean metrics and frames/s."""
     t_cfg, epoch, world = ctx.cfg.train, st.epoch, ctx.world
     rng = _seed_epoch(seed, epoch)
@@ -367,7 +281,7 @@ def _train_epoch(ctx: _Context, st: _State, step_loss, sampler: WindowSampler, s
     return row, fps
 
 
-def _measure(ctx: _Context, st: _State, row: dict, seed: int) -> dict:
+def _measure(ctx: Context, st: State, row: dict, seed: int) -> dict:
     """Add the epoch's readings to ``row`` (the action response, the decoder's use of the latent,
     the validation ELBO; then, logged only, the latent against the true state), mirroring at the
     early check an axis that the action moves the wrong way. Returns the latent's statistics."""
@@ -392,87 +306,18 @@ def _measure(ctx: _Context, st: _State, row: dict, seed: int) -> dict:
     for i, c in enumerate(stats["corr"] or []):
         row[f"corr_{i}"] = c
     for w in st.monitor.update(row):
-        ctx.log(f"{_start_tag(t_cfg, st.starts)}warning: {w}")
+        ctx.log(f"{start_tag(t_cfg, st.starts)}warning: {w}")
     row["warnings"] = len(st.monitor.warnings)
     return stats
 
 
-def _start_tag(t_cfg: TrainConfig, starts: _Starts) -> str:
-    """A start still being compared says whose message it is (dropped if the start is)."""
-    return f"start {starts.start + 1}/{t_cfg.starts}: " if t_cfg.starts > 1 and starts.selected is None else ""
-
-
-def _log_row(ctx: _Context, st: _State, row: dict, writer) -> None:
+def _log_row(ctx: Context, st: State, row: dict, writer) -> None:
     if ctx.rank == 0:
         files.append_jsonl(ctx.run / "metrics.jsonl", row)
     if writer is not None:
         for k, v in row.items():
             writer.add_scalar(f"train/{k}", v, st.epoch + 1)
         writer.flush()
-
-
-def _early_check(ctx: _Context, st: _State, row: dict, seed: int) -> bool:
-    """After ``restart_epoch``: whether this attempt fails the early check (a decoder that ignores
-    the latent, an axis the action moves the wrong way or too weakly) and is to start again."""
-    t_cfg, epoch = ctx.cfg.train, st.epoch
-    if epoch + 1 != t_cfg.restart_epoch or t_cfg.restarts <= 0:
-        return False
-    dt = st.model.config.dt if isinstance(st.model, NewtonianVAE) else None
-    reasons = early_failures(row, flips=signed_axes(st.model), dt=dt, weak_ratio=t_cfg.restart_weak_ratio)
-    if not reasons:
-        return False
-    if _attempts(st.restarts, st.starts.current) == t_cfg.restarts:
-        failed = f"epoch {epoch + 1}: failed the early check ({'; '.join(reasons)}); no restarts left"
-        st.monitor.warnings.append(failed)
-        ctx.log(f"{_start_tag(t_cfg, st.starts)}warning: {st.monitor.warnings[-1]}")
-        return False
-    st.restarts.append({"seed": seed, "epoch": epoch + 1, "reasons": reasons, "start": st.starts.current})
-    if st.starts.selected is not None:  # the selected start fails a later check: its next seed, not its own
-        st.restarts[-1]["after_selection"] = True
-    ctx.log(
-        f"restart {_attempts(st.restarts, st.starts.current)}/{t_cfg.restarts}: seed {seed} failed the check after "
-        f"epoch {epoch + 1} ({'; '.join(reasons)}); starting again with seed {st.starts.seed(t_cfg, st.restarts)}"
-    )
-    return True
-
-
-def _select_start(ctx: _Context, st: _State, row: dict, stats: dict, seed: int):
-    """At ``select_epoch`` of a run with several starts: ``"next"`` when this start is kept aside
-    for the next one, ``(row, stats)`` of the start selected once all have run (the best decoder
-    use of its latent, ``recon_gain``), else ``None``."""
-    t_cfg, run, epoch = ctx.cfg.train, ctx.run, st.epoch
-    starts = st.starts
-    if not (t_cfg.starts > 1 and starts.selected is None and epoch + 1 == min(t_cfg.select_epoch, t_cfg.epochs)):
-        return None
-    starts.candidates.append({"start": starts.start, "seed": seed, "recon_gain": row["recon_gain"]})
-    ctx.log(
-        f"start {starts.start + 1}/{t_cfg.starts} (seed {seed}): recon gain {row['recon_gain']:.1f} "
-        f"nats/frame at epoch {epoch + 1}"
-    )
-    if len(starts.candidates) < t_cfg.starts:  # keep this start aside and begin the next
-        if ctx.rank == 0:
-            st.save(run / f"start{starts.start}.pt", ctx.cfg, epoch + 1, stats)
-            files.copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
-        starts.start += 1
-        return "next"
-    best = max(starts.candidates, key=lambda c: c["recon_gain"])
-    starts.selected = best["start"]
-    ctx.log(f"selected start {best['start'] + 1} (seed {best['seed']}, recon gain {best['recon_gain']:.1f})")
-    if best["start"] != starts.start:
-        barrier(ctx.world)
-        kept = read_checkpoint(run / f"start{best['start']}.pt", ctx.device)
-        st.model.load_state_dict(kept["model"])
-        st.opt.load_state_dict(kept["optimizer"])
-        st.monitor.load_state_dict(kept["monitor"])
-        stats = kept["latent_stats"]
-        row = json.loads((run / f"metrics_start{best['start']}.jsonl").read_text().splitlines()[-1])
-        barrier(ctx.world)  # every rank has read the kept start before rank 0 removes its files
-        if ctx.rank == 0:
-            files.copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
-    if ctx.rank == 0:  # the checkpoint records the selection: the commit; the steps after it repeat on resume
-        st.save(ctx.ckpt, ctx.cfg, epoch + 1, stats)
-        files.finish_file_steps(run, {"starts": asdict(starts)}, log=lambda *_: None)
-    return row, stats
 
 
 def _non_finite(what: str, epoch: int, batch: int, ckpt: Path, lr: float) -> UserError:
