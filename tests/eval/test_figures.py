@@ -312,7 +312,7 @@ def test_goal_colours_do_not_clash_with_the_balls(saved, tmp_path):
 def test_imitation_table_figures_name_the_model_environment_and_ball_colours(saved, tmp_path):
     import torch
 
-    from newtonian_vae.imitation import table
+    from newtonian_vae.imitation import table_figures
 
     grid, extent, demos, labels, goals = _imitation()
     mdn = SimpleNamespace(
@@ -324,10 +324,10 @@ def test_imitation_table_figures_name_the_model_environment_and_ball_colours(sav
     model = SimpleNamespace(decode=lambda x: torch.zeros(len(x), 3, 8, 8), parameters=lambda: iter([torch.zeros(1)]))
     report = [{"component": k, "ball": (k + 1) % 3, "end_effector_error": 0.01} for k in range(3)]
     episodes = SimpleNamespace(frames=_frames(12)[None])
-    table._goal_figures(tmp_path, sp, latent, episodes, model, report, 1, name="newtonian on reacher")
+    table_figures.goal_figures(tmp_path, sp, latent, episodes, model, report, 1, name="newtonian on reacher")
     rollouts = [SimpleNamespace(reward=2, latents=np.cumsum(RNG.normal(size=(10, 2)), 0)) for _ in range(3)]
     data = {"sp": sp, ("switching-p", 1, "clean"): rollouts, ("lstm", 1, "noisy"): rollouts}
-    table._rollout_figure(tmp_path, data, 1, name="newtonian on reacher")
+    table_figures.rollout_figure(tmp_path, data, 1, name="newtonian on reacher")
     assert_readable(saved, 3)
     for fig in saved:
         assert "newtonian on reacher" in fig.get_suptitle() + " ".join(ax.get_title() for ax in fig.axes)
@@ -337,7 +337,7 @@ def test_imitation_table_figures_name_the_model_environment_and_ball_colours(sav
         "goal 1: ball 2 (blue)",
         "goal 2: ball 0 (red)",
     ]
-    named = [table.BALL_NAMES[int(np.argmax(rgb))] for rgb in BALLS_RGB]  # the name of each ball's main channel
+    named = [table_figures.BALL_NAMES[int(np.argmax(rgb))] for rgb in BALLS_RGB]  # the name of each ball's main channel
     assert named == ["red", "green", "blue"]
 
 

@@ -7,7 +7,8 @@ import torch
 from newtonian_vae.models.base import Batch
 from newtonian_vae.models.codec import gaussian_kl
 from newtonian_vae.models.nets import KeypointEncoder
-from newtonian_vae.models.newtonian import NewtonianConfig, NewtonianVAE, Transition
+from newtonian_vae.models.newtonian import NewtonianConfig, NewtonianVAE
+from newtonian_vae.models.transition import Transition
 
 
 def _set_constant_transition(tr: Transition, a: float, b: float, c: float) -> None:

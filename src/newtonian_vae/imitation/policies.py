@@ -4,6 +4,8 @@ of a rollout and ``__call__(obs) -> u``."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..envs.reacher_task import ScriptedReacher
@@ -86,3 +88,14 @@ class DemonstratorPolicy:
 
     def __call__(self, state: np.ndarray) -> np.ndarray:
         return self.scripted(state)
+
+
+@dataclass
+class SwitchingP:
+    """The switching-P method fitted to demonstrations: the mixture, the FSM over its goals, each
+    demonstration's segmentation and, with ``--components auto``, the selection's scores."""
+
+    mdn: FittedMDN
+    fsm: GoalFSM
+    labels: list[np.ndarray]
+    selection: list[dict] | None

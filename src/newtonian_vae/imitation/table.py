@@ -12,22 +12,20 @@ import torch
 
 from ..envs.reacher import BALL_POSITIONS, forward_kinematics
 from ..envs.reacher_task import CLEAN_HORIZON, NOISE_STD, NOISY_HORIZON
-from ..eval import imitation_plots as ip
 from ..progress import bar as progress_bar
 from ..train.run_files import load_model
 from ..workflow import make_env as _make_env
 from .demos import LatentDemos, encode_demos
-from .fsm import GoalFSM, drop_transits, from_segmentation, runs
+from .fsm import drop_transits, from_segmentation, runs
 from .gail import GAILConfig, train_gail
 from .lstm import LSTMConfig, LSTMPolicy, fit_lstm
-from .mdn import FittedMDN, MDNConfig
+from .mdn import MDNConfig
 from .mdn_fit import choose_components, fit_demos
-from .policies import DemonstratorPolicy, SingleP, SwitchingPPolicy
+from .policies import DemonstratorPolicy, SingleP, SwitchingP, SwitchingPPolicy
 from .rollout import evaluate, mean_ci95, per_ball, rollout, starts
+from .table_figures import goal_figures, rollout_figure
 
 METHODS = ("switching-p", "lstm", "gail")
-#: Colours of the balls (``envs.reacher.BALL_COLORS``), for the goal figure's captions.
-BALL_NAMES = ("red", "green", "blue")
 
 #: Table 1 of the paper: mean reward (max 3) and the 95% interval over 100 rollouts.
 PAPER_TABLE = {
@@ -120,14 +118,6 @@ def preset(name: str, cfg: ImitateConfig) -> ImitateConfig:
         lstm=replace(cfg.lstm, iterations=20),
         gail=replace(cfg.gail, episodes=4, horizon=16, envs=1, n_steps=32, batch_size=16, n_epochs=1),
     )
-
-
-@dataclass
-class SwitchingP:
-    mdn: FittedMDN
-    fsm: GoalFSM
-    labels: list[np.ndarray]
-    selection: list[dict] | None
 
 
 def fit_switching_p(demos: LatentDemos, cfg: ImitateConfig) -> SwitchingP:
@@ -272,7 +262,7 @@ def run_imitation(
                     plots_data[("switching-p", n, regime)] = result
                     log(_line(rows[-1]))
                 if n == min(cfg.demos):
-                    figures += _goal_figures(out, sp, demos, demo_episodes, model, report, n, name=names)
+                    figures += goal_figures(out, sp, demos, demo_episodes, model, report, n, name=names)
                     plots_data["sp"] = sp
             if "lstm" in cfg.methods:
                 t0 = time.time()
@@ -296,7 +286,7 @@ def run_imitation(
                 rows.append(_row("gail", n, 0.0, cfg.clean_steps, result, s, train_seconds=glog["seconds"]))
                 log(_line(rows[-1]))
         if "sp" in plots_data:
-            figures.append(_rollout_figure(out, plots_data, min(cfg.demos), name=names))
+            figures.append(rollout_figure(out, plots_data, min(cfg.demos), name=names))
     finally:
         env.close()
     seconds["total"] = time.time() - t_start
@@ -318,79 +308,6 @@ def _line(row: dict) -> str:
         f"{row['method']:<11} {row['demos']:>3} demos, {regime} {row['steps']} steps: reward {row['mean']:.2f} "
         f"± {row['ci95']:.2f} over {len(row['rewards'])} rollouts"
     )
-
-
-def _grid(sp: SwitchingP, points: np.ndarray, n: int = 120):
-    lo, hi = points.min(0), points.max(0)
-    pad = 0.12 * (hi - lo) + 1e-6
-    lo, hi = lo - pad, hi + pad
-    g0, g1 = np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)
-    grid = np.stack(np.meshgrid(g0, g1, indexing="ij"), -1).reshape(-1, 2)
-    labels = sp.mdn.pi(grid).argmax(-1).reshape(n, n)
-    return labels, (lo[0], hi[0], lo[1], hi[1])
-
-
-def _goal_figures(
-    out: Path, sp: SwitchingP, demos: LatentDemos, episodes, model, report, n, name: str = "reacher"
-) -> list[str]:
-    goals = sp.mdn.goals_latent()
-    if goals.shape[1] != 2:
-        return []
-    shown = min(demos.num_demos, 10)
-    pts = np.concatenate([demos.x[:shown].reshape(-1, 2), goals])
-    labels, extent = _grid(sp, pts)
-    with torch.no_grad():
-        device = next(model.parameters()).device
-        images = model.decode(torch.as_tensor(goals, dtype=torch.float32, device=device))
-    images = (images.clamp(0, 1).movedim(-3, -1) * 255).round().byte().cpu().numpy()
-    captions = [
-        f"goal {r['component']}: ball {r['ball']} ({BALL_NAMES[r['ball']]})\n"
-        f"P-law ends {100 * r['end_effector_error']:.1f} cm off"
-        for r in report
-    ]
-    order = " -> ".join(f"{c} (ball {report[c]['ball']})" for c in sp.fsm.order)
-    paths = [out / "goals.png", out / "segmentation.png"]
-    ip.goals_figure(
-        paths[0],
-        labels,
-        extent,
-        [demos.x[i] for i in range(shown)],
-        sp.labels[:shown],
-        goals,
-        images,
-        captions,
-        f"{name}: MDN of {len(goals)} P-controllers on {n} demonstration(s) ({shown} shown)\nFSM order {order}",
-    )
-    ip.segmentation_figure(
-        paths[1], episodes.frames[0], sp.labels[0], f"{name}: demonstration 0, framed by active component"
-    )
-    return [str(p) for p in paths]
-
-
-def _rollout_figure(out: Path, data: dict, n: int, name: str = "reacher") -> str:
-    sp: SwitchingP = data["sp"]
-    goals = sp.mdn.goals_latent()
-    panels = []
-    for method in ("switching-p", "lstm"):
-        for regime in ("clean", "noisy"):
-            result = data.get((method, n, regime))
-            if result is not None:
-                shown = result[:8]
-                mean = np.mean([r.reward for r in result])
-                panels.append(
-                    (
-                        f"{method}, {regime}, {n} demo(s)\n{len(shown)} of {len(result)} rollouts, "
-                        f"mean reward {mean:.2f}",
-                        [r.latents for r in shown],
-                    )
-                )
-    pts = np.concatenate([np.concatenate([t for _, ts in panels for t in ts]), goals])
-    labels, extent = _grid(sp, pts)
-    path = out / "rollouts.png"
-    ip.rollouts_figure(
-        path, panels, labels, extent, goals, title=f"{name}: rollouts in latent space, {n} demonstration(s)"
-    )
-    return str(path)
 
 
 def markdown(result: dict) -> str:
