@@ -1,5 +1,5 @@
 """Runs side by side in worker processes (``--jobs``): results in task order, the data loaded in
-each worker, one thread each, and a failure raised (``nvae compare --jobs``: tests/test_cli.py)."""
+each worker, one thread each, and a failure raised (``nvae compare --jobs``: tests/cli/test_cli.py)."""
 
 import os
 

@@ -11,6 +11,7 @@ import pytest
 from newtonian_vae import reproduce
 from newtonian_vae.cli import _parser
 from newtonian_vae.errors import UserError
+from newtonian_vae.protocol import NOISE_CURVE
 from newtonian_vae.standin import parser as standin_parser
 
 from .fakes import compare_report, dmp_report
@@ -30,6 +31,11 @@ def test_every_step_of_every_budget_is_a_valid_command(name, tmp_path):
         parse.parse_args(list(step.argv))  # exits on an unknown flag
         assert all(n in names[: names.index(step.name)] for n in step.needs), step.name
     assert {"contrast_point_mass", "contrast_reacher", "table1", "standin"} <= set(names)
+    table1 = next(s for s in b.steps if s.name == "table1")
+    for std in NOISE_CURVE:  # the noise curve: Table 1's rollouts again with more action noise, no GAIL
+        step = next(s for s in b.steps if s.name == f"table1_noise_{std:g}")
+        assert step.flag("--noise-std") == [f"{std:g}"] and "gail" not in step.flag("--methods")[0]
+        assert step.flag("--seed") == table1.flag("--seed") and step.flag("--demos") == table1.flag("--demos")
     if name == "full":
         assert b.contrast == ("point_mass", "reacher", "fetch") and "dmp_latent" in names
 

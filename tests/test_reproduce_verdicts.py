@@ -177,6 +177,28 @@ def test_table1_rule(tmp_path, budget, results, verdict):
     assert _sections(tmp_path, budget, results)["Table 1"]["verdict"] == verdict
 
 
+def _noisy(std, mean):
+    """A noise-curve step's report: switching-P from one demonstration and the demonstrator at ``std``."""
+    rows = [(1, "switching-p", 0.0, 3.0), (1, "switching-p", std, mean), (0, "demonstrator", std, 3.0)]
+    return imitation_report(rows, [], {"demos": [1], "methods": ["switching-p"], "rollouts": 2})
+
+
+def test_the_noise_curve_adds_rows_beside_table1_and_never_changes_its_verdict(tmp_path):
+    base = _t1(_imitate(gail=None))
+    for name in "abc":
+        (tmp_path / name).mkdir()
+    curve = {**base, "table1_noise_0.5": _noisy(0.5, 2.04), "table1_noise_1": _noisy(1.0, 1.1)}
+    t1 = _sections(tmp_path / "a", "quick", curve)["Table 1"]
+    assert ["1", "switching-p, noise std 0.5", "", "2.04 ± 0.10", "", ""] in t1["rows"]
+    assert ["ceiling", "scripted demonstrator, noise std 1", "", "3.00 ± 0.10", "", ""] in t1["rows"]
+    assert sum("--noise-std" in c for c in t1["commands"]) == 2
+    failed = _sections(tmp_path / "b", "quick", {**base, "table1_noise_0.5": "failed"})["Table 1"]
+    plain = _sections(tmp_path / "c", "quick", base)["Table 1"]
+    assert t1["verdict"] == failed["verdict"] == plain["verdict"] == "partly"
+    assert any("noise curve not measured" in n and "table1_noise_0.5` failed" in n for n in failed["notes"])
+    assert not any("noise std" in row[1] for row in failed["rows"] + plain["rows"])
+
+
 @pytest.mark.parametrize("budget, results, verdict", FIG5_CASES.values(), ids=FIG5_CASES.keys())
 def test_fig5_rule(tmp_path, budget, results, verdict):
     assert _sections(tmp_path, budget, results)["Fig. 5"]["verdict"] == verdict

@@ -18,6 +18,9 @@ VALIDATION_CONTROL_SEED, TEST_CONTROL_SEED = 777, 2718
 #: Demonstrations: settings were chosen on seed 100; Table 1 is reported on 2026, with imitation
 #: rollouts of seed 7.
 VALIDATION_DEMO_SEED, TEST_DEMO_SEED, TEST_ROLLOUT_SEED = 100, 2026, 7
+#: Action-noise levels of Table 1's noise curve beside Appendix B's 0.25 (on this damped arm 0.5 costs
+#: switching-P about what the paper's noise did: docs/imitation.md).
+NOISE_CURVE = (0.5, 1.0)
 #: The stand-in's seed 0 is the one its settings were chosen on; 1 and 2 are test seeds.
 STANDIN_TEST_SEED = 1
 #: The data seed of ``nvae sweep`` unless given.

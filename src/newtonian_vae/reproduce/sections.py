@@ -4,19 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import UserError
 from ..models import MODELS
 from ..protocol import (
+    NOISE_CURVE,
     PATH_TOLERANCE_M,
     TEST_DEMO_SEED,
     TEST_ROLLOUT_SEED,
 )
-from ..reports import Aggregate, CompareReport, DmpReport, ImitationReport, Report, StandinReport, load
-from .steps import Budget, first_run, made_by
+from ..reports import Aggregate, CompareReport, DmpReport, ImitationReport, StandinReport
+from .parts import cell, cm, judge, missing_steps, new_section, not_run, read_result, stat
+from .steps import Budget, first_run, noise_step
 from .verdicts import (
     GOAL_RADIUS_M,
-    INCOMPLETE,
-    NOT_RUN,
     ONE_DEMO,
     PAPER_ENVS,
     STANDIN_GOAL_M,
@@ -28,98 +27,17 @@ from .verdicts import (
 )
 
 
-def _result(out: Path, name: str, records: dict, schema: type[Report], unreadable: list[str]) -> Report | None:
-    """The result of step ``name`` read through ``schema``; ``None`` where the step did not finish, its
-    result is not there or does not read (the reason appended to ``unreadable``)."""
-    path = out / "results" / f"{name}.json"
-    if records.get(name, {}).get("status") != "ok" or not path.exists():
-        return None
-    try:
-        return load(path, schema)
-    except UserError as e:
-        unreadable.append(f"`{name}`'s result does not read: {e}")
-        return None
-
-
-def _missing(records: dict, names) -> str:
-    why = []
-    for n in names:
-        r = records.get(n)
-        if r is None:
-            why.append(f"`{n}` is not part of this budget")
-        elif r["status"] == "stale":
-            why.append(f"`{n}` was made by {made_by({'code': r.get('made_by')})}: rerun it, or `--reuse-stale`")
-        elif r["status"] != "ok":
-            why.append(f"`{n}` {r['status']}" + (f" (log: {r['log']})" if r.get("log") else ""))
-    return "; ".join(why)
-
-
-def _not_run(records: dict, names) -> bool:
-    """Every one of ``names`` is outside the budget or has not run yet (none failed, was skipped or is stale)."""
-    return all(records.get(n, {}).get("status", "not run yet") == "not run yet" for n in names)
-
-
-def _section(title, claim, records, names, **kw) -> dict:
-    steps = [records[n] for n in names if n in records]
-    notes = [
-        f"`{n}` is stale: made by {made_by(records[n])}, reused with --reuse-stale"
-        for n in names
-        if records.get(n, {}).get("stale")
-    ]
-    return {
-        "title": title,
-        "claim": claim,
-        "needs": list(names),
-        "commands": [s["command"] for s in steps],
-        "seconds": sum(s["seconds"] for s in steps),
-        "rows": [],
-        "figures": [],
-        "notes": notes,
-        **kw,
-    }
-
-
-def _judge(s: dict, records: dict, verdict: tuple[str, list[str]]) -> dict:
-    """Set the section's verdict: "not run" where none of its steps is in the budget or has run yet;
-    "incomplete" where one of them did not finish (a result reused from before it included); else the
-    rule's. The steps that did not finish are named."""
-    if _not_run(records, s["needs"]):
-        s["verdict"] = NOT_RUN
-    else:
-        finished = all(records.get(n, {}).get("status") == "ok" for n in s["needs"])
-        s["verdict"] = verdict[0] if finished else INCOMPLETE
-        s["notes"] += verdict[1]
-    if missing := _missing(records, s["needs"]):
-        s["notes"].append("not measured: " + missing)
-    return s
-
-
-def _cm(metres) -> str:
-    return "n/a" if metres is None else f"{100 * metres:.2f}"
-
-
-def _pct(x) -> str:
-    return "n/a" if x is None else f"{100 * x:.0f}%"
-
-
-def _stat(a, scale=1.0, fmt="{:.3f}") -> str:
-    if not a:
-        return "n/a"
-    text = fmt.format(scale * a.mean)
-    return text + (f" ± {fmt.format(scale * a.sd)}" if a.sd else "")
-
-
 def _contrast_rows(result: CompareReport, env: str) -> list[list[str]]:
     rows = []
     for model, m in result.models.items():
         a, n = m.aggregate, len(m.per_seed)
-        pct = {k: _stat(a.success[k], 100, "{:.0f}") + " %" if k in a.success else "n/a" for k in ("P", "PID", "MPC")}
+        pct = {k: stat(a.success[k], 100, "{:.0f}") + " %" if k in a.success else "n/a" for k in ("P", "PID", "MPC")}
         rows.append(
             [
                 env,
                 model + (f" ({n} seeds)" if n > 1 else ""),
-                _stat(a.min_abs_correlation),
-                _stat(a.folded_fraction, 100, "{:.1f}") + " %",
+                stat(a.min_abs_correlation),
+                stat(a.folded_fraction, 100, "{:.1f}") + " %",
                 pct["P"],
                 pct["PID"],
                 pct["MPC"],
@@ -152,7 +70,7 @@ def _contrast_models(b: Budget) -> dict[str, tuple[str, ...]]:
 def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     wanted = _contrast_models(b)
     unreadable = []
-    contrast = {env: _result(out, f"contrast_{env}", records, CompareReport, unreadable) for env in wanted}
+    contrast = {env: read_result(out, f"contrast_{env}", records, CompareReport, unreadable) for env in wanted}
     measured = {env: r for env, r in contrast.items() if r is not None}
     names = [f"contrast_{env}" for env in wanted]
     not_here = [env for env in PAPER_ENVS if env not in wanted]
@@ -160,7 +78,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     rows = [row for env, r in measured.items() for row in _contrast_rows(r, env)]
     sections = []
 
-    fig2 = _section(
+    fig2 = new_section(
         "Fig. 2: latent spaces",
         "Only the NewtonianVAE's latent space correlates with the true position "
         "(point mass, reacher-2D, fetch-3D); E2C and the VAE mix or fold the coordinates.",
@@ -169,14 +87,14 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         columns=columns[:4],
         rows=[r[:4] for r in rows],
     )
-    _judge(fig2, records, contrast_verdict(contrast, wanted, _min_corr, "min |correlation|", bar=0.95, margin=0.03))
+    judge(fig2, records, contrast_verdict(contrast, wanted, _min_corr, "min |correlation|", bar=0.95, margin=0.03))
     fig2["notes"] += unreadable
     fig2["figures"] = [str(out / env / "latent_spaces.png") for env in measured]
     if not_here:
         fig2["notes"].append(f"{', '.join(not_here)}: not part of the {b.name} budget")
     sections.append(fig2)
 
-    fig4 = _section(
+    fig4 = new_section(
         "Fig. 4: P-control trajectories, PID and MPC convergence",
         "Only in the NewtonianVAE's latent does a "
         "P-controller (K_p 8) lead the system from the start to the goal image; PID (8, 2, 0.5) converges for it "
@@ -186,7 +104,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         columns=columns[:2] + columns[4:],
         rows=[r[:2] + r[4:] for r in rows],
     )
-    _judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", bar=0.9, margin=0.2))
+    judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", bar=0.9, margin=0.2))
     fig4["notes"] += unreadable
     for env, r in measured.items():
         fig4["figures"] += [str(out / env / "convergence_PID.png")]
@@ -202,13 +120,32 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     return sections
 
 
+def _noise_rows(out: Path, records: dict, unreadable: list[str]) -> list[list[str]]:
+    """Table 1's noisy cells and the demonstrator's at each level of the noise curve."""
+    rows = []
+    for std in NOISE_CURVE:
+        r = read_result(out, noise_step(std), records, ImitationReport, unreadable)
+        if r is None:
+            continue
+        cells = {(row.demos, row.method): row for row in r.rows if row.noise > 0}
+        for n in r.config["demos"]:
+            for method in r.config["methods"]:
+                if (n, method) in cells:
+                    rows.append([str(n), f"{method}, noise std {std:g}", "", cell(cells[(n, method)]), "", ""])
+        if (0, "demonstrator") in cells:
+            ceiling = cell(cells[(0, "demonstrator")])
+            rows.append(["ceiling", f"scripted demonstrator, noise std {std:g}", "", ceiling, "", ""])
+    return rows
+
+
 def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
+    curve = [noise_step(s) for s in NOISE_CURVE if any(st.name == noise_step(s) for st in b.steps)]
     names = ["contrast_reacher", "reacher_demos", "table1"]
     step = next((st for st in b.steps if st.name == "table1"), None)
     methods = tuple(",".join(step.flag("--methods") or []).split(",")) if step else ()
     unreadable = []
-    r = _result(out, "table1", records, ImitationReport, unreadable)
-    t1 = _section(
+    r = read_result(out, "table1", records, ImitationReport, unreadable)
+    t1 = new_section(
         "Table 1: imitation from demonstrations (reacher, reward max 3.0)",
         "Switching P-controllers found by "
         "the MDN reach all three balls in order from a single demonstration (3.0 clean, 2.17 with action noise); "
@@ -217,7 +154,7 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         names,
         columns=["demos", "method", "clean (ours)", "noisy (ours)", "clean (paper)", "noisy (paper)"],
     )
-    f5 = _section(
+    f5 = new_section(
         "Fig. 5: the mixture of P-controllers and the rollouts",
         "From one demonstration the MDN's components "
         "tile the latent space, one goal at each ball, and the FSM over them reproduces the task; "
@@ -228,8 +165,14 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     )
     t1["notes"] += unreadable
     f5["notes"] += unreadable
-    _judge(t1, records, table1_verdict(r, methods))
-    _judge(f5, records, goals_verdict(r))
+    # the noise curve is evidence beside Table 1, not part of its verdict: its steps' commands and time
+    # are the section's, a step that did not finish is named
+    t1["commands"] += [records[n]["command"] for n in curve if n in records]
+    t1["seconds"] += sum(records[n]["seconds"] for n in curve if n in records)
+    if (missing := missing_steps(records, curve)) and not not_run(records, curve):
+        t1["notes"].append("noise curve not measured: " + missing)
+    judge(t1, records, table1_verdict(r, methods))
+    judge(f5, records, goals_verdict(r))
     if r is None:
         return [t1, f5]
     cells = {(row.demos, row.method, row.noise > 0): row for row in r.rows}
@@ -261,6 +204,15 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
     if clean or noisy:  # the ceiling: the scripted demonstrator from the true state, same starts and noise
         scores = [f"{c.mean:.2f} ± {c.ci95:.2f}" if c else "n/a" for c in (clean, noisy)]
         t1["rows"].append(["ceiling", "scripted demonstrator (true state)", *scores, "", ""])
+    noise_unreadable = []
+    noise_rows = _noise_rows(out, records, noise_unreadable)
+    t1["notes"] += noise_unreadable
+    if noise_rows:
+        t1["rows"] += noise_rows
+        t1["notes"].append(
+            "noise std rows: the same starts and rollout seed with more action noise than Appendix B's 0.25 (the "
+            "noisy column); on this damped arm std 0.5 costs switching-P about what the paper's noise did"
+        )
     t1["notes"].append(
         f"{r.config['rollouts']} rollouts per cell, ± 95% interval; demonstrations of seed "
         f"{TEST_DEMO_SEED} and rollouts of seed {TEST_ROLLOUT_SEED} (settings were chosen on seed 100)"
@@ -275,8 +227,8 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
 
 def _standin_section(out: Path, records: dict) -> dict:
     unreadable = []
-    r = _result(out, "standin", records, StandinReport, unreadable)
-    s = _section(
+    r = read_result(out, "standin", records, StandinReport, unreadable)
+    s = new_section(
         "Fig. 6: goals and segmentation from recorded frames (PR2 stand-in)",
         "From 836 recorded frames and "
         "actions, no true state, the small-data model (A = 0, B = 0, C = 1, KL to N(0, 1)) and the MDN with the "
@@ -290,7 +242,7 @@ def _standin_section(out: Path, records: dict) -> dict:
         "exported as a Minari dataset without states (docs/recorded.md)"
     )
     s["notes"] += unreadable
-    _judge(s, records, standin_verdict(r))
+    judge(s, records, standin_verdict(r))
     if r is None:
         return s
     s["rows"] = [[str(k), f"{100 * e:.1f}"] for k, e in enumerate(r.goal_errors_m)]
@@ -307,7 +259,7 @@ def _standin_section(out: Path, records: dict) -> dict:
 def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
     dmp_steps = [st for st in b.steps if st.name.startswith("dmp_")]
     names = [f"contrast_{b.dmp_env}"] + [st.name for st in dmp_steps]
-    s = _section(
+    s = new_section(
         "Fig. 7: DMP path following in the latent space",
         "A DMP fitted to a demonstration in the NewtonianVAE's "
         "latent space follows the path from pixels (fetch-3D), also from a moved start.",
@@ -320,9 +272,9 @@ def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
         for st in dmp_steps
     }
     unreadable = []
-    results = {name: _result(out, name, records, DmpReport, unreadable) for name in offsets}
+    results = {name: read_result(out, name, records, DmpReport, unreadable) for name in offsets}
     s["notes"] += unreadable
-    _judge(s, records, dmp_verdict(results, offsets))
+    judge(s, records, dmp_verdict(results, offsets))
     for r in results.values():
         if r is None:
             continue
@@ -332,8 +284,8 @@ def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
                     row.demo,
                     f"{100 * row.start_offset:g}",
                     str(row.rollouts),
-                    _cm(row.rms_m_mean),
-                    _cm(row.final_error_m_mean),
+                    cm(row.rms_m_mean),
+                    cm(row.final_error_m_mean),
                 ]
             )
         s["figures"] += r.figures

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..protocol import (
+    NOISE_CURVE,
     STANDIN_TEST_SEED,
     TEST_CONTROL_SEED,
     TEST_DEMO_SEED,
@@ -84,6 +85,11 @@ def first_run(out: Path, env: str, model: str, seed: int) -> Path:
     return run_dir(out / env, model, seed)
 
 
+def noise_step(noise_std: float) -> str:
+    """The name of the Table 1 step at action-noise std ``noise_std`` (Table 1's own is ``table1``)."""
+    return f"table1_noise_{noise_std:g}"
+
+
 def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: int = 1) -> Budget:
     """The steps of budget ``quick`` (124 minutes from a fresh clone on a 2-core CPU at commit 2ecbbfe,
     docs/reproduce.md; each quick step's estimate is its measured time), ``full``
@@ -135,33 +141,36 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
             0.1 if tiny else demos * 0.02,
         )
     )
-    imitate = [
-        "imitate",
-        str(reacher_run),
-        str(out / "reacher_demos"),
-        "--demos",
-        counts,
-        "--methods",
-        methods,
-        "--rollouts",
-        str(rollouts),
-        "--seed",
-        str(TEST_ROLLOUT_SEED + seed),
-        "--out",
-        str(out / "table1"),
-        "--json",
-        str(out / "results" / "table1.json"),
-        "--no-progress",
-    ]
-    imitate += ["--preset", "tiny"] if tiny else []
-    b.steps.append(
-        Step(
-            "table1",
-            tuple(imitate),
-            0.3 if tiny else (15 if name == "full" else 3),
-            needs=("contrast_reacher", "reacher_demos"),
+    # Table 1 at Appendix B's noise, then the same rollouts (seed, starts) at the noise curve's levels
+    for step_name, noise in [("table1", None), *((noise_step(s), s) for s in NOISE_CURVE)]:
+        imitate = [
+            "imitate",
+            str(reacher_run),
+            str(out / "reacher_demos"),
+            "--demos",
+            counts,
+            "--methods",
+            methods if noise is None else methods.replace(",gail", ""),
+            "--rollouts",
+            str(rollouts),
+            "--seed",
+            str(TEST_ROLLOUT_SEED + seed),
+            "--out",
+            str(out / step_name),
+            "--json",
+            str(out / "results" / f"{step_name}.json"),
+            "--no-progress",
+        ]
+        imitate += [] if noise is None else ["--noise-std", f"{noise:g}"]
+        imitate += ["--preset", "tiny"] if tiny else []
+        b.steps.append(
+            Step(
+                step_name,
+                tuple(imitate),
+                0.3 if tiny else (15 if name == "full" else 3),
+                needs=("contrast_reacher", "reacher_demos"),
+            )
         )
-    )
     b.steps.append(
         Step(
             "standin",
