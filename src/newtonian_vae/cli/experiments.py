@@ -150,7 +150,7 @@ def add_reproduce(sub) -> None:
         "--budget",
         default="quick",
         choices=["quick", "full", "tiny"],
-        help="quick: about 75 min on a 2-core CPU; full: every model on every environment at the "
+        help="quick: about 2 hours on a 2-core CPU (docs/reproduce.md); full: every model on every environment at the "
         "demo budgets (many hours); tiny: seconds, for tests",
     )
     r.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="report directory")
