@@ -139,7 +139,7 @@ def _noise_rows(out: Path, records: dict, unreadable: list[str]) -> list[list[st
 
 
 def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
-    curve = [noise_step(s) for s in NOISE_CURVE if any(st.name == noise_step(s) for st in b.steps)]
+    curve = [n for n in map(noise_step, NOISE_CURVE) if n in {st.name for st in b.steps}]
     names = ["contrast_reacher", "reacher_demos", "table1"]
     step = next((st for st in b.steps if st.name == "table1"), None)
     methods = tuple(",".join(step.flag("--methods") or []).split(",")) if step else ()
@@ -181,28 +181,19 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         for method in r.config["methods"]:
             if method == "gail":
                 if (n, "gail", False) in cells:
-                    c = cells[(n, "gail", False)]
-                    t1["rows"].append(
-                        [
-                            str(n),
-                            "gail",
-                            f"{c.mean:.2f} ± {c.ci95:.2f}",
-                            "",
-                            paper.get(str(n), {}).get("gail", ""),
-                            "",
-                        ]
-                    )
+                    gail = cell(cells[(n, "gail", False)])
+                    t1["rows"].append([str(n), "gail", gail, "", paper.get(str(n), {}).get("gail", ""), ""])
                 continue
             clean, noisy = cells.get((n, method, False)), cells.get((n, method, True))
             p = paper.get(str(n), {})
             t1["rows"].append(
                 [str(n), method]
-                + [f"{c.mean:.2f} ± {c.ci95:.2f}" if c else "n/a" for c in (clean, noisy)]
+                + [cell(c) for c in (clean, noisy)]
                 + [p.get(f"{method} clean", ""), p.get(f"{method} noisy", "")]
             )
     clean, noisy = cells.get((0, "demonstrator", False)), cells.get((0, "demonstrator", True))
     if clean or noisy:  # the ceiling: the scripted demonstrator from the true state, same starts and noise
-        scores = [f"{c.mean:.2f} ± {c.ci95:.2f}" if c else "n/a" for c in (clean, noisy)]
+        scores = [cell(c) for c in (clean, noisy)]
         t1["rows"].append(["ceiling", "scripted demonstrator (true state)", *scores, "", ""])
     noise_unreadable = []
     noise_rows = _noise_rows(out, records, noise_unreadable)

@@ -14,7 +14,7 @@ from newtonian_vae.errors import UserError
 from newtonian_vae.protocol import NOISE_CURVE
 from newtonian_vae.standin import parser as standin_parser
 
-from .fakes import compare_report, dmp_report
+from ..fakes import compare_report, dmp_report
 
 TITLES = ("Fig. 2", "Fig. 4", "Table 1", "Fig. 5", "Fig. 6", "Fig. 7")
 CODE = {"version": "c0de-dirty", "commit": "c0de", "dirty": True}

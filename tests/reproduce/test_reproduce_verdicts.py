@@ -12,7 +12,7 @@ import pytest
 from newtonian_vae import reproduce
 from newtonian_vae.reports import CompareReport, DmpReport, ImitationReport, StandinReport
 
-from .fakes import compare_report, dmp_report, imitation_report, standin_report
+from ..fakes import compare_report, dmp_report, imitation_report, standin_report
 
 GOOD = {"newtonian": (0.99, 1.0), "full-newtonian": (0.80, 0.5), "e2c": (0.80, 0.5), "vae": (0.70, 0.4)}
 
