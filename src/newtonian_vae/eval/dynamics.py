@@ -1,4 +1,4 @@
-"""Which damping the NewtonianVAE's prior prefers for a latent of a given scale (docs/reliability.md §8).
+"""Which damping the NewtonianVAE's prior prefers for a latent of a given scale (docs/reliability.md §3).
 
 The diagonal transition with ``A = 0`` (eq. nvae_trans) predicts, per axis,
 

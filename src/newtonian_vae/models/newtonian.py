@@ -58,13 +58,13 @@ class NewtonianConfig(CodecConfig):
     #: Units of ``action_gain_init`` and ``action_gain_min``: ``unit`` (latent units per unit
     #: action per step, the paper's parametrisation) or ``spread``: fractions of each latent
     #: axis's own spread, ``dt^2 C_i = s_i (action_gain_min + exp(f_C))`` with ``s_i`` a running
-    #: (detached) std of the batch's posterior samples (a departure, docs/reliability.md §8). A floor in latent
+    #: (detached) std of the batch's posterior samples (a departure, docs/reliability.md §3). A floor in latent
     #: units forces a step the fresh latent does not make, and ``dt B -> -2`` cancels it
     #: (``eval/dynamics.py``); a floor on the gain relative to the spread can neither decay nor
     #: sit above the latent's own scale by more than its factor.
     action_gain_per: str = "unit"
     #: Units of ``transition_std``: ``unit`` (latent units, the paper) or ``spread``: a fraction of
-    #: each axis's running spread, ``sigma_i = transition_std * s_i`` (a departure, docs/reliability.md §8). With
+    #: each axis's running spread, ``sigma_i = transition_std * s_i`` (a departure, docs/reliability.md §3). With
     #: both this and ``action_gain_per`` at ``spread`` the ELBO does not depend on the latent's scale:
     #: a fixed ``sigma`` makes a small latent cheap to predict whatever its dynamics (the collapse),
     #: and a large one the only way for the action's per-step effect to stand out of ``sigma``.
@@ -72,18 +72,18 @@ class NewtonianConfig(CodecConfig):
     #: Rescale the fresh encoder's mean output in ``prepare`` so that its latent moves, per frame of
     #: the training episodes, ``action_gain_init`` (a robust RMS per axis): the latent then starts at the
     #: scale that the action's gain (and its floor) ask for, instead of far below it (a departure,
-    #: docs/reliability.md §8; with ``action_gain_per = "unit"`` only).
+    #: docs/reliability.md §3; with ``action_gain_per = "unit"`` only).
     latent_scale_init: bool = False
     #: Epochs at the start of training during which ``f`` is frozen at a constant output, ``A = 0,
     #: B = -1, dt^2 C = action_gain_init`` (its last layer starts at zero weights): the encoder has to
     #: grow and orient the latent so that the action moves it before ``B`` can cancel the action's
-    #: step (``dt B -> -2``, ``eval/dynamics.py``). ``0``: none, the paper (a departure, docs/reliability.md §8).
+    #: step (``dt B -> -2``, ``eval/dynamics.py``). ``0``: none, the paper (a departure, docs/reliability.md §3).
     #: The Full-NewtonianVAE's ``f`` is held at its start the same way (``A = 0, B = -I, C = c I``).
     transition_warmup: int = 0
     #: Floor on ``dt^2 C_i`` as a fraction ``rho`` of axis i's running spread ``s_i``, added to
     #: ``action_gain_min`` (``0``: none). It follows the latent's scale, so it cannot force a step
     #: far above the latent's own motion as a floor in latent units does once the latent is small
-    #: (``eval/dynamics.py``), nor let ``C`` decay below ``rho s_i`` (a departure, docs/reliability.md §8).
+    #: (``eval/dynamics.py``), nor let ``C`` decay below ``rho s_i`` (a departure, docs/reliability.md §3).
     action_gain_min_spread: float = 0.0
     #: Momentum of the running spread (``*_per = "spread"``), per training batch.
     spread_momentum: float = 0.95
