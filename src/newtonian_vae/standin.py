@@ -116,7 +116,9 @@ def export_minari(frames, actions, root: Path, dataset_id: str) -> None:
         )
 
 
-def score(run: Path, data: Path, positions, labels, targets, seed: int, entropy_weight: float, out: Path) -> dict:
+def score(
+    run: Path, data: Path, positions, labels, targets, seed: int, entropy_weight: float, out: Path, min_gain_unit: str
+) -> dict:
     import torch
     from scipy.optimize import linear_sum_assignment
 
@@ -135,7 +137,7 @@ def score(run: Path, data: Path, positions, labels, targets, seed: int, entropy_
         z[: fit_end - 1],
         u[: fit_end - 1],
         speed[: fit_end - 1],
-        MDNConfig(components=6, entropy_weight=entropy_weight, seed=seed),
+        MDNConfig(components=6, entropy_weight=entropy_weight, seed=seed, min_gain_unit=min_gain_unit),
         center,
         scale,
     )
@@ -212,7 +214,9 @@ def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Pat
     return path
 
 
-def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float = 1.0, log=print) -> dict:
+def run_standin(
+    seed: int, out: Path, epochs: int = 300, entropy_weight: float = 1.0, min_gain_unit: str = "recorded", log=print
+) -> dict:
     """Record, export, import, train and segment in ``out / f"seed_{seed}"``; each finished phase
     is reused. The import and the training are those of ``nvae import SRC --minari --dt 0.1`` and
     ``nvae train DATA --preset small-data --epochs EPOCHS --seed SEED``, called as library functions."""
@@ -246,7 +250,7 @@ def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float =
     run_training(run, episodes, cfg, progress=False, log=log)
     seconds["train"] = time.time() - t0
     t0 = time.time()
-    result = score(run, data, positions, labels, targets, seed, entropy_weight, out)
+    result = score(run, data, positions, labels, targets, seed, entropy_weight, out, min_gain_unit)
     seconds["segment"] = time.time() - t0
     return {
         "frames": int(len(frames)),
@@ -254,6 +258,7 @@ def run_standin(seed: int, out: Path, epochs: int = 300, entropy_weight: float =
         "seed": seed,
         "epochs": epochs,
         "entropy_weight": entropy_weight,
+        "min_gain_unit": min_gain_unit,
         "seconds": seconds,
         "machine": {
             "platform": platform.platform(),
@@ -271,13 +276,20 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs/standin"), help="working directory")
     p.add_argument("--epochs", type=int, default=300, help="training epochs (the paper: 300)")
     p.add_argument("--entropy-weight", type=float, default=1.0, help="weight of L^ENT in the MDN fit")
+    p.add_argument(
+        "--min-gain-unit",
+        choices=("recorded", "bound"),
+        default="recorded",
+        help="unit of the MDN's gain floor: the largest recorded |action| per coordinate, or the action bound "
+        "(the first recipe; MDNConfig.min_gain_unit)",
+    )
     return p
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
-        result = run_standin(args.seed, args.out, args.epochs, args.entropy_weight)
+        result = run_standin(args.seed, args.out, args.epochs, args.entropy_weight, args.min_gain_unit)
     except UserError as e:
         print(f"standin: error: {e}", file=sys.stderr)
         return 2

@@ -103,6 +103,8 @@ def test_automatic_choice_finds_three_components():
 def test_config_rejects_bad_settings():
     with pytest.raises(ValueError, match="gate"):
         MDNConfig(gate="tree")
+    with pytest.raises(ValueError, match="min_gain_unit"):
+        MDNConfig(min_gain_unit="volts")
     with pytest.raises(ValueError, match="diagonal"):
         MixtureOfPControllers(3, 2, 2, gain="diagonal")
 
@@ -178,3 +180,49 @@ def test_ordered_start_needs_lengths_that_cover_every_step():
     demo, _ = sequential_demo(0)
     with pytest.raises(ValueError, match="lengths"):
         fit_mdn(demo.x[0, :-1], demo.u[0], np.ones(100), MDNConfig(restarts=1), demo.center, demo.scale, lengths=[50])
+
+
+def _cyclic_with_a_still_action(seed: int, dt: float = 0.1):
+    """Three goals visited in turn by ``u = clip(4 (g_k - x), -1, 1)`` on two latent axes, and a
+    third axis that moves with them nonlinearly (as the recorded stand-in's small-data latent
+    mixes the gripper's x and y into every axis) while its action is always 0."""
+    rng = np.random.default_rng(seed)
+    x, xs, us = GOALS[2].copy(), [], []
+    for _ in range(6):
+        for k in range(3):
+            for _ in range(14):
+                u = np.clip(4.0 * (GOALS[k] - x) + 0.01 * rng.normal(size=2), -1, 1)
+                xs.append(x.copy())
+                us.append(u)
+                x = x + 2.0 * dt * u
+    x, u = np.array(xs), np.array(us)
+    z = np.concatenate([x, (np.sin(2.5 * x[:, 0]) * np.cos(2.0 * x[:, 1]))[:, None]], 1)
+    return z, np.concatenate([u, np.zeros((len(u), 1))], 1)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_an_action_the_demonstrations_never_move_gets_no_gain_floor(seed):
+    """With the floor in units of the action bound every law predicts an action on the still
+    coordinate wherever its latent axis differs from the goal's; in units of the recorded
+    actions that coordinate has no floor and its laws predict (almost) nothing."""
+    z, u = _cyclic_with_a_still_action(seed)
+    speed = np.linalg.norm(np.diff(z, axis=0, prepend=z[:1]), axis=1)
+
+    def still_action(unit: str) -> float:
+        cfg = MDNConfig(components=3, restarts=2, seed=seed, min_gain_unit=unit)
+        fitted = fit_mdn(z, u, speed, cfg, np.zeros(3), np.ones(3))
+        return float(np.abs(fitted.model.means(torch.as_tensor(z, dtype=torch.float32)).detach()[..., 2]).max())
+
+    assert still_action("bound") > 0.5
+    assert still_action("recorded") < 0.05
+
+
+def test_the_floors_unit_does_not_matter_when_the_demonstrations_reach_the_bounds():
+    """The reacher's demonstrations saturate every torque, so its fits are the same in both units."""
+    demos = synthetic_demos(3, noise=0.02, gain=4.0, rate=0.5)
+    assert np.array_equal(np.abs(demos.u).max((0, 1)), [1.0, 1.0])
+    goals = [
+        fit_demos(demos, MDNConfig(components=3, restarts=2, seed=0, min_gain_unit=unit)).goals_latent()
+        for unit in ("recorded", "bound")
+    ]
+    assert np.array_equal(goals[0], goals[1])

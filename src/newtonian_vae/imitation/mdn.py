@@ -55,6 +55,13 @@ class MDNConfig:
     #: action stays small (the reacher's wrist axis while the shoulder turns) was fitted with a
     #: gain near 0 and a goal 89 half-ranges away, in 3 of 6 single-demonstration fits.
     min_gain: float = 1.0
+    #: Unit of ``min_gain`` per action coordinate: ``recorded``, the largest recorded |action| of
+    #: that coordinate (at most the bound), so a coordinate the demonstrations never move gets no
+    #: floor; ``bound``, the action bound for every coordinate (the first recipe). On the recorded
+    #: stand-in (docs/recorded.md) the bound's floor made every law predict a z action wherever
+    #: its latent differs from the goal's while z never moves, and the first frames of each segment
+    #: went to the previous goal; on the reacher, whose demonstrations reach the bounds, the two agree.
+    min_gain_unit: str = "recorded"
     #: Goals stay within this many half-ranges of the latent's centre.
     goal_bound: float = 2.0
     #: Weight of ``L^ENT`` (Appendix B); ``0`` leaves it out.
@@ -76,6 +83,8 @@ class MDNConfig:
             raise ValueError(f"components must be >= 0 (0: automatic), got {self.components}")
         if self.gate not in ("linear", "mlp"):
             raise ValueError(f"gate must be linear or mlp, got {self.gate!r}")
+        if self.min_gain_unit not in ("recorded", "bound"):
+            raise ValueError(f"min_gain_unit must be recorded or bound, got {self.min_gain_unit!r}")
         if self.gain not in ("full", "diagonal", "coupled"):
             raise ValueError(f"gain must be diagonal, coupled or full, got {self.gain!r}")
         if self.restarts < 1 or self.iterations < 1:
@@ -97,12 +106,13 @@ class MixtureOfPControllers(nn.Module):
         hidden: int = 32,
         bounds: tuple | None = (-1.0, 1.0),
         min_sigma: float = 0.01,
-        min_gain: float = 0.0,
+        min_gain: float | np.ndarray = 0.0,
         goal_bound: float = float("inf"),
     ):
         """``bounds``: the action bounds at which recorded actions were clipped; an action on a
         bound counts as censored (``P(K_n (g_n - z) + noise beyond the bound)``). ``None``: the
-        paper's plain Gaussian for every action. ``min_gain`` floors diagonal gains;
+        paper's plain Gaussian for every action. ``min_gain`` floors diagonal gains (one
+        floor, or one per latent axis);
         ``goal_bound`` keeps every goal coordinate in ``[-goal_bound, goal_bound]``."""
         super().__init__()
         self.censored = bounds is not None
@@ -110,7 +120,9 @@ class MixtureOfPControllers(nn.Module):
         self.register_buffer("low", torch.full((action_dim,), float(low)))
         self.register_buffer("high", torch.full((action_dim,), float(high)))
         self.log_min_sigma = math.log(min_sigma)
-        self.min_gain, self.goal_bound = min_gain, goal_bound
+        self.min_gain = np.broadcast_to(np.asarray(min_gain, np.float64), (dim,)).copy()
+        self.register_buffer("gain_floor", torch.as_tensor(self.min_gain, dtype=torch.float32))
+        self.goal_bound = goal_bound
         if gain in ("diagonal", "coupled") and dim != action_dim:
             raise ValueError(f"diagonal gains need one latent axis per action, got D={dim}, du={action_dim}")
         self.dim, self.action_dim, self.components, self.gain_kind = dim, action_dim, components, gain
@@ -134,7 +146,7 @@ class MixtureOfPControllers(nn.Module):
         """``K (N, du, D)``."""
         if self.gain_kind == "full":
             return self.K
-        K = torch.diag_embed(self.min_gain + self.log_k.exp())
+        K = torch.diag_embed(self.gain_floor + self.log_k.exp())
         return K + self.W * self.off_diagonal if self.gain_kind == "coupled" else K
 
     def penalty(self) -> torch.Tensor:

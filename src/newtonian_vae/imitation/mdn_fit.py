@@ -34,7 +34,7 @@ def _regressions(
     r: np.ndarray,
     free: np.ndarray,
     gain: str,
-    min_gain: float = 0.0,
+    min_gain: float | np.ndarray = 0.0,
     goal_bound: float = float("inf"),
 ):
     """M-step of a mixture of P-laws: per component, the weighted least-squares fit of
@@ -45,6 +45,7 @@ def _regressions(
     du, n = u.shape[1], r.shape[1]
     goals, gains, sigma = np.zeros((n, d)), np.zeros((n, du, d)), np.zeros((n, du))
     ridge = 1e-6 * np.eye(d + 1)
+    min_gain = np.broadcast_to(np.asarray(min_gain, np.float64), (d,))
     for c in range(n):
         if gain in ("full", "coupled"):
             w = r[:, c] * free.all(1) + 1e-8
@@ -62,7 +63,7 @@ def _regressions(
                 w = r[:, c] * free[:, i] + 1e-8
                 X = np.stack([np.ones(t), z[:, i]], 1)
                 a_i, slope = np.linalg.solve(X.T @ (w[:, None] * X) + ridge[:2, :2], X.T @ (w * u[:, i]))
-                K[i, i] = max(-slope, min_gain, 1e-3)
+                K[i, i] = max(-slope, min_gain[i], 1e-3)
                 # the goal that best fits with that gain: u = k (g - z)  ->  g = mean_w(u / k + z)
                 g[i] = np.sum(w * (u[:, i] / K[i, i] + z[:, i])) / w.sum()
         w = r[:, c : c + 1] * free + 1e-8
@@ -183,6 +184,14 @@ def _lbfgs(params: list, objective, iterations: int) -> None:
     opt.step(closure)
 
 
+def _floor_unit(u: np.ndarray, bounds: tuple | None, unit: str) -> np.ndarray | float:
+    """The unit of ``MDNConfig.min_gain`` per action coordinate (see ``min_gain_unit``)."""
+    if unit == "bound":
+        return 1.0
+    bound = max(abs(bounds[0]), abs(bounds[1])) if bounds is not None else 1.0
+    return np.minimum(1.0, np.abs(u).max(0) / bound) if len(u) else 1.0
+
+
 def fit_mdn(
     z: np.ndarray,
     u: np.ndarray,
@@ -212,6 +221,7 @@ def fit_mdn(
     starts: list[np.ndarray | None] = [None] * cfg.restarts
     if cfg.ordered_start and lengths is not None:
         starts.append(_ordered_assignment(z, u, lengths, cfg.components, bounds if cfg.censored else None))
+    floor = 0.0 if cfg.gain == "full" else cfg.min_gain * _floor_unit(u, bounds, cfg.min_gain_unit)
     for r, assignment in enumerate(starts):
         torch.manual_seed(cfg.seed * 1000 + r)
         m = MixtureOfPControllers(
@@ -223,7 +233,7 @@ def fit_mdn(
             cfg.hidden,
             bounds if cfg.censored else None,
             cfg.min_sigma,
-            0.0 if cfg.gain == "full" else cfg.min_gain,
+            floor,
             cfg.goal_bound,
         )
         try:
