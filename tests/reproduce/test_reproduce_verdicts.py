@@ -224,6 +224,12 @@ def test_fig6_rule(tmp_path, result, verdict):
     assert _sections(tmp_path, "full", {"standin": result})["Fig. 6"]["verdict"] == verdict
 
 
+@pytest.mark.parametrize("unit, named", [("recorded", "largest recorded action"), ("bound", "action bound")])
+def test_fig6_names_the_unit_of_the_mdns_gain_floor(tmp_path, unit, named):
+    notes = _sections(tmp_path, "full", {"standin": {**_standin(), "min_gain_unit": unit}})["Fig. 6"]["notes"]
+    assert sum(named in n for n in notes) == 1
+
+
 def _dmp(env="fetch", demo="visual", rms=(0.01, 0.01)):
     return dmp_report(env, demo, list(zip((0.0, 0.05), rms, strict=True)))
 
