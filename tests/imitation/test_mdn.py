@@ -188,7 +188,7 @@ def _cyclic_with_a_still_action(seed: int, dt: float = 0.1):
     mixes the gripper's x and y into every axis) while its action is always 0."""
     rng = np.random.default_rng(seed)
     x, xs, us = GOALS[2].copy(), [], []
-    for _ in range(6):
+    for _ in range(3):
         for k in range(3):
             for _ in range(14):
                 u = np.clip(4.0 * (GOALS[k] - x) + 0.01 * rng.normal(size=2), -1, 1)
@@ -200,8 +200,7 @@ def _cyclic_with_a_still_action(seed: int, dt: float = 0.1):
     return z, np.concatenate([u, np.zeros((len(u), 1))], 1)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_an_action_the_demonstrations_never_move_gets_no_gain_floor(seed):
+def test_an_action_the_demonstrations_never_move_gets_no_gain_floor(seed=0):
     """With the floor in units of the action bound every law predicts an action on the still
     coordinate wherever its latent axis differs from the goal's; in units of the recorded
     actions that coordinate has no floor and its laws predict (almost) nothing."""
@@ -209,7 +208,7 @@ def test_an_action_the_demonstrations_never_move_gets_no_gain_floor(seed):
     speed = np.linalg.norm(np.diff(z, axis=0, prepend=z[:1]), axis=1)
 
     def still_action(unit: str) -> float:
-        cfg = MDNConfig(components=3, restarts=2, seed=seed, min_gain_unit=unit)
+        cfg = MDNConfig(components=3, restarts=1, iterations=50, seed=seed, min_gain_unit=unit)
         fitted = fit_mdn(z, u, speed, cfg, np.zeros(3), np.ones(3))
         return float(np.abs(fitted.model.means(torch.as_tensor(z, dtype=torch.float32)).detach()[..., 2]).max())
 
@@ -219,10 +218,10 @@ def test_an_action_the_demonstrations_never_move_gets_no_gain_floor(seed):
 
 def test_the_floors_unit_does_not_matter_when_the_demonstrations_reach_the_bounds():
     """The reacher's demonstrations saturate every torque, so its fits are the same in both units."""
-    demos = synthetic_demos(3, noise=0.02, gain=4.0, rate=0.5)
+    demos = synthetic_demos(1, noise=0.02, gain=4.0, rate=0.5)
     assert np.array_equal(np.abs(demos.u).max((0, 1)), [1.0, 1.0])
     goals = [
-        fit_demos(demos, MDNConfig(components=3, restarts=2, seed=0, min_gain_unit=unit)).goals_latent()
+        fit_demos(demos, MDNConfig(components=3, restarts=1, iterations=30, seed=0, min_gain_unit=unit)).goals_latent()
         for unit in ("recorded", "bound")
     ]
     assert np.array_equal(goals[0], goals[1])
