@@ -263,6 +263,20 @@ def test_fig7_rule(tmp_path, budget, results, verdict):
     assert _sections(tmp_path, budget, results)["Fig. 7"]["verdict"] == verdict
 
 
+@pytest.mark.parametrize("paper", [_dmp(demo="latent", rms=(0.06, 0.05)), "failed", None])
+def test_the_papers_dmp_variant_adds_rows_beside_fig7s_verdict_and_never_changes_it(tmp_path, paper):
+    """The raw acceleration as the action (the paper's Fig. 7) misses the path on Fetch; its rows are
+    shown, named, and the verdict stays the default's; a run that did not finish is named."""
+    fig7 = _sections(tmp_path, "full", _but(FULL_DMP, dmp_latent_raw=paper))["Fig. 7"]
+    assert fig7["verdict"] == "reproduced"
+    rows = [r for r in fig7["rows"] if "the paper" in r[0]]
+    if isinstance(paper, dict):
+        assert [r[3] for r in rows] == ["6.00", "5.00"] and not fig7["notes"][:-1]
+    else:
+        assert not rows
+        assert any("paper's variant not measured" in n for n in fig7["notes"]) == (paper == "failed")
+
+
 def test_the_rules_are_pure_functions_of_parsed_results():
     """No files, no records: the same inputs give the same verdict and notes, and missing inputs say what
     is missing."""

@@ -251,7 +251,9 @@ def _standin_section(out: Path, records: dict) -> dict:
 
 def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
     dmp_steps = [st for st in b.steps if st.name.startswith("dmp_")]
-    names = [f"contrast_{b.dmp_env}"] + [st.name for st in dmp_steps]
+    # the raw acceleration as the action is the paper's variant: rows beside the verdict, not in it
+    paper = [st.name for st in dmp_steps if st.flag("--action") == ["raw"]]
+    names = [f"contrast_{b.dmp_env}"] + [st.name for st in dmp_steps if st.name not in paper]
     s = new_section(
         "Fig. 7: DMP path following in the latent space",
         "A DMP fitted to a demonstration in the NewtonianVAE's "
@@ -260,6 +262,8 @@ def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
         names,
         columns=["demonstration", "start moved (cm)", "rollouts", "RMS path error (cm)", "final error (cm)"],
     )
+    s["commands"] += [records[n]["command"] for n in paper if n in records]
+    s["seconds"] += sum(records[n]["seconds"] for n in paper if n in records)
     offsets = {
         st.name: tuple(float(v) for v in ",".join(st.flag("--start-offsets") or ["0,0.05"]).split(",") if v)
         for st in dmp_steps
@@ -267,14 +271,17 @@ def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
     unreadable = []
     results = {name: read_result(out, name, records, DmpReport, unreadable) for name in offsets}
     s["notes"] += unreadable
-    judge(s, records, dmp_verdict(results, offsets))
-    for r in results.values():
+    judged = [n for n in offsets if n not in paper]
+    judge(s, records, dmp_verdict({n: results[n] for n in judged}, {n: offsets[n] for n in judged}))
+    if (missing := missing_steps(records, paper)) and not not_run(records, paper):
+        s["notes"].append("the paper's variant not measured: " + missing)
+    for name, r in results.items():
         if r is None:
             continue
         for row in r.summary:
             s["rows"].append(
                 [
-                    row.demo,
+                    f"{row.demo}, the DMP's acceleration as the action (the paper)" if name in paper else row.demo,
                     f"{100 * row.start_offset:g}",
                     str(row.rollouts),
                     cm(row.rms_m_mean),
@@ -285,6 +292,8 @@ def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
     if any(r is not None for r in results.values()):
         s["notes"].append(
             f"a path counts as followed within {100 * PATH_TOLERANCE_M:g} cm RMS; the G path of "
-            "docs/dmp.md, drawn by a scripted tracker (visual) or in latent coordinates (latent)"
+            "docs/dmp.md, drawn by a scripted tracker (visual) or in latent coordinates (latent); the action is the "
+            "one the learned transition needs for the DMP's acceleration (docs/dmp.md) unless the row says otherwise; "
+            "the paper's variant is shown beside the verdict, which judges the default"
         )
     return s

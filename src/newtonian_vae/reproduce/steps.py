@@ -189,12 +189,17 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
         )
     )
     dmp_run = first_run(out, b.dmp_env, "newtonian", seed)
-    for demo in ("visual", "latent") if name == "full" else ("visual",):
+    # the full budget also runs the paper's own variant (the path drawn in the latent, the DMP's
+    # acceleration fed as the action): evidence beside Fig. 7's verdict, which judges the default
+    variants = [("visual", "visual", "model"), ("latent", "latent", "model"), ("latent_raw", "latent", "raw")]
+    for tag, demo, action in variants if name == "full" else variants[:1]:
         argv = [
             "dmp",
             str(dmp_run),
             "--demo",
             demo,
+            "--action",
+            action,
             "--path",
             "g",
             "--start-offsets",
@@ -204,12 +209,12 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
             "--seed",
             str(seed),
             "--out",
-            str(out / f"dmp_{demo}"),
+            str(out / f"dmp_{tag}"),
             "--json",
-            str(out / "results" / f"dmp_{demo}.json"),
+            str(out / "results" / f"dmp_{tag}.json"),
         ]
         argv += ["--preset", "tiny"] if tiny else []
-        b.steps.append(Step(f"dmp_{demo}", tuple(argv), 0.2 if tiny else 1, needs=(f"contrast_{b.dmp_env}",)))
+        b.steps.append(Step(f"dmp_{tag}", tuple(argv), 0.2 if tiny else 1, needs=(f"contrast_{b.dmp_env}",)))
     return b
 
 
