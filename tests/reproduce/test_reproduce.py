@@ -40,7 +40,7 @@ def test_every_step_of_every_budget_is_a_valid_command(name, tmp_path):
         assert b.contrast == ("point_mass", "reacher", "fetch") and "dmp_latent" in names
         paper = next(s for s in b.steps if s.name == "dmp_latent_raw")  # Fig. 7 the paper's way
         assert paper.flag("--demo") == ["latent"] and paper.flag("--action") == ["raw"]
-        assert all(s.flag("--action") == ["model"] for s in b.steps if s.name in ("dmp_visual", "dmp_latent"))
+        assert all(s.flag("--action") is None for s in b.steps if s.name in ("dmp_visual", "dmp_latent"))
 
 
 def test_jobs_reach_every_compare_step_and_do_not_stop_a_finished_step_being_reused(tmp_path):

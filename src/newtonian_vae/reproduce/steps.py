@@ -198,8 +198,6 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
             str(dmp_run),
             "--demo",
             demo,
-            "--action",
-            action,
             "--path",
             "g",
             "--start-offsets",
@@ -213,6 +211,7 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
             "--json",
             str(out / "results" / f"dmp_{tag}.json"),
         ]
+        argv += ["--action", "raw"] if action == "raw" else []  # model: nvae dmp's default
         argv += ["--preset", "tiny"] if tiny else []
         b.steps.append(Step(f"dmp_{tag}", tuple(argv), 0.2 if tiny else 1, needs=(f"contrast_{b.dmp_env}",)))
     return b
