@@ -68,9 +68,7 @@ def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentatio
         return Mixture()
 
     monkeypatch.setattr(standin, "fit_mdn", fit)
-    result = standin.score(
-        tmp_path / "run", tmp_path / "data", positions, labels, targets, 0, 1.0, tmp_path, "recorded"
-    )
+    result = standin.score(tmp_path / "run", tmp_path / "data", positions, labels, targets, 0, 1.0, tmp_path, "bound")
     assert fitted == [(T - TEST - 1,) * 3 + (6,)]  # fitted on the training and validation frames
     assert result["goal_components_by_target"] == inverse.tolist()
     assert result["goal_errors_m"] == pytest.approx(offsets)  # target k's goal stands for its dwell point

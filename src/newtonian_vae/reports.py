@@ -238,7 +238,7 @@ class StandinReport(_Schema):
     entropy_weight: float
     seconds: dict[str, float]
     machine: dict[str, Any]
-    #: ``MDNConfig.min_gain_unit`` of the fit; results made before it was recorded used ``bound``.
+    #: ``MDNConfig.min_gain_unit`` of the fit (results made before it was recorded used ``bound``).
     min_gain_unit: str = "bound"
     code_version: CodeVersion = None
 

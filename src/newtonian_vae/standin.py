@@ -215,7 +215,7 @@ def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Pat
 
 
 def run_standin(
-    seed: int, out: Path, epochs: int = 300, entropy_weight: float = 1.0, min_gain_unit: str = "recorded", log=print
+    seed: int, out: Path, epochs: int = 300, entropy_weight: float = 1.0, min_gain_unit: str = "bound", log=print
 ) -> dict:
     """Record, export, import, train and segment in ``out / f"seed_{seed}"``; each finished phase
     is reused. The import and the training are those of ``nvae import SRC --minari --dt 0.1`` and
@@ -278,10 +278,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--entropy-weight", type=float, default=1.0, help="weight of L^ENT in the MDN fit")
     p.add_argument(
         "--min-gain-unit",
-        choices=("recorded", "bound"),
-        default="recorded",
-        help="unit of the MDN's gain floor: the largest recorded |action| per coordinate, or the action bound "
-        "(the first recipe; MDNConfig.min_gain_unit)",
+        choices=("bound", "recorded"),
+        default="bound",
+        help="unit of the MDN's gain floor: the action bound, or the largest recorded |action| per coordinate "
+        "(MDNConfig.min_gain_unit; docs/recorded.md)",
     )
     return p
 

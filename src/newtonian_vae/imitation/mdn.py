@@ -55,13 +55,14 @@ class MDNConfig:
     #: action stays small (the reacher's wrist axis while the shoulder turns) was fitted with a
     #: gain near 0 and a goal 89 half-ranges away, in 3 of 6 single-demonstration fits.
     min_gain: float = 1.0
-    #: Unit of ``min_gain`` per action coordinate: ``recorded``, the largest recorded |action| of
-    #: that coordinate (at most the bound), so a coordinate the demonstrations never move gets no
-    #: floor; ``bound``, the action bound for every coordinate (the first recipe). On the recorded
-    #: stand-in (docs/recorded.md) the bound's floor made every law predict a z action wherever
-    #: its latent differs from the goal's while z never moves, and the first frames of each segment
-    #: went to the previous goal; on the reacher, whose demonstrations reach the bounds, the two agree.
-    min_gain_unit: str = "recorded"
+    #: Unit of ``min_gain`` per action coordinate: ``bound``, the action bound for every coordinate;
+    #: ``recorded``, the largest recorded |action| of that coordinate (at most the bound), so a
+    #: coordinate the demonstrations never move gets no floor. On the recorded stand-in
+    #: (docs/recorded.md) the bound's floor makes every law predict a z action away from its goal
+    #: while z never moves; ``recorded`` removed that, but segmented 2 of 3 test seeds no better
+    #: (75 / 39 / 36% against 46 / 41 / 69%), so it stays a switch. The reacher's demonstrations
+    #: reach the bounds, and there the two agree.
+    min_gain_unit: str = "bound"
     #: Goals stay within this many half-ranges of the latent's centre.
     goal_bound: float = 2.0
     #: Weight of ``L^ENT`` (Appendix B); ``0`` leaves it out.

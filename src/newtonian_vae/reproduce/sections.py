@@ -238,7 +238,7 @@ def _standin_section(out: Path, records: dict) -> dict:
         return s
     s["rows"] = [[str(k), f"{100 * e:.1f}"] for k, e in enumerate(r.goal_errors_m)]
     s["rows"].append(["held-out frames segmented correctly", f"{100 * r.segment_accuracy:.0f}%"])
-    unit = "largest recorded action" if r.min_gain_unit == "recorded" else "action bound (the first recipe)"
+    unit = "largest recorded action" if r.min_gain_unit == "recorded" else "action bound"
     s["notes"].append(f"the MDN's gain floor in units of each coordinate's {unit}")
     within = sum(e < STANDIN_GOAL_M for e in r.goal_errors_m)
     s["notes"].append(
