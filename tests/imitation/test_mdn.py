@@ -210,7 +210,7 @@ def test_an_action_the_demonstrations_never_move_gets_no_gain_floor(seed=0):
     def still_action(unit: str) -> float:
         cfg = MDNConfig(components=3, restarts=1, iterations=50, seed=seed, min_gain_unit=unit)
         fitted = fit_mdn(z, u, speed, cfg, np.zeros(3), np.ones(3))
-        return float(np.abs(fitted.model.means(torch.as_tensor(z, dtype=torch.float32)).detach()[..., 2]).max())
+        return float(fitted.model.means(torch.as_tensor(z, dtype=torch.float32)).detach()[..., 2].abs().max())
 
     assert still_action("bound") > 0.5
     assert still_action("recorded") < 0.05
