@@ -34,16 +34,20 @@ def _seeds(text: str) -> list[int]:
     return list(range(int(lo), int(hi) + 1)) if sep else [int(s) for s in text.split(",")]
 
 
+#: The CLI of the interpreter running this script (not whichever ``nvae`` is first on PATH).
+NVAE = (sys.executable, "-m", "newtonian_vae.cli")
+
+
 def one(run: Path, out: Path, seed: int, rollouts: int, extra: tuple[str, ...] = ()) -> dict:
     demos, table = out / f"demos_{seed}", out / f"imitate_{seed}"
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     if not (demos / "episodes.npz").exists():
-        cmd = ["nvae", "collect", "reacher", "--demos", "1", "--steps", "100", "--seed", str(seed), "--out", str(demos)]
+        cmd = [*NVAE, "collect", "reacher", "--demos", "1", "--steps", "100", "--seed", str(seed), "--out", str(demos)]
         subprocess.run([*cmd, "--no-progress"], check=True, env=env, capture_output=True)
     result_path = table / "result.json"
     if not result_path.exists():
         cmd = [
-            "nvae",
+            *NVAE,
             "imitate",
             str(run),
             str(demos),
