@@ -75,3 +75,7 @@ def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentatio
     assert result["test_frames"] == len(test) == 19
     assert result["segment_accuracy"] == pytest.approx(16 / 19)
     assert (tmp_path / "standin_segmentation.png").exists()
+    first = (tmp_path / "standin_segmentation.png").read_bytes()
+    again = standin.score(tmp_path / "run", tmp_path / "data", positions, labels, targets, 0, 1.0, tmp_path, "recorded")
+    assert again["figure"].endswith("standin_segmentation_recorded.png")  # a second fit keeps the first's figure
+    assert (tmp_path / "standin_segmentation.png").read_bytes() == first

@@ -155,7 +155,14 @@ def score(
     predicted = np.array([target_of[c] for c in resp.argmax(1)])
     accuracy = float(np.mean(predicted == labels[test]))
     figure = _figure(
-        out / "standin_segmentation.png", model, goals, target_of, predicted, labels[test], episodes.frames[0][test]
+        # one figure per floor unit, so a second fit of the same run does not replace the first's
+        out / ("standin_segmentation.png" if min_gain_unit == "bound" else f"standin_segmentation_{min_gain_unit}.png"),
+        model,
+        goals,
+        target_of,
+        predicted,
+        labels[test],
+        episodes.frames[0][test],
     )
     return {
         "goal_errors_m": [goal_errors[r] for r in sorted(target_of, key=target_of.get)],
