@@ -79,3 +79,52 @@ def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentatio
     again = standin.score(tmp_path / "run", tmp_path / "data", positions, labels, targets, 0, 1.0, tmp_path, "recorded")
     assert again["figure"].endswith("standin_segmentation_recorded.png")  # a second fit keeps the first's figure
     assert (tmp_path / "standin_segmentation.png").read_bytes() == first
+
+
+def test_score_in_the_action_chart_fits_and_segments_the_charts_coordinates(tmp_path, monkeypatch):
+    """``chart="action"``: the mixture sees the chart of the normalised latent (fitted on the training
+    and validation frames), not the latent; its goals stand for the nearest training frame's position."""
+    positions, labels, targets, offsets, dwell = _episode()
+    latent = np.c_[positions[:, 0] + 3 * positions[:, 1] ** 2, positions[:, 1:]]  # a warped latent
+    actions = (np.diff(positions, axis=0) / 0.01).astype(np.float32)  # velocity commands: the chart is the position
+
+    class Model:
+        def encode_mean(self, frames):
+            return torch.from_numpy(latent[frames.numpy()])
+
+        def decode(self, x):
+            return torch.zeros(len(x), 3, 8, 8)
+
+    low, high = latent.min(0) - 0.1, latent.max(0) + 0.1
+    cfg = SimpleNamespace(train=SimpleNamespace(val_frames=VAL, test_frames=TEST))
+    state = {"latent_stats": {"low": low.tolist(), "high": high.tolist()}}
+    monkeypatch.setattr(standin, "load_model", lambda run: (Model(), cfg, state))
+    monkeypatch.setattr(standin, "load", lambda data: SimpleNamespace(frames=np.arange(T)[None], actions=actions[None]))
+    test = np.arange(T - TEST, T - 1)
+    seen = {}
+
+    class Mixture:
+        def goals_latent(self):
+            return seen["z"][[int(np.argmax(labels[: T - TEST - VAL] == k)) + 3 for k in PERM]]
+
+        def responsibilities(self, x, u):
+            seen["x"] = x
+            return np.eye(6)[np.argsort(PERM)[labels[test]]]
+
+    def fit(z, u, speed, cfg, center, scale):
+        seen["z"], seen["center"], seen["scale"], seen["restarts"] = z, center, scale, cfg.restarts
+        return Mixture()
+
+    monkeypatch.setattr(standin, "fit_mdn", fit)
+    result = standin.score(
+        tmp_path / "run", tmp_path / "data", positions, labels, targets, 0, 1.0, tmp_path, "recorded", "action", 32
+    )
+    assert seen["restarts"] == 32 and np.array_equal(seen["center"], np.zeros(3))
+    assert seen["z"].shape == (T - TEST - 1, 3)  # one coordinate per action, on the fitted frames
+    # the chart of this latent is the position (up to an affine map): its test coordinates are too
+    X = np.c_[seen["x"], np.ones(len(test))]
+    coef = np.linalg.lstsq(X, positions[test], rcond=None)[0]
+    assert np.abs(X @ coef - positions[test]).max() < 1e-3
+    assert result["goal_errors_m"] == pytest.approx(offsets, abs=1e-6)
+    assert result["segment_accuracy"] == 1.0
+    assert result["figure"].endswith("standin_segmentation_action_recorded_r32.png")

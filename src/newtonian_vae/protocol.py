@@ -21,8 +21,8 @@ VALIDATION_DEMO_SEED, TEST_DEMO_SEED, TEST_ROLLOUT_SEED = 100, 2026, 7
 #: Action-noise levels of Table 1's noise curve beside Appendix B's 0.25 (on this damped arm 0.5 costs
 #: switching-P about what the paper's noise did: docs/imitation.md).
 NOISE_CURVE = (0.5, 1.0)
-#: The stand-in's seed 0 is the one its settings were chosen on; 1 and 2 are test seeds.
-STANDIN_TEST_SEED = 1
+#: The stand-in's settings were chosen on seeds 0-2 (validation); 3, 4 and 5 are its test seeds.
+STANDIN_TEST_SEED = 3
 #: The data seed of ``nvae sweep`` unless given.
 SWEEP_DATA_SEED = 0
 #: Success distance of a DMP path (Fig. 7).

@@ -222,6 +222,18 @@ class ImitationReport(_Schema):
     code_version: CodeVersion = None
 
 
+class StandinFit(_Schema):
+    """One mixture fit of the stand-in's trained run: goal errors (m, by target), the share of
+    held-out frames segmented right, and the fit's settings."""
+
+    goal_errors_m: list[float]
+    segment_accuracy: float
+    figure: str
+    chart: str
+    min_gain_unit: str
+    restarts: int
+
+
 class StandinReport(_Schema):
     """The recorded-data stand-in's result (Fig. 6): each of the six goals' distance to its target (m),
     ordered by target, and the share of held-out frames segmented to the right target."""
@@ -240,6 +252,13 @@ class StandinReport(_Schema):
     machine: dict[str, Any]
     #: ``MDNConfig.min_gain_unit`` of the fit (results made before it was recorded used ``bound``).
     min_gain_unit: str = "bound"
+    #: The mixture's coordinates (``latent``: the paper; ``action``: the action-aligned chart) and its
+    #: fit's starts (results made before they were recorded: ``latent`` and 8).
+    chart: str = "latent"
+    restarts: int = 8
+    #: The paper's fit (P-laws in the latent, the floor in bound units, 8 starts) of the same run,
+    #: where the result's own fit is another; ``None`` otherwise.
+    paper_fit: StandinFit | None = None
     code_version: CodeVersion = None
 
 

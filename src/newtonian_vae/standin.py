@@ -34,6 +34,7 @@ from .data.episodes import load
 from .data.importer import import_minari
 from .envs import make
 from .errors import UserError
+from .imitation.chart import fit_action_chart
 from .imitation.demos import latent_frame
 from .imitation.mdn import MDNConfig
 from .imitation.mdn_fit import fit_mdn
@@ -117,8 +118,21 @@ def export_minari(frames, actions, root: Path, dataset_id: str) -> None:
 
 
 def score(
-    run: Path, data: Path, positions, labels, targets, seed: int, entropy_weight: float, out: Path, min_gain_unit: str
+    run: Path,
+    data: Path,
+    positions,
+    labels,
+    targets,
+    seed: int,
+    entropy_weight: float,
+    out: Path,
+    min_gain_unit: str,
+    chart: str = "latent",
+    restarts: int = 8,
 ) -> dict:
+    """Fit the mixture to the training and validation frames and score it on the test frames.
+    ``chart``: ``latent``, the P-laws in the latent itself (the paper); ``action``, in the latent's
+    action-aligned chart (:mod:`.imitation.chart`, fitted on the same frames)."""
     import torch
     from scipy.optimize import linear_sum_assignment
 
@@ -131,34 +145,46 @@ def score(
     n_train = len(x) - cfg.train.val_frames - cfg.train.test_frames
     fit_end = n_train + cfg.train.val_frames  # the MDN is fitted on the frames the model trained and validated on
     z = (x - center) / scale
+    if chart == "action":  # the mixture's coordinates: the chart, already normalised
+        phi = fit_action_chart([(z[:fit_end], u[: fit_end - 1])])
+        coords, center, scale = phi(z), np.zeros(u.shape[1]), np.ones(u.shape[1])
+        z = coords
+    elif chart == "latent":
+        coords = x
+    else:
+        raise UserError(f"--chart must be latent or action, got {chart!r}")
     speed = np.linalg.norm(np.diff(z, axis=0, prepend=z[:1]), axis=1)
     t0 = time.time()
     mdn = fit_mdn(
         z[: fit_end - 1],
         u[: fit_end - 1],
         speed[: fit_end - 1],
-        MDNConfig(components=6, entropy_weight=entropy_weight, seed=seed, min_gain_unit=min_gain_unit),
+        MDNConfig(
+            components=6, entropy_weight=entropy_weight, seed=seed, min_gain_unit=min_gain_unit, restarts=restarts
+        ),
         center,
         scale,
     )
     fit_seconds = time.time() - t0
     goals = mdn.goals_latent()
-    # Each goal stands for the true position of the training frame whose latent is nearest to it.
-    nearest = [int(np.argmin(np.linalg.norm((x[:n_train] - g) / scale, axis=1))) for g in goals]
+    # Each goal stands for the true position of the training frame whose coordinates are nearest to it.
+    nearest = [int(np.argmin(np.linalg.norm((coords[:n_train] - g) / scale, axis=1))) for g in goals]
     stand_for = positions[nearest, :3]
     cost = np.linalg.norm(stand_for[:, None] - targets[None], axis=-1)
     rows, cols = linear_sum_assignment(cost)
     target_of = dict(zip(rows.tolist(), cols.tolist(), strict=True))
     goal_errors = [float(cost[r, target_of[r]]) for r in range(6)]
     test = np.arange(fit_end, len(x) - 1)
-    resp = mdn.responsibilities(x[test], u[test])
+    resp = mdn.responsibilities(coords[test], u[test])
     predicted = np.array([target_of[c] for c in resp.argmax(1)])
     accuracy = float(np.mean(predicted == labels[test]))
+    # one figure per fit, so a second fit of the same run does not replace the first's
+    suffix = "".join(f"_{v}" for v, paper in ((chart, "latent"), (min_gain_unit, "bound")) if v != paper)
+    suffix += f"_r{restarts}" if restarts != MDNConfig.restarts else ""
     figure = _figure(
-        # one figure per floor unit, so a second fit of the same run does not replace the first's
-        out / ("standin_segmentation.png" if min_gain_unit == "bound" else f"standin_segmentation_{min_gain_unit}.png"),
+        out / f"standin_segmentation{suffix}.png",
         model,
-        goals,
+        goals if chart == "latent" else x[nearest],  # a chart's goal is drawn as its nearest training frame
         target_of,
         predicted,
         labels[test],
@@ -221,8 +247,22 @@ def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Pat
     return path
 
 
+#: The paper's fit: P-laws in the latent, the gain floor in bound units, ``MDNConfig``'s 8 starts.
+PAPER_FIT = {"chart": "latent", "min_gain_unit": "bound", "restarts": 8}
+#: The stand-in's fit (chosen on validation seeds 1 and 2, docs/recorded.md): the action-aligned
+#: chart, the floor in units of the recorded actions, 32 starts.
+DEFAULT_FIT = {"chart": "action", "min_gain_unit": "recorded", "restarts": 32}
+
+
 def run_standin(
-    seed: int, out: Path, epochs: int = 300, entropy_weight: float = 1.0, min_gain_unit: str = "bound", log=print
+    seed: int,
+    out: Path,
+    epochs: int = 300,
+    entropy_weight: float = 1.0,
+    min_gain_unit: str = DEFAULT_FIT["min_gain_unit"],
+    log=print,
+    chart: str = DEFAULT_FIT["chart"],
+    restarts: int = DEFAULT_FIT["restarts"],
 ) -> dict:
     """Record, export, import, train and segment in ``out / f"seed_{seed}"``; each finished phase
     is reused. The import and the training are those of ``nvae import SRC --minari --dt 0.1`` and
@@ -257,7 +297,12 @@ def run_standin(
     run_training(run, episodes, cfg, progress=False, log=log)
     seconds["train"] = time.time() - t0
     t0 = time.time()
-    result = score(run, data, positions, labels, targets, seed, entropy_weight, out, min_gain_unit)
+    result = score(run, data, positions, labels, targets, seed, entropy_weight, out, min_gain_unit, chart, restarts)
+    fit = {"chart": chart, "min_gain_unit": min_gain_unit, "restarts": restarts}
+    paper = None
+    if fit != PAPER_FIT:
+        p = score(run, data, positions, labels, targets, seed, entropy_weight, out, **PAPER_FIT)
+        paper = {k: p[k] for k in ("goal_errors_m", "segment_accuracy", "figure")} | PAPER_FIT
     seconds["segment"] = time.time() - t0
     return {
         "frames": int(len(frames)),
@@ -265,7 +310,8 @@ def run_standin(
         "seed": seed,
         "epochs": epochs,
         "entropy_weight": entropy_weight,
-        "min_gain_unit": min_gain_unit,
+        **fit,
+        "paper_fit": paper,
         "seconds": seconds,
         "machine": {
             "platform": platform.platform(),
@@ -286,17 +332,34 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--min-gain-unit",
         choices=("bound", "recorded"),
-        default="bound",
-        help="unit of the MDN's gain floor: the action bound, or the largest recorded |action| per coordinate "
-        "(MDNConfig.min_gain_unit; docs/recorded.md)",
+        default=DEFAULT_FIT["min_gain_unit"],
+        help="unit of the MDN's gain floor: the action bound (the paper's fit), or the largest recorded |action| "
+        "per coordinate (MDNConfig.min_gain_unit; docs/recorded.md)",
     )
+    p.add_argument(
+        "--chart",
+        choices=("latent", "action"),
+        default=DEFAULT_FIT["chart"],
+        help="the MDN's coordinates: the latent (the paper), or its action-aligned chart (imitation.chart)",
+    )
+    p.add_argument("--restarts", type=int, default=DEFAULT_FIT["restarts"], help="starts of the MDN fit (MDNConfig: 8)")
     return p
 
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
-        result = run_standin(args.seed, args.out, args.epochs, args.entropy_weight, args.min_gain_unit)
+        if args.restarts < 1:
+            raise UserError(f"--restarts must be at least 1, got {args.restarts}")
+        result = run_standin(
+            args.seed,
+            args.out,
+            args.epochs,
+            args.entropy_weight,
+            args.min_gain_unit,
+            chart=args.chart,
+            restarts=args.restarts,
+        )
     except UserError as e:
         print(f"standin: error: {e}", file=sys.stderr)
         return 2

@@ -236,17 +236,28 @@ def _standin_section(out: Path, records: dict) -> dict:
     judge(s, records, standin_verdict(r))
     if r is None:
         return s
-    s["rows"] = [[str(k), f"{100 * e:.1f}"] for k, e in enumerate(r.goal_errors_m)]
-    s["rows"].append(["held-out frames segmented correctly", f"{100 * r.segment_accuracy:.0f}%"])
-    unit = "largest recorded action" if r.min_gain_unit == "recorded" else "action bound"
-    s["notes"].append(f"the MDN's gain floor in units of each coordinate's {unit}")
+    fits = [r] if r.paper_fit is None else [r, r.paper_fit]
+    if r.paper_fit is not None:
+        s["columns"] = ["target", "goal error (cm)", "the paper's fit: goal error (cm)"]
+    s["rows"] = [[str(k), *(f"{100 * f.goal_errors_m[k]:.1f}" for f in fits)] for k in range(len(r.goal_errors_m))]
+    s["rows"].append(["held-out frames segmented correctly", *(f"{100 * f.segment_accuracy:.0f}%" for f in fits)])
+    s["notes"].append(f"the MDN: {_standin_fit(r)}")
+    if r.paper_fit is not None:
+        s["notes"].append(f"the paper's fit, beside the verdict and never in it: {_standin_fit(r.paper_fit)}")
     within = sum(e < STANDIN_GOAL_M for e in r.goal_errors_m)
     s["notes"].append(
         f"{within} of 6 goals within 3 cm of their targets; seed {r.seed} (a test seed: the "
-        f"settings were chosen on seed 0), {r.epochs} epochs"
+        f"settings were chosen on seeds 0-2), {r.epochs} epochs"
     )
-    s["figures"] = [r.figure]
+    s["figures"] = [f.figure for f in fits]
     return s
+
+
+def _standin_fit(f) -> str:
+    """How a stand-in fit was made, in words."""
+    chart = "in the latent's action-aligned chart" if f.chart == "action" else "in the latent"
+    unit = "largest recorded action" if f.min_gain_unit == "recorded" else "action bound"
+    return f"P-laws {chart}, the gain floor in units of each coordinate's {unit}, {f.restarts} starts"
 
 
 def _dmp_section(out: Path, b: Budget, records: dict) -> dict:
