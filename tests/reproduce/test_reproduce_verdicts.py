@@ -230,6 +230,21 @@ def test_fig6_names_the_unit_of_the_mdns_gain_floor(tmp_path, unit, named):
     assert sum(named in n for n in notes) == 1
 
 
+@pytest.mark.parametrize(
+    "own, paper, verdict", [((0.01, 0.95), (0.05, 0.4), "reproduced"), ((0.05, 0.4), (0.01, 0.95), "not")]
+)
+def test_fig6_shows_the_papers_fit_beside_its_verdict_and_never_judges_it(tmp_path, own, paper, verdict):
+    fit = {"chart": "latent", "min_gain_unit": "bound", "restarts": 8}
+    paper_fit = {"goal_errors_m": [paper[0]] * 6, "segment_accuracy": paper[1], "figure": "paper.png", **fit}
+    result = {**_standin((own[0],) * 6, own[1]), "chart": "action", "restarts": 32, "paper_fit": paper_fit}
+    fig6 = _sections(tmp_path, "full", {"standin": result})["Fig. 6"]
+    assert fig6["verdict"] == verdict
+    assert fig6["rows"][0] == ["0", f"{100 * own[0]:.1f}", f"{100 * paper[0]:.1f}"]
+    assert fig6["rows"][-1][1:] == [f"{100 * own[1]:.0f}%", f"{100 * paper[1]:.0f}%"]
+    assert sum("the paper's fit, beside the verdict" in n and "in the latent," in n for n in fig6["notes"]) == 1
+    assert any("action-aligned chart" in n and "32 starts" in n for n in fig6["notes"])
+
+
 def _dmp(env="fetch", demo="visual", rms=(0.01, 0.01)):
     return dmp_report(env, demo, list(zip((0.0, 0.05), rms, strict=True)))
 

@@ -59,8 +59,8 @@ class MDNConfig:
     #: ``recorded``, the largest recorded |action| of that coordinate (at most the bound), so a
     #: coordinate the demonstrations never move gets no floor. On the recorded stand-in
     #: (docs/recorded.md) the bound's floor makes every law predict a z action away from its goal
-    #: while z never moves; ``recorded`` removed that, but segmented 2 of 3 test seeds no better,
-    #: so it stays a switch. The reacher's demonstrations reach the bounds, and there the two agree.
+    #: while z never moves, even in the true positions; the stand-in fits with ``recorded``. The
+    #: reacher's demonstrations reach the bounds, and there the two agree.
     min_gain_unit: str = "bound"
     #: Goals stay within this many half-ranges of the latent's centre.
     goal_bound: float = 2.0
