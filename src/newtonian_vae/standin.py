@@ -189,6 +189,7 @@ def score(
         predicted,
         labels[test],
         episodes.frames[0][test],
+        "goals decoded" if chart == "latent" else "goals (each one's nearest training frame, decoded)",
     )
     return {
         "goal_errors_m": [goal_errors[r] for r in sorted(target_of, key=target_of.get)],
@@ -200,7 +201,7 @@ def score(
     }
 
 
-def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Path:
+def _figure(path: Path, model, goals, target_of, predicted, true, frames, drawn: str = "goals decoded") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -237,7 +238,7 @@ def _figure(path: Path, model, goals, target_of, predicted, true, frames) -> Pat
     ax.legend(handles=keys, fontsize=8, loc="upper right")
     ax.set_title(f"segmentation of the test frames: {100 * np.mean(predicted == true):.0f}% agree", fontsize=9)
     fig.suptitle(
-        "Fetch stand-in: the MDN's six goals decoded (top) and the held-out frames segmented by "
+        f"Fetch stand-in: the MDN's six {drawn} (top) and the held-out frames segmented by "
         "the most likely component (bottom); colour: target",
         fontsize=10,
     )
