@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from newtonian_vae import standin
+from newtonian_vae.imitation import segment
 
 #: Frames of the episode; the last 20 + 20 are held out (validation, then test).
 T, VAL, TEST = 120, 20, 20
@@ -67,7 +68,7 @@ def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentatio
         fitted.append((len(z), len(u), len(speed), cfg.components))
         return Mixture()
 
-    monkeypatch.setattr(standin, "fit_mdn", fit)
+    monkeypatch.setattr(segment, "fit_mdn", fit)
     result = standin.score(tmp_path / "run", tmp_path / "data", positions, labels, targets, 0, 1.0, tmp_path, "bound")
     assert fitted == [(T - TEST - 1,) * 3 + (6,)]  # fitted on the training and validation frames
     assert result["goal_components_by_target"] == inverse.tolist()
@@ -115,7 +116,7 @@ def test_score_in_the_action_chart_fits_and_segments_the_charts_coordinates(tmp_
         seen["z"], seen["center"], seen["scale"], seen["restarts"] = z, center, scale, cfg.restarts
         return Mixture()
 
-    monkeypatch.setattr(standin, "fit_mdn", fit)
+    monkeypatch.setattr(segment, "fit_mdn", fit)
     result = standin.score(
         tmp_path / "run", tmp_path / "data", positions, labels, targets, 0, 1.0, tmp_path, "recorded", "action", 32
     )

@@ -34,10 +34,9 @@ from .data.episodes import load
 from .data.importer import import_minari
 from .envs import make
 from .errors import UserError
-from .imitation.chart import fit_action_chart
 from .imitation.demos import latent_frame
 from .imitation.mdn import MDNConfig
-from .imitation.mdn_fit import fit_mdn
+from .imitation.segment import CHARTS, fit_segmentation
 from .provenance import stamped
 from .reports import StandinReport
 from .settings import resolve
@@ -144,31 +143,16 @@ def score(
     center, scale = latent_frame(state["latent_stats"])
     n_train = len(x) - cfg.train.val_frames - cfg.train.test_frames
     fit_end = n_train + cfg.train.val_frames  # the MDN is fitted on the frames the model trained and validated on
-    z = (x - center) / scale
-    if chart == "action":  # the mixture's coordinates: the chart, already normalised
-        phi = fit_action_chart([(z[:fit_end], u[: fit_end - 1])])
-        coords, center, scale = phi(z), np.zeros(u.shape[1]), np.ones(u.shape[1])
-        z = coords
-    elif chart == "latent":
-        coords = x
-    else:
-        raise UserError(f"--chart must be latent or action, got {chart!r}")
-    speed = np.linalg.norm(np.diff(z, axis=0, prepend=z[:1]), axis=1)
-    t0 = time.time()
-    mdn = fit_mdn(
-        z[: fit_end - 1],
-        u[: fit_end - 1],
-        speed[: fit_end - 1],
-        MDNConfig(
-            components=6, entropy_weight=entropy_weight, seed=seed, min_gain_unit=min_gain_unit, restarts=restarts
-        ),
-        center,
-        scale,
+    if chart not in CHARTS:
+        raise UserError(f"--chart must be one of {', '.join(CHARTS)}, got {chart!r}")
+    mdn_cfg = MDNConfig(
+        components=6, entropy_weight=entropy_weight, seed=seed, min_gain_unit=min_gain_unit, restarts=restarts
     )
-    fit_seconds = time.time() - t0
-    goals = mdn.goals_latent()
     # Each goal stands for the true position of the training frame whose coordinates are nearest to it.
-    nearest = [int(np.argmin(np.linalg.norm((coords[:n_train] - g) / scale, axis=1))) for g in goals]
+    seg = fit_segmentation([x], [u], [fit_end], center, scale, mdn_cfg, chart, near_frames=[n_train])
+    mdn, coords, fit_seconds = seg.mdn, seg.coords[0], seg.fit_seconds
+    goals = mdn.goals_latent()
+    nearest = [t for _, t in seg.nearest]
     stand_for = positions[nearest, :3]
     cost = np.linalg.norm(stand_for[:, None] - targets[None], axis=-1)
     rows, cols = linear_sum_assignment(cost)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from newtonian_vae.cli import main
+from newtonian_vae.data.episodes import load
 
 
 def nvae(*args) -> int:
@@ -469,3 +470,23 @@ def test_checkpoints_and_result_files_record_the_code_that_made_them(trained, tm
     assert torch.load(run / "checkpoint.pt", weights_only=True)["code"]["version"] == here
     assert nvae("eval", run, "--episodes", 2, "--steps", 5, "--json", tmp_path / "eval.json") == 0
     assert json.loads((tmp_path / "eval.json").read_text())["code_version"]["version"] == here
+
+
+def test_segment_labels_every_step_of_every_episode_and_writes_the_goals(tiny_pm_run, tmp_path, capsys):
+    out = tmp_path / "seg"
+    assert main(["segment", str(tiny_pm_run), "--components", "2", "--restarts", "1", "--out", str(out)]) == 0
+    result = json.loads((out / "segmentation.json").read_text())
+    episodes = load(json.loads((tiny_pm_run / "config.json").read_text())["data"])
+    assert len(result["labels"]) == episodes.num_episodes
+    assert all(len(labels) == episodes.actions.shape[1] for labels in result["labels"])
+    assert {g["component"] for g in result["goals"]} == {0, 1}
+    assert sum(g["steps"] for g in result["goals"]) == episodes.actions.size // episodes.action_dim
+    assert result["chart"] == "action" and result["code_version"]["commit"]
+    assert (out / "goals.png").exists()
+
+
+def test_segment_refuses_a_bad_flag_in_one_line(tiny_pm_run, tmp_path, capsys):
+    assert main(["segment", str(tiny_pm_run), "--components", "0", "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["nvae segment: error: --components must be at least 1, got 0"]
+    assert not (tmp_path / "s").exists()

@@ -41,6 +41,7 @@ _COMMANDS = (
     export.add_export,
     data.add_import,
     imitation.add_dmp,
+    imitation.add_segment,
 )
 
 

@@ -1,4 +1,5 @@
-"""``nvae imitate`` (Table 1: switching P-controllers, LSTM, GAIL) and ``nvae dmp`` (Fig. 7)."""
+"""``nvae imitate`` (Table 1: switching P-controllers, LSTM, GAIL), ``nvae dmp`` (Fig. 7) and ``nvae segment``
+(Fig. 6: goals and a segmentation of recorded episodes)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from ..imitation.dmp import DMPConfig
 from ..imitation.lstm import LSTMConfig
 from ..imitation.mdn import MDNConfig
 from ..imitation.path_following import PathConfig, check_demo_episode, run_path_following
+from ..imitation.segment import CHARTS, fit_segmentation
 from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
 from ..io import write_text
 from ..provenance import stamped
@@ -287,3 +289,131 @@ def dmp(args: argparse.Namespace) -> int:
         )
     print("figures: " + ", ".join(result["figures"]))
     return 0
+
+
+def add_segment(sub) -> None:
+    s = sub.add_parser(
+        "segment",
+        help="goals and a segmentation of recorded episodes by the mixture of P-controllers (Fig. 6)",
+        formatter_class=Defaults,
+    )
+    s.add_argument("run", type=Path, help="a trained run (e.g. nvae train DATA --preset small-data)")
+    s.add_argument("--data", type=Path, help="the episodes to segment (default: the run's training data)")
+    s.add_argument("--components", type=int, default=6, help="P-controllers of the mixture (goals)")
+    s.add_argument(
+        "--chart",
+        default="action",
+        choices=CHARTS,
+        help="the mixture's coordinates: action, the latent's action-aligned chart (for velocity-like "
+        "actions; docs/recorded.md); latent, the latent itself (the paper)",
+    )
+    s.add_argument(
+        "--min-gain-unit",
+        default="recorded",
+        choices=("recorded", "bound"),
+        help="unit of the gain floor: each coordinate's largest recorded |action|, or the action bound "
+        "(the paper's fit)",
+    )
+    s.add_argument("--restarts", type=int, default=32, help="starts of the mixture's fit (the paper's fit: 8)")
+    s.add_argument("--entropy-weight", type=float, default=1.0, help="weight of Appendix B's entropy term")
+    s.add_argument("--out", type=Path, default=Path("runs/segment"), help="output directory")
+    s.add_argument("--device", default="cpu", help="cpu or cuda: where the run's encoder runs")
+    add_seed(s)
+    s.set_defaults(handler=segment)
+
+
+def segment(args: argparse.Namespace) -> int:
+    """Fit on every episode's frames but its last ``test_frames`` (the run's held-out frames), label
+    every step; write ``segmentation.json`` and a figure of each goal's nearest recorded frame."""
+    import time
+
+    import torch
+
+    from ..imitation.demos import latent_frame
+    from ..io import write_json
+
+    check_positive(components=args.components, restarts=args.restarts)
+    if args.entropy_weight < 0:
+        raise UserError(f"--entropy-weight must not be negative, got {args.entropy_weight}")
+    device = check_device(args.device)
+    run_cfg = load_run_config(Path(args.run))
+    data = Path(args.data) if args.data is not None else Path(run_cfg.data)
+    episodes = load(data)
+    if (episodes.image_size, episodes.action_dim) != (run_cfg.image_size, run_cfg.action_dim):
+        raise UserError(
+            f"{data}: {episodes.image_size}x{episodes.image_size} frames and {episodes.action_dim}-D actions, but "
+            f"the run was trained on {run_cfg.image_size}x{run_cfg.image_size} and {run_cfg.action_dim}-D"
+        )
+    steps = episodes.actions.shape[1]
+    fit = max(2, steps + 1 - run_cfg.train.test_frames)
+    if steps + 1 < 2 or episodes.num_episodes * (fit - 1) < 2 * args.components:
+        raise UserError(
+            f"{data}: {episodes.num_episodes} episodes of {steps} steps are too few for {args.components} components"
+        )
+    model, run_cfg, state = load_model(Path(args.run), device)
+    t0 = time.time()
+    with torch.no_grad():
+        x = [
+            model.encode_mean(torch.from_numpy(np.asarray(f)).to(device)).cpu().numpy().astype(np.float64)
+            for f in episodes.frames
+        ]
+    center, scale = latent_frame(state["latent_stats"])
+    cfg = MDNConfig(
+        components=args.components,
+        entropy_weight=args.entropy_weight,
+        seed=args.seed,
+        min_gain_unit=args.min_gain_unit,
+        restarts=args.restarts,
+    )
+    u = [np.asarray(a, np.float64) for a in episodes.actions]
+    try:
+        seg = fit_segmentation(x, u, [fit] * len(x), center, scale, cfg, args.chart)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    labels = [seg.labels(i).tolist() for i in range(len(x))]
+    counts = np.bincount(np.concatenate(labels), minlength=args.components)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figure = _goal_figure(out / "goals.png", episodes, seg.nearest)
+    result = {
+        "run": str(args.run),
+        "data": str(data),
+        "chart": args.chart,
+        "components": args.components,
+        "min_gain_unit": args.min_gain_unit,
+        "restarts": args.restarts,
+        "entropy_weight": args.entropy_weight,
+        "seed": args.seed,
+        "fitted_frames_per_episode": fit,
+        "goals": [
+            {"component": k, "episode": e, "frame": t, "steps": int(counts[k])} for k, (e, t) in enumerate(seg.nearest)
+        ],
+        "labels": labels,
+        "mdn": seg.mdn.summary(),
+        "fit_seconds": seg.fit_seconds,
+        "seconds": time.time() - t0,
+        "figure": str(figure),
+    }
+    write_json(out / "segmentation.json", stamped(result))
+    for g in result["goals"]:
+        print(f"component {g['component']}: goal nearest episode {g['episode']} frame {g['frame']}, {g['steps']} steps")
+    print(f"wrote {out / 'segmentation.json'} and {figure}")
+    return 0
+
+
+def _goal_figure(path: Path, episodes, nearest) -> Path:
+    """Each component's goal as the recorded frame nearest to it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(nearest), figsize=(2 * len(nearest), 2.4), squeeze=False)
+    for k, (e, t) in enumerate(nearest):
+        axes[0, k].imshow(episodes.frames[e][t])
+        axes[0, k].set_title(f"component {k}\nepisode {e}, frame {t}", fontsize=8)
+        axes[0, k].axis("off")
+    fig.suptitle("each goal's nearest recorded frame", fontsize=9)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
