@@ -60,3 +60,14 @@ def test_nvae_config_prints_every_setting_with_its_source(tmp_path, capsys):
     assert settings["train.epochs"] == {"value": 60, "source": "preset default"}
     assert settings["train.lr"]["source"] == "default"
     assert nvae(["config", "moon"]) == 2 and "unknown environment 'moon'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("size, grid", [(64, 8), (96, 12), (128, 16)])
+def test_the_decoders_grid_follows_the_image_size_unless_set(size, grid):
+    cfg = resolve(env="fetch", dt=0.1, action_dim=4, image_size=size, data="d").config
+    assert cfg.newtonian.broadcast_grid == cfg.e2c.broadcast_grid == cfg.vae.broadcast_grid == grid
+
+
+def test_a_grid_that_cannot_be_doubled_to_the_image_size_is_refused_in_one_line():
+    with pytest.raises(UserError, match=r"codec.broadcast_grid 8: 96 x 96 frames need a grid .*codec.broadcast_grid=12"):
+        resolve(env="fetch", dt=0.1, action_dim=4, image_size=96, data="d", overrides={"codec.broadcast_grid": "8"})

@@ -183,10 +183,20 @@ def resolve(
     sections = {}
     for section, obj in defaults.items():
         given = {k.partition(".")[2]: v for k, v in values.items() if k.partition(".")[0] == section}
+        if hasattr(obj, "broadcast_grid") and "broadcast_grid" not in given and image_size % 8 == 0:
+            given["broadcast_grid"] = image_size // 8  # the decoder doubles it three times (8 at 64 px)
         try:
             sections[section] = replace(obj, **given)
         except (ValueError, UserError) as e:
             raise _config_error(str(e), section, values, sources) from None
+    for section in ("newtonian", "e2c", "vae"):  # the decoder draws image_size from its grid by doublings
+        c = sections[section]
+        ratio = image_size // c.broadcast_grid
+        if c.decoder == "broadcast" and (image_size % c.broadcast_grid or ratio & (ratio - 1)):
+            raise UserError(
+                f"codec.broadcast_grid {c.broadcast_grid}: {image_size} x {image_size} frames need a grid that "
+                f"is the image size over a power of 2 (e.g. --set codec.broadcast_grid={image_size // 8})"
+            )
     config = RunConfig(
         data=data,
         env=env,

@@ -25,14 +25,16 @@ from .train.run_files import check_same_data, data_digest, load_model
 from .train.trainer import check_data_size, train
 
 
-def make_env(name: str) -> envs.Env:
+def make_env(name: str, image_size: int | None = None) -> envs.Env:
+    """Environment ``name`` (a one-line error for recorded data or an unknown name), rendering
+    ``image_size`` square frames (a run's ``cfg.image_size``; the environment's default if ``None``)."""
     if name == RECORDED:
         raise UserError(
             "this run's data are recorded episodes (nvae import): no simulator and no true state, which this "
             "command needs; train and segmentation work on them"
         )
     try:
-        return envs.make(name)
+        return envs.make(name, image_size)
     except envs.UnknownEnvironment as e:
         raise UserError(str(e)) from None
 
@@ -124,7 +126,7 @@ def _position_grid(env: envs.Env, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
 
 def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
     model, cfg, _ = load_model(run, device)
-    env = make_env(cfg.env)
+    env = make_env(cfg.env, cfg.image_size)
     try:
         held_out = random_rollouts(env, episodes, steps, seed, progress=False)
         names, goal_names = env.position_names, env.goal_names
@@ -222,7 +224,7 @@ def control_run(
     """PID/P control for every gains in ``gains_list``, plus MPC when ``mpc`` (a
     :class:`CEMConfig`) is given and the model has latent dynamics."""
     model, cfg, state = load_model(run, device)
-    env = make_env(cfg.env)
+    env = make_env(cfg.env, cfg.image_size)
     results = {}
     try:
         for gains in gains_list:

@@ -490,3 +490,23 @@ def test_segment_refuses_a_bad_flag_in_one_line(tiny_pm_run, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["nvae segment: error: --components must be at least 1, got 0"]
     assert not (tmp_path / "s").exists()
+
+
+def test_a_run_on_32_pixel_frames_is_evaluated_and_controlled_at_its_own_size(tmp_path):
+    data, run = tmp_path / "data", tmp_path / "run"
+    collect = ["collect", "point_mass", "--episodes", "2", "--steps", "5", "--image-size", "32", "--out", str(data)]
+    assert main(collect) == 0
+    assert load(data).frames.shape[2:] == (32, 32, 3)
+    train = ["train", str(data), "--out", str(run), "--epochs", "1", "--batch-size", "2", "--window", "4"]
+    assert main([*train, "--no-progress"]) == 0
+    assert json.loads((run / "config.json").read_text())["newtonian"]["broadcast_grid"] == 4  # 32 / 8
+    # the goal images are rendered at the run's size, or the encoder would refuse them
+    assert main(["control", str(run), "--episodes", "1", "--steps", "2", "--no-progress"]) == 0
+
+
+def test_collect_refuses_an_image_size_the_encoder_cannot_halve_four_times(tmp_path, capsys):
+    assert main(["collect", "point_mass", "--image-size", "40", "--out", str(tmp_path / "d")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "nvae collect: error: --image-size must be a positive multiple of 16 (the encoder halves it 4 times), got 40"
+    )
+    assert not (tmp_path / "d" / "episodes.npz").exists()

@@ -88,3 +88,13 @@ def test_goal_distance_ignores_exactly_the_coordinates_outside_goal_names(env):
         moved = goal.copy()
         moved[i] += 0.1 * (high[i] - low[i])
         assert (env.goal_distance(moved, goal) > 0) == (name in counted), name
+
+
+@pytest.mark.parametrize("name", ["point_mass", "reacher"])
+def test_make_renders_the_image_size_asked_for(name):
+    env = make(name, image_size=32)
+    try:
+        assert env.reset(np.random.default_rng(0)).shape == (32, 32, 3)
+        assert env.step(np.zeros(env.action_dim)).shape == (32, 32, 3)
+    finally:
+        env.close()

@@ -43,6 +43,13 @@ def add_collect(sub) -> None:
         metavar="N",
         help="record N scripted demonstrations instead of random rollouts (reacher)",
     )
+    c.add_argument(
+        "--image-size",
+        type=int,
+        default=None,
+        help="square frames of this many pixels, a multiple of 16 (default: the environment's, 64); a run "
+        "trained on them renders its control goals at the same size",
+    )
     c.add_argument("--out", required=True, type=Path, help="output directory (episodes.npz is written in it)")
     c.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
     add_seed(c)
@@ -53,8 +60,12 @@ def collect(args: argparse.Namespace) -> int:
     check_positive(episodes=args.episodes, steps=args.steps, demos=args.demos, action_hold=args.action_hold)
     if args.limit_margin < 0:
         raise UserError(f"--limit-margin must not be negative, got {args.limit_margin}")
+    if args.image_size is not None and (args.image_size < 16 or args.image_size % 16):
+        raise UserError(
+            f"--image-size must be a positive multiple of 16 (the encoder halves it 4 times), got {args.image_size}"
+        )
     target = data_target(args)
-    env = make_env(args.env)
+    env = make_env(args.env, args.image_size)
     try:
         t0 = time.time()
         if args.demos:

@@ -258,7 +258,7 @@ def dmp(args: argparse.Namespace) -> int:
     if args.demo_episodes is not None:
         episodes = load(args.demo_episodes)
     model, run_cfg, state = load_model(Path(args.run), device)
-    env = make_env(run_cfg.env)
+    env = make_env(run_cfg.env, run_cfg.image_size)
     try:
         if episodes is not None:
             check_demo_episode(episodes, run_cfg.env, f"--demo-episodes {args.demo_episodes}")

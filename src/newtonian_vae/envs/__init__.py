@@ -30,8 +30,10 @@ def env_class(name: str) -> type[Env]:
     return getattr(importlib.import_module(module), cls)
 
 
-def make(name: str) -> Env:
-    return env_class(name)()
+def make(name: str, image_size: int | None = None) -> Env:
+    """Environment ``name``, rendering ``image_size`` square frames (its class's default if ``None``)."""
+    cls = env_class(name)
+    return cls() if image_size is None else cls(image_size=image_size)
 
 
 __all__ = ["Env", "env_class", "make", "names", "UnknownEnvironment"]

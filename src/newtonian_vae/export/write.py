@@ -67,7 +67,7 @@ def action_bounds(run_cfg, episodes) -> tuple[list[float], list[float], str]:
     """``(low (du,), high (du,), source)``: the environment's action bounds, or for recorded data
     (no simulator) the smallest and largest recorded action per dimension."""
     try:
-        env = make(run_cfg.env)
+        env = make(run_cfg.env, run_cfg.image_size)
     except ValueError:
         actions = np.asarray(episodes.actions, np.float64).reshape(-1, episodes.action_dim)
         return actions.min(0).tolist(), actions.max(0).tolist(), "recorded actions"

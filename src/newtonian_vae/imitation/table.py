@@ -211,7 +211,7 @@ def run_imitation(
     seconds: dict[str, float] = {}
     model, run_cfg, state = load_model(run, device)
     torch.set_num_threads(1)
-    env = _make_env(run_cfg.env)
+    env = _make_env(run_cfg.env, run_cfg.image_size)
     names = f"{run_cfg.model} on {run_cfg.env}"  # what the figures' titles name
     figures: list[str] = []
     try:

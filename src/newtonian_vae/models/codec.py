@@ -39,8 +39,8 @@ class CodecConfig:
             raise ValueError(f"model.input_norm must be 'mean' or 'none', got {self.input_norm!r}")
         if not self.decoder_std > 0:
             raise ValueError(f"model.decoder_std must be positive, got {self.decoder_std}")
-        if self.broadcast_grid not in (4, 8, 16, 32, 64):
-            raise ValueError(f"model.broadcast_grid must be a power of 2 in [4, 64], got {self.broadcast_grid}")
+        if not 4 <= self.broadcast_grid <= 128:
+            raise ValueError(f"model.broadcast_grid must be in [4, 128], got {self.broadcast_grid}")
 
 
 class PixelCodec(LatentModel):

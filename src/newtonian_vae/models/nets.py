@@ -94,6 +94,12 @@ class SpatialBroadcastDecoder(nn.Module):
 
     def __init__(self, latent_dim: int, channels: int = 32, image_size: int = 64, grid: int = 16):
         super().__init__()
+        ratio = image_size // grid
+        if image_size % grid or ratio & (ratio - 1):
+            raise ValueError(
+                f"codec.broadcast_grid {grid}: the image size {image_size} must be the grid times a power of 2 "
+                f"(e.g. --set codec.broadcast_grid={image_size // 8 if image_size % 8 == 0 else 'a divisor'})"
+            )
         c = channels
         self.register_buffer("coords", _coords(grid, grid), persistent=False)
         self.grid = grid
