@@ -69,5 +69,6 @@ def test_the_decoders_grid_follows_the_image_size_unless_set(size, grid):
 
 
 def test_a_grid_that_cannot_be_doubled_to_the_image_size_is_refused_in_one_line():
-    with pytest.raises(UserError, match=r"codec.broadcast_grid 8: 96 x 96 frames need a grid .*codec.broadcast_grid=12"):
+    refused = r"codec.broadcast_grid 8: 96 x 96 frames need a grid .*codec.broadcast_grid=12"
+    with pytest.raises(UserError, match=refused):
         resolve(env="fetch", dt=0.1, action_dim=4, image_size=96, data="d", overrides={"codec.broadcast_grid": "8"})
