@@ -4,13 +4,15 @@ Fetch's arm is driven through six reach targets in a hexagon by a scripted P-law
 one episode; the frames and actions are exported as a Minari dataset **without states**, then
 imported (``nvae import --minari``), trained with the small-data preset (``nvae train --preset
 small-data``: A = 0, B = 0, C = 1, KL to N(0, 1); the last 100 + 100 frames held out), and
-segmented by the mixture of P-controllers with the batch-wise entropy term (6 components). The
+segmented by the mixture of P-controllers with the batch-wise entropy term (6 components), fitted
+in the latent's action-aligned chart with the gain floor in recorded units and 32 starts
+(:data:`DEFAULT_FIT`; the paper's fit of the same run, :data:`PAPER_FIT`, is reported beside it). The
 true gripper positions, targets and segment labels are kept aside for scoring only:
 
 * ``goal_errors_m``: for each goal (matched one to one to the targets), the distance from the
-  true gripper position of the training frame whose latent is nearest the goal to its target;
+  true gripper position of the training frame whose coordinates are nearest the goal to its target;
 * ``segment_accuracy``: the share of the 100 test frames whose most responsible component
-  (given the frame's latent and action) is the one matched to the target being approached.
+  (given the frame's coordinates and action) is the one matched to the target being approached.
 
     python benchmarks/recorded_standin.py --seed S --json PATH [--epochs E] [--out DIR]
 
