@@ -482,6 +482,7 @@ def test_segment_labels_every_step_of_every_episode_and_writes_the_goals(tiny_pm
     assert {g["component"] for g in result["goals"]} == {0, 1}
     assert sum(g["steps"] for g in result["goals"]) == episodes.actions.size // episodes.action_dim
     assert result["chart"] == "action" and result["code_version"]["commit"]
+    assert set(result["chart_step_residual"]) == {"fitted", "held_out"} and result["chart_step_residual"]["fitted"] > 0
     assert (out / "goals.png").exists()
 
 

@@ -85,3 +85,14 @@ def test_bad_sequences_are_refused():
         fit_action_chart([(np.zeros((10, 2)), np.zeros((10, 2)))])
     with pytest.raises(ValueError, match="degree and horizon"):
         fit_action_chart([(np.zeros((10, 2)), np.zeros((9, 2)))], degree=0)
+
+
+def test_the_step_residual_tells_velocity_like_actions_from_forces():
+    p, u, _ = _looped(lag=1.0)
+    assert fit_action_chart([(p, u)]).step_residual(p, u) < 1e-3  # the ridge alone
+    rng = np.random.default_rng(0)  # a force-driven point: the actions add up to its velocity, not its position
+    f = rng.uniform(-1, 1, (300, 2))
+    v = np.cumsum(0.05 * f, 0)
+    q = np.concatenate([np.zeros((1, 2)), np.cumsum(v, 0)])
+    q = (q - q.mean(0)) / q.std(0)
+    assert fit_action_chart([(q, f)]).step_residual(q, f) > 0.8

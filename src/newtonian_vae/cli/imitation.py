@@ -390,6 +390,7 @@ def segment(args: argparse.Namespace) -> int:
         ],
         "labels": labels,
         "mdn": seg.mdn.summary(),
+        "chart_step_residual": seg.chart_residual,
         "fit_seconds": seg.fit_seconds,
         "seconds": time.time() - t0,
         "figure": str(figure),
@@ -397,6 +398,13 @@ def segment(args: argparse.Namespace) -> int:
     write_json(out / "segmentation.json", stamped(result))
     for g in result["goals"]:
         print(f"component {g['component']}: goal nearest episode {g['episode']} frame {g['frame']}, {g['steps']} steps")
+    if seg.chart_residual is not None:
+        r = seg.chart_residual
+        held = "" if r["held_out"] is None else f", {r['held_out']:.2f} held out"
+        print(
+            f"the chart's step residual (0: the actions add up in it; about 1: they do not, use --chart latent): "
+            f"{r['fitted']:.2f} fitted{held}"
+        )
     print(f"wrote {out / 'segmentation.json'} and {figure}")
     return 0
 

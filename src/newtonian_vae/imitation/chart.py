@@ -55,6 +55,14 @@ class ActionChart:
         """Normalised chart coordinates ``(T, du)`` of normalised latents ``z (T, D)``."""
         return (self.raw(z) - self.center) / self.scale
 
+    def step_residual(self, z: np.ndarray, u: np.ndarray) -> float:
+        """How far one step of the chart is from its action: the RMS of ``phi(z_{t+1}) - phi(z_t) - u_t``
+        over the RMS of ``u_t`` (0: the premise holds exactly; about 1 or more: the actions do not add up
+        in this latent, as for a force-driven robot), for frames ``z (T, D)`` and actions ``u (T - 1, du)``."""
+        u = np.asarray(u, np.float64)
+        error = np.diff(self.raw(z), axis=0) - u
+        return float(np.sqrt(np.mean(error**2)) / max(np.sqrt(np.mean(u**2)), 1e-12))
+
 
 def fit_action_chart(
     sequences: list[tuple[np.ndarray, np.ndarray]],

@@ -30,6 +30,9 @@ class Segmentation:
     #: For each component, ``(sequence, frame)`` of the searched frame whose coordinates are nearest its goal.
     nearest: list[tuple[int, int]]
     fit_seconds: float
+    #: With the chart, :meth:`~.chart.ActionChart.step_residual` on the fitted frames and on the held-out
+    #: ones (``None`` where none are held out): a check of its premise (docs/recorded.md).
+    chart_residual: dict | None = None
 
     def labels(self, i: int) -> np.ndarray:
         """The most responsible component of every step of sequence ``i``, ``(T_i - 1,)``."""
@@ -58,9 +61,10 @@ def fit_segmentation(
         raise ValueError(f"each sequence needs 2 to all of its frames fitted, got {fit_frames}")
     z = [(np.asarray(xi, np.float64) - center) / scale for xi in x]
     u = [np.asarray(ui, np.float64) for ui in u]
-    phi = None
+    phi, residual = None, None
     if chart == "action":
         phi = fit_action_chart([(zi[:f], ui[: f - 1]) for zi, ui, f in zip(z, u, fit_frames, strict=True)])
+        residual = _residuals(phi, z, u, fit_frames)
         coords = [phi(zi) for zi in z]
         z, center, scale = coords, np.zeros(u[0].shape[1]), np.ones(u[0].shape[1])
     else:
@@ -83,4 +87,20 @@ def fit_segmentation(
         d = [np.linalg.norm((c[:n] - g) / scale, axis=1) for c, n in zip(coords, near, strict=True)]
         i = int(np.argmin([di.min() for di in d]))
         nearest.append((i, int(np.argmin(d[i]))))
-    return Segmentation(mdn, coords, u, phi, nearest, seconds)
+    return Segmentation(mdn, coords, u, phi, nearest, seconds, residual)
+
+
+def _residuals(phi: ActionChart, z, u, fit_frames) -> dict:
+    """The chart's step residual over the fitted steps and over the held-out ones, every sequence pooled."""
+
+    def pooled(parts):
+        parts = [(zi, ui) for zi, ui in parts if len(ui)]
+        if not parts:
+            return None
+        error = np.concatenate([np.diff(phi.raw(zi), axis=0) - ui for zi, ui in parts])
+        actions = np.concatenate([ui for _, ui in parts])
+        return float(np.sqrt(np.mean(error**2)) / max(np.sqrt(np.mean(actions**2)), 1e-12))
+
+    fitted = [(zi[:f], ui[: f - 1]) for zi, ui, f in zip(z, u, fit_frames, strict=True)]
+    held = [(zi[f - 1 :], ui[f - 1 :]) for zi, ui, f in zip(z, u, fit_frames, strict=True)]
+    return {"fitted": pooled(fitted), "held_out": pooled(held)}
