@@ -33,6 +33,24 @@ def _episode():
     return np.array(positions), np.array(labels), targets, offsets, dwell
 
 
+def _stub_run(monkeypatch, latent: np.ndarray, actions: np.ndarray) -> None:
+    """``standin.score``'s run and data replaced: frames are frame indices, encoded to ``latent``, and
+    the one episode's actions are ``actions``."""
+
+    class Model:
+        def encode_mean(self, frames):
+            return torch.from_numpy(latent[frames.numpy()])
+
+        def decode(self, x):
+            return torch.zeros(len(x), 3, 8, 8)
+
+    low, high = latent.min(0) - 0.1, latent.max(0) + 0.1
+    cfg = SimpleNamespace(train=SimpleNamespace(val_frames=VAL, test_frames=TEST))
+    state = {"latent_stats": {"low": low.tolist(), "high": high.tolist()}}
+    monkeypatch.setattr(standin, "load_model", lambda run: (Model(), cfg, state))
+    monkeypatch.setattr(standin, "load", lambda data: SimpleNamespace(frames=np.arange(T)[None], actions=actions[None]))
+
+
 def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentation(tmp_path, monkeypatch):
 
     positions, labels, targets, offsets, dwell = _episode()
@@ -41,19 +59,7 @@ def test_score_gives_the_goal_errors_and_segment_accuracy_of_a_known_segmentatio
     wrong = test[[0, 5, 11]]  # given to the next target's component
     component = np.where(np.isin(test, wrong), inverse[(labels[test] + 1) % 6], inverse[labels[test]])
 
-    class Model:  # frames are frame indices; the latent is the true position
-        def encode_mean(self, frames):
-            return torch.from_numpy(positions[frames.numpy()])
-
-        def decode(self, x):
-            return torch.zeros(len(x), 3, 8, 8)
-
-    low, high = positions.min(0) - 0.1, positions.max(0) + 0.1
-    cfg = SimpleNamespace(train=SimpleNamespace(val_frames=VAL, test_frames=TEST))
-    state = {"latent_stats": {"low": low.tolist(), "high": high.tolist()}}
-    monkeypatch.setattr(standin, "load_model", lambda run: (Model(), cfg, state))
-    episodes = SimpleNamespace(frames=np.arange(T)[None], actions=np.zeros((1, T - 1, 3), np.float32))
-    monkeypatch.setattr(standin, "load", lambda data: episodes)
+    _stub_run(monkeypatch, positions, np.zeros((T - 1, 3), np.float32))  # the latent is the true position
     fitted = []
 
     class Mixture:
@@ -89,18 +95,7 @@ def test_score_in_the_action_chart_fits_and_segments_the_charts_coordinates(tmp_
     latent = np.c_[positions[:, 0] + 3 * positions[:, 1] ** 2, positions[:, 1:]]  # a warped latent
     actions = (np.diff(positions, axis=0) / 0.01).astype(np.float32)  # velocity commands: the chart is the position
 
-    class Model:
-        def encode_mean(self, frames):
-            return torch.from_numpy(latent[frames.numpy()])
-
-        def decode(self, x):
-            return torch.zeros(len(x), 3, 8, 8)
-
-    low, high = latent.min(0) - 0.1, latent.max(0) + 0.1
-    cfg = SimpleNamespace(train=SimpleNamespace(val_frames=VAL, test_frames=TEST))
-    state = {"latent_stats": {"low": low.tolist(), "high": high.tolist()}}
-    monkeypatch.setattr(standin, "load_model", lambda run: (Model(), cfg, state))
-    monkeypatch.setattr(standin, "load", lambda data: SimpleNamespace(frames=np.arange(T)[None], actions=actions[None]))
+    _stub_run(monkeypatch, latent, actions)
     test = np.arange(T - TEST, T - 1)
     seen = {}
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass, fields, replace
 from .errors import UserError
 from .models import E2CConfig, VAEConfig
 from .models.codec import CodecConfig
+from .models.nets import grid_error
 from .models.newtonian import NewtonianConfig
 from .presets import ENV_SETTINGS, PRESETS, Preset
 from .train.config import RunConfig, TrainConfig
@@ -191,12 +192,8 @@ def resolve(
             raise _config_error(str(e), section, values, sources) from None
     for section in ("newtonian", "e2c", "vae"):  # the decoder draws image_size from its grid by doublings
         c = sections[section]
-        ratio = image_size // c.broadcast_grid
-        if c.decoder == "broadcast" and (image_size % c.broadcast_grid or ratio & (ratio - 1)):
-            raise UserError(
-                f"codec.broadcast_grid {c.broadcast_grid}: {image_size} x {image_size} frames need a grid that "
-                f"is the image size over a power of 2 (e.g. --set codec.broadcast_grid={image_size // 8})"
-            )
+        if c.decoder == "broadcast" and (error := grid_error(image_size, c.broadcast_grid)) is not None:
+            raise UserError(error)
     config = RunConfig(
         data=data,
         env=env,

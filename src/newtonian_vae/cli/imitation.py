@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,13 +13,14 @@ import numpy as np
 from ..data.episodes import load
 from ..data.paths import PATH_SETTINGS
 from ..errors import UserError
+from ..imitation.demos import latent_frame
 from ..imitation.dmp import DMPConfig
 from ..imitation.lstm import LSTMConfig
 from ..imitation.mdn import MDNConfig
 from ..imitation.path_following import PathConfig, check_demo_episode, run_path_following
 from ..imitation.segment import CHARTS, fit_segmentation
 from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
-from ..io import write_text
+from ..io import write_json, write_text
 from ..provenance import stamped
 from ..reports import DmpReport, ImitationReport
 from ..train.config import load_run_config
@@ -325,12 +327,7 @@ def add_segment(sub) -> None:
 def segment(args: argparse.Namespace) -> int:
     """Fit on every episode's frames but its last ``test_frames`` (the run's held-out frames), label
     every step; write ``segmentation.json`` and a figure of each goal's nearest recorded frame."""
-    import time
-
     import torch
-
-    from ..imitation.demos import latent_frame
-    from ..io import write_json
 
     check_positive(components=args.components, restarts=args.restarts)
     if args.entropy_weight < 0:
@@ -346,7 +343,7 @@ def segment(args: argparse.Namespace) -> int:
         )
     steps = episodes.actions.shape[1]
     fit = max(2, steps + 1 - run_cfg.train.test_frames)
-    if steps + 1 < 2 or episodes.num_episodes * (fit - 1) < 2 * args.components:
+    if episodes.num_episodes * (fit - 1) < 2 * args.components:
         raise UserError(
             f"{data}: {episodes.num_episodes} episodes of {steps} steps are too few for {args.components} components"
         )

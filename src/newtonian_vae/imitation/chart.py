@@ -59,9 +59,16 @@ class ActionChart:
         """How far one step of the chart is from its action: the RMS of ``phi(z_{t+1}) - phi(z_t) - u_t``
         over the RMS of ``u_t`` (0: the premise holds exactly; about 1 or more: the actions do not add up
         in this latent, as for a force-driven robot), for frames ``z (T, D)`` and actions ``u (T - 1, du)``."""
-        u = np.asarray(u, np.float64)
-        error = np.diff(self.raw(z), axis=0) - u
-        return float(np.sqrt(np.mean(error**2)) / max(np.sqrt(np.mean(u**2)), 1e-12))
+        return self.pooled_step_residual([(z, u)])
+
+    def pooled_step_residual(self, sequences: list[tuple[np.ndarray, np.ndarray]]) -> float | None:
+        """:meth:`step_residual` over the steps of every ``(z, u)`` sequence together (``None`` if none has a step)."""
+        parts = [(z, np.asarray(u, np.float64)) for z, u in sequences if len(u)]
+        if not parts:
+            return None
+        error = np.concatenate([np.diff(self.raw(z), axis=0) - u for z, u in parts])
+        actions = np.concatenate([u for _, u in parts])
+        return float(np.sqrt(np.mean(error**2)) / max(np.sqrt(np.mean(actions**2)), 1e-12))
 
 
 def fit_action_chart(

@@ -92,15 +92,6 @@ def fit_segmentation(
 
 def _residuals(phi: ActionChart, z, u, fit_frames) -> dict:
     """The chart's step residual over the fitted steps and over the held-out ones, every sequence pooled."""
-
-    def pooled(parts):
-        parts = [(zi, ui) for zi, ui in parts if len(ui)]
-        if not parts:
-            return None
-        error = np.concatenate([np.diff(phi.raw(zi), axis=0) - ui for zi, ui in parts])
-        actions = np.concatenate([ui for _, ui in parts])
-        return float(np.sqrt(np.mean(error**2)) / max(np.sqrt(np.mean(actions**2)), 1e-12))
-
     fitted = [(zi[:f], ui[: f - 1]) for zi, ui, f in zip(z, u, fit_frames, strict=True)]
     held = [(zi[f - 1 :], ui[f - 1 :]) for zi, ui, f in zip(z, u, fit_frames, strict=True)]
-    return {"fitted": pooled(fitted), "held_out": pooled(held)}
+    return {"fitted": phi.pooled_step_residual(fitted), "held_out": phi.pooled_step_residual(held)}

@@ -84,6 +84,17 @@ class KeypointEncoder(nn.Module):
         return mean, log_std
 
 
+def grid_error(image_size: int, grid: int) -> str | None:
+    """Why a broadcast grid cannot be doubled up to ``image_size`` (``None`` if it can)."""
+    ratio = image_size // grid
+    if image_size % grid == 0 and ratio & (ratio - 1) == 0:
+        return None
+    return (
+        f"codec.broadcast_grid {grid}: {image_size} x {image_size} frames need a grid that is the image size "
+        f"over a power of 2 (e.g. --set codec.broadcast_grid={image_size // 8})"
+    )
+
+
 class SpatialBroadcastDecoder(nn.Module):
     """Spatial broadcast decoder (Watters et al. 2019), as the paper used for the point mass.
 
@@ -94,12 +105,8 @@ class SpatialBroadcastDecoder(nn.Module):
 
     def __init__(self, latent_dim: int, channels: int = 32, image_size: int = 64, grid: int = 16):
         super().__init__()
-        ratio = image_size // grid
-        if image_size % grid or ratio & (ratio - 1):
-            raise ValueError(
-                f"codec.broadcast_grid {grid}: the image size {image_size} must be the grid times a power of 2 "
-                f"(e.g. --set codec.broadcast_grid={image_size // 8 if image_size % 8 == 0 else 'a divisor'})"
-            )
+        if (error := grid_error(image_size, grid)) is not None:
+            raise ValueError(error)
         c = channels
         self.register_buffer("coords", _coords(grid, grid), persistent=False)
         self.grid = grid
