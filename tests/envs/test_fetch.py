@@ -42,3 +42,21 @@ def test_workspace_bounds_the_motion(fetch):
 
 def test_goal_marker_is_hidden(fetch):
     assert (fetch.model.site_rgba[:, 3] == 0).all()
+
+
+def test_a_still_gripper_gives_a_still_frame(fetch):
+    """The frame depends on the gripper, not on the time since the reset: the stock torso crept up
+    2.4 mm a second (its start is below its limit), moving the arm around the welded gripper, and
+    40 still steps changed a fifth as many pixels as a 2 cm move does."""
+    p = np.concatenate([fetch.center + np.array([0.05, -0.04, 0.03]), [0.05], np.zeros(4)])
+    moved = p.copy()
+    moved[0] += 0.02
+    far = fetch.set_state(moved).astype(int)
+    start = fetch.set_state(p).astype(int)
+    torso = fetch.model.joint("robot0:torso_lift_joint").qposadr[0]
+    height = fetch.data.qpos[torso]
+    for _ in range(40):
+        still = fetch.step(np.zeros(4)).astype(int)
+    assert abs(fetch.data.qpos[torso] - height) < 1e-4
+    assert np.allclose(fetch.position(), p[:4], atol=1e-3)
+    assert np.abs(still - start).sum() < 0.05 * np.abs(far - start).sum()

@@ -14,6 +14,14 @@ which bounds the motion like the frame edges bound the point mass. FetchReach bl
 gripper (no actuator); its opening here follows the same integrator and is set on the two
 finger joints directly, as the stock environment does when it holds them closed.
 
+**The torso is held.** The stock model starts the torso-lift joint below its lower limit and gives
+it no actuator, only a damping of 1e7, so the limit pushed it up by 2.4 mm a second, without end:
+7 mm when a goal image was rendered, 15 mm after a 30-step training episode, 22 mm after a 60-step
+control episode, with the arm's posture changing around the welded gripper. A frame then depended
+on the time since the reset as well as on the gripper (one position reached from home or from 10
+cm away differed by a fifth to a third of the pixels a 2 cm move changes). The torso is now fixed at its
+start, as a real Fetch's position-controlled torso is (``tests/envs/test_fetch.py``).
+
 Frames come from a fixed free camera looking diagonally at the workspace; the goal marker site is
 hidden. One control step is ``dt = 0.1`` s (50 physics steps of 0.002 s).
 """
@@ -33,6 +41,9 @@ WORKSPACE_LOW = np.array([-0.15, -0.15, -0.10])
 WORKSPACE_HIGH = np.array([0.15, 0.15, 0.15])
 OPENING_RANGE = (0.0, 0.1)
 ACCEL = 2.0
+#: The torso-lift joint's damping (stock 1e7), with its limit off, holds it: it sinks 9 um in 6 s
+#: under the arm's weight (1e10 makes the simulation unstable). See the module's docstring.
+TORSO_DAMPING = 1e8
 DAMPING = 4.0
 MAX_SPEED = 0.5
 #: A diagonal view: x and y move the gripper along different image diagonals and z moves it
@@ -73,6 +84,9 @@ class Fetch(Env):
         self._finger_dofs = [
             self.model.joint(n).dofadr[0] for n in ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
         ]
+        torso = self.model.joint("robot0:torso_lift_joint")
+        self.model.jnt_limited[torso.id] = 0  # its start is below the limit, which pushed it up
+        self.model.dof_damping[torso.dofadr[0]] = TORSO_DAMPING
         self._home_qpos, self._home_qvel = self.data.qpos.copy(), self.data.qvel.copy()
         self.center = self.data.site_xpos[self._grip].copy()
         # The mocap body is welded to the gripper body (as the stock env re-syncs it each step):
