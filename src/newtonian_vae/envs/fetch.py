@@ -15,8 +15,8 @@ gripper (no actuator); its opening here follows the same integrator and is set o
 finger joints directly, as the stock environment does when it holds them closed.
 
 **The torso is held.** The stock model starts the torso-lift joint below its lower limit and gives
-it no actuator, only a damping of 1e7, so the limit pushed it up by 2.4 mm a second, without end:
-7 mm when a goal image was rendered, 15 mm after a 30-step training episode, 22 mm after a 60-step
+it no actuator, only a damping of 1e7, so the limit pushed it up by about 2.4 mm a second for as long as an episode ran:
+7 mm when a goal image was rendered, 15 mm after a 30-step training episode, 20 mm after a 60-step
 control episode, with the arm's posture changing around the welded gripper. A frame then depended
 on the time since the reset as well as on the gripper (one position reached from home or from 10
 cm away differed by a fifth to a third of the pixels a 2 cm move changes). The torso is now fixed at its
