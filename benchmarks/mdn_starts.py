@@ -35,7 +35,7 @@ from newtonian_vae.io import write_json
 from newtonian_vae.protocol import TEST_ROLLOUT_SEED
 from newtonian_vae.provenance import code_version
 from newtonian_vae.train.run_files import load_model
-from newtonian_vae.workflow import make_env
+from newtonian_vae.workflow import run_env
 
 
 def _demonstrator_targets(states: np.ndarray, steps: int) -> np.ndarray:
@@ -97,7 +97,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     model, run_cfg, state = load_model(a.run, "cpu")
-    env = make_env(run_cfg.env)
+    env = run_env(run_cfg, a.run)
     cfg = ImitateConfig(demos=[1], methods=["switching-p"], seed=TEST_ROLLOUT_SEED)
     cfg = replace(cfg, mdn=replace(cfg.mdn, seed=cfg.seed))  # as nvae imitate seeds the fit
     rows = []

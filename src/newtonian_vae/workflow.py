@@ -6,6 +6,7 @@ here imports them."""
 from __future__ import annotations
 
 import shutil
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -39,6 +40,40 @@ def make_env(name: str, image_size: int | None = None) -> envs.Env:
         raise UserError(str(e)) from None
 
 
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def check_env_revision(env: str, revision: int | None, source, log=_stderr) -> None:
+    """Refuse data (or a run trained on data) that ``env`` rendered in another revision than
+    today's :attr:`Env.revision`: their frames are another simulator's. Data that predate the
+    record (``revision`` ``None``) of an environment that has changed since get one warning line."""
+    if env == RECORDED or env not in envs.names():
+        return
+    cls = envs.env_class(env)
+    now = cls.revision
+    if revision is not None and int(revision) != now:
+        notes = cls.revision_notes
+        changed = "; ".join(f"revision {r}: {notes[r]}" for r in sorted(notes) if r > revision)
+        raise UserError(
+            f"{source}: collected in {env} revision {revision}, but this release simulates revision {now}"
+            + (f" ({changed})" if changed else "")
+            + "; collect new data and train on them"
+        )
+    if revision is None and now > 1:
+        log(
+            f"warning: {source}: no {env} revision recorded (collected before revisions were); {env} is at "
+            f"revision {now} ({cls.revision_notes.get(now, '')}): results are only valid if the data are as new"
+        )
+
+
+def run_env(cfg, run, log=_stderr) -> envs.Env:
+    """The environment run ``run`` (config ``cfg``) was trained in, checked to be the revision its
+    data were collected in (:func:`check_env_revision`)."""
+    check_env_revision(cfg.env, cfg.env_revision, run, log)
+    return make_env(cfg.env, cfg.image_size)
+
+
 def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[object, bool]:
     """Resolve the config of run ``out``: a new run takes ``fresh_cfg`` and the digest of
     ``episodes``. An existing run resumes only on its own data (the same environment, action and
@@ -50,10 +85,11 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
         raise UserError(f"--out {out}: exists and is not a directory")
     if out.is_dir() and any(out.iterdir()) and not is_run(out):
         raise UserError(f"--out {out}: exists, is not empty and is not a run directory")
+    check_env_revision(episodes.env, episodes.env_revision, fresh_cfg.data or "the data", log)
     digest = data_digest(episodes)
     if not is_run(out):
         check_data_size(episodes, fresh_cfg.train, fresh_cfg.data)
-        return replace(fresh_cfg, data_digest=digest), True
+        return replace(fresh_cfg, data_digest=digest, env_revision=episodes.env_revision), True
     cfg = load_run_config(out)
     if cfg.env != episodes.env or cfg.action_dim != episodes.action_dim or cfg.image_size != episodes.image_size:
         raise UserError(f"--out {out}: this run was trained on {cfg.env} data, not on this {episodes.env} data")
@@ -74,7 +110,7 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
 
 
 #: Settings that come from the data, not from the command (compared by :func:`check_same_data`).
-_FROM_DATA = {"data", "data_digest", "env", "dt", "action_dim", "image_size", "kind", "newtonian.dt"}
+_FROM_DATA = {"data", "data_digest", "env_revision", "env", "dt", "action_dim", "image_size", "kind", "newtonian.dt"}
 
 
 def _ignored_settings(fresh_cfg, cfg) -> list[str]:
@@ -126,7 +162,7 @@ def _position_grid(env: envs.Env, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
 
 def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
     model, cfg, _ = load_model(run, device)
-    env = make_env(cfg.env, cfg.image_size)
+    env = run_env(cfg, run)
     try:
         held_out = random_rollouts(env, episodes, steps, seed, progress=False)
         names, goal_names = env.position_names, env.goal_names
@@ -224,7 +260,7 @@ def control_run(
     """PID/P control for every gains in ``gains_list``, plus MPC when ``mpc`` (a
     :class:`CEMConfig`) is given and the model has latent dynamics."""
     model, cfg, state = load_model(run, device)
-    env = make_env(cfg.env, cfg.image_size)
+    env = run_env(cfg, run)
     results = {}
     try:
         for gains in gains_list:

@@ -25,7 +25,7 @@ from ..provenance import stamped
 from ..reports import DmpReport, ImitationReport
 from ..train.config import load_run_config
 from ..train.run_files import load_model
-from ..workflow import make_env
+from ..workflow import check_env_revision, run_env
 from .common import Defaults, add_seed, check_device, check_positive
 
 
@@ -122,6 +122,8 @@ def imitate(args: argparse.Namespace) -> int:
     episodes = load(args.demos_dir)
     if episodes.env != run_cfg.env:
         raise UserError(f"{args.demos_dir}: demonstrations of {episodes.env}, but the run is on {run_cfg.env}")
+    check_env_revision(episodes.env, episodes.env_revision, args.demos_dir)
+    check_env_revision(run_cfg.env, run_cfg.env_revision, args.run)
     demo_index = np.flatnonzero(episodes.demonstration)
     if len(demo_index) == 0:
         raise UserError(
@@ -260,10 +262,11 @@ def dmp(args: argparse.Namespace) -> int:
     if args.demo_episodes is not None:
         episodes = load(args.demo_episodes)
     model, run_cfg, state = load_model(Path(args.run), device)
-    env = make_env(run_cfg.env, run_cfg.image_size)
+    env = run_env(run_cfg, args.run)
     try:
         if episodes is not None:
             check_demo_episode(episodes, run_cfg.env, f"--demo-episodes {args.demo_episodes}")
+            check_env_revision(episodes.env, episodes.env_revision, f"--demo-episodes {args.demo_episodes}")
             episodes = episodes.subset(slice(0, 1))
         result = run_path_following(
             model,

@@ -47,4 +47,4 @@ def random_rollouts(
                 frames[n, t + 1] = env.step(actions[n, t])
                 states[n, t + 1] = env.state()
             bar.update(steps)
-    return Episodes(frames, actions, states, env.dt, env.name, seed)
+    return Episodes(frames, actions, states, env.dt, env.name, seed, env_revision=env.revision)

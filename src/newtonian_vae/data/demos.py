@@ -31,4 +31,13 @@ def record_demonstrations(
             actions[n, t] = np.clip(u, env.action_low, env.action_high)
             frames[n, t + 1] = env.step(actions[n, t])
             states[n, t + 1] = env.state()
-    return Episodes(frames, actions, states, env.dt, env.name, seed, demonstration=np.ones(episodes, bool))
+    return Episodes(
+        frames,
+        actions,
+        states,
+        env.dt,
+        env.name,
+        seed,
+        demonstration=np.ones(episodes, bool),
+        env_revision=env.revision,
+    )

@@ -17,7 +17,11 @@ env            ()                      str
 seed           ()                      int64
 version        ()                      int64
 demonstration  (N,)                    bool
+env_revision   ()                      int64
 =============  ======================  ========
+
+``env_revision`` is the simulator's :attr:`Env.revision` the frames were rendered with; files
+written before it was recorded, and recorded (imported) data, have none.
 """
 
 from __future__ import annotations
@@ -56,6 +60,7 @@ class Episodes:
     seed: int
     demonstration: np.ndarray | None = None
     version: int = FORMAT_VERSION
+    env_revision: int | None = None
 
     def __post_init__(self):
         if self.demonstration is None:
@@ -87,14 +92,17 @@ class Episodes:
             self.seed,
             self.demonstration[index],
             self.version,
+            self.env_revision,
         )
 
     def save(self, path: str | os.PathLike) -> None:
         """Write atomically: an existing file is replaced only once the new one is complete."""
         validate(self, str(path))
+        extra = {} if self.env_revision is None else {"env_revision": np.int64(self.env_revision)}
         with atomic_path(path, suffix=".npz") as tmp:
             np.savez(
                 tmp,
+                **extra,
                 frames=self.frames,
                 actions=self.actions,
                 states=self.states,
@@ -137,6 +145,10 @@ def validate(ep: Episodes, source: str) -> None:
         raise UserError(f"{source}: field 'dt' should be a positive number, is {ep.dt}")
     if int(ep.version) != FORMAT_VERSION:
         raise UserError(f"{source}: field 'version' is {int(ep.version)}; this release reads version {FORMAT_VERSION}")
+    if ep.env_revision is not None:
+        r = np.asarray(ep.env_revision)
+        if r.ndim != 0 or not np.issubdtype(r.dtype, np.integer) or int(r) < 1:
+            raise UserError(f"{source}: field 'env_revision' should be a positive integer, is {ep.env_revision!r}")
 
 
 def _mapped(path: Path, name: str) -> np.ndarray | None:
@@ -181,6 +193,7 @@ def load(path: str | os.PathLike, mmap: bool = False) -> Episodes:
             if missing:
                 raise UserError(f"{path}: missing field '{missing[0]}'")
             raw = {k: z[k] for k in _FIELDS if not (mmap and k == "frames")}
+            revision = z["env_revision"] if "env_revision" in z.files else None
         if mmap:
             mapped = _mapped(path, "frames")
             if mapped is None:
@@ -202,7 +215,10 @@ def load(path: str | os.PathLike, mmap: bool = False) -> Episodes:
         seed=raw["seed"][()],
         demonstration=raw["demonstration"],
         version=raw["version"][()],
+        env_revision=None if revision is None else revision[()],
     )
     validate(ep, str(path))
     ep.dt, ep.env, ep.seed, ep.version = float(ep.dt), str(ep.env), int(ep.seed), int(ep.version)
+    if ep.env_revision is not None:
+        ep.env_revision = int(ep.env_revision)
     return ep

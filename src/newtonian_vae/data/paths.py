@@ -101,4 +101,6 @@ def path_demonstration(env: Env, name: str, steps: int, start: np.ndarray | None
     """One scripted episode along path ``name`` from ``start`` (default: :func:`default_start`)."""
     start = default_start(env, name, steps) if start is None else np.asarray(start, float)
     frames, actions, states = track(env, reference_path(env, name, steps, start))
-    return Episodes(frames[None], actions[None], states[None], env.dt, env.name, seed, np.ones(1, bool))
+    return Episodes(
+        frames[None], actions[None], states[None], env.dt, env.name, seed, np.ones(1, bool), env_revision=env.revision
+    )

@@ -29,6 +29,11 @@ class Env(abc.ABC):
     success_threshold: float
     #: Unit of :meth:`goal_distance`, for plots.
     distance_unit: str = "m"
+    #: Raised whenever a change makes one state or action give other frames or dynamics; data sets
+    #: and runs record it, and a run is only controlled in the revision its data were collected in.
+    revision: int = 1
+    #: ``revision`` -> what changed in it (for the mismatch error).
+    revision_notes: dict[int, str] = {}
 
     @property
     def action_low(self) -> np.ndarray:

@@ -62,6 +62,8 @@ def _make_stock_env():
 
 class Fetch(Env):
     name = "fetch"
+    revision = 2
+    revision_notes = {2: "the torso held in place (7ad6b6b); in revision 1 it crept up 2.4 mm a second"}
     dt = CONTROL_TIMESTEP
     action_dim = 4
     position_names = ("x", "y", "z", "opening")

@@ -14,7 +14,7 @@ from ..envs.reacher import BALL_POSITIONS, forward_kinematics
 from ..envs.reacher_task import CLEAN_HORIZON, NOISE_STD, NOISY_HORIZON
 from ..progress import bar as progress_bar
 from ..train.run_files import load_model
-from ..workflow import make_env as _make_env
+from ..workflow import run_env
 from .demos import LatentDemos, encode_demos
 from .fsm import drop_transits, from_segmentation, runs
 from .gail import GAILConfig, train_gail
@@ -211,7 +211,7 @@ def run_imitation(
     seconds: dict[str, float] = {}
     model, run_cfg, state = load_model(run, device)
     torch.set_num_threads(1)
-    env = _make_env(run_cfg.env, run_cfg.image_size)
+    env = run_env(run_cfg, run)
     names = f"{run_cfg.model} on {run_cfg.env}"  # what the figures' titles name
     figures: list[str] = []
     try:
