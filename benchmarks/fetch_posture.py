@@ -13,9 +13,10 @@ recorded gripper path (the mocap target set to each step's recorded gripper posi
   latent of the ``set_state`` frame at that position (what the controller saw, against what a goal
   image there would have shown).
 
-``--roll-stiffness K`` puts a joint spring (N m / rad) toward the home posture on the upper arm's
-roll joint, the candidate that makes the posture a function of the gripper position (not today's
-environment: the replays then show what the arm would do, the latents are not comparable).
+``--roll-stiffness K`` sets the joint spring (N m / rad) toward the home posture on the upper arm's
+roll joint (0: none, the stock arm; 500 makes the posture a function of the gripper position); by
+default the environment's own. With another stiffness than the run's environment the replays show
+what that arm would do, and the latents are not compared.
 
 ::
 
@@ -61,7 +62,7 @@ def main(argv=None) -> int:
     p.add_argument("control", type=Path, help="nvae control RUN --json output of a Fetch run")
     p.add_argument("--run", type=Path, help="the run, to compare its latents too")
     p.add_argument("--controller", default="PID")
-    p.add_argument("--roll-stiffness", type=float, default=0.0, help="spring on the upper arm's roll (N m / rad)")
+    p.add_argument("--roll-stiffness", type=float, default=None, help="spring on the upper arm's roll (N m / rad)")
     p.add_argument("--json", type=Path, required=True)
     a = p.parse_args(argv)
     result = json.loads(a.control.read_text())
@@ -72,7 +73,7 @@ def main(argv=None) -> int:
     env = make("fetch")
     joints = [env.model.joint(f"robot0:{n}_joint") for n in ARM]
     adr = [j.qposadr[0] for j in joints]
-    if a.roll_stiffness:
+    if a.roll_stiffness is not None:
         roll = env.model.joint(ROLL)
         env.model.jnt_stiffness[roll.id] = a.roll_stiffness
         env.model.qpos_spring[roll.qposadr[0]] = env._home_qpos[roll.qposadr[0]]
@@ -107,7 +108,7 @@ def main(argv=None) -> int:
             "joint": ARM[int(dq.argmax())],
             "frame": float(np.abs(replayed - rest).sum() / two_cm),
         }
-        if model is not None and not a.roll_stiffness:
+        if model is not None and a.roll_stiffness is None:
             row["latent"] = float(np.linalg.norm(np.asarray(e["latents"])[-1][axes] - encode(rest)))
         rows.append(row)
     env.close()

@@ -44,11 +44,11 @@ def test_a_path_to_a_high_corner_ends_in_another_posture_and_the_roll_spring_rem
     ]
     control = tmp_path / "control.json"
     control.write_text(json.dumps({"env": "fetch", "threshold": 0.02, "controllers": {"PID": {"episodes": episodes}}}))
-    assert fp.main([str(control), "--json", str(tmp_path / "today.json")]) == 0
-    today = json.loads((tmp_path / "today.json").read_text())
-    (miss,) = today["failed_episodes"]
+    assert fp.main([str(control), "--roll-stiffness", "0", "--json", str(tmp_path / "stock.json")]) == 0
+    stock = json.loads((tmp_path / "stock.json").read_text())
+    (miss,) = stock["failed_episodes"]
     assert miss["joint"] == "upperarm_roll" and miss["joint_deg"] > 45 and miss["frame"] > 0.5
-    assert today["successes"]["joint_deg"]["max"] < 2
+    assert stock["successes"]["joint_deg"]["max"] < 2
     assert fp.main([str(control), "--roll-stiffness", "500", "--json", str(tmp_path / "spring.json")]) == 0
     spring = json.loads((tmp_path / "spring.json").read_text())
     assert spring["failures"]["joint_deg"]["max"] < 5 and spring["roll_stiffness"] == 500
