@@ -26,7 +26,7 @@ def _result(bias: float, still: bool) -> dict:
 
 def test_an_error_the_latent_reports_is_seen_and_one_from_a_biased_goal_code_is_not():
     honest = error_budget(_result(bias=0.0, still=True))
-    assert honest["median"]["true"] == pytest.approx(0.05)
+    assert honest["median"]["true"] == pytest.approx(0.05) and honest["mean_true"] == pytest.approx(0.05)
     assert honest["median"]["seen"] == pytest.approx(0.05) and honest["median"]["unseen"] == pytest.approx(0, abs=1e-9)
     assert honest["failures"] == 6 and honest["failures_seen_close"] == 0 and honest["failures_still_moving"] == 0
     assert honest["failure_error_per_coordinate"] == pytest.approx([0.05, 0.0])  # the misses lie along x

@@ -81,6 +81,7 @@ def error_budget(result: dict, dims: int | None = None, tail: int = 5, edge: flo
         "episodes": len(rows),
         "threshold": threshold,
         "success_rate": float((~fail).mean()),
+        "mean_true": float(true.mean()),
         "median": {
             "true": float(np.median(true)),
             "seen": float(np.median(seen)),
@@ -107,6 +108,7 @@ def markdown(budget: dict, unit: str = "") -> str:
         [
             f"{budget['controller']}: {100 * budget['success_rate']:.0f}% of {budget['episodes']} episodes within "
             f"{budget['threshold']:g}{unit}",
+            f"mean final error {budget['mean_true']:.4f}; "
             f"median final error: true {m['true']:.4f}, reported by the latent {m['seen']:.4f}, not seen by it "
             f"{m['unseen']:.4f}; moved over the last 5 steps {m['moving']:.4f}",
             f"failures: {budget['failures']}; of them the latent reports < half the threshold: "
