@@ -60,3 +60,22 @@ def test_a_still_gripper_gives_a_still_frame(fetch):
     assert abs(fetch.data.qpos[torso] - height) < 1e-4
     assert np.allclose(fetch.position(), p[:4], atol=1e-3)
     assert np.abs(still - start).sum() < 0.05 * np.abs(far - start).sum()
+
+
+def test_the_arms_posture_does_not_depend_on_the_path(fetch):
+    """Seven joints hold a 3-D gripper position: driven from low in the workspace to a high corner,
+    the stock arm ended with its upper arm rolled 83 degrees from the posture set_state settles
+    into there (how goal images are made), and the frame differed by 1.1 times a 2 cm move's pixels
+    (held: 2 degrees, 0.3 of them: the view is most sensitive at that corner)."""
+    low, goal = fetch.center + np.array([-0.15, 0.15, -0.1]), fetch.center + np.array([-0.13, -0.1, 0.14])
+    fetch.set_state(np.concatenate([low, [0.05], np.zeros(4)]))
+    for _ in range(60):  # a PD law on the true state: the target's speed is part of it
+        s = fetch.state()
+        frame = fetch.step(np.clip(np.r_[20 * (goal - s[:3]) - 4 * s[4:7], 0.0], -1, 1)).astype(int)
+    roll = fetch.model.joint("robot0:upperarm_roll_joint").qposadr[0]
+    angle, at = fetch.data.qpos[roll], fetch.position()
+    assert np.linalg.norm(at[:3] - goal) < 0.01
+    moved = fetch.set_state(np.concatenate([at - [0.02, 0, 0, 0], np.zeros(4)])).astype(int)
+    rest = fetch.set_state(np.concatenate([at, np.zeros(4)])).astype(int)
+    assert abs(np.degrees(angle - fetch.data.qpos[roll])) < 5
+    assert np.abs(frame - rest).sum() < 0.5 * np.abs(moved - rest).sum()

@@ -22,6 +22,15 @@ on the time since the reset as well as on the gripper (one position reached from
 cm away differed by a fifth to a third of the pixels a 2 cm move changes). The torso is now fixed at its
 start, as a real Fetch's position-controlled torso is (``tests/envs/test_fetch.py``).
 
+**The arm's posture is a function of the gripper position.** Seven joints hold a 3-D gripper
+position, so the upper arm's roll is free around it: reached along one path the arm ended with the
+roll up to 96 degrees from the posture ``set_state`` settles into at the same gripper position (how
+goal images are made), and the frame differed by up to 0.9 of a 2 cm move's pixels
+(``benchmarks/fetch_posture.py``). A spring on that joint toward its home angle
+(``ROLL_STIFFNESS``), as a robot's null-space posture task does, makes the posture the same from
+every path (within 2 degrees), at the cost of up to 2 mm between the target and the gripper at the
+workspace's far corners.
+
 Frames come from a fixed free camera looking diagonally at the workspace; the goal marker site is
 hidden. One control step is ``dt = 0.1`` s (50 physics steps of 0.002 s).
 """
@@ -44,6 +53,9 @@ ACCEL = 2.0
 #: The torso-lift joint's damping (stock 1e7), with its limit off, holds it: it sinks 9 um in 6 s
 #: under the arm's weight (1e10 makes the simulation unstable). See the module's docstring.
 TORSO_DAMPING = 1e8
+#: The upper arm's roll spring toward its home angle (N m / rad): 200 left one path 70 degrees off,
+#: 1000 pulls the gripper 3.3 mm off its target at the corners (module docstring).
+ROLL_STIFFNESS = 500.0
 DAMPING = 4.0
 MAX_SPEED = 0.5
 #: A diagonal view: x and y move the gripper along different image diagonals and z moves it
@@ -62,8 +74,11 @@ def _make_stock_env():
 
 class Fetch(Env):
     name = "fetch"
-    revision = 2
-    revision_notes = {2: "the torso held in place (7ad6b6b); in revision 1 it crept up 2.4 mm a second"}
+    revision = 3
+    revision_notes = {
+        2: "the torso held in place (7ad6b6b); in revision 1 it crept up 2.4 mm a second",
+        3: "a spring on the upper arm's roll: the arm's posture no longer depends on the path",
+    }
     dt = CONTROL_TIMESTEP
     action_dim = 4
     position_names = ("x", "y", "z", "opening")
@@ -89,6 +104,9 @@ class Fetch(Env):
         torso = self.model.joint("robot0:torso_lift_joint")
         self.model.jnt_limited[torso.id] = 0  # its start is below the limit, which pushed it up
         self.model.dof_damping[torso.dofadr[0]] = TORSO_DAMPING
+        roll = self.model.joint("robot0:upperarm_roll_joint")
+        self.model.jnt_stiffness[roll.id] = ROLL_STIFFNESS
+        self.model.qpos_spring[roll.qposadr[0]] = self.data.qpos[roll.qposadr[0]]
         self._home_qpos, self._home_qvel = self.data.qpos.copy(), self.data.qvel.copy()
         self.center = self.data.site_xpos[self._grip].copy()
         # The mocap body is welded to the gripper body (as the stock env re-syncs it each step):
