@@ -15,8 +15,8 @@ recorded gripper path (the mocap target set to each step's recorded gripper posi
 
 ``--roll-stiffness K`` sets the joint spring (N m / rad) toward the home posture on the upper arm's
 roll joint (0: none, the stock arm; 500 makes the posture a function of the gripper position); by
-default the environment's own. With another stiffness than the run's environment the replays show
-what that arm would do, and the latents are not compared.
+default the environment's own. With the flag given the replays show what that arm would do, and the
+latents are not compared.
 
 ::
 
@@ -38,7 +38,6 @@ from newtonian_vae.io import write_json
 from newtonian_vae.provenance import code_version
 
 ARM = ("shoulder_pan", "shoulder_lift", "upperarm_roll", "elbow_flex", "forearm_roll", "wrist_flex", "wrist_roll")
-ROLL = "robot0:upperarm_roll_joint"
 
 
 def _frame(env) -> np.ndarray:
@@ -74,9 +73,7 @@ def main(argv=None) -> int:
     joints = [env.model.joint(f"robot0:{n}_joint") for n in ARM]
     adr = [j.qposadr[0] for j in joints]
     if a.roll_stiffness is not None:
-        roll = env.model.joint(ROLL)
-        env.model.jnt_stiffness[roll.id] = a.roll_stiffness
-        env.model.qpos_spring[roll.qposadr[0]] = env._home_qpos[roll.qposadr[0]]
+        env.set_roll_stiffness(a.roll_stiffness)
     model = axes = None
     if a.run:
         import torch

@@ -104,10 +104,8 @@ class Fetch(Env):
         torso = self.model.joint("robot0:torso_lift_joint")
         self.model.jnt_limited[torso.id] = 0  # its start is below the limit, which pushed it up
         self.model.dof_damping[torso.dofadr[0]] = TORSO_DAMPING
-        roll = self.model.joint("robot0:upperarm_roll_joint")
-        self.model.jnt_stiffness[roll.id] = ROLL_STIFFNESS
-        self.model.qpos_spring[roll.qposadr[0]] = self.data.qpos[roll.qposadr[0]]
         self._home_qpos, self._home_qvel = self.data.qpos.copy(), self.data.qvel.copy()
+        self.set_roll_stiffness(ROLL_STIFFNESS)
         self.center = self.data.site_xpos[self._grip].copy()
         # The mocap body is welded to the gripper body (as the stock env re-syncs it each step):
         # the mocap target sits at that body's pose, a fixed offset from the grip site.
@@ -121,6 +119,12 @@ class Fetch(Env):
         self._renderer = FrameRenderer(self.model, camera, size=image_size)
         self._target = np.zeros(4)  # mocap target (x, y, z) and opening
         self._speed = np.zeros(4)
+
+    def set_roll_stiffness(self, stiffness: float) -> None:
+        """The spring (N m / rad) on the upper arm's roll toward its home angle (``ROLL_STIFFNESS``; 0: stock)."""
+        roll = self.model.joint("robot0:upperarm_roll_joint")
+        self.model.jnt_stiffness[roll.id] = stiffness
+        self.model.qpos_spring[roll.qposadr[0]] = self._home_qpos[roll.qposadr[0]]
 
     @property
     def position_range(self) -> tuple[np.ndarray, np.ndarray]:
