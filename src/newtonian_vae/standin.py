@@ -205,27 +205,27 @@ def _figure(path: Path, model, goals, target_of, predicted, true, frames, drawn:
         ax.imshow(images[n])
         ax.set_title(f"component {n}: goal of target {t}", fontsize=8, color=colors[t])
         ax.axis("off")
-    ax = fig.add_axes([0.05, 0.1, 0.9, 0.28])
+    ax = fig.add_axes([0.05, 0.1, 0.76, 0.28])
     ax.scatter(np.arange(len(true)), true, c=[colors[t] for t in true], s=30, marker="s", label="true target")
     ax.scatter(
         np.arange(len(true)),
         predicted + 0.25,
         c=[colors[t] for t in predicted],
         s=12,
-        label="segmented (drawn 0.25 above)",
+        label="segmented (drawn +0.25)",
     )
     ax.set_xlabel(f"held-out test frame ({len(true)} frames, in time order)")
     ax.set_ylabel("target (0-5)")
     ax.set_yticks(range(6))
     keys = [
         Line2D([], [], color="0.3", marker="s", ms=6, ls="", label="true target"),
-        Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="segmented (drawn 0.25 above)"),
+        Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="segmented (drawn +0.25)"),
     ]
-    ax.legend(handles=keys, fontsize=8, loc="upper right")
+    ax.legend(handles=keys, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # clear of the points
     ax.set_title(f"segmentation of the test frames: {100 * np.mean(predicted == true):.0f}% agree", fontsize=9)
     fig.suptitle(
-        f"Fetch stand-in: the MDN's six {drawn} (top) and the held-out frames segmented by "
-        "the most likely component (bottom); colour: target",
+        f"Fetch stand-in: the MDN's six {drawn} (top)\n"
+        "and the held-out frames segmented by the most likely component (bottom); colour: target",
         fontsize=10,
     )
     path.parent.mkdir(parents=True, exist_ok=True)
