@@ -206,18 +206,12 @@ def _figure(path: Path, model, goals, target_of, predicted, true, frames, drawn:
         ax.set_title(f"component {n}: goal of target {t}", fontsize=8, color=colors[t])
         ax.axis("off")
     ax = fig.add_axes([0.05, 0.1, 0.76, 0.28])
-    ax.scatter(np.arange(len(true)), true, c=[colors[t] for t in true], s=30, marker="s", label="true target")
-    ax.scatter(
-        np.arange(len(true)),
-        predicted + 0.25,
-        c=[colors[t] for t in predicted],
-        s=12,
-        label="segmented (drawn +0.25)",
-    )
+    ax.scatter(np.arange(len(true)), true, c=[colors[t] for t in true], s=30, marker="s")
+    ax.scatter(np.arange(len(true)), predicted + 0.25, c=[colors[t] for t in predicted], s=12)
     ax.set_xlabel(f"held-out test frame ({len(true)} frames, in time order)")
     ax.set_ylabel("target (0-5)")
     ax.set_yticks(range(6))
-    keys = [
+    keys = [  # grey keys: the points are coloured by target
         Line2D([], [], color="0.3", marker="s", ms=6, ls="", label="true target"),
         Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="segmented (drawn +0.25)"),
     ]
