@@ -26,7 +26,7 @@ from . import workflow
 from .control.cem import CEMConfig
 from .control.pid import PIDGains
 from .eval import plots
-from .io import atomic_path, read_keyed, write_keyed, write_text  # noqa: E402
+from .io import atomic_path, claim_folder, read_keyed, recorded_in, write_keyed, write_text  # noqa: E402
 from .jobs import map_runs  # noqa: E402
 from .pipeline import collect_or_reuse, get_preset, run_config  # noqa: E402
 from .protocol import EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED, goals_label, run_dir  # noqa: E402
@@ -129,6 +129,9 @@ def run_compare(
     p = get_preset(env, preset, epochs, episodes)
     budget = (f" --epochs {epochs}" if epochs else "") + (f" --episodes {episodes}" if episodes else "")
     out = Path(out)
+    key = {"env": env, "preset": preset, "seed": seed, "control_seed": control_seed, "epochs": epochs}
+    key["episodes"] = episodes
+    claim_folder(out, "compare", key, legacy=recorded_in("report.json", "env", "preset", "seed", "control_seed"))
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
     train_seeds = [seed + k for k in range(seeds)]

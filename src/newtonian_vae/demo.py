@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .io import write_json, write_text
+from .io import claim_folder, recorded_in, write_json, write_text
 from .pipeline import collect_or_reuse, get_preset, run_config, train_eval_control
 from .protocol import EVAL_SEED, VALIDATION_CONTROL_SEED
 from .provenance import stamped
@@ -18,6 +18,8 @@ def run_demo(
 ) -> dict:
     p = get_preset(env, preset, epochs)
     out = Path(out or f"runs/demo_{env}")
+    key = {"env": env, "preset": preset, "seed": seed, "epochs": p.epochs}
+    claim_folder(out, "demo", key, legacy=recorded_in("summary.json", "env", "preset", "seed"))
     t0 = time.time()
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
@@ -44,7 +46,7 @@ def _finished(run: Path, epochs: int) -> bool:
 
 def _summary_lines(summary: dict, p, out: Path) -> list[str]:
     env, preset, seed, result = summary["env"], summary["preset"], summary["seed"], summary
-    lines = [f"NewtonianVAE demo on {env} ({preset}), seed {seed}"]
+    lines = [f"NewtonianVAE demo on {env} (preset {preset}, {p.epochs} epochs), seed {seed}"]
     for m in result["correlations"]:
         lines.append(f"  latent axis {m['axis']} <-> true {m['coordinate']}: correlation {m['correlation']:+.4f}")
     for k, rate in result["success"].items():

@@ -19,15 +19,19 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from .errors import UserError
-from .io import write_json
+from .io import WRITTEN_BY, write_json, write_result
 
 
 class _Schema(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    def write(self, path: str | Path) -> None:
-        """Write the report as JSON, atomically."""
-        write_json(path, self.model_dump())
+    def write(self, path: str | Path, command: str | None = None) -> None:
+        """Write the report as JSON, atomically; as ``nvae command``'s result when ``command`` is given
+        (the output guard then lets only that command replace it)."""
+        if command is None:
+            write_json(path, self.model_dump())
+        else:
+            write_result(path, command, self.model_dump())
 
 
 #: What made a result (``provenance.code_version``); ``None`` in files written before it was recorded.
@@ -301,6 +305,8 @@ def load(path: str | Path, schema: type[Report]) -> Report:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as e:
         raise UserError(f"{path}: not a readable report ({e})") from None
+    if isinstance(data, dict):
+        data.pop(WRITTEN_BY, None)
     try:
         return schema.model_validate(data)
     except ValidationError as e:

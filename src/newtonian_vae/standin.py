@@ -39,6 +39,7 @@ from .errors import UserError
 from .imitation.demos import latent_frame
 from .imitation.mdn import MDNConfig
 from .imitation.segment import CHARTS, fit_segmentation
+from .io import check_output, check_result_file
 from .provenance import stamped
 from .reports import StandinReport
 from .settings import resolve
@@ -330,6 +331,8 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
+        check_output(args.json, "--json", folder=False)
+        check_result_file(args.json, "standin")
         if args.restarts < 1:
             raise UserError(f"--restarts must be at least 1, got {args.restarts}")
         result = run_standin(
@@ -344,7 +347,7 @@ def main(argv=None) -> int:
     except UserError as e:
         print(f"standin: error: {e}", file=sys.stderr)
         return 2
-    StandinReport.model_validate(stamped(result)).write(args.json)
+    StandinReport.model_validate(stamped(result)).write(args.json, "standin")
     print(json.dumps({k: result[k] for k in ("frames", "goal_errors_m", "segment_accuracy", "seconds")}, indent=1))
     return 0
 

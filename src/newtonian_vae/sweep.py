@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .io import write_json, write_text
+from .io import claim_folder, recorded_in, write_json, write_text
 from .jobs import map_runs
 from .pipeline import (
     check_overrides,
@@ -48,6 +48,10 @@ def run_sweep(
     p = get_preset(env, preset)
     check_overrides(p, overrides, device, env)
     out = Path(out)
+    key = {"env": env, "preset": preset, "model": model, "overrides": overrides or {}, "data_seed": data_seed}
+    key["control_seed"] = control_seed
+    legacy = recorded_in("sweep.json", *key)
+    claim_folder(out, "sweep", key, legacy=legacy)
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, data_seed, log)
     if episodes.seed != data_seed:

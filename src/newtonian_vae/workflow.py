@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import shutil
 import sys
+from contextlib import nullcontext
 from dataclasses import replace
 from pathlib import Path
 
@@ -21,6 +22,7 @@ from .data.importer import RECORDED
 from .errors import UserError
 from .eval import latent as lat
 from .eval import plots
+from .io import LOCK_NAME, folder_lock
 from .train.config import TrainConfig, is_run, load_run_config
 from .train.run_files import check_same_data, data_digest, load_model
 from .train.trainer import check_data_size, train
@@ -83,7 +85,7 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
     run's, which it ignores. Returns (config, is_new)."""
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not is_run(out):
+    if out.is_dir() and any(p.name != LOCK_NAME for p in out.iterdir()) and not is_run(out):
         raise UserError(f"--out {out}: exists, is not empty and is not a run directory")
     check_env_revision(episodes.env, episodes.env_revision, fresh_cfg.data or "the data", log)
     digest = data_digest(episodes)
@@ -131,19 +133,23 @@ def _ignored_settings(fresh_cfg, cfg) -> list[str]:
 def run_training(
     out: Path, episodes: Episodes, fresh_cfg, progress: bool = True, rank: int = 0, log=print
 ) -> tuple[object, dict]:
-    """Train or resume ``out``; a new run that fails before its first checkpoint leaves nothing."""
-    cfg, is_new = prepare_run(out, episodes, fresh_cfg, log=log if rank == 0 else (lambda *_: None))
+    """Train or resume ``out``, its one writer (:func:`io.folder_lock`, rank 0 holds it); a new run that
+    fails before its first checkpoint leaves nothing."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
     existed = out.exists()
-    try:
-        return train(out, episodes, cfg, progress=progress, log=log)
-    except BaseException:
-        if rank == 0 and is_new and not (out / "checkpoint.pt").exists():
-            if existed:
-                for child in out.iterdir():
-                    shutil.rmtree(child) if child.is_dir() else child.unlink()
-            else:
-                shutil.rmtree(out, ignore_errors=True)
-        raise
+    with folder_lock(out) if rank == 0 else nullcontext():
+        cfg, is_new = prepare_run(out, episodes, fresh_cfg, log=log if rank == 0 else (lambda *_: None))
+        try:
+            return train(out, episodes, cfg, progress=progress, log=log)
+        except BaseException:
+            if rank == 0 and is_new and not (out / "checkpoint.pt").exists():
+                if existed:
+                    for child in out.iterdir():
+                        shutil.rmtree(child) if child.is_dir() else child.unlink()
+                else:
+                    shutil.rmtree(out, ignore_errors=True)
+            raise
 
 
 #: Grid points per coordinate of the fold map (``eval/fold_map.png``).

@@ -99,6 +99,12 @@ def test_demo_tiny_preset(tmp_path, capsys):
     assert json.loads((demo / "summary.json").read_text())["success"] == summary["success"]
     assert (demo / "run" / "config.json").read_bytes() == config
     assert sorted((demo / "run" / "tensorboard").iterdir()) == logs
+    # Another preset or budget in the same folder: refused before any work, naming the difference
+    # (it used to resume the tiny run on the tiny data and title the summary "(default)").
+    err = _error(capsys, "demo", "point_mass", "--epochs", 2, "--out", demo)
+    assert "preset 'tiny' (now 'default')" in err and "epochs" in err
+    assert (demo / "run" / "config.json").read_bytes() == config
+    assert "(preset tiny, " in (demo / "summary.md").read_text().splitlines()[0]
 
 
 def _error(capsys, *args) -> str:

@@ -12,7 +12,7 @@ import sys
 
 from .. import __version__, progress
 from ..errors import UserError
-from ..io import check_output
+from ..io import check_output, check_result_file
 from . import data, evaluate, experiments, export, imitation, train
 from .common import Defaults
 
@@ -79,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         for flag, folder in (("out", True), ("json", False)):
             if getattr(args, flag, None) is not None:
                 check_output(getattr(args, flag), f"--{flag}", folder)
+        if getattr(args, "json", None) is not None:
+            check_result_file(args.json, args.command)
         return args.handler(args) or 0
     except UserError as e:
         print(f"nvae {args.command}: error: {e}", file=sys.stderr)

@@ -10,7 +10,7 @@ from ..control.cem import CEMConfig
 from ..control.pid import PIDGains
 from ..envs import UnknownEnvironment, env_class, names
 from ..errors import UserError
-from ..io import write_json
+from ..io import write_result
 from ..models import ALL_MODELS
 from ..protocol import DEFAULT_GAINS, EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED
 from ..provenance import stamped
@@ -56,7 +56,7 @@ def eval_(args: argparse.Namespace) -> int:
         )
     print("figures: " + ", ".join(result["figures"]))
     if args.json:
-        write_json(args.json, stamped(result))
+        write_result(args.json, args.command, stamped(result))
     return 0
 
 
@@ -130,7 +130,7 @@ def control(args: argparse.Namespace) -> int:
             )
     print("figures: " + ", ".join(result["figures"]))
     if args.json:
-        write_json(args.json, stamped(result))
+        write_result(args.json, args.command, stamped(result))
     return 0
 
 
@@ -172,8 +172,9 @@ def config(args: argparse.Namespace) -> int:
     for key, value, source in rows:
         print(f"  {key:<{width}}  {value!s:<16}  {source}")
     if args.json:
-        write_json(
+        write_result(
             args.json,
+            args.command,
             {
                 "env": args.env,
                 "preset": args.preset,

@@ -9,7 +9,7 @@ from ..compare import run_compare
 from ..demo import run_demo
 from ..envs import names
 from ..errors import UserError
-from ..io import write_json
+from ..io import write_result
 from ..models import ALL_MODELS, MODELS
 from ..protocol import SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 from ..provenance import stamped
@@ -34,7 +34,7 @@ def add_demo(sub) -> None:
 def demo(args: argparse.Namespace) -> int:
     summary = run_demo(args.env, args.out, args.preset, args.seed, check_device(args.device), epochs=args.epochs)
     if args.json:
-        write_json(args.json, stamped(summary))
+        write_result(args.json, args.command, stamped(summary))
     return 0
 
 
@@ -82,7 +82,7 @@ def compare(args: argparse.Namespace) -> int:
     )
     print((out / "report.md").read_text())
     if args.json:
-        result.write(args.json)
+        result.write(args.json, args.command)
     return 0
 
 
@@ -138,7 +138,7 @@ def sweep(args: argparse.Namespace) -> int:
     )
     print((out / "sweep.md").read_text())
     if args.json:
-        write_json(args.json, stamped(result))
+        write_result(args.json, args.command, stamped(result))
     return 0
 
 

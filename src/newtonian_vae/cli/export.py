@@ -12,7 +12,7 @@ from ..control.pid import PIDGains
 from ..data.episodes import load
 from ..errors import UserError
 from ..export.write import benchmark, check_replaceable, export_policy, spread_frames
-from ..io import write_json
+from ..io import write_result
 from ..protocol import PID_GAINS
 from ..provenance import stamped
 from ..train.run_files import load_model
@@ -99,5 +99,5 @@ def export(args: argparse.Namespace) -> int:
             f"loop {result['loop_hz']:.0f} Hz over {result['seconds']:.1f} s"
         )
     if args.json:
-        write_json(args.json, stamped(result))
+        write_result(args.json, args.command, stamped(result))
     return 0

@@ -20,7 +20,7 @@ from ..imitation.mdn import MDNConfig
 from ..imitation.path_following import PathConfig, check_demo_episode, run_path_following
 from ..imitation.segment import CHARTS, fit_segmentation
 from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
-from ..io import write_json, write_text
+from ..io import claim_folder, recorded_in, write_json, write_text
 from ..provenance import stamped
 from ..reports import DmpReport, ImitationReport
 from ..train.config import load_run_config
@@ -134,8 +134,7 @@ def imitate(args: argparse.Namespace) -> int:
             f"--demos {args.demos}: asks for {max(counts)} demonstrations, {args.demos_dir} holds {len(demo_index)}"
         )
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
+    claim_folder(out, "imitate", legacy=recorded_in("imitation.json"))
     try:
         cfg = ImitateConfig(
             demos=counts,
@@ -174,7 +173,7 @@ def imitate(args: argparse.Namespace) -> int:
     report = ImitationReport.model_validate(stamped(result))
     report.write(out / "imitation.json")
     if args.json:
-        report.write(args.json)
+        report.write(args.json, args.command)
     print(table)
     print("figures: " + ", ".join(result["figures"]))
     return 0
@@ -240,8 +239,7 @@ def dmp(args: argparse.Namespace) -> int:
     if args.demo_episodes is not None and args.demo != "visual":
         raise UserError("--demo-episodes goes with --demo visual")
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
+    claim_folder(out, "dmp", legacy=recorded_in("dmp.json"))
     tiny = args.preset == "tiny"
     try:
         cfg = PathConfig(
@@ -285,7 +283,7 @@ def dmp(args: argparse.Namespace) -> int:
     report = DmpReport.model_validate(stamped(result))
     report.write(out / "dmp.json")
     if args.json:
-        report.write(args.json)
+        report.write(args.json, args.command)
     for row in result["summary"]:
         print(
             f"{row['demo']} demonstration, start moved {100 * row['start_offset']:g} cm, {row['rollouts']} rollouts: "
@@ -337,6 +335,8 @@ def segment(args: argparse.Namespace) -> int:
         raise UserError(f"--entropy-weight must not be negative, got {args.entropy_weight}")
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
+    out = Path(args.out)
+    claim_folder(out, "segment", legacy=recorded_in("segmentation.json"))
     data = Path(args.data) if args.data is not None else Path(run_cfg.data)
     episodes = load(data)
     if (episodes.image_size, episodes.action_dim) != (run_cfg.image_size, run_cfg.action_dim):
@@ -372,8 +372,6 @@ def segment(args: argparse.Namespace) -> int:
         raise UserError(str(e)) from None
     labels = [seg.labels(i).tolist() for i in range(len(x))]
     counts = np.bincount(np.concatenate(labels), minlength=args.components)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     figure = _goal_figure(out / "goals.png", episodes, seg.nearest)
     result = {
         "run": str(args.run),

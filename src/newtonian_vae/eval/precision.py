@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from ..io import write_json
+from ..io import check_output, check_result_file, write_result
 
 
 def affine_map(positions: np.ndarray, latents: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -129,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="also write the split here")
     args = ap.parse_args(argv)
     try:
+        if args.json:
+            check_output(args.json, "--json", folder=False)
+            check_result_file(args.json, "precision")
         try:
             result = json.loads(args.control_json.read_text())
             controllers = result["controllers"]
@@ -147,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     for label in labels:
         print(markdown(out[label]))
     if args.json:
-        write_json(args.json, out)
+        write_result(args.json, "precision", out)
     return 0
 
 

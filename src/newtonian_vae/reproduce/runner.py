@@ -8,8 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import UserError
-from ..io import write_json, write_text
+from ..io import claim_folder, recorded_in, write_json, write_text
 from ..provenance import code_version
 from .render import markdown, to_html
 from .sections import build_sections
@@ -143,10 +142,10 @@ def run_reproduce(
     ``report_only``, write it from the steps finished so far and run none; with ``reuse_stale``, reuse a
     finished step made by other code (the report marks it) instead of running it again."""
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
     b = steps or budget(budget_name, out, seed, jobs=jobs)
     budget_name = b.name
+    key = {"budget": budget_name, "seed": seed}
+    claim_folder(out, "reproduce", key, legacy=recorded_in("report.json", *key))
     version = code_version()
     t0 = time.time()
     log(f"reproducing the paper's figures and tables ({budget_name} budget) in {out}, code {version['version']}")
