@@ -22,7 +22,7 @@ from .data.importer import RECORDED
 from .errors import UserError
 from .eval import latent as lat
 from .eval import plots
-from .io import LOCK_NAME, folder_lock
+from .io import LOCK_NAME, folder_lock, replace_outputs
 from .train.config import TrainConfig, is_run, load_run_config
 from .train.run_files import check_same_data, data_digest, load_model
 from .train.trainer import check_data_size, train
@@ -76,6 +76,14 @@ def run_env(cfg, run, log=_stderr) -> envs.Env:
     return make_env(cfg.env, cfg.image_size)
 
 
+def check_run_folder(out: Path) -> None:
+    """Refuse ``out`` as a run folder unless it is absent, empty or a run (its lock file aside)."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    if out.is_dir() and any(p.name != LOCK_NAME for p in out.iterdir()) and not is_run(out):
+        raise UserError(f"--out {out}: exists, is not empty and is not a run directory")
+
+
 def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[object, bool]:
     """Resolve the config of run ``out``: a new run takes ``fresh_cfg`` and the digest of
     ``episodes``. An existing run resumes only on its own data (the same environment, action and
@@ -83,10 +91,7 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
     budget (``epochs``, ``minutes``) and a learning rate other than the default (the way past a
     non-finite loss); one line names the other settings of ``fresh_cfg`` that differ from the
     run's, which it ignores. Returns (config, is_new)."""
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
-    if out.is_dir() and any(p.name != LOCK_NAME for p in out.iterdir()) and not is_run(out):
-        raise UserError(f"--out {out}: exists, is not empty and is not a run directory")
+    check_run_folder(out)
     check_env_revision(episodes.env, episodes.env_revision, fresh_cfg.data or "the data", log)
     digest = data_digest(episodes)
     if not is_run(out):
@@ -135,11 +140,15 @@ def run_training(
 ) -> tuple[object, dict]:
     """Train or resume ``out``, its one writer (:func:`io.folder_lock`, rank 0 holds it); a new run that
     fails before its first checkpoint leaves nothing."""
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a directory")
+    check_run_folder(out)  # before the lock file is made in it
     existed = out.exists()
     with folder_lock(out) if rank == 0 else nullcontext():
-        cfg, is_new = prepare_run(out, episodes, fresh_cfg, log=log if rank == 0 else (lambda *_: None))
+        try:
+            cfg, is_new = prepare_run(out, episodes, fresh_cfg, log=log if rank == 0 else (lambda *_: None))
+        except BaseException:
+            if rank == 0 and not is_run(out):  # refused: leave the folder as it was
+                shutil.rmtree(out) if not existed else (out / LOCK_NAME).unlink(missing_ok=True)
+            raise
         try:
             return train(out, episodes, cfg, progress=progress, log=log)
         except BaseException:
@@ -241,6 +250,9 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
         out / "reconstructions.png",
         title=f"{cfg.model} on {cfg.env}: held-out episode 0, frames t = {t[0]}..{t[-1]}",
     )
+    replace_outputs(
+        out, figures, earlier=("latent_space.png", "latent_vs_true.png", "reconstructions.png", "fold_map.png")
+    )
     summary.update(
         run=str(run),
         env=cfg.env,
@@ -298,4 +310,5 @@ def control_run(
         path = out / f"trajectories_{label.split()[0]}.png"
         plots.latent_trajectories(res, path, model=cfg.model, env=cfg.env)
         figures.append(str(path))
+    replace_outputs(out, [Path(f).name for f in figures], earlier=("convergence.png", "trajectories_*.png"))
     return {"run": str(run), "env": cfg.env, "threshold": threshold, "controllers": results, "figures": figures}

@@ -64,6 +64,10 @@ def test_collect_train_eval_control_end_to_end(trained, tmp_path):
     assert len(ep["distances"]) == 4 and ep["initial_distance"] == ep["distances"][0]
     assert 0.0 <= res["controllers"]["P"]["success_rate"] <= 1.0 and res["threshold"] == 0.03
     assert (run / "control" / "convergence.png").exists()
+    assert (run / "control" / "trajectories_P.png").exists()
+    # A later call without P: its figure does not stay beside the new results looking current.
+    assert nvae("control", run, "--episodes", 2, "--steps", 3, "--gains", "8,2,0.5", "--json", out) == 0
+    assert not (run / "control" / "trajectories_P.png").exists() and (run / "control" / "trajectories_PID.png").exists()
 
 
 def test_control_is_reproducible_under_a_seed(trained, tmp_path):

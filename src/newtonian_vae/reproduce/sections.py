@@ -15,6 +15,8 @@ from ..reports import Aggregate, CompareReport, DmpReport, ImitationReport, Stan
 from .parts import cell, cm, judge, missing_steps, new_section, not_run, read_result, stat
 from .steps import Budget, first_run, noise_step
 from .verdicts import (
+    FIG2_BAR,
+    FIG4_BAR,
     GOAL_RADIUS_M,
     ONE_DEMO,
     PAPER_ENVS,
@@ -87,7 +89,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         columns=columns[:4],
         rows=[r[:4] for r in rows],
     )
-    judge(fig2, records, contrast_verdict(contrast, wanted, _min_corr, "min |correlation|", bar=0.95, margin=0.03))
+    judge(fig2, records, contrast_verdict(contrast, wanted, _min_corr, "min |correlation|", *FIG2_BAR))
     fig2["notes"] += unreadable
     fig2["figures"] = [str(out / env / "latent_spaces.png") for env in measured]
     if not_here:
@@ -104,7 +106,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         columns=columns[:2] + columns[4:],
         rows=[r[:2] + r[4:] for r in rows],
     )
-    judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", bar=0.9, margin=0.2))
+    judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", *FIG4_BAR))
     fig4["notes"] += unreadable
     for env, r in measured.items():
         fig4["figures"] += [str(out / env / "convergence_PID.png")]

@@ -20,6 +20,21 @@ ONE_DEMO = 1
 GOAL_RADIUS_M = 0.015
 #: Fig. 6: a goal is found when it lies this close to its target.
 STANDIN_GOAL_M = 0.03
+#: Figs. 2 and 4: (bar, margin) of :func:`env_verdict` on min |correlation| and on PID success.
+FIG2_BAR = (0.95, 0.03)
+FIG4_BAR = (0.9, 0.2)
+
+
+def env_verdict(own: float, best: float | None, bar: float, margin: float) -> str:
+    """Figs. 2 and 4, one environment: reproduced where the NewtonianVAE's ``own`` number reaches
+    ``bar`` and beats the best baseline's ``best`` by ``margin``; partly where it is the best but
+    misses the bar or the margin, or reaches the bar with no baseline run (``best`` ``None``); not
+    otherwise."""
+    if best is None:
+        return "partly" if own >= bar else "not"
+    if own >= bar and own - best >= margin:
+        return "reproduced"
+    return "partly" if own > best else "not"
 
 
 def contrast_verdict(
@@ -62,11 +77,7 @@ def contrast_verdict(
         best = max((metric(v.aggregate) for m, v in r.items() if m != "newtonian"), default=None)
         if best is None:
             notes.append(f"{env}: no baseline at this budget (`--budget full` runs them)")
-            verdicts.append("partly" if own >= bar else "not")
-        elif own >= bar and own - best >= margin:
-            verdicts.append("reproduced")
-        else:
-            verdicts.append("partly" if own > best else "not")
+        verdicts.append(env_verdict(own, best, bar, margin))
     if all(v == "not" for v in verdicts):
         return "not", notes
     absent = [env for env in PAPER_ENVS if env not in models]
