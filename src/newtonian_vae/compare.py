@@ -40,7 +40,7 @@ MPC_MODELS = ("newtonian", "e2c")
 
 
 def _train_and_score(
-    name: str, run: Path, episodes, data_path, p, seed, control_seed, device, log
+    name: str, run: Path, episodes, data_path, p, seed, control_seed, device, log, eval_seed: int = EVAL_SEED
 ) -> tuple[SeedResult, dict]:
     """Train (or resume) model ``name`` in ``run``, evaluate its latent and run P, PID and (where it has
     latent dynamics) MPC from the goals of ``control_seed``: its row of the report and the control
@@ -49,7 +49,7 @@ def _train_and_score(
     _, summary = workflow.run_training(
         run, episodes, run_config(episodes, data_path, p, seed, device, model=name), log=log
     )
-    ev = workflow.evaluate_run(run, p.eval_episodes, p.steps, EVAL_SEED, device)
+    ev = workflow.evaluate_run(run, p.eval_episodes, p.steps, eval_seed, device)
     gains, mpc = [PIDGains(8.0, 0.0, 0.0), PIDGains()], CEMConfig() if name in MPC_MODELS else None
     key = {
         "version": 1,
@@ -88,7 +88,7 @@ def _train_and_score(
         commands=[
             f"nvae train {data_path} --out {run} --model {name} --epochs {p.epochs} --kl-start {p.kl_start:g} "
             f"--kl-end {p.kl_end:g} --seed {seed}",
-            f"nvae eval {run} --episodes {p.eval_episodes} --steps {p.steps} --seed {EVAL_SEED}",
+            f"nvae eval {run} --episodes {p.eval_episodes} --steps {p.steps} --seed {eval_seed}",
             f"nvae control {run} --episodes {p.control_episodes} --steps {p.control_steps} --seed {control_seed}"
             f" --gains {P_GAINS} --gains {PID_GAINS}" + (" --mpc" if name in MPC_MODELS else ""),
         ],
@@ -122,15 +122,16 @@ def run_compare(
     epochs: int | None = None,
     episodes: int | None = None,
     jobs: int = 1,
+    eval_seed: int = EVAL_SEED,
 ) -> CompareReport:
     """Every model in ``models`` trained on seeds ``seed .. seed + seeds - 1`` on the same data
-    (collected with ``seed``), with the same budget and codec, scored on the same goals; ``jobs``
-    runs at a time (``jobs.map_runs``)."""
+    (collected with ``seed``), with the same budget and codec, scored on the same held-out rollouts
+    (``eval_seed``) and goals (``control_seed``); ``jobs`` runs at a time (``jobs.map_runs``)."""
     p = get_preset(env, preset, epochs, episodes)
     budget = (f" --epochs {epochs}" if epochs else "") + (f" --episodes {episodes}" if episodes else "")
     out = Path(out)
     key = {"env": env, "preset": preset, "seed": seed, "control_seed": control_seed, "epochs": epochs}
-    key["episodes"] = episodes
+    key.update(episodes=episodes, eval_seed=eval_seed)
     claim_folder(out, "compare", key, legacy=recorded_in("report.json", "env", "preset", "seed", "control_seed"))
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
@@ -139,7 +140,14 @@ def run_compare(
         (
             f"{name} seed {s}",
             (name, run_dir(out, name, s)),
-            {"data_path": data_path, "p": p, "seed": s, "control_seed": control_seed, "device": device},
+            {
+                "data_path": data_path,
+                "p": p,
+                "seed": s,
+                "control_seed": control_seed,
+                "device": device,
+                "eval_seed": eval_seed,
+            },
         )
         for name in models
         for s in train_seeds

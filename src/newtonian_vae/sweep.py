@@ -43,13 +43,14 @@ def run_sweep(
     control_seed: int = CONTROL_SEED,
     model: str = "newtonian",
     jobs: int = 1,
+    eval_seed: int = EVAL_SEED,
 ) -> dict:
     """Seeds ``first_seed ..`` trained on one data set, ``jobs`` at a time (``jobs.map_runs``)."""
     p = get_preset(env, preset)
     check_overrides(p, overrides, device, env)
     out = Path(out)
     key = {"env": env, "preset": preset, "model": model, "overrides": overrides or {}, "data_seed": data_seed}
-    key["control_seed"] = control_seed
+    key.update(control_seed=control_seed, eval_seed=eval_seed)
     legacy = recorded_in("sweep.json", *key)
     claim_folder(out, "sweep", key, legacy=legacy)
     data_path = out / "data" / "episodes.npz"
@@ -64,7 +65,7 @@ def run_sweep(
             {
                 "cfg": run_config(episodes, data_path, p, seed, device, overrides, model=model),
                 "preset": p,
-                "eval_seed": EVAL_SEED,
+                "eval_seed": eval_seed,
                 "control_seed": control_seed,
             },
         )
@@ -79,6 +80,7 @@ def run_sweep(
         "overrides": overrides or {},
         "data_seed": data_seed,
         "control_seed": control_seed,
+        "eval_seed": eval_seed,
         "threshold": rows[0]["threshold"],
         "wall_seconds": time.time() - t0,
         "runs": rows,

@@ -11,7 +11,7 @@ from ..envs import names
 from ..errors import UserError
 from ..io import write_result
 from ..models import ALL_MODELS, MODELS
-from ..protocol import SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
+from ..protocol import EVAL_SEED, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 from ..provenance import stamped
 from ..reproduce import run_reproduce
 from ..settings import parse_overrides
@@ -57,6 +57,9 @@ def add_compare(sub) -> None:
         default=VALIDATION_CONTROL_SEED,
         help=f"seed of the control goals; {VALIDATION_CONTROL_SEED} is the validation seed the settings were chosen on",
     )
+    m.add_argument(
+        "--eval-seed", type=int, default=EVAL_SEED, help="seed of the held-out rollouts the latent is scored on"
+    )
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
     add_jobs(m)
@@ -79,6 +82,7 @@ def compare(args: argparse.Namespace) -> int:
         epochs=args.epochs,
         episodes=args.episodes,
         jobs=args.jobs,
+        eval_seed=args.eval_seed,
     )
     print((out / "report.md").read_text())
     if args.json:
@@ -112,6 +116,9 @@ def add_sweep(sub) -> None:
         choices=ALL_MODELS,
         help="the model every seed trains (fixed-newtonian: A = 0, B = 0, constant C)",
     )
+    w.add_argument(
+        "--eval-seed", type=int, default=EVAL_SEED, help="seed of the held-out rollouts the latent is scored on"
+    )
     w.add_argument("--json", type=Path, help="also write the table's data here")
     w.add_argument("--device", default="cpu", help="cpu or cuda")
     add_jobs(w)
@@ -135,6 +142,7 @@ def sweep(args: argparse.Namespace) -> int:
         control_seed=args.control_seed,
         model=args.model,
         jobs=args.jobs,
+        eval_seed=args.eval_seed,
     )
     print((out / "sweep.md").read_text())
     if args.json:
