@@ -72,3 +72,25 @@ def test_a_grid_that_cannot_be_doubled_to_the_image_size_is_refused_in_one_line(
     refused = r"codec.broadcast_grid 8: 96 x 96 frames need a grid .*codec.broadcast_grid=12"
     with pytest.raises(UserError, match=refused):
         resolve(env="fetch", dt=0.1, action_dim=4, image_size=96, data="d", overrides={"codec.broadcast_grid": "8"})
+
+
+@pytest.mark.parametrize("stock, env", [("fetch_stock", "fetch"), ("reacher_stock", "reacher")])
+def test_a_stock_arm_is_one_name_away_with_its_environments_settings(stock, env, tmp_path, capsys):
+    """The stock arm changes the physics only: the same presets and settings, and ``nvae config``
+    says which arm a run gets."""
+    from newtonian_vae.pipeline import get_preset
+
+    assert get_preset(stock, "default") == PRESETS[env]["default"]
+    rows = {k: v for k, v, _ in _resolve(env=stock, preset="default").rows()}
+    assert rows == {k: v for k, v, _ in _resolve(env=env, preset="default").rows()}
+    assert nvae(["config", stock, "--json", str(tmp_path / "s.json")]) == 0
+    assert nvae(["config", env, "--json", str(tmp_path / "e.json")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    shown = {line.split(",")[0].split()[-1]: line for line in out if line.startswith("  environment ")}
+    assert f"{env}'s presets and settings" in shown[stock] and f"the stock arm: {stock}" in shown[env]
+    s, e = (json.loads((tmp_path / f"{n}.json").read_text()) for n in "se")
+    values = {name: {k: v["value"] for k, v in c["settings"].items()} for name, c in (("s", s), ("e", e))}
+    assert s["environment"]["profile"] == env and values["s"] == values["e"]
+    if env == "fetch":
+        assert "torso free, no roll spring" in s["environment"]["departures"]
+        assert "torso held" in e["environment"]["departures"] and e["environment"]["revision"] == 3

@@ -13,19 +13,20 @@ from .data.collect import random_rollouts
 from .data.episodes import load
 from .errors import UserError
 from .io import read_keyed, write_keyed
-from .presets import PRESETS, Preset
+from .presets import PRESETS, Preset, profile
 from .settings import resolve
 from .workflow import make_env as _make_env
 
 
 def get_preset(env: str, name: str, epochs: int | None = None, episodes: int | None = None) -> Preset:
     """The budget ``name`` of ``env``, with ``epochs`` and ``episodes`` in place of its own where given."""
-    if env not in PRESETS:
+    if profile(env) not in PRESETS:
         _make_env(env)  # an unknown name gets the registry's message
         raise UserError(f"no preset for environment {env!r} yet; presets exist for: {', '.join(sorted(PRESETS))}")
-    if name not in PRESETS[env]:
-        raise UserError(f"--preset must be one of {', '.join(PRESETS[env])}, got {name!r}")
-    p = PRESETS[env][name]
+    presets = PRESETS[profile(env)]
+    if name not in presets:
+        raise UserError(f"--preset must be one of {', '.join(presets)}, got {name!r}")
+    p = presets[name]
     for flag, value in (("epochs", epochs), ("episodes", episodes)):
         if value is not None:
             if value < 1:

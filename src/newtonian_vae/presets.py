@@ -62,3 +62,12 @@ ENV_SETTINGS: dict[str, dict[str, str]] = {
     },
     "fetch": dict(_ACTION_DRIVEN),
 }
+
+#: Environment variants that share another environment's presets and settings: the stock arms differ
+#: from the project's in their physics only, so one name switches the arm and nothing else.
+PROFILE_OF = {"reacher_stock": "reacher", "fetch_stock": "fetch"}
+
+
+def profile(env: str) -> str:
+    """The name ``env``'s presets and settings are filed under (:data:`PROFILE_OF`, else ``env``)."""
+    return PROFILE_OF.get(env, env)

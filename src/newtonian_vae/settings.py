@@ -28,7 +28,7 @@ from .models import E2CConfig, VAEConfig
 from .models.codec import CodecConfig
 from .models.nets import grid_error
 from .models.newtonian import NewtonianConfig
-from .presets import ENV_SETTINGS, PRESETS, Preset
+from .presets import ENV_SETTINGS, PRESETS, Preset, profile
 from .train.config import RunConfig, TrainConfig
 
 __all__ = ["Resolved", "resolve", "profile_layers", "preset_names", "small_data", "parse_overrides"]
@@ -53,7 +53,7 @@ def small_data(dt: float) -> dict[str, object]:
 
 
 def preset_names(env: str) -> list[str]:
-    return [*PRESETS.get(env, {}), "small-data"]
+    return [*PRESETS.get(profile(env), {}), "small-data"]
 
 
 def budget_settings(preset: Preset) -> dict[str, object]:
@@ -63,16 +63,16 @@ def budget_settings(preset: Preset) -> dict[str, object]:
 
 def profile_layers(env: str, preset: str | Preset | None, dt: float) -> list[tuple[str, dict]]:
     """The environment's and the preset's layers, in order."""
-    layers = [(f"environment {env}", dict(ENV_SETTINGS.get(env, {})))]
+    layers = [(f"environment {env}", dict(ENV_SETTINGS.get(profile(env), {})))]
     if preset is None:
         return layers
     if isinstance(preset, Preset):
         return [*layers, ("preset", budget_settings(preset))]
     if preset == "small-data":
         return [*layers, ("preset small-data", small_data(dt))]
-    if preset not in PRESETS.get(env, {}):
+    if preset not in PRESETS.get(profile(env), {}):
         raise UserError(f"--preset must be one of {', '.join(preset_names(env))} for {env}, got {preset!r}")
-    return [*layers, (f"preset {preset}", budget_settings(PRESETS[env][preset]))]
+    return [*layers, (f"preset {preset}", budget_settings(PRESETS[profile(env)][preset]))]
 
 
 def parse_overrides(items: list[str]) -> dict[str, str]:

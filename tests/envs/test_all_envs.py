@@ -64,7 +64,7 @@ def test_frame_after_step_is_a_render_of_the_new_state(env):
     env.reset(np.random.default_rng(2))
     frame = env.step(env.action_high * 0.7).astype(int)
     again = env.set_state(env.state()).astype(int)
-    if env.name == "fetch":
+    if env.name in ("fetch", "fetch_stock"):
         assert np.abs(frame - again).mean() < 1.0
     else:
         assert np.array_equal(frame, again)

@@ -12,6 +12,7 @@ from ..envs import UnknownEnvironment, env_class, names
 from ..errors import UserError
 from ..io import write_json
 from ..models import ALL_MODELS
+from ..presets import profile
 from ..protocol import DEFAULT_GAINS, EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED
 from ..provenance import stamped
 from ..settings import parse_overrides, resolve
@@ -169,6 +170,8 @@ def config(args: argparse.Namespace) -> int:
     rows = [r for r in resolved.rows() if not args.changed or r[2] != "default"]
     width = max(len(k) for k, _, _ in rows)
     print(f"settings of a {model} run on {args.env}" + (f", preset {args.preset}" if args.preset else ""))
+    shared = f" ({profile(args.env)}'s presets and settings)" if profile(args.env) != args.env else ""
+    print(f"  environment {args.env}, revision {cls.revision}{shared}: {cls.departures or 'as the paper'}")
     for key, value, source in rows:
         print(f"  {key:<{width}}  {value!s:<16}  {source}")
     if args.json:
@@ -176,6 +179,11 @@ def config(args: argparse.Namespace) -> int:
             args.json,
             {
                 "env": args.env,
+                "environment": {
+                    "revision": cls.revision,
+                    "profile": profile(args.env),
+                    "departures": cls.departures,
+                },
                 "preset": args.preset,
                 "model": model,
                 "settings": {k: {"value": v, "source": s} for k, v, s in rows},

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..data.episodes import load
 from ..data.paths import PATH_SETTINGS
+from ..presets import profile
 from ..errors import UserError
 from ..imitation.demos import latent_frame
 from ..imitation.dmp import DMPConfig
@@ -117,7 +118,7 @@ def imitate(args: argparse.Namespace) -> int:
         raise UserError(f"--entropy-weight must not be negative, got {args.entropy_weight}")
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
-    if run_cfg.env != "reacher":
+    if profile(run_cfg.env) != "reacher":
         raise UserError(f"{args.run}: a run on {run_cfg.env} data; imitation's task (Table 1) is the reacher's")
     episodes = load(args.demos_dir)
     if episodes.env != run_cfg.env:
@@ -235,7 +236,7 @@ def dmp(args: argparse.Namespace) -> int:
             raise UserError(f"--dims must be comma-separated latent coordinates, got {args.dims!r}") from None
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
-    if run_cfg.env not in PATH_SETTINGS:
+    if profile(run_cfg.env) not in PATH_SETTINGS:
         raise UserError(f"{args.run}: a run on {run_cfg.env}; paths are defined for {', '.join(PATH_SETTINGS)}")
     if args.demo_episodes is not None and args.demo != "visual":
         raise UserError("--demo-episodes goes with --demo visual")

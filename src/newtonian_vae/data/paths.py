@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..envs import Env
+from ..presets import profile
 from .episodes import Episodes
 
 #: Reference paths by name: each maps ``steps`` to ``(steps + 1, 2)`` points in a unit frame
@@ -52,9 +53,10 @@ def unit_path(name: str, steps: int) -> np.ndarray:
 
 
 def path_settings(env_name: str) -> dict:
-    if env_name not in PATH_SETTINGS:
+    """:data:`PATH_SETTINGS` of ``env_name`` (a stock-arm variant takes its environment's)."""
+    if profile(env_name) not in PATH_SETTINGS:
         raise ValueError(f"no path settings for environment {env_name!r}; they exist for: {', '.join(PATH_SETTINGS)}")
-    return PATH_SETTINGS[env_name]
+    return PATH_SETTINGS[profile(env_name)]
 
 
 def reference_path(env: Env, name: str, steps: int, start: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ _REGISTRY = {
     "reacher": ("newtonian_vae.envs.reacher_task", "ReacherTask"),
     "reacher_stock": ("newtonian_vae.envs.reacher_task", "StockReacherTask"),
     "fetch": ("newtonian_vae.envs.fetch", "Fetch"),
+    "fetch_stock": ("newtonian_vae.envs.fetch", "StockFetch"),
 }
 
 

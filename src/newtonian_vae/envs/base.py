@@ -34,6 +34,9 @@ class Env(abc.ABC):
     revision: int = 1
     #: ``revision`` -> what changed in it (for the mismatch error).
     revision_notes: dict[int, str] = {}
+    #: What this simulator changes from the paper's environment, by the keys of docs/model.md's table
+    #: of departures (``nvae config ENV`` prints it).
+    departures: str = ""
 
     @property
     def action_low(self) -> np.ndarray:

@@ -31,6 +31,10 @@ goal images are made), and the frame differed by up to 0.9 of a 2 cm move's pixe
 every path (within 2 degrees), at the cost of up to 2 mm between the target and the gripper at the
 workspace's far corners.
 
+**The stock arm** (``make("fetch_stock")``, :class:`StockFetch`): the same task, camera and actions
+on FetchReach-v4's own arm, the torso free (its limit pushes it up as above) and no roll spring, as
+the paper's ``FetchReachEnv`` has it. The acceleration-like actions have no switch.
+
 Frames come from a fixed free camera looking diagonally at the workspace; the goal marker site is
 hidden. One control step is ``dt = 0.1`` s (50 physics steps of 0.002 s).
 """
@@ -85,6 +89,15 @@ class Fetch(Env):
     goal_names = ("x", "y", "z")
     #: Success: gripper within 2 cm of the goal position (opening not counted).
     success_threshold = 0.02
+    departures = (
+        f"torso held (fetch-torso), a {ROLL_STIFFNESS:g} N m/rad spring on the upper arm's roll (fetch-roll-spring), "
+        "acceleration-like actions (fetch-action), diagonal camera and workspace box (fetch-view), success within "
+        "2 cm (success); the stock arm: fetch_stock"
+    )
+    #: The torso-lift joint held at its start (``TORSO_DAMPING``, limit off); ``False``: the stock joint.
+    hold_torso = True
+    #: The roll spring's stiffness (``ROLL_STIFFNESS``); 0: the stock joint, left as FetchReach-v4 builds it.
+    roll_stiffness = ROLL_STIFFNESS
 
     def __init__(self, image_size: int = 64):
         self._stock = _make_stock_env()
@@ -101,11 +114,13 @@ class Fetch(Env):
         self._finger_dofs = [
             self.model.joint(n).dofadr[0] for n in ("robot0:l_gripper_finger_joint", "robot0:r_gripper_finger_joint")
         ]
-        torso = self.model.joint("robot0:torso_lift_joint")
-        self.model.jnt_limited[torso.id] = 0  # its start is below the limit, which pushed it up
-        self.model.dof_damping[torso.dofadr[0]] = TORSO_DAMPING
+        if self.hold_torso:
+            torso = self.model.joint("robot0:torso_lift_joint")
+            self.model.jnt_limited[torso.id] = 0  # its start is below the limit, which pushed it up
+            self.model.dof_damping[torso.dofadr[0]] = TORSO_DAMPING
         self._home_qpos, self._home_qvel = self.data.qpos.copy(), self.data.qvel.copy()
-        self.set_roll_stiffness(ROLL_STIFFNESS)
+        if self.roll_stiffness:
+            self.set_roll_stiffness(self.roll_stiffness)
         self.center = self.data.site_xpos[self._grip].copy()
         # The mocap body is welded to the gripper body (as the stock env re-syncs it each step):
         # the mocap target sits at that body's pose, a fixed offset from the grip site.
@@ -191,3 +206,20 @@ class Fetch(Env):
     def close(self) -> None:
         self._renderer.close()
         self._stock.close()
+
+
+class StockFetch(Fetch):
+    """Fetch on FetchReach-v4's own arm (the paper's ``FetchReachEnv``): the torso-lift joint as
+    stock (below its limit, no actuator, so it creeps up during an episode) and no spring on the
+    upper arm's roll; the task, camera and acceleration-like actions of :class:`Fetch`.
+    ``make("fetch_stock")``; its frames are those of Fetch revision 1."""
+
+    name = "fetch_stock"
+    revision = 1
+    revision_notes: dict[int, str] = {}
+    departures = (
+        "FetchReach-v4's arm: torso free, no roll spring; acceleration-like actions (fetch-action), diagonal camera "
+        "and workspace box (fetch-view), success within 2 cm (success)"
+    )
+    hold_torso = False
+    roll_stiffness = 0.0

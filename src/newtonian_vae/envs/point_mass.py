@@ -50,6 +50,7 @@ class PointMass(MujocoEnv):
     position_names = ("x", "y")
     #: 5% of the arena's 0.6 m width.
     success_threshold = 0.03
+    departures = "mass radius 0.035 m, target hidden, no time limit (point-mass), success within 3 cm (success)"
 
     def __init__(self, image_size: int = 64):
         super().__init__(*_model_xml(), image_size)

@@ -149,6 +149,11 @@ class Reacher(MujocoEnv):
 
     #: Which :data:`PHYSICS` the arm has.
     physics = "project"
+    departures = (
+        f"joint damping {JOINT_DAMPING:g} and armature {JOINT_ARMATURE:g} (damped-reacher), thicker links, lowered "
+        "camera, 0.005 s physics steps (reacher-view), success within 5% of each joint's range (success); the stock "
+        "arm: reacher_stock"
+    )
 
     def __init__(self, image_size: int = 64, renders: bool = True):
         super().__init__(*_model_xml(self.physics), image_size, renders)

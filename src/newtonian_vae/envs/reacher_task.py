@@ -101,6 +101,10 @@ class StockReacherTask(ReacherTask):
 
     name = "reacher_stock"
     physics = "stock"
+    departures = (
+        "dm_control's joint damping 0.01 and no armature; thicker links, lowered camera, 0.005 s physics steps "
+        "(reacher-view), success within 5% of each joint's range (success)"
+    )
 
     def demonstrator(self) -> ScriptedReacher:
         """The PD law retuned for the lighter arm: with the project arm's gains (5, 0.05) it never
