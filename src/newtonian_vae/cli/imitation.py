@@ -12,7 +12,6 @@ import numpy as np
 
 from ..data.episodes import load
 from ..data.paths import PATH_SETTINGS
-from ..presets import profile
 from ..errors import UserError
 from ..imitation.demos import latent_frame
 from ..imitation.dmp import DMPConfig
@@ -22,6 +21,7 @@ from ..imitation.path_following import PathConfig, check_demo_episode, run_path_
 from ..imitation.segment import CHARTS, fit_segmentation
 from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
 from ..io import write_json, write_text
+from ..presets import profile
 from ..provenance import stamped
 from ..reports import DmpReport, ImitationReport
 from ..train.config import load_run_config
