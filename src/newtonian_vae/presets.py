@@ -48,8 +48,8 @@ PRESETS = {
 
 #: Each environment's settings where it differs from the defaults, as ``SECTION.NAME`` overrides
 #: (``codec.*`` reaches every model's encoder and decoder, so compared models share a codec). Why
-#: each: docs/model.md's table of departures ("reacher and Fetch training", "transition warm-up",
-#: "transition std", "early check", "several starts").
+#: each: docs/model.md's table of departures, by key (``decoder-std``, ``gain-floor``, ``kl-schedule``,
+#: ``warmup``, ``sigma003``, ``early-check``, ``starts``).
 _ACTION_DRIVEN = {"codec.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"}
 ENV_SETTINGS: dict[str, dict[str, str]] = {
     "point_mass": {"train.restarts": "3", "train.restart_weak_ratio": "0.25", "train.starts": "3"},

@@ -98,3 +98,17 @@ def test_make_renders_the_image_size_asked_for(name):
         assert env.step(np.zeros(env.action_dim)).shape == (32, 32, 3)
     finally:
         env.close()
+
+
+def test_every_environment_names_its_departures_by_keys_of_the_departures_table():
+    """``nvae config ENV`` prints ``Env.departures``; each key in it is a row of docs/model.md's table."""
+    import re
+    from pathlib import Path
+
+    from newtonian_vae.envs import env_class
+
+    table = (Path(__file__).parents[2] / "docs" / "model.md").read_text()
+    keys = set(re.findall(r"^\| `([a-z0-9-]+)` \|", table, flags=re.M))
+    for name in names():
+        named = set(re.findall(r"\(([a-z0-9-]+)[;)]", env_class(name).departures))
+        assert named and named <= keys, (name, named - keys)
