@@ -48,8 +48,8 @@ PRESETS = {
 
 #: Each environment's settings where it differs from the defaults, as ``SECTION.NAME`` overrides
 #: (``codec.*`` reaches every model's encoder and decoder, so compared models share a codec). Why
-#: each: docs/model.md's table of departures ("reacher and Fetch training", "transition warm-up",
-#: "transition std", "early check", "several starts").
+#: each: docs/model.md's table of departures, by key (``decoder-std``, ``gain-floor``, ``kl-schedule``,
+#: ``warmup``, ``sigma003``, ``early-check``, ``starts``).
 _ACTION_DRIVEN = {"codec.decoder_std": "0.3", "newtonian.action_gain_min": "0.5", "train.kl_low": "1.0"}
 ENV_SETTINGS: dict[str, dict[str, str]] = {
     "point_mass": {"train.restarts": "3", "train.restart_weak_ratio": "0.25", "train.starts": "3"},
@@ -62,3 +62,12 @@ ENV_SETTINGS: dict[str, dict[str, str]] = {
     },
     "fetch": dict(_ACTION_DRIVEN),
 }
+
+#: Environment variants that share another environment's presets and settings: the stock arms differ
+#: from the project's in their physics only, so one name switches the arm and nothing else.
+PROFILE_OF = {"reacher_stock": "reacher", "fetch_stock": "fetch"}
+
+
+def profile(env: str) -> str:
+    """The name ``env``'s presets and settings are filed under (:data:`PROFILE_OF`, else ``env``)."""
+    return PROFILE_OF.get(env, env)

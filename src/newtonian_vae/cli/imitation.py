@@ -21,6 +21,7 @@ from ..imitation.path_following import PathConfig, check_demo_episode, run_path_
 from ..imitation.segment import CHARTS, fit_segmentation
 from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
 from ..io import claim_folder, recorded_in, write_json, write_text
+from ..presets import profile
 from ..provenance import stamped
 from ..reports import DmpReport, ImitationReport
 from ..train.config import load_run_config
@@ -117,7 +118,7 @@ def imitate(args: argparse.Namespace) -> int:
         raise UserError(f"--entropy-weight must not be negative, got {args.entropy_weight}")
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
-    if run_cfg.env != "reacher":
+    if profile(run_cfg.env) != "reacher":
         raise UserError(f"{args.run}: a run on {run_cfg.env} data; imitation's task (Table 1) is the reacher's")
     episodes = load(args.demos_dir)
     if episodes.env != run_cfg.env:
@@ -234,7 +235,7 @@ def dmp(args: argparse.Namespace) -> int:
             raise UserError(f"--dims must be comma-separated latent coordinates, got {args.dims!r}") from None
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
-    if run_cfg.env not in PATH_SETTINGS:
+    if profile(run_cfg.env) not in PATH_SETTINGS:
         raise UserError(f"{args.run}: a run on {run_cfg.env}; paths are defined for {', '.join(PATH_SETTINGS)}")
     if args.demo_episodes is not None and args.demo != "visual":
         raise UserError("--demo-episodes goes with --demo visual")
