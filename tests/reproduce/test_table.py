@@ -54,3 +54,9 @@ def test_a_row_over_several_runs_gets_the_verdict_they_share():
     assert combined(["reproduced", "reproduced"]) == "reproduced"
     assert combined(["reproduced", "not"]) == "partly"
     assert combined(["reproduced", "incomplete"]) == "incomplete"
+
+
+def test_every_departure_a_row_depends_on_is_a_row_of_the_departures_table():
+    keys = set(re.findall(r"^\| `([a-z0-9-]+)` \|", (ROOT / "docs" / "model.md").read_text(), flags=re.M))
+    named = {d for row in ROWS for d in row.depends_on}
+    assert named <= keys, named - keys
