@@ -25,11 +25,20 @@ import matplotlib.pyplot as plt  # noqa: E402
 from . import workflow
 from .control.cem import CEMConfig
 from .control.pid import PIDGains
+from .errors import UserError  # noqa: E402
 from .eval import plots
 from .io import atomic_path, read_keyed, write_keyed, write_text  # noqa: E402
 from .jobs import map_runs  # noqa: E402
 from .pipeline import collect_or_reuse, get_preset, run_config  # noqa: E402
-from .protocol import EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED, goals_label, run_dir  # noqa: E402
+from .protocol import (  # noqa: E402
+    EVAL_SEED,
+    P_GAINS,
+    PID_GAINS,
+    VALIDATION_CONTROL_SEED,
+    goals_label,
+    goals_role_error,
+    run_dir,
+)
 from .provenance import code_version
 from .reports import CompareReport, ModelResult, SeedResult, Stat
 from .workflow import make_env
@@ -122,10 +131,15 @@ def run_compare(
     epochs: int | None = None,
     episodes: int | None = None,
     jobs: int = 1,
+    goals_role: str | None = None,
 ) -> CompareReport:
     """Every model in ``models`` trained on seeds ``seed .. seed + seeds - 1`` on the same data
     (collected with ``seed``), with the same budget and codec, scored on the same goals; ``jobs``
-    runs at a time (``jobs.map_runs``)."""
+    runs at a time (``jobs.map_runs``). ``goals_role`` (validation or test) labels the goals in the
+    report; without it the report states the recorded role or none."""
+    if error := goals_role_error(control_seed, env, goals_role):
+        raise UserError(error)
+    goals = goals_label(control_seed, env, goals_role)
     p = get_preset(env, preset, epochs, episodes)
     budget = (f" --epochs {epochs}" if epochs else "") + (f" --episodes {episodes}" if episodes else "")
     out = Path(out)
@@ -151,7 +165,7 @@ def run_compare(
             controls.setdefault(name, []).append(ctl)
         rows[name] = ModelResult.of(per_seed)
     threshold = rows[models[0]].per_seed[0].threshold
-    _convergence_figures(out, controls, threshold, env, _distance_unit(env), train_seeds, goals_label(control_seed))
+    _convergence_figures(out, controls, threshold, env, _distance_unit(env), train_seeds, goals)
     first_runs = [run_dir(out, m, seed) for m in models]
     _tile(
         [r / "eval" / "latent_space.png" for r in first_runs],
@@ -165,11 +179,13 @@ def run_compare(
         seed=seed,
         seeds=train_seeds,
         control_seed=control_seed,
-        goals=goals_label(control_seed),
+        goals=goals,
         threshold=threshold,
         models=rows,
         command=f"nvae compare {env} --preset {preset}{budget} --models {' '.join(models)} --seed {seed}"
-        f" --seeds {seeds} --control-seed {control_seed} --out {out}",
+        f" --seeds {seeds} --control-seed {control_seed}"
+        + (f" --goals-role {goals_role}" if goals_role else "")
+        + f" --out {out}",
         code_version=code_version(),
     )
     result.write(out / "report.json")

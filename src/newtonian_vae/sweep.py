@@ -23,7 +23,7 @@ from .pipeline import (
     task_cell,
     train_eval_control,
 )
-from .protocol import EVAL_SEED, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED, goals_label
+from .protocol import EVAL_SEED, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED, goals_label, goals_role_error
 from .provenance import stamped
 from .train.state import attempt_seed
 
@@ -43,8 +43,12 @@ def run_sweep(
     control_seed: int = CONTROL_SEED,
     model: str = "newtonian",
     jobs: int = 1,
+    goals_role: str | None = None,
 ) -> dict:
-    """Seeds ``first_seed ..`` trained on one data set, ``jobs`` at a time (``jobs.map_runs``)."""
+    """Seeds ``first_seed ..`` trained on one data set, ``jobs`` at a time (``jobs.map_runs``);
+    ``goals_role`` (validation or test) labels the goals in the table."""
+    if error := goals_role_error(control_seed, env, goals_role):
+        raise UserError(error)
     p = get_preset(env, preset)
     check_overrides(p, overrides, device, env)
     out = Path(out)
@@ -75,6 +79,7 @@ def run_sweep(
         "overrides": overrides or {},
         "data_seed": data_seed,
         "control_seed": control_seed,
+        "goals_role": goals_role,
         "threshold": rows[0]["threshold"],
         "wall_seconds": time.time() - t0,
         "runs": rows,
@@ -143,7 +148,8 @@ def markdown_table(result: dict) -> str:
     lines = [
         f"Sweep of `{result.get('model', 'newtonian')}` on `{result['env']}` ({result['preset']} preset), "
         f"{result['seeds']} training seeds, data seed "
-        f"{result.get('data_seed', DATA_SEED)}, scored on {goals_label(result.get('control_seed', CONTROL_SEED))}"
+        f"{result.get('data_seed', DATA_SEED)}, scored on "
+        f"{goals_label(result.get('control_seed', CONTROL_SEED), result['env'], result.get('goals_role'))}"
         + (f", settings {result['overrides']}" if result["overrides"] else ", default settings"),
         "",
         "| seed | correlation (axis: coordinate) | cubic-fit R^2 | folded | latent std | A | B | C | action response "

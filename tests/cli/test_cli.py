@@ -352,7 +352,7 @@ def test_compare_over_training_seeds_reports_mean_and_spread_and_two_jobs_give_t
         values = [r["success"]["PID"] for r in per_seed]
         assert agg["mean"] == np.mean(values) and agg["sd"] == np.std(values, ddof=1)
     text = (out / "report.md").read_text()
-    assert "test goals (seed 4711" in text and "Mean ± sample sd over 2 training seeds" in text
+    assert "goals of seed 4711 (their role not stated" in text and "Mean ± sample sd over 2 training seeds" in text
     assert "| vae | 1 |" in text
 
     (tmp_path / "two" / "data").mkdir(parents=True)

@@ -11,7 +11,7 @@ from ..envs import names
 from ..errors import UserError
 from ..io import write_json
 from ..models import ALL_MODELS, MODELS
-from ..protocol import SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
+from ..protocol import GOALS_ROLES, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 from ..provenance import stamped
 from ..reproduce import run_reproduce
 from ..settings import parse_overrides
@@ -38,6 +38,16 @@ def demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_goals_role(parser) -> None:
+    parser.add_argument(
+        "--goals-role",
+        choices=GOALS_ROLES,
+        default=None,
+        help="what the report calls the control goals: validation (settings were chosen on them) or test (none "
+        "was); unset: the recorded role of --control-seed, else none",
+    )
+
+
 def add_compare(sub) -> None:
     m = sub.add_parser(
         "compare", help="every model on the same data: the controllability contrast", formatter_class=Defaults
@@ -57,6 +67,7 @@ def add_compare(sub) -> None:
         default=VALIDATION_CONTROL_SEED,
         help=f"seed of the control goals; {VALIDATION_CONTROL_SEED} is the validation seed the settings were chosen on",
     )
+    add_goals_role(m)
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
     add_jobs(m)
@@ -79,6 +90,7 @@ def compare(args: argparse.Namespace) -> int:
         epochs=args.epochs,
         episodes=args.episodes,
         jobs=args.jobs,
+        goals_role=args.goals_role,
     )
     print((out / "report.md").read_text())
     if args.json:
@@ -97,6 +109,7 @@ def add_sweep(sub) -> None:
     w.add_argument(
         "--control-seed", type=int, default=VALIDATION_CONTROL_SEED, help="seed of the control starts and goals"
     )
+    add_goals_role(w)
     w.add_argument("--out", type=Path, default=None, help="sweep directory (default: runs/sweep_ENV)")
     w.add_argument("--preset", default="default", help="default or tiny")
     w.add_argument(
@@ -135,6 +148,7 @@ def sweep(args: argparse.Namespace) -> int:
         control_seed=args.control_seed,
         model=args.model,
         jobs=args.jobs,
+        goals_role=args.goals_role,
     )
     print((out / "sweep.md").read_text())
     if args.json:

@@ -23,8 +23,8 @@ def markdown(report: dict, out: Path) -> str:
         f"# NewtonianVAE: the paper's evidence ({PAPER}), `{budget_name}` budget",
         "",
         f"Regenerate: `{report['command']}` (a second call by the same code reuses every finished step). Steps took "
-        f"{report['step_seconds'] / 60:.1f} min in all (a step two items share counts in both rows). Numbers are on "
-        "seeds no setting was chosen on.",
+        f"{report['step_seconds'] / 60:.1f} min in all (a step two items share counts in both rows). Each section's "
+        "notes say which of its seeds are validation seeds (settings were chosen on them).",
         "",
         f"Code: `{report['code']['version']}`"
         + (" (uncommitted changes to tracked files)" if report["code"].get("dirty") else "")

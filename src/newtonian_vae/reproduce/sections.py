@@ -8,8 +8,10 @@ from ..models import MODELS
 from ..protocol import (
     NOISE_CURVE,
     PATH_TOLERANCE_M,
+    STANDIN_VALIDATION_SEEDS,
     TEST_DEMO_SEED,
     TEST_ROLLOUT_SEED,
+    VALIDATION_DEMO_SEED,
 )
 from ..reports import Aggregate, CompareReport, DmpReport, ImitationReport, StandinReport
 from .parts import cell, cm, judge, missing_steps, new_section, not_run, read_result, stat
@@ -206,7 +208,9 @@ def _imitation_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         )
     t1["notes"].append(
         f"{r.config['rollouts']} rollouts per cell, ± 95% interval; demonstrations of seed "
-        f"{TEST_DEMO_SEED} and rollouts of seed {TEST_ROLLOUT_SEED} (settings were chosen on seed 100)"
+        f"{TEST_DEMO_SEED} and rollouts of seed {TEST_ROLLOUT_SEED} (validation seeds: settings were "
+        f"chosen on demonstrations {VALIDATION_DEMO_SEED} and {TEST_DEMO_SEED}-{TEST_DEMO_SEED + 9}, on rollouts of "
+        f"seed 0 and {TEST_ROLLOUT_SEED})"
     )
     t1["figures"] = [f for f in r.figures if Path(f).name == "rollouts.png"]
     goals = [g for g in r.goals if g.demos == ONE_DEMO]
@@ -245,9 +249,11 @@ def _standin_section(out: Path, records: dict) -> dict:
     if r.paper_fit is not None:
         s["notes"].append(f"the paper's fit, beside the verdict and never in it: {_standin_fit(r.paper_fit)}")
     within = sum(e < STANDIN_GOAL_M for e in r.goal_errors_m)
+    seeds = STANDIN_VALIDATION_SEEDS
+    role = "a validation seed" if r.seed in seeds else "not a validation seed"
     s["notes"].append(
-        f"{within} of 6 goals within 3 cm of their targets; seed {r.seed} (a test seed: the "
-        f"settings were chosen on seeds 0-2), {r.epochs} epochs"
+        f"{within} of 6 goals within 3 cm of their targets; seed {r.seed} ({role}: settings were chosen or "
+        f"rejected on seeds {seeds.start}-{seeds.stop - 1}), {r.epochs} epochs"
     )
     s["figures"] = [f.figure for f in fits]
     return s
