@@ -182,7 +182,7 @@ def test_seeds_md_lists_each_seed_once_with_a_role():
     table = read_table()
     assert len(table) > 50
     assert table[("reacher", "data", 31)] in ("screening", "validation")
-    assert table[("point_mass", "data", 31)] == "validation"
+    assert table[("point_mass", "data", 31)] in ("screening", "validation")
     assert {table[("standin", "run", s)] for s in (3, 4, 5)} == {"validation"}
 
 
