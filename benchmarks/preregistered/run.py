@@ -41,6 +41,7 @@ def run_part(part: str, out: Path, row: str | None = None, models=None, jobs: in
             data_seed=a["data_seed"],
             control_seed=a["control_seed"],
             eval_seed=a["eval_seed"],
+            goals_role="test",
             model=spec["model"],
             jobs=jobs,
             log=log,
@@ -60,6 +61,7 @@ def run_part(part: str, out: Path, row: str | None = None, models=None, jobs: in
         seeds=c["seeds"],
         control_seed=c["control_seed"],
         eval_seed=c["eval_seed"],
+        goals_role="test",
         jobs=jobs,
         log=log,
     )
