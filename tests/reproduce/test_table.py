@@ -45,7 +45,7 @@ def test_every_row_names_its_quantity_and_its_seeds_role():
     for line in text.splitlines()[3:-1]:
         cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip("|"))]
         assert len(cells) == 8, line
-        assert re.match(r"(test|validation) ", cells[2]), cells[2]
+        assert re.search(r"\b(test|validation)\b", cells[2]), cells[2]
         assert cells[5] in ("reproduced", "partly", "not", "incomplete"), cells[5]
         assert cells[6], f"no departures named: {line}"
 

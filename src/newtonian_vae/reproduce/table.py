@@ -207,6 +207,9 @@ def _dmp(paths: list[Path]) -> tuple[str, str]:
     return f"RMS path error (cm) from starts moved {moved} cm, runs {seeds}: " + "; ".join(cells), verdict
 
 
+#: The reacher's test sweep: runs 51 and 52 later chose the FSM's transit rule (docs/seeds.md).
+_SEEDS_5151 = "data 5151 and goals 5252 test; training seed 53 test, 51 and 52 validation"
+
 ROWS = (
     Row(
         "Fig. 2 latent",
@@ -252,7 +255,7 @@ ROWS = (
         "Fig. 2 latent",
         "reacher",
         ("docs/reacher_warmup/sweep_test_data5151.json",),
-        "test data 5151, seeds 51-53, goals 5252",
+        _SEEDS_5151,
         ("warmup", "sigma003", "gain-floor", "broadcast-decoder", "damped-reacher", "budget"),
         "only the NVAE correlates",
         "docs/reliability.md",
@@ -262,7 +265,7 @@ ROWS = (
         "Fig. 4 P / PID",
         "reacher",
         ("docs/reacher_warmup/sweep_test_data5151.json",),
-        "test data 5151, seeds 51-53, goals 5252",
+        _SEEDS_5151,
         ("warmup", "sigma003", "gain-floor", "broadcast-decoder", "damped-reacher", "budget"),
         "only the NVAE converges",
         "docs/reliability.md",
@@ -292,7 +295,7 @@ ROWS = (
         "Table 1",
         "reacher",
         ("docs/imitation/untuned_seed51/imitation.json", "docs/imitation/untuned_seed52/imitation.json"),
-        "test runs 51, 52 (data 5151), demonstrations and rollouts of imitation.md",
+        "validation runs 51, 52 (data 5151; they chose the FSM's transit rule), test demonstrations and rollouts",
         ("warmup", "sigma003", "gain-floor", "broadcast-decoder", "damped-reacher", "budget"),
         "3.0 / 2.17; LSTM 0.81 / 0.27",
         "docs/imitation.md",
