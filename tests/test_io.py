@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from newtonian_vae.cli import main
 from newtonian_vae.errors import UserError
+from newtonian_vae.train.run_files import read_checkpoint
 from newtonian_vae.io import (
     FOLDER_MARK,
     check_result_file,
@@ -195,7 +196,7 @@ def test_two_trainings_on_one_run_the_second_refuses_and_a_third_resumes_after_a
     finally:
         first.kill()
         first.wait()
-    done = json.loads((run / "metrics.jsonl").read_text().splitlines()[-1])["epoch"]
+    done = read_checkpoint(run / "checkpoint.pt")["epoch"]
     third = subprocess.run([*argv, "--epochs", str(done + 2)], env=env, capture_output=True, text=True, timeout=300)
     assert third.returncode == 0, third.stderr
     assert "resum" in third.stdout + third.stderr

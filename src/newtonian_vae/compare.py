@@ -145,9 +145,9 @@ def run_compare(
     p = get_preset(env, preset, epochs, episodes)
     budget = (f" --epochs {epochs}" if epochs else "") + (f" --episodes {episodes}" if episodes else "")
     out = Path(out)
-    key = {"env": env, "preset": preset, "seed": seed, "control_seed": control_seed, "epochs": epochs}
-    key.update(episodes=episodes, eval_seed=eval_seed)
-    claim_folder(out, "compare", key, legacy=recorded_in("report.json", "env", "preset", "seed", "control_seed"))
+    # what the data and the trained runs depend on; other goals or held-out rollouts reuse the runs
+    key = {"env": env, "preset": preset, "seed": seed, "epochs": epochs, "episodes": episodes}
+    claim_folder(out, "compare", key, legacy=recorded_in("report.json", "env", "preset", "seed"))
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
     train_seeds = [seed + k for k in range(seeds)]

@@ -53,10 +53,9 @@ def run_sweep(
     p = get_preset(env, preset)
     check_overrides(p, overrides, device, env)
     out = Path(out)
+    # what the data and the trained runs depend on; other goals or held-out rollouts reuse the runs
     key = {"env": env, "preset": preset, "model": model, "overrides": overrides or {}, "data_seed": data_seed}
-    key.update(control_seed=control_seed, eval_seed=eval_seed)
-    legacy = recorded_in("sweep.json", *key)
-    claim_folder(out, "sweep", key, legacy=legacy)
+    claim_folder(out, "sweep", key, legacy=recorded_in("sweep.json", *key))
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, data_seed, log)
     if episodes.seed != data_seed:

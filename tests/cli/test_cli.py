@@ -298,7 +298,8 @@ def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):
     result = json.loads((out / "sweep.json").read_text())
     assert result["data_seed"] == 5 and result["control_seed"] == 9
     capsys.readouterr()
-    assert "collected with seed 5, not --data-seed 6" in _error(
+    # another data seed in the same folder: refused before any work, naming it
+    assert "data_seed 5 (now 6)" in _error(
         capsys, "sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--data-seed", 6
     )
 

@@ -134,8 +134,6 @@ def imitate(args: argparse.Namespace) -> int:
         raise UserError(
             f"--demos {args.demos}: asks for {max(counts)} demonstrations, {args.demos_dir} holds {len(demo_index)}"
         )
-    out = Path(args.out)
-    claim_folder(out, "imitate", legacy=recorded_in("imitation.json"))
     try:
         cfg = ImitateConfig(
             demos=counts,
@@ -160,6 +158,8 @@ def imitate(args: argparse.Namespace) -> int:
         )
     except ValueError as e:
         raise UserError(str(e)) from None
+    out = Path(args.out)
+    claim_folder(out, "imitate", legacy=recorded_in("imitation.json"))
     result = run_imitation(
         Path(args.run),
         episodes.subset(demo_index),
@@ -239,8 +239,6 @@ def dmp(args: argparse.Namespace) -> int:
         raise UserError(f"{args.run}: a run on {run_cfg.env}; paths are defined for {', '.join(PATH_SETTINGS)}")
     if args.demo_episodes is not None and args.demo != "visual":
         raise UserError("--demo-episodes goes with --demo visual")
-    out = Path(args.out)
-    claim_folder(out, "dmp", legacy=recorded_in("dmp.json"))
     tiny = args.preset == "tiny"
     try:
         cfg = PathConfig(
@@ -261,6 +259,8 @@ def dmp(args: argparse.Namespace) -> int:
     if args.demo_episodes is not None:
         episodes = load(args.demo_episodes)
     model, run_cfg, state = load_model(Path(args.run), device)
+    out = Path(args.out)
+    claim_folder(out, "dmp", legacy=recorded_in("dmp.json"))
     env = run_env(run_cfg, args.run)
     try:
         if episodes is not None:
