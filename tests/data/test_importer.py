@@ -216,3 +216,52 @@ def test_minari_without_images_or_dt_gives_one_line_errors(tmp_path, monkeypatch
         err = capsys.readouterr().err.strip()
         assert message in err and len(err.splitlines()) == 1
         assert not (tmp_path / "data" / "episodes.npz").exists()
+
+
+def test_errors_across_episodes_name_the_episodes(tmp_path, capsys):
+    _recorded(tmp_path / "src", episodes=2, steps=4, size=(16, 16))
+    np.save(tmp_path / "src" / "episode_01" / "actions.npy", np.zeros((4, 2), np.float32))
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 2
+    err = capsys.readouterr().err.strip()
+    src = tmp_path / "src"
+    assert f"{src / 'episode_01'}: actions of 2 numbers, but {src / 'episode_00'} has 3" in err
+    _recorded(tmp_path / "src2", episodes=2, steps=4, size=(16, 16))
+    (tmp_path / "src2" / "episode_01" / "frames" / "00004.png").unlink()
+    np.save(tmp_path / "src2" / "episode_01" / "actions.npy", np.zeros((3, 3), np.float32))
+    assert nvae("import", tmp_path / "src2", "--out", tmp_path / "data") == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{tmp_path / 'src2' / 'episode_01'}: 3 steps, {tmp_path / 'src2' / 'episode_00'}: 4" in err
+    assert len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    "actions, message",
+    [
+        (np.array([["0.5", "x"]] * 10), "holds <U3 values, not a table of real numbers"),
+        (np.array([["0.5", "1"]] * 10), "holds <U3 values, not a table of real numbers"),  # not read as numbers
+        (np.full((10, 2), 1 + 1j), "holds complex128 values"),  # not silently made real
+    ],
+)
+def test_actions_that_are_not_real_numbers_are_refused_naming_the_file(tmp_path, capsys, actions, message):
+    _recorded(tmp_path / "src", episodes=1, size=(16, 16))
+    np.save(tmp_path / "src" / "episode_00" / "actions.npy", actions)
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{tmp_path / 'src' / 'episode_00' / 'actions.npy'}: {message}" in err and len(err.splitlines()) == 1
+
+
+def test_minari_dt_must_be_positive_and_an_unknown_id_gets_our_own_message(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    monkeypatch.chdir(tmp_path)
+    for dt in ("-1", "0", "nan"):
+        assert nvae("import", "standin/none-v0", "--minari", "--dt", dt, "--out", tmp_path / "data") == 2
+        err = capsys.readouterr().err.strip()
+        assert "--dt must be positive" in err and len(err.splitlines()) == 1
+    for source in ("standin/none-v0", "no-such-thing"):
+        assert nvae("import", source, "--minari", "--dt", 0.1, "--out", tmp_path / "data") == 2
+        err = capsys.readouterr().err.strip()
+        assert f"--minari {source}: no such folder and no local Minari dataset with this id" in err
+        assert "download=True" not in err and len(err.splitlines()) == 1
+    assert nvae("import", "x", "--minari", "--dt", 0.1, "--split-at-gaps", "--out", tmp_path / "data") == 2
+    assert "--split-at-gaps goes with a folder" in capsys.readouterr().err
+    assert not (tmp_path / "data").exists()

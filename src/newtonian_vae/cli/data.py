@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -108,6 +109,13 @@ def add_import(sub) -> None:
     im.add_argument("--out", type=Path, required=True, help="data directory to write episodes.npz into")
     im.add_argument("--crop", help="x0,y0,x1,y1: crop every frame to this box (pixels) before the resize to 64x64")
     im.add_argument("--length", type=int, help="cut episodes into consecutive pieces of this many steps")
+    im.add_argument(
+        "--split-at-gaps",
+        action="store_true",
+        help="start a new episode at each gap in the frame numbers (0-4, 6-12) instead of refusing; actions are "
+        "indexed by frame number (row k between the first number + k and + k + 1), those touching a missing frame "
+        "are dropped",
+    )
     im.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
     add_seed(im)
     im.set_defaults(handler=import_)
@@ -117,12 +125,17 @@ def import_(args: argparse.Namespace) -> int:
     target = data_target(args)
     crop = parse_crop(args.crop)
     t0 = time.time()
+    notes: list[str] = []
     if args.minari:
+        if args.split_at_gaps:
+            raise UserError("--split-at-gaps goes with a folder of frames, not --minari")
         episodes = import_minari(str(args.src), args.dt, crop, args.length)
     else:
         if args.dt is not None:
             raise UserError("--dt goes with --minari (a folder gives dt in its meta.json)")
-        episodes = import_folder(Path(args.src), crop, args.length)
+        episodes = import_folder(Path(args.src), crop, args.length, split_at_gaps=args.split_at_gaps, notes=notes)
+    for note in notes:
+        print(f"nvae import: note: {note}", file=sys.stderr)
     episodes.save(target)
     n, t = episodes.frames.shape[:2]
     print(

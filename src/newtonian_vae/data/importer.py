@@ -3,18 +3,31 @@
 A folder ``SRC`` holds ``meta.json`` with ``{"dt": seconds}`` and one subfolder per episode
 (in natural order of their names: ``ep2`` before ``ep10``) with ``frames/`` (``T + 1`` image
 files, all of one size, ordered by the number in their names: ``0.png, 1.png, ..., 10.png`` or
-``frame_0000.png, ...``) and ``actions.npy`` or ``actions.csv`` (``T`` rows of ``du`` numbers;
-``u_t`` is applied between frame ``t`` and frame ``t + 1``). Frame names that give no single
-order (``a1.png`` beside ``b1.png``, ``01.png`` beside ``1.png``, a name without a number) are
-refused, as are truncated or corrupt images and frames of another size than the first. Frames
-are cropped (optional) and resized to 64x64. Recorded episodes carry no true state: ``states``
-has zero columns, and commands that need the true state say so.
+``frame_0000.png, ...``) and ``actions.npy`` or ``actions.csv`` (``T`` rows of ``du`` numbers).
+Frame names that give no single order (``a1.png`` beside ``b1.png``, ``01.png`` beside ``1.png``,
+a name without a number) are refused, as are truncated or corrupt images and frames of another
+size than the first. Frames are cropped (optional) and resized to 64x64. Recorded episodes carry
+no true state: ``states`` has zero columns, and commands that need the true state say so.
+
+Frame numbers and actions: the first frame number of an episode is its start (``1.png, ...,
+11.png`` is as good as ``0.png, ..., 10.png``), and action row ``k`` is applied between frame
+numbers ``first + k`` and ``first + k + 1``: an episode whose frame numbers run from ``first`` to
+``last`` has ``last - first`` actions. A gap in the frame numbers (0-4, 6-12) is refused, naming the
+missing numbers, since the frames after it would pair with the wrong actions. With
+``split_at_gaps`` (``--split-at-gaps``) each run of consecutive numbers becomes an episode of its
+own with the actions inside it; the actions that touch a missing frame (rows 4 and 5 for a missing
+frame 5) are dropped, and a run of one frame (no action inside it) is dropped too.
+
+Files in ``frames/`` that are hidden (``.DS_Store``, ``._0.png``) or whose extension is not an
+image format read here (:data:`IMAGE_SUFFIXES`: ``Thumbs.db``, ``notes.txt``) and subfolders are
+skipped and listed in one note; a corrupt file with an image extension is refused.
 """
 
 from __future__ import annotations
 
 import json
 import re
+import sys
 import warnings
 from itertools import pairwise
 from pathlib import Path
@@ -69,26 +82,33 @@ def _read_dt(src: Path) -> float:
     return dt
 
 
-def _read_actions(folder: Path) -> np.ndarray:
+def _read_actions(folder: Path) -> tuple[np.ndarray, Path]:
+    """``(actions (T, du) float32, the file they came from)``; a one-line :class:`UserError` naming
+    the file for one that is missing, unreadable, not a table of real numbers, empty or non-finite."""
     npy, csv = folder / "actions.npy", folder / "actions.csv"
+    if not npy.exists() and not csv.exists():
+        raise UserError(f"{folder}: no actions.npy or actions.csv")
+    source = npy if npy.exists() else csv
     try:
-        if npy.exists():
-            actions, source = np.load(npy, allow_pickle=False), npy
-        elif csv.exists():
-            actions, source = np.loadtxt(csv, delimiter=",", ndmin=2), csv
-        else:
-            raise UserError(f"{folder}: no actions.npy or actions.csv")
-    except (ValueError, OSError) as e:
-        bad = npy if npy.exists() else csv
-        raise UserError(f"{bad}: not readable as a table of numbers ({type(e).__name__})") from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # loadtxt warns of an empty file; it is refused below
+            if source == npy:
+                actions = np.load(npy, allow_pickle=False)
+            else:
+                actions = np.loadtxt(csv, delimiter=",", ndmin=2)
+    except (ValueError, OSError, EOFError) as e:
+        raise UserError(f"{source}: not readable as a table of numbers ({type(e).__name__})") from None
+    if not isinstance(actions, np.ndarray) or actions.dtype.kind not in "biuf":
+        kind = actions.dtype if isinstance(actions, np.ndarray) else type(actions).__name__
+        raise UserError(f"{source}: holds {kind} values, not a table of real numbers")
     actions = np.asarray(actions, dtype=np.float32)
     if actions.ndim == 1:
         actions = actions[:, None]
-    if actions.ndim != 2 or len(actions) == 0:
+    if actions.ndim != 2 or actions.size == 0:
         raise UserError(f"{source}: should be T rows of du numbers, has shape {actions.shape}")
     if not np.isfinite(actions).all():
         raise UserError(f"{source}: has non-finite values")
-    return actions
+    return actions, source
 
 
 def _natural_key(name: str) -> list:
@@ -96,16 +116,17 @@ def _natural_key(name: str) -> list:
     return [int(t) if i % 2 else t for i, t in enumerate(re.split(r"(\d+)", name))]
 
 
-def frame_order(frames_dir: Path, files: list[Path]) -> list[Path]:
-    """``files`` ordered by the one number in which their names differ (``2.png`` before ``10.png``).
+def frame_numbers(frames_dir: Path, files: list[Path]) -> list[tuple[int, Path]]:
+    """``[(number, file)]`` ordered by the one number in which the names differ (``2.png`` before
+    ``10.png``); a lone file gets the last number in its name (0 if none).
 
     Names must be equal except for that number: text that differs (``a1.png``, ``b1.png``), more
     than one number that differs (``ep1_0.png``, ``ep2_1.png``), the same number written twice
     (``01.png``, ``1.png``) or a name without a number give no single order and are refused.
     """
-    if len(files) < 2:
-        return list(files)
     parts = [re.split(r"(\d+)", f.name) for f in files]
+    if len(files) < 2:
+        return [(int(p[-2]) if len(p) > 1 else 0, f) for f, p in zip(files, parts, strict=True)]
     for f, p in zip(files, parts, strict=True):
         if len(p) == 1:
             raise UserError(
@@ -132,7 +153,45 @@ def frame_order(frames_dir: Path, files: list[Path]) -> list[Path]:
                 f"{frames_dir}: frame names {files[a].name!r} and {files[b].name!r} have the same number "
                 f"{int(parts[a][i])}, so they give no order"
             )
-    return [files[k] for k in order]
+    return [(int(parts[k][i]), files[k]) for k in order]
+
+
+def frame_order(frames_dir: Path, files: list[Path]) -> list[Path]:
+    """``files`` in the order of :func:`frame_numbers`."""
+    return [f for _, f in frame_numbers(frames_dir, files)]
+
+
+def _ranges(numbers: list[int], limit: int = 8) -> str:
+    """The numbers missing between the first and last of sorted ``numbers``, compactly:
+    ``[0, 1, 4, 6]`` -> ``"2-3, 5"`` (the first ``limit`` gaps, then a count)."""
+    gaps = [(a + 1, b - 1) for a, b in pairwise(numbers) if b - a > 1]
+    text = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in gaps[:limit])
+    if len(gaps) > limit:
+        text += f", ... ({len(gaps)} gaps, {sum(b - a + 1 for a, b in gaps)} numbers in all)"
+    return text
+
+
+def _listing(paths: list, limit: int = 8) -> str:
+    text = ", ".join(str(p) for p in paths[:limit])
+    return text + (f", ... ({len(paths) - limit} more)" if len(paths) > limit else "")
+
+
+def _frame_files(folder: Path) -> tuple[Path, list[tuple[int, Path]], list[Path]]:
+    """``(frames_dir, [(number, image file)] in order, skipped)``: hidden entries, subfolders and
+    files whose extension is not in :data:`IMAGE_SUFFIXES` are skipped, not read."""
+    frames_dir = folder / "frames"
+    if not frames_dir.is_dir():
+        raise UserError(f"{folder}: no frames/ folder")
+    images, skipped = [], []
+    for p in sorted(frames_dir.iterdir()):
+        image = not p.name.startswith(".") and p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES
+        (images if image else skipped).append(p)
+    if not images:
+        raise UserError(
+            f"{frames_dir}: no image files ({' '.join(IMAGE_SUFFIXES)})"
+            + (f"; skipped {_listing([p.name for p in skipped], 4)}" if skipped else "")
+        )
+    return frames_dir, frame_numbers(frames_dir, images), skipped
 
 
 def _read_frame(f: Path, size: int, crop, first: tuple[Path, tuple[int, int]] | None):
@@ -170,24 +229,27 @@ def _read_frame(f: Path, size: int, crop, first: tuple[Path, tuple[int, int]] | 
     return frame, (width, height)
 
 
-def _read_frames(folder: Path, size: int, crop, first: tuple[Path, tuple[int, int]] | None):
-    """``(frames (T + 1, size, size, 3), first)``: the frames of ``folder/frames`` in the order of
-    :func:`frame_order`, and the first frame of the import with its size (all must match it)."""
-    frames_dir = folder / "frames"
-    if not frames_dir.is_dir():
-        raise UserError(f"{folder}: no frames/ folder")
-    files = [p for p in frames_dir.iterdir() if p.is_file() and not p.name.startswith(".")]
-    out = []
-    for f in frame_order(frames_dir, sorted(files)):
-        frame, shape = _read_frame(f, size, crop, first)
-        first = first or (f, shape)
-        out.append(frame)
-    return (np.stack(out) if out else np.zeros((0, size, size, 3), np.uint8)), first
+def _emit(notes: list[str] | None, text: str) -> None:
+    if notes is None:
+        print(f"note: {text}", file=sys.stderr)
+    else:
+        notes.append(text)
 
 
-def import_folder(src: Path, crop=None, length: int | None = None, size: int = 64) -> Episodes:
-    """Every episode subfolder of ``src``; with ``length``, each cut into consecutive pieces of
-    ``length`` steps (the rest dropped), so that episodes of different lengths fit one array."""
+def import_folder(
+    src: Path,
+    crop=None,
+    length: int | None = None,
+    size: int = 64,
+    split_at_gaps: bool = False,
+    notes: list[str] | None = None,
+) -> Episodes:
+    """Every episode subfolder of ``src`` (frames ``(N, T + 1, size, size, 3)``, actions
+    ``(N, T, du)``); with ``length``, each cut into consecutive pieces of ``length`` steps (the rest
+    dropped), so that episodes of different lengths fit one array. A gap in an episode's frame
+    numbers is refused, or with ``split_at_gaps`` starts a new episode (see the module's docstring).
+    What was skipped or split is said in one line each, appended to ``notes`` (printed to stderr
+    when ``notes`` is None)."""
     src = Path(src)
     if not src.is_dir():
         raise UserError(f"{src}: no such folder")
@@ -197,59 +259,126 @@ def import_folder(src: Path, crop=None, length: int | None = None, size: int = 6
     )
     if not folders:
         raise UserError(f"{src}: no episode subfolders (each holds frames/ and actions.npy or actions.csv)")
-    episodes, first = [], None
+    episodes, first, skipped, splits, lone = [], None, [], [], 0
     for folder in folders:
-        actions = _read_actions(folder)
-        frames, first = _read_frames(folder, size, crop, first)
-        if len(frames) != len(actions) + 1:
+        actions, actions_file = _read_actions(folder)
+        frames_dir, numbered, skip = _frame_files(folder)
+        skipped += [p.relative_to(src) for p in skip]
+        numbers = [n for n, _ in numbered]
+        n0, n1 = numbers[0], numbers[-1]
+        gap = n1 - n0 + 1 != len(numbers)
+        if gap and not split_at_gaps:
             raise UserError(
-                f"{folder}: {len(frames)} frames and {len(actions)} actions; an episode of T actions has T + 1 frames"
+                f"{frames_dir}: missing frame numbers {_ranges(numbers)} (frames {n0} to {n1}); the frames after a "
+                "gap would pair with the wrong actions (pass --split-at-gaps to start a new episode at each gap)"
             )
-        episodes.append((frames, actions))
+        if len(actions) != n1 - n0:
+            if not gap:
+                raise UserError(
+                    f"{folder}: {len(numbers)} frames and {len(actions)} actions (frames/, {actions_file.name}); "
+                    "an episode of T actions has T + 1 frames"
+                )
+            raise UserError(
+                f"{actions_file}: {len(actions)} actions, but frame numbers {n0} to {n1} need {n1 - n0} "
+                f"(action k between frames {n0} + k and {n0} + k + 1, gaps included)"
+            )
+        frames = []
+        for _, f in numbered:
+            frame, shape = _read_frame(f, size, crop, first)
+            first = first or (f, shape)
+            frames.append(frame)
+        frames = np.stack(frames)
+        if not gap:
+            episodes.append((frames, actions, str(folder)))
+            continue
+        starts = [0] + [k for k in range(1, len(numbers)) if numbers[k] != numbers[k - 1] + 1] + [len(numbers)]
+        runs = []
+        for i, j in pairwise(starts):
+            a, b = numbers[i], numbers[j - 1]
+            runs.append(f"{a}-{b}" if b > a else f"{a}")
+            if j - i < 2:
+                lone += 1
+                continue
+            episodes.append((frames[i:j], actions[a - n0 : b - n0], f"{folder} (frames {a}-{b})"))
+        kept = sum(numbers[j - 1] - numbers[i] for i, j in pairwise(starts))  # actions inside the runs
+        splits.append((f"{folder.relative_to(src)} frames {' '.join(runs)}", (n1 - n0) - kept))
+    if skipped:
+        _emit(
+            notes,
+            f"skipped {len(skipped)} entr{'y' if len(skipped) == 1 else 'ies'} of frames/ that are hidden or not "
+            f"images read here ({' '.join(IMAGE_SUFFIXES)}): {_listing(skipped)}",
+        )
+    if splits:
+        dropped = sum(d for _, d in splits)
+        _emit(
+            notes,
+            f"split at gaps in the frame numbers: {_listing([f for f, _ in splits], 4)}; "
+            f"{dropped} action{'' if dropped == 1 else 's'} touching a missing frame and {lone} one-frame "
+            f"run{'' if lone == 1 else 's'} dropped",
+        )
+    if not episodes:
+        raise UserError(f"{src}: no run of two or more consecutive frame numbers, so no episode of a step or more")
     return _assemble(episodes, dt, length, src)
 
 
 def _assemble(episodes: list, dt: float, length: int | None, src) -> Episodes:
-    dims = {a.shape[1] for _, a in episodes}
-    if len(dims) > 1:
-        raise UserError(f"{src}: episodes have actions of different sizes {sorted(dims)}")
+    """``[(frames (T + 1, H, W, 3), actions (T, du), label)]`` -> :class:`Episodes`; ``label`` names
+    the episode in errors."""
+    dims = [a.shape[1] for _, a, _ in episodes]
+    if len(set(dims)) > 1:
+        k = next(k for k, d in enumerate(dims) if d != dims[0])
+        raise UserError(
+            f"{episodes[k][2]}: actions of {dims[k]} numbers, but {episodes[0][2]} has {dims[0]}; "
+            "all episodes need one action size"
+        )
     if length is not None:
         if length < 2:
             raise UserError(f"--length must be at least 2 steps, got {length}")
         pieces = []
-        for frames, actions in episodes:
+        for frames, actions, label in episodes:
             for k in range(len(actions) // length):
-                pieces.append((frames[k * length : (k + 1) * length + 1], actions[k * length : (k + 1) * length]))
+                pieces.append(
+                    (frames[k * length : (k + 1) * length + 1], actions[k * length : (k + 1) * length], label)
+                )
         if not pieces:
             raise UserError(f"--length {length}: longer than every episode")
         episodes = pieces
-    steps = {len(a) for _, a in episodes}
-    if len(steps) > 1:
+    steps = [len(a) for _, a, _ in episodes]
+    if len(set(steps)) > 1:
+        short, long = int(np.argmin(steps)), int(np.argmax(steps))
         raise UserError(
-            f"{src}: episodes of different lengths ({min(steps)} to {max(steps)} steps); "
-            "pass --length L to cut them into pieces of L steps"
+            f"{src}: episodes of different lengths ({episodes[short][2]}: {steps[short]} steps, "
+            f"{episodes[long][2]}: {steps[long]}); pass --length L to cut them into pieces of L steps"
         )
-    frames = np.stack([f for f, _ in episodes])
-    actions = np.stack([a for _, a in episodes])
+    frames = np.stack([f for f, _, _ in episodes])
+    actions = np.stack([a for _, a, _ in episodes])
     states = np.zeros((*frames.shape[:2], 0))
     return Episodes(frames, actions, states, dt, RECORDED, 0)
 
 
 def _minari_dataset(source: str):
-    import minari
+    """A Minari dataset from a folder or a local id; a one-line :class:`UserError` of our own for
+    neither (not the library's advice to download)."""
     from minari.dataset.minari_dataset import MinariDataset
+    from minari.storage.datasets_root_dir import get_dataset_path
 
     path = Path(source).resolve()  # minari joins a relative folder to itself
     if path.is_dir():
         data = path / "data" if (path / "data").is_dir() else path
+    else:
         try:
-            return MinariDataset(str(data))
-        except (FileNotFoundError, ValueError, KeyError, OSError) as e:
-            raise UserError(f"{source}: not a Minari dataset ({type(e).__name__})") from None
+            data = get_dataset_path(source) / "data"
+        except (ValueError, TypeError, OSError):
+            data = None
+        if data is None or not data.is_dir():
+            raise UserError(
+                f"--minari {source}: no such folder and no local Minari dataset with this id "
+                f"(in {get_dataset_path()}; set MINARI_DATASETS_PATH to look elsewhere)"
+            )
     try:
-        return minari.load_dataset(source)
-    except (FileNotFoundError, ValueError) as e:
-        raise UserError(f"--minari {source}: no such local Minari dataset ({str(e).splitlines()[0][:120]})") from None
+        return MinariDataset(str(data))
+    except (FileNotFoundError, ValueError, KeyError, OSError) as e:
+        raise UserError(f"--minari {source}: not a Minari dataset ({type(e).__name__})") from None
 
 
 def import_minari(source: str, dt: float | None, crop=None, length: int | None = None, size: int = 64) -> Episodes:
@@ -257,8 +386,10 @@ def import_minari(source: str, dt: float | None, crop=None, length: int | None =
     RGB images ``(H, W, 3)``; Minari stores no time step, so ``dt`` is given."""
     from PIL import Image
 
-    if dt is None or not (np.isfinite(dt) and dt > 0):
+    if dt is None:
         raise UserError("--dt: a Minari dataset stores no time step; give the seconds between frames, e.g. --dt 0.1")
+    if not (np.isfinite(dt) and dt > 0):
+        raise UserError(f"--dt must be positive (seconds between frames), got {dt:g}")
     dataset = _minari_dataset(source)
     space = dataset.observation_space
     shape, dtype = getattr(space, "shape", None), getattr(space, "dtype", None)
@@ -274,8 +405,8 @@ def import_minari(source: str, dt: float | None, crop=None, length: int | None =
         try:
             frames = np.stack([to_frame(Image.fromarray(o), size, crop) for o in obs])
         except ValueError as e:
-            raise UserError(f"{source}: {e}") from None
-        episodes.append((frames, actions))
+            raise UserError(f"{source}: episode {ep.id}: {e}") from None
+        episodes.append((frames, actions, f"{source} episode {ep.id}"))
     if not episodes:
         raise UserError(f"{source}: holds no episodes")
     return _assemble(episodes, dt, length, source)
