@@ -29,6 +29,7 @@ import json
 import re
 import sys
 import warnings
+import zipfile
 from itertools import pairwise
 from pathlib import Path
 
@@ -93,21 +94,27 @@ def _read_actions(folder: Path) -> tuple[np.ndarray, Path]:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # loadtxt warns of an empty file; it is refused below
             if source == npy:
-                actions = np.load(npy, allow_pickle=False)
+                # memory-mapped, then copied: a header that claims more data than the file holds is
+                # refused instead of allocated
+                loaded = np.load(npy, mmap_mode="r", allow_pickle=False)
+                if isinstance(loaded, np.lib.npyio.NpzFile):
+                    loaded.close()
+                    raise UserError(f"{npy}: a .npz archive, not one array (save it with np.save)")
+                actions = np.array(loaded)
             else:
                 actions = np.loadtxt(csv, delimiter=",", ndmin=2)
-    except (ValueError, OSError, EOFError) as e:
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
         raise UserError(f"{source}: not readable as a table of numbers ({type(e).__name__})") from None
-    if not isinstance(actions, np.ndarray) or actions.dtype.kind not in "biuf":
-        kind = actions.dtype if isinstance(actions, np.ndarray) else type(actions).__name__
-        raise UserError(f"{source}: holds {kind} values, not a table of real numbers")
-    actions = np.asarray(actions, dtype=np.float32)
+    if actions.dtype.kind not in "biuf":
+        raise UserError(f"{source}: holds {actions.dtype} values, not a table of real numbers")
+    with np.errstate(over="ignore"):  # beyond float32's range: inf, refused below
+        actions = np.asarray(actions, dtype=np.float32)
     if actions.ndim == 1:
         actions = actions[:, None]
     if actions.ndim != 2 or actions.size == 0:
         raise UserError(f"{source}: should be T rows of du numbers, has shape {actions.shape}")
     if not np.isfinite(actions).all():
-        raise UserError(f"{source}: has non-finite values")
+        raise UserError(f"{source}: has non-finite values (or values beyond float32's range)")
     return actions, source
 
 
