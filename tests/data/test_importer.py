@@ -265,3 +265,26 @@ def test_minari_dt_must_be_positive_and_an_unknown_id_gets_our_own_message(tmp_p
     assert nvae("import", "x", "--minari", "--dt", 0.1, "--split-at-gaps", "--out", tmp_path / "data") == 2
     assert "--split-at-gaps goes with a folder" in capsys.readouterr().err
     assert not (tmp_path / "data").exists()
+
+
+def _header_claiming(path, n):
+    """An .npy header that claims ``n`` float64 values, followed by almost no data."""
+    header = repr({"descr": "<f8", "fortran_order": False, "shape": (n,)}).encode()
+    header += b" " * (-(len(header) + 11) % 64) + b"\n"
+    path.write_bytes(b"\x93NUMPY\x01\x00" + len(header).to_bytes(2, "little") + header + b"\0" * 16)
+
+
+@pytest.mark.parametrize(
+    "write, message",
+    [
+        (lambda p: p.write_bytes(b"PK\x03\x04 not a zip"), "not readable as a table of numbers (BadZipFile)"),
+        (lambda p: np.savez(open(p, "wb"), u=np.zeros((10, 3))), "a .npz archive, not one array"),
+        (lambda p: _header_claiming(p, 10**13), "not readable as a table of numbers (ValueError)"),
+    ],
+)
+def test_actions_npy_that_np_load_cannot_give_as_one_array_is_refused(tmp_path, capsys, write, message):
+    _recorded(tmp_path / "src", episodes=1, size=(16, 16))
+    write(tmp_path / "src" / "episode_00" / "actions.npy")
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{tmp_path / 'src' / 'episode_00' / 'actions.npy'}: {message}" in err and len(err.splitlines()) == 1
