@@ -16,7 +16,7 @@ from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
-from hypothesis import event, given
+from hypothesis import event, example, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from PIL import Image
@@ -183,7 +183,19 @@ def _missing(numbers: list[int]) -> str:
     return ", ".join(out)
 
 
+def _ep(numbers, **changes):
+    spec = dict(name="{}", ext=".png", rows="span", csv=False, du=None, extras=[], refused_extra=False)
+    return {**spec, "corrupt": None, "corrupt_at": 0, "odd_size": False, "numbers": numbers, **changes}
+
+
+#: always tried: a split at gaps that imports (frames 3-5 and 7-9, a lone 11; skipped files beside)
+SPLIT = dict(folder_name="ep{}", size=32, du=2, split=True, length=2, stray=True, seed=5, folders=[2, 10])
+SPLIT["episodes"] = [_ep([3, 4, 5, 7, 8, 9, 11], extras=["Thumbs.db", "._0.png"]), _ep([0, 1, 2], csv=True)]
+
+
 @examples(100)
+@example(SPLIT)
+@example({**SPLIT, "split": False})
 @given(layouts())
 def test_an_import_is_exact_or_a_one_line_refusal(layout):
     with tempfile.TemporaryDirectory() as tmp:
