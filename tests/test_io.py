@@ -10,12 +10,11 @@ import time
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from newtonian_vae.cli import main
 from newtonian_vae.errors import UserError
-from newtonian_vae.train.run_files import read_checkpoint
 from newtonian_vae.io import (
     FOLDER_MARK,
     check_result_file,
@@ -25,6 +24,8 @@ from newtonian_vae.io import (
     replace_outputs,
     write_result,
 )
+from newtonian_vae.train.run_files import read_checkpoint
+from tests.fuzz import examples
 
 
 def _one_line_error(capsys, argv) -> str:
@@ -78,9 +79,10 @@ _contents = st.one_of(
 )
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@examples(60)
 @given(content=_contents)
-def test_fuzz_a_file_at_the_json_path_is_never_changed_unless_the_command_wrote_it(tmp_path, content):
+def test_fuzz_a_file_at_the_json_path_is_never_changed_unless_the_command_wrote_it(tmp_path_factory, content):
+    tmp_path = tmp_path_factory.mktemp("json")
     path = tmp_path / "out.json"
     path.write_bytes(content)
     try:
@@ -133,7 +135,7 @@ def test_a_marked_folder_is_reused_only_by_its_kind_and_settings(tmp_path):
 _names = st.sampled_from(["a.txt", "goals.png", "summary.json", "report.json", FOLDER_MARK, "run", "x.npz"])
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@examples(60)
 @given(
     files=st.dictionaries(_names, st.binary(max_size=40), max_size=4),
     kind=st.sampled_from(["demo", "compare"]),
