@@ -106,10 +106,10 @@ def test_a_folder_with_a_users_files_is_refused_and_left_as_it_was(tmp_path, cap
     user.mkdir()
     (user / "notes.txt").write_text("mine")
     (user / "goals.png").write_bytes(b"my figure")
-    with pytest.raises(UserError, match="holds files nvae did not write \\(goals.png, notes.txt\\)"):
+    with pytest.raises(UserError, match="holds files \\(goals.png, notes.txt\\) and no record of an nvae segment"):
         claim_folder(user, "segment", legacy=recorded_in("segmentation.json"))
     err = _one_line_error(capsys, ["demo", "point_mass", "--out", user])
-    assert "holds files nvae did not write" in err
+    assert "and no record of an nvae demo that made them" in err
     assert _snapshot(user) == {"goals.png": b"my figure", "notes.txt": b"mine"}
 
 

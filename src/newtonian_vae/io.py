@@ -163,7 +163,8 @@ def claim_folder(path: str | os.PathLike, kind: str, key: dict | None = None, fl
         recorded = legacy(p) if legacy is not None else None
         if recorded is None:
             raise UserError(
-                f"{flag} {path}: holds files nvae did not write ({_listing(p)}); give a new or empty folder"
+                f"{flag} {path}: holds files ({_listing(p)}) and no record of an nvae {kind} that made them; "
+                "give a new or empty folder"
             )
         stored_kind, stored_key = kind, {**key, **json.loads(json.dumps(recorded))}
     else:
