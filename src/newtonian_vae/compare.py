@@ -118,6 +118,15 @@ def _cache_control(run: Path, key: dict, ctl: dict) -> None:
     write_keyed(run / "control" / CONTROL_CACHE, key, ctl)  # what ``nvae control --json`` writes
 
 
+def _earlier_compare(folder: Path) -> dict | None:
+    """The key an earlier release's compare folder recorded: its report's, or none for a folder that
+    holds only the episodes its data step collected (or a user put there to share them)."""
+    recorded = recorded_in("report.json", "env", "preset", "seed")(folder)
+    if recorded is None and [p.name for p in folder.iterdir()] == ["data"]:
+        return {} if [p.name for p in (folder / "data").iterdir()] == ["episodes.npz"] else None
+    return recorded
+
+
 def run_compare(
     env: str,
     out: Path,
@@ -147,7 +156,7 @@ def run_compare(
     out = Path(out)
     # what the data and the trained runs depend on; other goals or held-out rollouts reuse the runs
     key = {"env": env, "preset": preset, "seed": seed, "epochs": epochs, "episodes": episodes}
-    claim_folder(out, "compare", key, legacy=recorded_in("report.json", "env", "preset", "seed"))
+    claim_folder(out, "compare", key, legacy=_earlier_compare)
     data_path = out / "data" / "episodes.npz"
     episodes = collect_or_reuse(env, data_path, p, seed, log)
     train_seeds = [seed + k for k in range(seeds)]
