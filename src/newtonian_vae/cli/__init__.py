@@ -14,7 +14,7 @@ from .. import __version__, progress
 from ..errors import UserError
 from ..io import check_output
 from . import data, evaluate, experiments, export, imitation, train
-from .common import Defaults
+from .common import Defaults, FlagError, Parser
 
 _EXAMPLES = """examples:
   nvae demo point_mass                                   collect -> train -> eval -> control, one command
@@ -51,7 +51,7 @@ class _Examples(Defaults, argparse.RawDescriptionHelpFormatter):
 
 def _parser() -> argparse.ArgumentParser:
     # no prefix matching anywhere: `nvae sweep ENV --seed 3` must not be read as `--seeds 3`
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="nvae",
         description=__doc__.splitlines()[0],
         epilog=_EXAMPLES,
@@ -63,7 +63,7 @@ def _parser() -> argparse.ArgumentParser:
         dest="command",
         required=True,
         metavar="COMMAND",
-        parser_class=functools.partial(argparse.ArgumentParser, allow_abbrev=False),
+        parser_class=functools.partial(Parser, allow_abbrev=False),
     )
     for add in _COMMANDS:
         add(sub)
@@ -73,7 +73,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    try:  # a bad flag or value: one line naming it, before any work
+        args = _parser().parse_args(argv)
+    except FlagError as e:
+        print(f"{e.prog}: error: {e}", file=sys.stderr)
+        return 2
     progress.set_enabled(not args.no_progress)
     try:  # an output that cannot be written fails now, not after the work
         for flag, folder in (("out", True), ("json", False)):

@@ -1,8 +1,12 @@
-"""What every command shares: the help formatter, ``--seed`` and ``--jobs``, and checks of common flags."""
+"""What every command shares: the parser class, the help formatter, ``--seed`` and ``--jobs``, and the
+validators of numeric flags (argparse ``type=``: a bad value is refused in one line naming the flag,
+exit status 2, before any work)."""
 
 from __future__ import annotations
 
 import argparse
+import math
+import re
 from pathlib import Path
 
 import torch
@@ -20,12 +24,135 @@ class Defaults(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
-def add_seed(p: argparse.ArgumentParser, default: int = 0) -> None:
-    p.add_argument("--seed", type=int, default=default, help="random seed")
+class FlagError(UserError):
+    """A flag argparse refused: ``prog`` is the command (``nvae train``) that prints it."""
+
+    def __init__(self, prog: str, message: str):
+        super().__init__(message)
+        self.prog = prog
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, whose errors are one line (no usage block) raised as :class:`FlagError` for
+    ``main`` to print with exit status 2; a validator's ``argument --seed: must ...`` reads ``--seed must ...``."""
+
+    def error(self, message: str):
+        raise FlagError(self.prog, re.sub(r"^argument (\S+): must ", r"\1 must ", " ".join(message.split())))
+
+
+SEED_LIMIT = 2**32  # numpy's legacy seeding, Gymnasium's resets and torch all take seeds in [0, 2^32)
+
+
+def _shown(text: str) -> str:
+    """``text`` as typed where it is a plain token, else quoted (empty, spaces, control characters)."""
+    return text if text and text.isprintable() and not any(c.isspace() for c in text) else repr(text)
+
+
+def _validator(name: str, parse, ok, phrase: str, kind: str):
+    """An argparse ``type=``: ``parse(text)`` (refused with ``must be {kind}`` where it raises), then
+    ``ok(value)`` (refused with ``phrase``, ``must ...``)."""
+
+    def check(text: str):
+        try:
+            value = parse(text)
+        except (ValueError, OverflowError):
+            raise argparse.ArgumentTypeError(f"must be {kind}, got {_shown(text)}") from None
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"{phrase}, got {_shown(text)}")
+        return value
+
+    check.__name__ = name
+    return check
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(text)
+    return value
+
+
+def _list(parse, text: str) -> list:
+    """``"1,2,3"`` -> ``[parse("1"), ...]``; an empty part is refused."""
+    return [parse(v) for v in text.split(",")]
+
+
+_WHOLE, _NUMBER = "a whole number", "a finite number"
+
+
+def int_at_least(low: int):
+    return _validator(f"int_at_least_{low}", int, lambda v: v >= low, f"must be at least {low}", _WHOLE)
+
+
+positive_int = _validator("positive_int", int, lambda v: v >= 1, "must be at least 1", _WHOLE)
+nonneg_int = _validator("nonneg_int", int, lambda v: v >= 0, "must not be negative", _WHOLE)
+seed_int = _validator("seed_int", int, lambda v: 0 <= v < SEED_LIMIT, "must be in [0, 2^32)", _WHOLE)
+positive_float = _validator("positive_float", _finite, lambda v: v > 0, "must be positive", _NUMBER)
+positive_seconds = _validator(
+    "positive_seconds", _finite, lambda v: v > 0, "must be a positive number of seconds", "a positive number of seconds"
+)
+nonneg_float = _validator("nonneg_float", _finite, lambda v: v >= 0, "must not be negative", _NUMBER)
+unit_fraction = _validator("unit_fraction", _finite, lambda v: 0 <= v < 1, "must be in [0, 1)", _NUMBER)
+image_size = _validator(  # the encoder halves a frame 4 times
+    "image_size",
+    int,
+    lambda v: v >= 16 and v % 16 == 0,
+    "must be a positive multiple of 16 (the encoder halves it 4 times)",
+    _WHOLE,
+)
+counts_list = _validator(
+    "counts_list",
+    lambda t: sorted(set(_list(int, t))),
+    lambda v: min(v) >= 1,
+    "must be positive counts",
+    "comma-separated whole numbers",
+)
+distances_list = _validator(
+    "distances_list",
+    lambda t: _list(_finite, t),
+    lambda v: min(v) >= 0,
+    "must be distances >= 0",
+    "comma-separated distances in metres",
+)
+coordinates_list = _validator(
+    "coordinates_list",
+    lambda t: tuple(_list(int, t)),
+    lambda v: min(v) >= 0 and len(set(v)) == len(v),
+    "must be latent coordinates >= 0, each once",
+    "comma-separated latent coordinates",
+)
+_count = _validator("components", int, lambda v: v >= 1, "must be at least 1", "a number or 'auto'")
+
+
+def components(text: str) -> int:
+    """``auto`` (0: the count is chosen by held-out likelihood) or a count of at least 1."""
+    return 0 if text == "auto" else _count(text)
+
+
+def gains(text: str):
+    """``K_p[,K_i,K_d]`` -> :class:`PIDGains`, each gain finite and >= 0."""
+    from ..control.pid import PIDGains
+
+    try:
+        return PIDGains.parse(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e).removeprefix("--gains ")) from None
+
+
+def add_seed(p: argparse.ArgumentParser, default: int = 0, flag: str = "--seed", help: str = "random seed") -> None:
+    p.add_argument(flag, type=seed_int, default=default, help=f"{help}, in [0, 2^32)")
+
+
+def check_seeds(flag: str, first: int, count: int) -> None:
+    """Seeds ``first, ..., first + count - 1`` all below 2^32."""
+    if first + count > SEED_LIMIT:
+        raise UserError(f"{flag} {first} + {count} seeds reaches past 2^32 - 1; give a smaller {flag}")
 
 
 def add_jobs(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--jobs", type=int, default=1, help="runs at a time, each in a process of its own on one thread")
+    p.add_argument(
+        "--jobs", type=positive_int, default=1, help="runs at a time, each in a process of its own on one thread"
+    )
 
 
 def data_target(args) -> Path:
@@ -37,12 +164,6 @@ def data_target(args) -> Path:
     if target.exists() and not args.overwrite:
         raise UserError(f"--out {out}: already holds episodes.npz (pass --overwrite to replace it)")
     return target
-
-
-def check_positive(**values) -> None:
-    for name, v in values.items():
-        if v is not None and v < 1:
-            raise UserError(f"--{name.replace('_', '-')} must be at least 1, got {v}")
 
 
 def check_device(name: str) -> str:

@@ -13,24 +13,24 @@ from ..envs import names
 from ..errors import UserError
 from ..eval.plots import frame_grid
 from ..workflow import make_env
-from .common import Defaults, add_seed, check_positive, data_target
+from .common import Defaults, add_seed, data_target, image_size, nonneg_float, positive_int
 
 
 def add_collect(sub) -> None:
     c = sub.add_parser("collect", help="record random-action rollouts", formatter_class=Defaults)
     c.add_argument("env", help=f"environment: {', '.join(names())}")
-    c.add_argument("--episodes", type=int, default=200, help="number of episodes")
-    c.add_argument("--steps", type=int, default=100, help="actions per episode (frames = steps + 1)")
+    c.add_argument("--episodes", type=positive_int, default=200, help="number of episodes")
+    c.add_argument("--steps", type=positive_int, default=100, help="actions per episode (frames = steps + 1)")
     c.add_argument(
         "--action-hold",
-        type=int,
+        type=positive_int,
         default=1,
         metavar="K",
         help="apply each random action for K steps (default: 1, a new action every step)",
     )
     c.add_argument(
         "--limit-margin",
-        type=float,
+        type=nonneg_float,
         default=0.0,
         metavar="D",
         help="within D of a position bound (radians for the reacher), point the random action away from it "
@@ -38,14 +38,14 @@ def add_collect(sub) -> None:
     )
     c.add_argument(
         "--demos",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="record N scripted demonstrations instead of random rollouts (reacher)",
     )
     c.add_argument(
         "--image-size",
-        type=int,
+        type=image_size,
         default=None,
         help="square frames of this many pixels, a multiple of 16 (default: the environment's, 64); a run "
         "trained on them renders its control goals at the same size",
@@ -57,13 +57,6 @@ def add_collect(sub) -> None:
 
 
 def collect(args: argparse.Namespace) -> int:
-    check_positive(episodes=args.episodes, steps=args.steps, demos=args.demos, action_hold=args.action_hold)
-    if args.limit_margin < 0:
-        raise UserError(f"--limit-margin must not be negative, got {args.limit_margin}")
-    if args.image_size is not None and (args.image_size < 16 or args.image_size % 16):
-        raise UserError(
-            f"--image-size must be a positive multiple of 16 (the encoder halves it 4 times), got {args.image_size}"
-        )
     target = data_target(args)
     env = make_env(args.env, args.image_size)
     try:
@@ -107,7 +100,7 @@ def add_import(sub) -> None:
     im.add_argument("--dt", type=float, help="with --minari: seconds between frames (Minari stores none)")
     im.add_argument("--out", type=Path, required=True, help="data directory to write episodes.npz into")
     im.add_argument("--crop", help="x0,y0,x1,y1: crop every frame to this box (pixels) before the resize to 64x64")
-    im.add_argument("--length", type=int, help="cut episodes into consecutive pieces of this many steps")
+    im.add_argument("--length", type=positive_int, help="cut episodes into consecutive pieces of this many steps")
     im.add_argument("--overwrite", action="store_true", help="replace an existing episodes.npz")
     add_seed(im)
     im.set_defaults(handler=import_)

@@ -16,7 +16,7 @@ from ..protocol import DEFAULT_GAINS, EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_
 from ..provenance import stamped
 from ..settings import parse_overrides, resolve
 from ..workflow import control_run, evaluate_run
-from .common import Defaults, add_seed, check_device, check_positive
+from .common import Defaults, add_seed, check_device, gains, positive_int
 
 
 def add_eval(sub) -> None:
@@ -24,8 +24,8 @@ def add_eval(sub) -> None:
         "eval", help="latent-space figures and correlations on held-out rollouts", formatter_class=Defaults
     )
     e.add_argument("run", type=Path, help="run directory")
-    e.add_argument("--episodes", type=int, default=20, help="held-out episodes to collect")
-    e.add_argument("--steps", type=int, default=100, help="steps per held-out episode")
+    e.add_argument("--episodes", type=positive_int, default=20, help="held-out episodes to collect")
+    e.add_argument("--steps", type=positive_int, default=100, help="steps per held-out episode")
     e.add_argument("--json", type=Path, help="write the results here")
     e.add_argument("--device", default="cpu", help="cpu or cuda")
     add_seed(e, EVAL_SEED)
@@ -33,7 +33,6 @@ def add_eval(sub) -> None:
 
 
 def eval_(args: argparse.Namespace) -> int:
-    check_positive(episodes=args.episodes, steps=args.steps)
     result = evaluate_run(Path(args.run), args.episodes, args.steps, args.seed, check_device(args.device))
     for m in result["axes"]:
         print(f"latent axis {m['axis']} <-> true {m['coordinate']}: correlation {m['correlation']:+.4f}")
@@ -63,20 +62,22 @@ def eval_(args: argparse.Namespace) -> int:
 def add_control(sub) -> None:
     k = sub.add_parser("control", help="PID control from pixels to random goal images", formatter_class=Defaults)
     k.add_argument("run", type=Path, help="run directory")
-    k.add_argument("--episodes", type=int, default=50, help="episodes")
-    k.add_argument("--steps", type=int, default=50, help="control steps per episode")
+    k.add_argument("--episodes", type=positive_int, default=50, help="episodes")
+    k.add_argument("--steps", type=positive_int, default=50, help="control steps per episode")
     k.add_argument(
         "--gains",
+        type=gains,
         action="append",
         default=None,
-        help=f"K_p[,K_i,K_d]; repeat to compare controllers (default: {PID_GAINS} and {P_GAINS} for P-only)",
+        help=f"K_p[,K_i,K_d], each >= 0; repeat to compare controllers, e.g. --gains {P_GAINS} --gains {PID_GAINS} "
+        f"(default: {PID_GAINS} and {P_GAINS} for P-only)",
     )
     k.add_argument("--no-anti-windup", action="store_true", help="integrate the error even while saturated (paper)")
     k.add_argument("--mpc", action="store_true", help="also run MPC with CEM planning in the latent space")
-    k.add_argument("--cem-horizon", type=int, default=10, help="MPC planning horizon (steps)")
-    k.add_argument("--cem-population", type=int, default=500, help="CEM samples per iteration")
-    k.add_argument("--cem-elites", type=int, default=50, help="CEM elites refitted per iteration")
-    k.add_argument("--cem-iterations", type=int, default=5, help="CEM iterations per control step")
+    k.add_argument("--cem-horizon", type=positive_int, default=10, help="MPC planning horizon (steps)")
+    k.add_argument("--cem-population", type=positive_int, default=500, help="CEM samples per iteration")
+    k.add_argument("--cem-elites", type=positive_int, default=50, help="CEM elites refitted per iteration")
+    k.add_argument("--cem-iterations", type=positive_int, default=5, help="CEM iterations per control step")
     k.add_argument(
         "--units",
         default="range",
@@ -89,16 +90,8 @@ def add_control(sub) -> None:
     k.set_defaults(handler=control)
 
 
-def _parse_gains(values):
-    try:
-        return [PIDGains.parse(v) for v in (DEFAULT_GAINS if values is None else values)]
-    except ValueError as e:
-        raise UserError(str(e)) from None
-
-
 def control(args: argparse.Namespace) -> int:
-    check_positive(episodes=args.episodes, steps=args.steps)
-    gains = _parse_gains(args.gains)
+    gains = args.gains or [PIDGains.parse(g) for g in DEFAULT_GAINS]
     mpc = None
     if args.mpc:
         try:
@@ -167,8 +160,10 @@ def config(args: argparse.Namespace) -> int:
     )
     model = resolved.config.model
     rows = [r for r in resolved.rows() if not args.changed or r[2] != "default"]
-    width = max(len(k) for k, _, _ in rows)
+    width = max((len(k) for k, _, _ in rows), default=0)
     print(f"settings of a {model} run on {args.env}" + (f", preset {args.preset}" if args.preset else ""))
+    if not rows:
+        print("  every setting is at its default")
     for key, value, source in rows:
         print(f"  {key:<{width}}  {value!s:<16}  {source}")
     if args.json:

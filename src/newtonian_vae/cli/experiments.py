@@ -16,7 +16,7 @@ from ..provenance import stamped
 from ..reproduce import run_reproduce
 from ..settings import parse_overrides
 from ..sweep import run_sweep
-from .common import Defaults, add_jobs, add_seed, check_device, check_positive
+from .common import Defaults, add_jobs, add_seed, check_device, check_seeds, positive_int
 
 
 def add_demo(sub) -> None:
@@ -24,7 +24,7 @@ def add_demo(sub) -> None:
     d.add_argument("env", help=f"environment: {', '.join(names())}")
     d.add_argument("--out", type=Path, default=None, help="demo directory (default: runs/demo_ENV)")
     d.add_argument("--preset", default="default", help="default or tiny (seconds-long, for tests)")
-    d.add_argument("--epochs", type=int, default=None, help="training epochs in place of the preset's")
+    d.add_argument("--epochs", type=positive_int, default=None, help="training epochs in place of the preset's")
     d.add_argument("--json", type=Path, help="write the summary here")
     d.add_argument("--device", default="cpu", help="cpu or cuda")
     add_seed(d)
@@ -45,17 +45,20 @@ def add_compare(sub) -> None:
     m.add_argument("env", help=f"environment: {', '.join(names())}")
     m.add_argument("--out", type=Path, default=None, help="report directory (default: runs/compare_ENV)")
     m.add_argument("--preset", default="default", help="default or tiny")
-    m.add_argument("--epochs", type=int, default=None, help="training epochs in place of the preset's")
+    m.add_argument("--epochs", type=positive_int, default=None, help="training epochs in place of the preset's")
     m.add_argument(
-        "--episodes", type=int, default=None, help="random training episodes in place of the preset's (the paper: 1000)"
+        "--episodes",
+        type=positive_int,
+        default=None,
+        help="random training episodes in place of the preset's (the paper: 1000)",
     )
     m.add_argument("--models", nargs="+", default=list(MODELS), choices=ALL_MODELS, help="models to compare")
-    m.add_argument("--seeds", type=int, default=1, help="training seeds per model: --seed, --seed + 1, ...")
-    m.add_argument(
+    m.add_argument("--seeds", type=positive_int, default=1, help="training seeds per model: --seed, --seed + 1, ...")
+    add_seed(
+        m,
+        VALIDATION_CONTROL_SEED,
         "--control-seed",
-        type=int,
-        default=VALIDATION_CONTROL_SEED,
-        help=f"seed of the control goals; {VALIDATION_CONTROL_SEED} is the validation seed the settings were chosen on",
+        f"seed of the control goals; {VALIDATION_CONTROL_SEED} is the validation seed the settings were chosen on",
     )
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
@@ -65,7 +68,7 @@ def add_compare(sub) -> None:
 
 
 def compare(args: argparse.Namespace) -> int:
-    check_positive(seeds=args.seeds, jobs=args.jobs)
+    check_seeds("--seed", args.seed, args.seeds)
     out = Path(args.out or f"runs/compare_{args.env}")
     result = run_compare(
         args.env,
@@ -91,12 +94,10 @@ def add_sweep(sub) -> None:
         "sweep", help="train K seeds on the same data; table of quality per seed", formatter_class=Defaults
     )
     w.add_argument("env", help=f"environment: {', '.join(names())}")
-    w.add_argument("--seeds", type=int, default=5, help="number of training seeds")
-    w.add_argument("--first-seed", type=int, default=0, help="first training seed")
-    w.add_argument("--data-seed", type=int, default=SWEEP_DATA_SEED, help="seed of the shared training data")
-    w.add_argument(
-        "--control-seed", type=int, default=VALIDATION_CONTROL_SEED, help="seed of the control starts and goals"
-    )
+    w.add_argument("--seeds", type=positive_int, default=5, help="number of training seeds")
+    add_seed(w, 0, "--first-seed", "first training seed")
+    add_seed(w, SWEEP_DATA_SEED, "--data-seed", "seed of the shared training data")
+    add_seed(w, VALIDATION_CONTROL_SEED, "--control-seed", "seed of the control starts and goals")
     w.add_argument("--out", type=Path, default=None, help="sweep directory (default: runs/sweep_ENV)")
     w.add_argument("--preset", default="default", help="default or tiny")
     w.add_argument(
@@ -119,8 +120,7 @@ def add_sweep(sub) -> None:
 
 
 def sweep(args: argparse.Namespace) -> int:
-    check_positive(seeds=args.seeds, jobs=args.jobs)
-
+    check_seeds("--first-seed", args.first_seed, args.seeds)
     overrides = parse_overrides(args.set)
     out = Path(args.out or f"runs/sweep_{args.env}")
     result = run_sweep(
@@ -157,7 +157,7 @@ def add_reproduce(sub) -> None:
     r.add_argument(
         "--report-only", action="store_true", help="write the report from the steps finished so far, run none"
     )
-    r.add_argument("--jobs", type=int, default=1, help="runs at a time in each nvae compare step (its --jobs)")
+    r.add_argument("--jobs", type=positive_int, default=1, help="runs at a time in each nvae compare step (its --jobs)")
     r.add_argument(
         "--reuse-stale",
         action="store_true",
@@ -168,7 +168,6 @@ def add_reproduce(sub) -> None:
 
 
 def reproduce(args: argparse.Namespace) -> int:
-    check_positive(jobs=args.jobs)
     report = run_reproduce(
         args.out, args.budget, args.seed, report_only=args.report_only, jobs=args.jobs, reuse_stale=args.reuse_stale
     )

@@ -5,10 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
 import torch
 
-from ..control.pid import PIDGains
 from ..data.episodes import load
 from ..errors import UserError
 from ..export.write import benchmark, check_replaceable, export_policy, spread_frames
@@ -16,7 +14,7 @@ from ..io import write_json
 from ..protocol import PID_GAINS
 from ..provenance import stamped
 from ..train.run_files import load_model
-from .common import Defaults, add_seed
+from .common import Defaults, add_seed, gains, positive_seconds
 
 
 def add_export(sub) -> None:
@@ -41,24 +39,21 @@ def add_export(sub) -> None:
         help="encoder format; a TorchScript encoder runs code from its file when loaded, so load one "
         "(LatentPIDPolicy(..., allow_torchscript=True)) only from a trusted source",
     )
-    x.add_argument("--gains", default=PID_GAINS, help="PID gains K_p[,K_i,K_d] stored in policy.json")
+    x.add_argument(
+        "--gains", type=gains, default=PID_GAINS, help="PID gains K_p[,K_i,K_d], each >= 0, stored in policy.json"
+    )
     x.add_argument(
         "--benchmark", action="store_true", help="time frame -> action on one thread for --seconds, on the run's frames"
     )
-    x.add_argument("--seconds", type=float, default=10.0, help="length of the benchmark loop")
+    x.add_argument("--seconds", type=positive_seconds, default=10.0, help="length of the benchmark loop")
     x.add_argument("--json", type=Path, help="write the check and benchmark here")
     add_seed(x)
     x.set_defaults(handler=export)
 
 
 def export(args: argparse.Namespace) -> int:
-    # Every flag and the target are checked before anything is written.
-    try:
-        gains = PIDGains.parse(args.gains)
-    except ValueError as e:
-        raise UserError(str(e)) from None
-    if not (np.isfinite(args.seconds) and args.seconds > 0):
-        raise UserError(f"--seconds must be a positive number of seconds, got {args.seconds}")
+    # Every flag (at parse time) and the target are checked before anything is written.
+    gains = args.gains
     out = Path(args.out)
     if args.json is not None:
         js = Path(args.json).resolve()

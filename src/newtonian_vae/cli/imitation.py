@@ -26,7 +26,19 @@ from ..reports import DmpReport, ImitationReport
 from ..train.config import load_run_config
 from ..train.run_files import load_model
 from ..workflow import check_env_revision, run_env
-from .common import Defaults, add_seed, check_device, check_positive
+from .common import (
+    Defaults,
+    add_seed,
+    check_device,
+    components,
+    coordinates_list,
+    counts_list,
+    distances_list,
+    int_at_least,
+    nonneg_float,
+    positive_float,
+    positive_int,
+)
 
 
 def add_imitate(sub) -> None:
@@ -37,11 +49,12 @@ def add_imitate(sub) -> None:
     )
     i.add_argument("run", type=Path, help="a trained reacher run directory")
     i.add_argument("demos_dir", metavar="DEMOS", type=Path, help="folder written by 'nvae collect reacher --demos N'")
-    i.add_argument("--demos", default="1,10,100", help="demonstration counts, one table row each")
+    i.add_argument("--demos", type=counts_list, default="1,10,100", help="demonstration counts, one table row each")
     i.add_argument("--methods", default="switching-p,lstm,gail", help="methods: switching-p, lstm, gail")
-    i.add_argument("--rollouts", type=int, default=100, help="rollouts per cell of the table")
+    i.add_argument("--rollouts", type=positive_int, default=100, help="rollouts per cell of the table")
     i.add_argument(
         "--components",
+        type=components,
         default="3",
         help="mixture components, or 'auto' (held-out likelihood; BIC for one demonstration; on ten reacher "
         "demonstrations it picks 6 and the FSM stalls, docs/imitation.md)",
@@ -53,7 +66,9 @@ def add_imitate(sub) -> None:
         choices=["coupled", "diagonal", "full"],
         help="K_n: floored diagonal plus ridge-penalised couplings, the diagonal alone, or unconstrained",
     )
-    i.add_argument("--entropy-weight", type=float, default=0.0, help="weight of the batch-wise entropy term L^ENT")
+    i.add_argument(
+        "--entropy-weight", type=nonneg_float, default=0.0, help="weight of the batch-wise entropy term L^ENT"
+    )
     i.add_argument(
         "--no-ordered-start",
         action="store_true",
@@ -61,7 +76,7 @@ def add_imitate(sub) -> None:
     )
     i.add_argument(
         "--noise-std",
-        type=float,
+        type=positive_float,
         help="std of the action noise of the noisy rollouts (default: Appendix B's 0.25)",
     )
     i.add_argument(
@@ -69,16 +84,18 @@ def add_imitate(sub) -> None:
         action="store_true",
         help="do not score the scripted demonstrator (Table 1's ceiling row: 200 rollouts from the true state)",
     )
-    i.add_argument("--lstm-iterations", type=int, default=2000, help="the LSTM's full-batch Adam steps")
-    i.add_argument("--lstm-lr", type=float, default=3e-3, help="the LSTM's learning rate")
+    i.add_argument("--lstm-iterations", type=positive_int, default=2000, help="the LSTM's full-batch Adam steps")
+    i.add_argument("--lstm-lr", type=positive_float, default=3e-3, help="the LSTM's learning rate")
     i.add_argument(
         "--lstm-input-noise",
-        type=float,
+        type=nonneg_float,
         default=0.0,
         help="std of noise added to the LSTM's normalised latent inputs in training (0: none)",
     )
-    i.add_argument("--gail-episodes", type=int, default=5000, help="GAIL generator episodes (paper: 5000)")
-    i.add_argument("--gail-demos", default="100", help="demonstration counts at which GAIL is trained")
+    i.add_argument("--gail-episodes", type=positive_int, default=5000, help="GAIL generator episodes (paper: 5000)")
+    i.add_argument(
+        "--gail-demos", type=counts_list, default="100", help="demonstration counts at which GAIL is trained"
+    )
     i.add_argument("--preset", default="default", choices=["default", "tiny"], help="tiny: seconds, for tests")
     i.add_argument("--out", type=Path, default=Path("runs/imitate"), help="output directory")
     i.add_argument("--json", type=Path, help="also write the results here")
@@ -87,34 +104,9 @@ def add_imitate(sub) -> None:
     i.set_defaults(handler=imitate)
 
 
-def _counts(flag: str, text: str) -> list[int]:
-    try:
-        values = [int(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise UserError(f"--{flag} must be comma-separated whole numbers, got {text!r}") from None
-    if not values or min(values) < 1:
-        raise UserError(f"--{flag} must be positive counts, got {text!r}")
-    return sorted(set(values))
-
-
 def imitate(args: argparse.Namespace) -> int:
-    counts = _counts("demos", args.demos)
+    counts = args.demos
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    check_positive(rollouts=args.rollouts, gail_episodes=args.gail_episodes, lstm_iterations=args.lstm_iterations)
-    if args.noise_std is not None and not args.noise_std > 0:
-        raise UserError(f"--noise-std must be positive, got {args.noise_std}")
-    if not args.lstm_lr > 0 or args.lstm_input_noise < 0:
-        bad = f"--lstm-lr must be positive, got {args.lstm_lr}" if not args.lstm_lr > 0 else None
-        raise UserError(bad or f"--lstm-input-noise must not be negative, got {args.lstm_input_noise}")
-    components = 0 if args.components == "auto" else None
-    if components is None:
-        try:
-            components = int(args.components)
-        except ValueError:
-            raise UserError(f"--components must be a number or 'auto', got {args.components!r}") from None
-        check_positive(components=components)
-    if args.entropy_weight < 0:
-        raise UserError(f"--entropy-weight must not be negative, got {args.entropy_weight}")
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
     if run_cfg.env != "reacher":
@@ -131,7 +123,8 @@ def imitate(args: argparse.Namespace) -> int:
         )
     if max(counts) > len(demo_index):
         raise UserError(
-            f"--demos {args.demos}: asks for {max(counts)} demonstrations, {args.demos_dir} holds {len(demo_index)}"
+            f"--demos {','.join(map(str, counts))}: asks for {max(counts)} demonstrations, "
+            f"{args.demos_dir} holds {len(demo_index)}"
         )
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -142,12 +135,12 @@ def imitate(args: argparse.Namespace) -> int:
             methods=methods,
             rollouts=args.rollouts,
             seed=args.seed,
-            gail_demos=_counts("gail-demos", args.gail_demos),
+            gail_demos=args.gail_demos,
             ceiling=not args.no_ceiling,
             **({} if args.noise_std is None else {"noise_std": args.noise_std}),
             lstm=LSTMConfig(iterations=args.lstm_iterations, lr=args.lstm_lr, input_noise=args.lstm_input_noise),
             mdn=MDNConfig(
-                components=components,
+                components=args.components,
                 gate=args.gate,
                 gain=args.gain,
                 entropy_weight=args.entropy_weight,
@@ -199,12 +192,18 @@ def add_dmp(sub) -> None:
         help="with --demo visual: a recorded episodes file whose first episode is the demonstration "
         "(instead of the scripted one)",
     )
-    m.add_argument("--start-offsets", default="0,0.05", help="distances (m) the rollouts' starts are moved by")
-    m.add_argument("--rollouts", type=int, default=10, help="rollouts per start offset")
-    m.add_argument("--steps", type=int, default=100, help="steps of the demonstration (the paper: 100)")
-    m.add_argument("--dims", help="latent coordinates the forcing term shapes, e.g. 0,1 (all if not given)")
-    m.add_argument("--weights", type=int, default=50, help="basis functions of the forcing term per coordinate")
-    m.add_argument("--omega-dt", type=float, default=0.5, help="stiffness of the DMP's PD part: omega * dt")
+    m.add_argument(
+        "--start-offsets", type=distances_list, default="0,0.05", help="distances (m) the rollouts' starts are moved by"
+    )
+    m.add_argument("--rollouts", type=positive_int, default=10, help="rollouts per start offset")
+    m.add_argument("--steps", type=int_at_least(10), default=100, help="steps of the demonstration (the paper: 100)")
+    m.add_argument(
+        "--dims", type=coordinates_list, help="latent coordinates the forcing term shapes, e.g. 0,1 (all if not given)"
+    )
+    m.add_argument(
+        "--weights", type=int_at_least(2), default=50, help="basis functions of the forcing term per coordinate"
+    )
+    m.add_argument("--omega-dt", type=positive_float, default=0.5, help="stiffness of the DMP's PD part: omega * dt")
     m.add_argument(
         "--action",
         default="model",
@@ -221,18 +220,7 @@ def add_dmp(sub) -> None:
 
 
 def dmp(args: argparse.Namespace) -> int:
-    try:
-        offsets = [float(v) for v in args.start_offsets.split(",") if v.strip()]
-    except ValueError:
-        raise UserError(
-            f"--start-offsets must be comma-separated distances in metres, got {args.start_offsets!r}"
-        ) from None
-    dims = None
-    if args.dims:
-        try:
-            dims = tuple(int(v) for v in args.dims.split(","))
-        except ValueError:
-            raise UserError(f"--dims must be comma-separated latent coordinates, got {args.dims!r}") from None
+    offsets, dims = args.start_offsets, args.dims
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
     if run_cfg.env not in PATH_SETTINGS:
@@ -304,7 +292,7 @@ def add_segment(sub) -> None:
     )
     s.add_argument("run", type=Path, help="a trained run (e.g. nvae train DATA --preset small-data)")
     s.add_argument("--data", type=Path, help="the episodes to segment (default: the run's training data)")
-    s.add_argument("--components", type=int, default=6, help="P-controllers of the mixture (goals)")
+    s.add_argument("--components", type=positive_int, default=6, help="P-controllers of the mixture (goals)")
     s.add_argument(
         "--chart",
         default="action",
@@ -319,8 +307,8 @@ def add_segment(sub) -> None:
         help="unit of the gain floor: each coordinate's largest recorded |action|, or the action bound "
         "(the paper's fit)",
     )
-    s.add_argument("--restarts", type=int, default=32, help="starts of the mixture's fit (the paper's fit: 8)")
-    s.add_argument("--entropy-weight", type=float, default=1.0, help="weight of Appendix B's entropy term")
+    s.add_argument("--restarts", type=positive_int, default=32, help="starts of the mixture's fit (the paper's fit: 8)")
+    s.add_argument("--entropy-weight", type=nonneg_float, default=1.0, help="weight of Appendix B's entropy term")
     s.add_argument("--out", type=Path, default=Path("runs/segment"), help="output directory")
     s.add_argument("--device", default="cpu", help="cpu or cuda: where the run's encoder runs")
     add_seed(s)
@@ -332,9 +320,6 @@ def segment(args: argparse.Namespace) -> int:
     every step; write ``segmentation.json`` and a figure of each goal's nearest recorded frame."""
     import torch
 
-    check_positive(components=args.components, restarts=args.restarts)
-    if args.entropy_weight < 0:
-        raise UserError(f"--entropy-weight must not be negative, got {args.entropy_weight}")
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
     data = Path(args.data) if args.data is not None else Path(run_cfg.data)

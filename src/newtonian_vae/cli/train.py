@@ -16,7 +16,17 @@ from ..models.newtonian import NewtonianConfig
 from ..settings import resolve
 from ..train.config import TrainConfig
 from ..workflow import run_training
-from .common import Defaults, add_seed, check_device
+from .common import (
+    Defaults,
+    add_seed,
+    check_device,
+    int_at_least,
+    nonneg_float,
+    nonneg_int,
+    positive_float,
+    positive_int,
+    unit_fraction,
+)
 
 
 def add_train(sub) -> None:
@@ -39,22 +49,22 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
     tc, nc = TrainConfig(), NewtonianConfig()
 
     t.add_argument("--model", default="newtonian", choices=ALL_MODELS, help="latent model")
-    t.add_argument("--epochs", type=int, default=tc.epochs, help="passes over the data")
-    t.add_argument("--minutes", type=float, default=None, help="wall-clock cap, checked after each epoch")
-    t.add_argument("--batch-size", type=int, default=tc.batch_size, help="windows per batch")
-    t.add_argument("--window", type=int, default=tc.window, help="frames per window")
-    t.add_argument("--lr", type=float, default=tc.lr, help="Adam learning rate")
-    t.add_argument("--kl-start", type=float, default=tc.kl_start, help="epoch where KL annealing starts")
-    t.add_argument("--kl-end", type=float, default=tc.kl_end, help="epoch where the KL weight reaches 1")
+    t.add_argument("--epochs", type=positive_int, default=tc.epochs, help="passes over the data")
+    t.add_argument("--minutes", type=positive_float, default=None, help="wall-clock cap, checked after each epoch")
+    t.add_argument("--batch-size", type=positive_int, default=tc.batch_size, help="windows per batch")
+    t.add_argument("--window", type=int_at_least(4), default=tc.window, help="frames per window")
+    t.add_argument("--lr", type=positive_float, default=tc.lr, help="Adam learning rate")
+    t.add_argument("--kl-start", type=nonneg_float, default=tc.kl_start, help="epoch where KL annealing starts")
+    t.add_argument("--kl-end", type=nonneg_float, default=tc.kl_end, help="epoch where the KL weight reaches 1")
     t.add_argument(
         "--kl-low",
-        type=float,
+        type=nonneg_float,
         default=None,
         help=f"KL weight before --kl-start (default: the environment's setting, else {tc.kl_low})",
     )
     t.add_argument(
         "--restarts",
-        type=int,
+        type=nonneg_int,
         default=None,
         help=f"start again with a new seed, at most this many times, when the run fails the early check "
         f"(default: the environment's setting, else {tc.restarts})",
@@ -66,20 +76,25 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
         help="at the early check, mirror a latent axis that the action moves the wrong way "
         f"(default: the environment's setting, else {tc.reflect_flipped})",
     )
-    t.add_argument("--restart-epoch", type=int, default=tc.restart_epoch, help="epoch after which the early check runs")
+    t.add_argument(
+        "--restart-epoch", type=positive_int, default=tc.restart_epoch, help="epoch after which the early check runs"
+    )
     t.add_argument(
         "--starts",
-        type=int,
+        type=positive_int,
         default=None,
         help="train this many starts to --select-epoch and continue the one whose decoder uses its latent most "
         f"(no true state needed; default: the environment's setting, else {tc.starts}: one run)",
     )
     t.add_argument(
-        "--select-epoch", type=int, default=tc.select_epoch, help="epoch at which one of the --starts is chosen"
+        "--select-epoch",
+        type=positive_int,
+        default=tc.select_epoch,
+        help="epoch at which one of the --starts is chosen",
     )
     t.add_argument(
         "--restart-weak-ratio",
-        type=float,
+        type=unit_fraction,
         default=None,
         help="at the early check, restart when the action moves an axis less than this fraction of the strongest "
         f"axis (default: the environment's setting, else {tc.restart_weak_ratio}: off)",
@@ -88,13 +103,13 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
     t.add_argument("--decoder", default=nc.decoder, choices=["broadcast", "deconv"], help="decoder network")
     t.add_argument(
         "--decoder-std",
-        type=float,
+        type=positive_float,
         default=None,
         help=f"std of p(I | x) (default: the environment's setting, else {nc.decoder_std})",
     )
     t.add_argument(
         "--transition-std",
-        type=float,
+        type=positive_float,
         default=None,
         help=f"std of the transition prior (default: the environment's setting, else {nc.transition_std})",
     )
@@ -107,20 +122,20 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
     )
     t.add_argument(
         "--horizon",
-        type=int,
+        type=positive_int,
         default=nc.horizon,
         help=f"prediction steps in the ELBO (default: {nc.horizon}, Appendix B; needs --window >= 2 + horizon)",
     )
     t.add_argument(
         "--action-gain-init",
-        type=float,
+        type=nonneg_float,
         default=None,
         help="initial dt^2 C, latent units per unit action per step (0: PyTorch's default init; "
         f"default: the environment's setting, else {nc.action_gain_init})",
     )
     t.add_argument(
         "--action-gain-min",
-        type=float,
+        type=nonneg_float,
         default=None,
         help=f"floor on dt^2 C (default: the environment's setting, else {nc.action_gain_min}: none)",
     )
@@ -140,21 +155,21 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
     )
     t.add_argument(
         "--action-gain-min-spread",
-        type=float,
+        type=nonneg_float,
         default=None,
         help="floor on dt^2 C as a fraction of each latent axis's running spread, added to --action-gain-min "
         f"(default: the environment's setting, else {nc.action_gain_min_spread}: none)",
     )
     t.add_argument(
         "--transition-warmup",
-        type=int,
+        type=nonneg_int,
         default=None,
         help="epochs at the start during which A, B, C stay at 0, -1 and --action-gain-init / dt^2 "
         f"(default: the environment's setting, else {nc.transition_warmup}: none)",
     )
     t.add_argument(
         "--damping-max",
-        type=float,
+        type=nonneg_float,
         default=None,
         help=f"bound on dt |B| (default: the environment's setting, else {nc.damping_max}: none)",
     )
@@ -164,16 +179,18 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
         choices=["samples", "means"],
         help="first prediction's v_t from posterior samples (the paper) or means",
     )
-    t.add_argument("--standard-normal-kl", type=float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))")
+    t.add_argument(
+        "--standard-normal-kl", type=nonneg_float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))"
+    )
     t.add_argument(
         "--val-frames",
-        type=int,
+        type=nonneg_int,
         default=tc.val_frames,
         help="frames at the end of every episode held out for a validation ELBO each epoch",
     )
     t.add_argument(
         "--test-frames",
-        type=int,
+        type=nonneg_int,
         default=tc.test_frames,
         help="frames after the validation frames left out of training for scoring",
     )

@@ -45,6 +45,8 @@ class PIDGains:
             raise ValueError(f"--gains must be K_p[,K_i,K_d] numbers, got {text!r}") from None
         if not 1 <= len(values) <= 3 or not all(np.isfinite(values)):
             raise ValueError(f"--gains must be K_p[,K_i,K_d] numbers, got {text!r}")
+        if min(values) < 0:  # a negative gain pushes away from the goal
+            raise ValueError(f"--gains must be K_p[,K_i,K_d] numbers, each at least 0, got {text!r}")
         return cls(*(values + [0.0] * (3 - len(values))))
 
     def label(self) -> str:

@@ -87,6 +87,8 @@ class TrainConfig:
             raise UserError(f"--select-epoch must be at least 1, got {self.select_epoch}")
         if self.restart_epoch < 1:
             raise UserError(f"--restart-epoch must be at least 1, got {self.restart_epoch}")
+        if not 0 <= self.seed < 2**32:  # --set train.seed=...; the flag is checked when parsed
+            raise UserError(f"--seed must be a whole number in [0, 2^32), got {self.seed}")
         if self.kl_end < self.kl_start:
             raise UserError(f"--kl-end ({self.kl_end}) must not be before --kl-start ({self.kl_start})")
         if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
