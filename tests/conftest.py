@@ -5,8 +5,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import torch  # noqa: E402
+from hypothesis import settings  # noqa: E402
+
+from tests import fuzz  # noqa: E402, F401  (registers the profiles)
 
 torch.set_num_threads(2)
+settings.load_profile(os.environ.get("NVAE_FUZZ", "default"))
 
 
 @pytest.fixture(scope="session")

@@ -79,6 +79,8 @@ def parse_overrides(items: list[str]) -> dict[str, str]:
     """``["train.epochs=3", ...]`` -> ``{"train.epochs": "3"}``; a malformed item is a one-line error."""
     out = {}
     for item in items:
+        if not item.isprintable():  # a line break or control character would split the one-line error
+            raise UserError(f"--set {item!r}: holds a control character or line break")
         key, sep, value = item.partition("=")
         if not sep:
             raise UserError(f"--set {item}: expected SECTION.NAME=VALUE")

@@ -146,7 +146,7 @@ def add_seed(p: argparse.ArgumentParser, default: int = 0, flag: str = "--seed",
 def check_seeds(flag: str, first: int, count: int) -> None:
     """Seeds ``first, ..., first + count - 1`` all below 2^32."""
     if first + count > SEED_LIMIT:
-        raise UserError(f"{flag} {first} + {count} seeds reaches past 2^32 - 1; give a smaller {flag}")
+        raise UserError(f"{flag} {first} with --seeds {count}: the last seed, {first + count - 1}, is past 2^32 - 1")
 
 
 def add_jobs(p: argparse.ArgumentParser) -> None:
