@@ -427,7 +427,9 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
 
 def test_no_flag_is_read_from_a_prefix_and_the_version_is_printed(capsys, tmp_path):
     """argparse's prefix matching read `nvae sweep ENV --seed 3` as `--seeds 3` and started a sweep."""
-    assert "unrecognized arguments: --seed 3" in _error(capsys, "sweep", "point_mass", "--seed", 3, "--out", tmp_path / "s")
+    assert "unrecognized arguments: --seed 3" in _error(
+        capsys, "sweep", "point_mass", "--seed", 3, "--out", tmp_path / "s"
+    )
     assert not (tmp_path / "s").exists()
     assert "--epoch" in _error(capsys, "train", tmp_path, "--out", tmp_path / "run", "--epoch", 1)
     with pytest.raises(SystemExit) as e:
