@@ -41,10 +41,14 @@ def test_export_refuses_a_negative_gain_and_writes_no_policy(tmp_path, capsys):
     assert not (tmp_path / "policy").exists()
 
 
-def test_config_changed_with_every_setting_at_its_default(capsys):
-    """`nvae config reacher_stock --changed` crashed: max() arg is an empty sequence."""
-    assert main(["config", "reacher_stock", "--changed"]) == 0
-    assert capsys.readouterr().out.splitlines()[1:] == ["  every setting is at its default"]
+def test_config_changed_with_every_setting_at_its_default(capsys, monkeypatch):
+    """`nvae config reacher_stock --changed` crashed when no setting differed from the defaults (max() arg
+    is an empty sequence); reacher_stock now shares the reacher's settings, so the point mass's are emptied."""
+    from newtonian_vae import presets
+
+    monkeypatch.setitem(presets.ENV_SETTINGS, "point_mass", {})
+    assert main(["config", "point_mass", "--changed"]) == 0
+    assert capsys.readouterr().out.splitlines()[2:] == ["  every setting is at its default"]
 
 
 @pytest.mark.parametrize(
