@@ -146,18 +146,9 @@ def test_frames_of_another_size_in_a_later_episode_are_refused(tmp_path, capsys)
 def _numbered(root, numbers, actions, size=(16, 16), seed=0):
     """One episode under ``root/ep`` with a frame ``{n}.png`` per number and the given actions;
     returns ``{n: frame}`` as imported."""
-    rng = np.random.default_rng(seed)
-    root.mkdir(parents=True, exist_ok=True)
-    (root / "meta.json").write_text(json.dumps({"dt": 0.1}))
-    frames = root / "ep" / "frames"
-    frames.mkdir(parents=True)
-    expected = {}
-    for n in numbers:
-        im = rng.integers(0, 256, (*size, 3), dtype=np.uint8)
-        Image.fromarray(im).save(frames / f"{n}.png")
-        expected[n] = to_frame(Image.fromarray(im))
+    frames = _episode(root, [f"{n}.png" for n in numbers], size, seed=seed)
     np.save(root / "ep" / "actions.npy", actions)
-    return expected
+    return {n: frames[f"{n}.png"] for n in numbers}
 
 
 def test_a_gap_in_the_frame_numbers_is_refused_naming_the_missing_numbers(tmp_path, capsys):
