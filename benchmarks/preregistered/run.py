@@ -13,6 +13,9 @@ from pathlib import Path
 
 from newtonian_vae.compare import run_compare
 from newtonian_vae.errors import UserError
+from newtonian_vae.io import write_json
+from newtonian_vae.provenance import stamped
+from newtonian_vae.reproduce.verdicts import FIG2_BAR, FIG4_BAR, env_verdict
 from newtonian_vae.settings import parse_overrides
 from newtonian_vae.sweep import run_sweep
 
@@ -20,7 +23,35 @@ REGISTRATION = Path(__file__).with_name("contrast.json")
 
 
 def registration() -> dict:
-    return json.loads(REGISTRATION.read_text())
+    """The registered file, checked to state the rules :mod:`newtonian_vae.reproduce.verdicts` applies
+    (a change of either is refused, so the verdicts stay the registered ones)."""
+    reg = json.loads(REGISTRATION.read_text())
+    for name, bar in (("fig2", FIG2_BAR), ("fig4", FIG4_BAR)):
+        rule = reg["verdict"][name]
+        if (rule["bar"], rule["margin"]) != bar:
+            raise UserError(
+                f"{REGISTRATION}: verdict.{name} registers {rule['bar']} / {rule['margin']}, the code {bar}"
+            )
+    return reg
+
+
+def verdicts(report) -> dict:
+    """Figs. 2 and 4 of one environment by the registered rule: the NewtonianVAE's mean against the
+    best baseline's (min |corr| and PID success over the training seeds)."""
+    out = {}
+    for name, bar, metric in (
+        ("fig2", FIG2_BAR, lambda a: a.min_abs_correlation),
+        ("fig4", FIG4_BAR, lambda a: a.success.get("PID")),
+    ):
+        values = {m: getattr(metric(r.aggregate), "mean", None) for m, r in report.models.items()}
+        own = values.pop("newtonian", None)
+        best = max((v for v in values.values() if v is not None), default=None)
+        out[name] = {
+            "newtonian": own,
+            "baselines": values,
+            "verdict": None if own is None else env_verdict(own, best, *bar),
+        }
+    return out
 
 
 def run_part(part: str, out: Path, row: str | None = None, models=None, jobs: int = 1, log=print):
@@ -52,7 +83,7 @@ def run_part(part: str, out: Path, row: str | None = None, models=None, jobs: in
     wanted = models or c["models"]
     if set(wanted) - set(c["models"]):
         raise UserError(f"--models: {part} registers {', '.join(c['models'])}")
-    return run_compare(
+    report = run_compare(
         part,
         out / part,
         c["preset"],
@@ -65,6 +96,8 @@ def run_part(part: str, out: Path, row: str | None = None, models=None, jobs: in
         jobs=jobs,
         log=log,
     )
+    write_json(out / part / "verdict.json", stamped({"part": part, "models": list(wanted), **verdicts(report)}))
+    return report
 
 
 def main(argv=None) -> int:
