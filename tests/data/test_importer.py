@@ -288,3 +288,16 @@ def test_actions_npy_that_np_load_cannot_give_as_one_array_is_refused(tmp_path, 
     assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 2
     err = capsys.readouterr().err.strip()
     assert f"{tmp_path / 'src' / 'episode_00' / 'actions.npy'}: {message}" in err and len(err.splitlines()) == 1
+
+
+def test_overwrite_replaces_only_a_data_set_nvae_wrote(tmp_path, capsys):
+    _recorded(tmp_path / "src", size=(32, 32))
+    mine = tmp_path / "data" / "episodes.npz"
+    mine.parent.mkdir()
+    mine.write_bytes(b"PK\x03\x04 a user's own archive")
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data", "--overwrite") == 2
+    assert "not a data set nvae wrote; not replacing it, even with --overwrite" in capsys.readouterr().err
+    assert mine.read_bytes() == b"PK\x03\x04 a user's own archive"
+    mine.unlink()
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 0
+    assert nvae("import", tmp_path / "src", "--out", tmp_path / "data", "--overwrite", "--crop", "0,0,16,16") == 0

@@ -163,6 +163,15 @@ def data_target(args) -> Path:
         raise UserError(f"--out {out}: exists and is not a directory")
     if target.exists() and not args.overwrite:
         raise UserError(f"--out {out}: already holds episodes.npz (pass --overwrite to replace it)")
+    if target.exists():  # --overwrite replaces only a data set nvae wrote, never a file of the user's
+        from ..data.episodes import load
+
+        try:
+            load(target, mmap=True)
+        except UserError:
+            raise UserError(
+                f"--out {out}: its episodes.npz is not a data set nvae wrote; not replacing it, even with --overwrite"
+            ) from None
     return target
 
 
