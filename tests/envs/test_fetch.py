@@ -79,3 +79,14 @@ def test_the_arms_posture_does_not_depend_on_the_path(fetch):
     rest = fetch.set_state(np.concatenate([at, np.zeros(4)])).astype(int)
     assert abs(np.degrees(angle - fetch.data.qpos[roll])) < 5
     assert np.abs(frame - rest).sum() < 0.5 * np.abs(moved - rest).sum()
+
+
+def test_making_fetch_prints_no_notice_about_other_environments():
+    """gymnasium-robotics prints a notice about the Adroit hands at import; a Fetch command did too."""
+    import subprocess
+    import sys
+
+    code = "from newtonian_vae.envs import make; make('fetch').close()"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "Adroit" not in done.stderr

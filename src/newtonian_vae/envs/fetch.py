@@ -69,8 +69,14 @@ CAMERA_AZIMUTH, CAMERA_ELEVATION, CAMERA_DISTANCE, CAMERA_LOOKAT_DZ = 135.0, -30
 
 
 def _make_stock_env():
+    import contextlib
+    import io
+
     import gymnasium as gym
-    import gymnasium_robotics
+
+    # Its import prints a notice about the Adroit hands' rewards to stderr: not about FetchReach.
+    with contextlib.redirect_stderr(io.StringIO()):
+        import gymnasium_robotics
 
     gym.register_envs(gymnasium_robotics)
     return gym.make("FetchReach-v4").unwrapped
