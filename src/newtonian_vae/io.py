@@ -8,6 +8,8 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
+from .errors import UserError
+
 
 @contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str = ""):
@@ -58,8 +60,6 @@ def check_output(path: str | os.PathLike, flag: str, folder: bool) -> None:
     where a folder goes (or the reverse), a file on the way to it, or a place this process cannot
     create files in (tried with a probe file, removed at once: permission bits do not stop root,
     a read-only file system does). Creates nothing that stays."""
-    from .errors import UserError
-
     p = Path(path)
     if p.exists() and p.is_dir() != folder:
         raise UserError(
@@ -112,8 +112,6 @@ def _stored_writer(path: Path) -> str | None:
 def check_result_file(path: str | os.PathLike, command: str, flag: str = "--json") -> None:
     """Raise :class:`UserError` in one line unless ``path`` is absent or a result that ``nvae command``
     wrote (so a checkpoint, the data, another command's result or a user's file is never replaced)."""
-    from .errors import UserError
-
     p = Path(path)
     if p.is_symlink():
         raise UserError(f"{flag} {path}: is a symbolic link; give the file itself")
@@ -144,8 +142,6 @@ def claim_folder(path: str | os.PathLike, kind: str, key: dict | None = None, fl
     folder with files but no mark. ``legacy(folder) -> dict | None`` recognises a folder an earlier
     release wrote before marks existed and returns the part of its key it recorded (compared as a mark
     would be); it is then marked. A new or empty folder is created and marked."""
-    from .errors import UserError
-
     p = Path(path)
     if p.is_symlink():
         raise UserError(f"{flag} {path}: is a symbolic link; give the folder itself")
@@ -208,8 +204,6 @@ def folder_lock(folder: str | os.PathLike, flag: str = "--out"):
     :class:`UserError` in one line when another process holds it. The kernel releases the lock when
     its holder exits, killed or not, so a stale lock file never blocks a later run."""
     import fcntl
-
-    from .errors import UserError
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
