@@ -223,6 +223,7 @@ def markdown(r: dict) -> str:
                 f"| {h['epoch']} | {h['train_minutes']:.1f} | {h['min_abs_corr']:.3f} | {100 * h['pid_success']:.0f}% |"
             )
     lines += scale_section()
+    lines += profile_section()
     lines += [""]
     return "\n".join(lines)
 
@@ -266,6 +267,17 @@ def scale_section() -> list[str]:
             f"{e['peak_rss_gib']:.2f} GiB | `{e['command']}` | {on(e)} |"
         )
     return lines
+
+
+def profile_section() -> list[str]:
+    """The section of ``benchmarks/profile_step.json`` (``benchmarks/profile_step.py``), which that
+    script also writes into the doc."""
+    path = Path(__file__).with_name("profile_step.json")
+    if not path.exists():
+        return []
+    from profile_step import markdown as profile_markdown
+
+    return ["", *profile_markdown(json.loads(path.read_text()))[:-1]]
 
 
 def main() -> None:
