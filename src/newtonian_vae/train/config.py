@@ -63,6 +63,11 @@ class TrainConfig:
     test_frames: int = 0
     seed: int = 0
     device: str = "cpu"
+    #: Keep the convolutions' weights and activations in channels-last memory format (oneDNN's
+    #: native layout on CPU: no reorders around each convolution; ``benchmarks/profile_step.py``).
+    #: The sums run in another order, so a run matches the default layout's to float rounding only:
+    #: off by default, so that fixed-seed runs stay bit-identical to the runs made before it.
+    channels_last: bool = False
 
     def __post_init__(self):
         if self.epochs < 1:
