@@ -312,6 +312,15 @@ def markdown(r: dict) -> list[str]:
             lines.append("| " + " | ".join(row) + " |")
         fps = " / ".join(f"{tables[v]['whole step']['frames_per_s']:.0f}" for v in versions)
         lines += ["", f"Whole step frames/s ({' / '.join(versions)}): {fps}.", ""]
+    if r.get("tried"):  # kept from the earlier file: what each candidate speed-up gave
+        lines += [
+            "Speed-ups tried (ratio: old / new time of the part named, measured interleaved as above):",
+            "",
+            "| change | part | ratio | same results | kept |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [f"| {t['change']} | {t['part']} | {t['ratio']} | {t['same']} | {t['kept']} |" for t in r["tried"]]
+        lines.append("")
     return lines
 
 
@@ -368,6 +377,8 @@ def main(argv=None) -> int:
             for v, t in result["recipes"][env].items():
                 print(f"{env} {v}: whole step {t['whole step']['total']:.1f} ms", flush=True)
     result["parts"] = PARTS
+    if a.out.exists() and "tried" in (previous := json.loads(a.out.read_text())):
+        result["tried"] = previous["tried"]
     a.out.write_text(json.dumps(result, indent=1) + "\n")
     section = markdown(result)
     a.doc.write_text(with_section(a.doc.read_text() if a.doc.exists() else "", section))

@@ -38,11 +38,21 @@ def _loss_and_grads(model, batch):
     return loss.item(), metrics, {n: p.grad for n, p in model.named_parameters() if p.grad is not None}
 
 
-def test_the_setting_is_off_by_default_and_read_from_set():
+def test_the_setting_is_off_by_default_and_read_from_the_flag_and_set(tmp_path):
+    from newtonian_vae.cli import _parser
+    from newtonian_vae.cli.train import config_from_args
+    from newtonian_vae.data.episodes import Episodes
+
     assert TrainConfig().channels_last is False
     common = dict(env="point_mass", dt=0.5, action_dim=2, image_size=64, data="d")
     assert resolve(**common, overrides={"train.channels_last": "true"}).config.train.channels_last is True
     assert all(w.is_contiguous() for w in _conv_weights(build_model(_cfg())))
+    rng = np.random.default_rng(0)
+    frames = rng.integers(0, 255, (2, 5, 64, 64, 3), dtype=np.uint8)
+    episodes = Episodes(frames, np.zeros((2, 4, 2), np.float32), np.zeros((2, 5, 4)), 0.5, "point_mass", 0)
+    for extra, want in (([], False), (["--channels-last"], True), (["--no-channels-last"], False)):
+        args = _parser().parse_args(["train", "data.npz", "--out", str(tmp_path / "r"), *extra])
+        assert config_from_args(args, episodes).train.channels_last is want
 
 
 @pytest.mark.parametrize("model", ["newtonian", "e2c", "vae"])

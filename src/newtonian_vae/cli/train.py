@@ -177,6 +177,13 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
         default=tc.test_frames,
         help="frames after the validation frames left out of training for scoring",
     )
+    t.add_argument(
+        "--channels-last",
+        default=None,
+        action=argparse.BooleanOptionalAction,
+        help="run the convolutions in channels-last memory format: faster on CPU, the same run to float rounding "
+        f"only, not bit for bit (default: {tc.channels_last})",
+    )
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
     add_seed(t)
     # A flag not given is None, so that settings.resolve can tell `--epochs 16` from no flag (a preset
