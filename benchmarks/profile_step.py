@@ -2,6 +2,7 @@
 
     python benchmarks/profile_step.py                     # profile this checkout's code
     python benchmarks/profile_step.py --against REF       # also REF's code (a git commit), interleaved
+    python benchmarks/profile_step.py --against REF --set train.channels_last=true   # this code with a setting
 
 Each part is timed on its own with the real shapes of a default batch (32 windows of 6 frames):
 the data windows (``WindowSampler``), the input (uint8 frames to normalised floats), the encoder,
@@ -291,7 +292,8 @@ def markdown(r: dict) -> list[str]:
             f"{versions[0]} / {versions[1]} (above 1: {versions[1]} is faster) is the figure to read."
             if len(versions) > 1
             else "."
-        ),
+        )
+        + (f" {versions[-1]} ran with {', '.join(r['set'])}." if r.get("set") else ""),
         "",
     ]
     for env, tables in r["recipes"].items():
@@ -320,7 +322,7 @@ def markdown(r: dict) -> list[str]:
             "|---|---|---|---|---|",
         ]
         lines += [f"| {t['change']} | {t['part']} | {t['ratio']} | {t['same']} | {t['kept']} |" for t in r["tried"]]
-        lines.append("")
+        lines += ["", r["tried_note"], ""] if r.get("tried_note") else [""]
     return lines
 
 
@@ -361,7 +363,8 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     cmd = shlex.join(["python", "benchmarks/profile_step.py", *(sys.argv[1:] if argv is None else argv)])
     overrides = dict(x.partition("=")[::2] for x in a.overrides)
-    result = {"machine": machine(), "command": cmd, "rounds": a.rounds, "repeats": a.repeats, "recipes": {}}
+    result = {"machine": machine(), "command": cmd, "rounds": a.rounds, "repeats": a.repeats, "set": a.overrides}
+    result["recipes"] = {}
     with tempfile.TemporaryDirectory() as tmp:
         this = label()
         pkgs = {this: load(None, Path(tmp))}
@@ -378,7 +381,7 @@ def main(argv=None) -> int:
                 print(f"{env} {v}: whole step {t['whole step']['total']:.1f} ms", flush=True)
     result["parts"] = PARTS
     if a.out.exists() and "tried" in (previous := json.loads(a.out.read_text())):
-        result["tried"] = previous["tried"]
+        result |= {k: previous[k] for k in ("tried", "tried_note") if k in previous}
     a.out.write_text(json.dumps(result, indent=1) + "\n")
     section = markdown(result)
     a.doc.write_text(with_section(a.doc.read_text() if a.doc.exists() else "", section))

@@ -53,7 +53,9 @@ def test_a_round_times_every_part_of_both_versions_and_the_ref_is_its_own_packag
     for v in codes:
         r["recipes"]["point_mass"][v]["whole step"]["frames_per_s"] = 1.0
     table = "\n".join(prof.markdown(r))
-    assert "| encoder |" in table and "ratio fwd" in table
+    assert "| encoder |" in table and "ratio fwd" in table and "Speed-ups tried" not in table
+    r["tried"] = [{"change": "c", "part": "p", "ratio": "1.5", "same": "s", "kept": "k"}]
+    assert "| c | p | 1.5 | s | k |" in "\n".join(prof.markdown(r))
 
 
 def test_the_section_is_replaced_or_appended_and_the_rest_kept():
