@@ -3,6 +3,7 @@
     python benchmarks/profile_step.py                     # profile this checkout's code
     python benchmarks/profile_step.py --against REF       # also REF's code (a git commit), interleaved
     python benchmarks/profile_step.py --against REF --set train.channels_last=true   # this code with a setting
+    python benchmarks/profile_step.py --variant compile   # this code against itself with a change tried
 
 Each part is timed on its own with the real shapes of a default batch (32 windows of 6 frames):
 the data windows (``WindowSampler``), the input (uint8 frames to normalised floats), the encoder,
@@ -326,6 +327,24 @@ def markdown(r: dict) -> list[str]:
     return lines
 
 
+def _compiled(code: Code) -> Code:
+    """``code`` with its encoder and decoder compiled by ``torch.compile`` (inductor), compiled here."""
+    t = time.perf_counter()
+    code.model.encoder.compile()
+    code.model.decoder.compile()
+    code.whole_step()
+    print(f"torch.compile: {time.perf_counter() - t:.0f} s to compile and run the first step", flush=True)
+    return code
+
+
+def _foreach_adam(code: Code) -> Code:
+    code.opt = torch.optim.Adam(code.model.parameters(), lr=code.t_cfg.lr, foreach=True)
+    return code
+
+
+#: Candidate changes tried on this checkout's code (``--variant``), beside it in the same process.
+VARIANTS = {"compile": _compiled, "foreach-adam": _foreach_adam}
+
 HEADING = "## One training step, by part"
 
 
@@ -353,6 +372,9 @@ def main(argv=None) -> int:
         metavar="SECTION.NAME=VALUE",
         help="a setting of this checkout's runs (as nvae train --set), e.g. train.channels_last=true",
     )
+    ap.add_argument(
+        "--variant", choices=sorted(VARIANTS), help="also this checkout's code with a change tried (not in the code)"
+    )
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--episodes", type=int, default=12, help="episodes of random data per recipe")
@@ -373,6 +395,8 @@ def main(argv=None) -> int:
         for env in (a.only,) if a.only else RECIPES:
             data = data_for(env, a.episodes, 100)
             codes = {v: Code(pkg, env, data, overrides=overrides if v == this else None) for v, pkg in pkgs.items()}
+            if a.variant:
+                codes[f"{this}+{a.variant}"] = VARIANTS[a.variant](Code(pkgs[this], env, data, overrides=overrides))
             first = next(iter(codes.values()))
             frames = first.batch.frames.shape[0] * first.batch.frames.shape[1]
             result["batch"] = f"{first.batch.frames.shape[0]} x {first.batch.frames.shape[1]} frames"

@@ -38,6 +38,7 @@ def test_a_round_times_every_part_of_both_versions_and_the_ref_is_its_own_packag
     codes = {"HEAD": prof.Code(ref, "point_mass", data), "this": prof.Code(this, "point_mass", data)}
     assert type(codes["HEAD"].model).__module__.startswith("nvae_ref_HEAD.")
     got = prof.one_round(codes, 1)
+    assert prof.VARIANTS["foreach-adam"](codes["this"]).opt.defaults["foreach"] is True
     for v in codes:
         assert set(got[v]) == set(prof.PARTS)
         assert all(t > 0 for part in ("encoder", "decoder", "whole step") for t in got[v][part].values())
