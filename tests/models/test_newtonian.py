@@ -73,98 +73,6 @@ def test_action_gain_floor_bounds_c_and_keeps_the_initial_gain():
     assert (c >= 50.0).all() and c.max().item() == pytest.approx(50.0, rel=1e-3)
 
 
-def test_a_gain_per_spread_follows_the_latents_scale_and_never_falls_below_its_floor():
-    """``action_gain_per="spread"``: ``dt^2 C_i = s_i (floor + exp(f_C))``, with ``s_i`` the running
-    spread of axis i; the floor scales with the latent and cannot decay (issue 32)."""
-    torch.manual_seed(0)
-    dt, floor = 0.1, 0.01
-    cfg = NewtonianConfig(dt=dt, action_gain_per="spread", action_gain_init=0.03, action_gain_min=floor)
-    tr = NewtonianVAE(2, cfg).transition
-    x, v, u = (torch.randn(200, 2) for _ in range(3))
-    tr.observe(torch.stack([torch.randn(500) * 4.0, torch.randn(500) * 0.5], 1))  # first batch: taken as is
-    s = tr.spread.clone()
-    assert s[0].item() == pytest.approx(4.0, rel=0.1) and s[1].item() == pytest.approx(0.5, rel=0.1)
-    gain = dt**2 * tr.matrices(x, v, u)[2]
-    assert torch.allclose(gain.mean(0), 0.03 * s, rtol=0.2)  # the initial gain per unit of spread
-    for bias in (-50.0, 50.0):  # log C driven to either clamp: the floor holds, the gain stays relative
-        with torch.no_grad():
-            tr.f[-1].bias[4:] = bias
-        gain = dt**2 * tr.matrices(x, v, u)[2]
-        assert (gain >= floor * s * (1 - 1e-6)).all()
-    tr.observe(torch.randn(500, 2) * 40.0)  # later batches move it by the momentum
-    assert torch.allclose(tr.spread, 0.95 * s + 0.05 * torch.tensor([40.0, 40.0]), rtol=0.1)
-    with torch.no_grad():
-        tr.f[-1].bias[4:] = -50.0
-    assert torch.allclose(dt**2 * tr.matrices(x, v, u)[2], floor * tr.spread.expand(200, 2), rtol=1e-3)
-
-
-def test_a_gain_per_spread_is_updated_in_training_only_and_saved_with_the_model():
-    torch.manual_seed(0)
-    cfg = NewtonianConfig(dt=0.1, action_gain_per="spread", action_gain_init=0.03, action_gain_min=0.01)
-    model = NewtonianVAE(2, cfg)
-    batch = _batch()
-    model.eval()
-    model.loss(batch, 1.0)
-    assert not bool(model.transition.observed)
-    model.train()
-    model.loss(batch, 1.0)
-    assert bool(model.transition.observed)
-    assert {"transition.spread", "transition.observed"} <= set(model.state_dict())
-    assert "transition.spread" not in NewtonianVAE(2, NewtonianConfig(dt=0.1)).state_dict()
-
-
-def test_a_floor_per_spread_follows_each_axiss_scale_and_holds_whatever_f_gives():
-    torch.manual_seed(0)
-    dt, rho = 0.1, 0.01
-    tr = NewtonianVAE(2, NewtonianConfig(dt=dt, action_gain_min_spread=rho)).transition
-    x, v, u = (torch.randn(200, 2) for _ in range(3))
-    for scale in (0.3, 30.0):  # a small latent gets a small floor, a large one a large floor
-        tr.observe(torch.randn(2000, 2) * torch.tensor([scale, 2 * scale]))
-        with torch.no_grad():
-            tr.f[-1].bias[4:] = -50.0  # log C at its clamp: C sits on the floor
-        gain = dt**2 * tr.matrices(x, v, u)[2]
-        assert (gain >= rho * tr.spread * (1 - 1e-6)).all()
-        assert torch.allclose(gain.max(0).values, rho * tr.spread, rtol=0.01)
-        tr.observed.fill_(False)  # the next batch sets the spread afresh
-
-
-def test_latent_scale_init_makes_the_fresh_latent_move_the_initial_action_gain_per_frame():
-    frames = _batch().frames.flatten(0, 1)  # consecutive frames of a few episodes
-
-    def step_rms(model):
-        x = model.encode_mean(frames)
-        return 1.4826 * (x[1:] - x[:-1]).abs().median(0).values
-
-    torch.manual_seed(0)
-    plain = NewtonianVAE(2, NewtonianConfig(dt=0.1, action_gain_init=0.7))
-    torch.manual_seed(0)
-    scaled = NewtonianVAE(2, NewtonianConfig(dt=0.1, action_gain_init=0.7, latent_scale_init=True))
-    plain.prepare(frames), scaled.prepare(frames)
-    assert torch.allclose(step_rms(scaled), torch.full((2,), 0.7), rtol=1e-4)
-    assert not torch.allclose(step_rms(plain), torch.full((2,), 0.7), rtol=0.1)
-    # only the mean's rows change: the posterior std and the rest of the encoder are as before
-    assert torch.equal(plain.encode(frames)[1], scaled.encode(frames)[1])
-
-
-def test_damping_bound_keeps_dt_b_within_the_bound_and_starts_at_minus_one():
-    torch.manual_seed(0)
-    dt = 0.1
-    model = NewtonianVAE(2, NewtonianConfig(dt=dt, damping_max=1.0))
-    x, v, u = (torch.randn(200, 2) for _ in range(3))
-    b = model.transition.matrices(x, v, u)[1]
-    assert b.mean().item() == pytest.approx(-1.0, rel=0.2)
-    for bias in (50.0, -50.0):  # drive the damping output to either end
-        with torch.no_grad():
-            model.transition.f[-1].bias[2:4] = bias
-        b = model.transition.matrices(x * 10, v * 10, u)[1]
-        assert (b < 0).all() and (dt * b > -1.0).all()
-    assert dt * b.min().item() > -1e-3  # the lower end: almost no damping
-    unbounded = NewtonianVAE(2, NewtonianConfig(dt=dt))
-    with torch.no_grad():
-        unbounded.transition.f[-1].bias[2:4] = 5.0
-    assert (dt * unbounded.transition.matrices(x, v, u)[1] < -1.0).all()  # the paper's form has no bound
-
-
 def test_gaussian_kl_matches_torch_distributions():
     torch.manual_seed(0)
     mq, mp = torch.randn(10, 2), torch.randn(10, 2)
@@ -205,22 +113,6 @@ def test_kl_weight_scales_only_the_kl_term():
     _, m1 = model.loss(batch, 1.0)
     assert m0["recon"] == pytest.approx(m1["recon"]) and m0["kl"] == pytest.approx(m1["kl"])
     assert m0["loss"] == pytest.approx(-m0["recon"])
-
-
-@pytest.mark.parametrize("log_std, same", [(-20.0, True), (1.0, False)])
-def test_velocity_from_means_differs_from_samples_only_through_the_posterior_noise(log_std, same):
-    batch = _batch()
-    losses = []
-    for source in ("samples", "means"):
-        torch.manual_seed(0)
-        model = NewtonianVAE(2, NewtonianConfig(velocity_from=source))
-        head = model.encoder.head[-1]
-        with torch.no_grad():
-            head.weight[2:].zero_()
-            head.bias[2:] = log_std  # std at its clamp (4.5e-5), or e
-        torch.manual_seed(1)
-        losses.append(model.loss(batch, 1.0)[1]["kl"])
-    assert (losses[0] == pytest.approx(losses[1], rel=1e-4)) is same
 
 
 def test_prior_predicts_x_t_plus_1_from_u_t():
@@ -291,8 +183,6 @@ def test_config_validation():
         NewtonianConfig(encoder="mlp")
     with pytest.raises(ValueError, match="transition_std"):
         NewtonianConfig(transition_std=0)
-    with pytest.raises(ValueError, match="velocity_from"):
-        NewtonianConfig(velocity_from="posterior")
     assert np.isclose(NewtonianConfig().dt, 0.5)
 
 

@@ -55,11 +55,10 @@ def test_windows_are_aligned_slices(tiny_episodes):
     "newtonian",
     [
         {},
-        {"action_gain_per": "spread", "action_gain_init": 0.03, "action_gain_min": 0.01},
         {"transition_warmup": 2},
         {"transition_warmup": 2, "transition_std": 0.03},
     ],
-    ids=["unit", "spread", "warmup", "reacher-sigma"],
+    ids=["unit", "warmup", "reacher-sigma"],
 )
 def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes, newtonian):
     straight, split = tmp_path / "straight", tmp_path / "split"

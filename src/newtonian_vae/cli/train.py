@@ -114,13 +114,6 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
         help=f"std of the transition prior (default: the environment's setting, else {nc.transition_std})",
     )
     t.add_argument(
-        "--transition-std-per",
-        default=None,
-        choices=["unit", "spread"],
-        help="units of --transition-std: latent units (unit, the paper) or a fraction of each latent axis's running "
-        f"spread (default: the environment's setting, else {nc.transition_std_per})",
-    )
-    t.add_argument(
         "--horizon",
         type=positive_int,
         default=nc.horizon,
@@ -140,44 +133,11 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
         help=f"floor on dt^2 C (default: the environment's setting, else {nc.action_gain_min}: none)",
     )
     t.add_argument(
-        "--action-gain-per",
-        default=None,
-        choices=["unit", "spread"],
-        help="units of --action-gain-init and --action-gain-min: latent units (unit, the paper) or fractions "
-        f"of each latent axis's running spread (default: the environment's setting, else {nc.action_gain_per})",
-    )
-    t.add_argument(
-        "--latent-scale-init",
-        default=None,
-        action=argparse.BooleanOptionalAction,
-        help="rescale the fresh encoder so that its latent moves --action-gain-init per frame of the training "
-        f"episodes (default: the environment's setting, else {nc.latent_scale_init})",
-    )
-    t.add_argument(
-        "--action-gain-min-spread",
-        type=nonneg_float,
-        default=None,
-        help="floor on dt^2 C as a fraction of each latent axis's running spread, added to --action-gain-min "
-        f"(default: the environment's setting, else {nc.action_gain_min_spread}: none)",
-    )
-    t.add_argument(
         "--transition-warmup",
         type=nonneg_int,
         default=None,
         help="epochs at the start during which A, B, C stay at 0, -1 and --action-gain-init / dt^2 "
         f"(default: the environment's setting, else {nc.transition_warmup}: none)",
-    )
-    t.add_argument(
-        "--damping-max",
-        type=nonneg_float,
-        default=None,
-        help=f"bound on dt |B| (default: the environment's setting, else {nc.damping_max}: none)",
-    )
-    t.add_argument(
-        "--velocity-from",
-        default=nc.velocity_from,
-        choices=["samples", "means"],
-        help="first prediction's v_t from posterior samples (the paper) or means",
     )
     t.add_argument(
         "--standard-normal-kl", type=nonneg_float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))"

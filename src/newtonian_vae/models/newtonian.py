@@ -51,46 +51,12 @@ class NewtonianConfig(CodecConfig):
     #: explaining the frames' motion by the action (``train/collapse.py``); with a floor the
     #: encoder has to scale and orient the latent so that the action moves it.
     action_gain_min: float = 0.0
-    #: Bound on the damping per step, ``dt * |B| < damping_max`` (``0``: none, the paper). With
-    #: ``dt |B| > 1`` eq. (nvae_trans) reverses the velocity every step, which no damped body
-    #: does; every failed reacher seed sat there (``dt B`` near -1.8, docs/reacher.md).
-    damping_max: float = 0.0
-    #: Units of ``action_gain_init`` and ``action_gain_min``: ``unit`` (latent units per unit
-    #: action per step, the paper's parametrisation) or ``spread``: fractions of each latent
-    #: axis's own spread, ``dt^2 C_i = s_i (action_gain_min + exp(f_C))`` with ``s_i`` a running
-    #: (detached) std of the batch's posterior samples (a departure, docs/reliability.md §3). A floor in latent
-    #: units forces a step the fresh latent does not make, and ``dt B -> -2`` cancels it
-    #: (``eval/dynamics.py``); a floor on the gain relative to the spread can neither decay nor
-    #: sit above the latent's own scale by more than its factor.
-    action_gain_per: str = "unit"
-    #: Units of ``transition_std``: ``unit`` (latent units, the paper) or ``spread``: a fraction of
-    #: each axis's running spread, ``sigma_i = transition_std * s_i`` (a departure, docs/reliability.md §3). With
-    #: both this and ``action_gain_per`` at ``spread`` the ELBO does not depend on the latent's scale:
-    #: a fixed ``sigma`` makes a small latent cheap to predict whatever its dynamics (the collapse),
-    #: and a large one the only way for the action's per-step effect to stand out of ``sigma``.
-    transition_std_per: str = "unit"
-    #: Rescale the fresh encoder's mean output in ``prepare`` so that its latent moves, per frame of
-    #: the training episodes, ``action_gain_init`` (a robust RMS per axis): the latent then starts at the
-    #: scale that the action's gain (and its floor) ask for, instead of far below it (a departure,
-    #: docs/reliability.md §3; with ``action_gain_per = "unit"`` only).
-    latent_scale_init: bool = False
     #: Epochs at the start of training during which ``f`` is frozen at a constant output, ``A = 0,
     #: B = -1, dt^2 C = action_gain_init`` (its last layer starts at zero weights): the encoder has to
     #: grow and orient the latent so that the action moves it before ``B`` can cancel the action's
     #: step (``dt B -> -2``, ``eval/dynamics.py``). ``0``: none, the paper (a departure, docs/reliability.md §3).
     #: The Full-NewtonianVAE's ``f`` is held at its start the same way (``A = 0, B = -I, C = c I``).
     transition_warmup: int = 0
-    #: Floor on ``dt^2 C_i`` as a fraction ``rho`` of axis i's running spread ``s_i``, added to
-    #: ``action_gain_min`` (``0``: none). It follows the latent's scale, so it cannot force a step
-    #: far above the latent's own motion as a floor in latent units does once the latent is small
-    #: (``eval/dynamics.py``), nor let ``C`` decay below ``rho s_i`` (a departure, docs/reliability.md §3).
-    action_gain_min_spread: float = 0.0
-    #: Momentum of the running spread (``*_per = "spread"``), per training batch.
-    spread_momentum: float = 0.95
-    #: ``samples``: the first prediction's ``v_t`` is the difference of posterior samples (the
-    #: paper); ``means``: of posterior means, so the samples' noise does not pass into the
-    #: prior's velocity (a departure; one reacher run, docs/reacher.md).
-    velocity_from: str = "samples"
     #: Known time step ``dt`` (set from the data, not by the user).
     dt: float = 0.5
 
@@ -98,28 +64,14 @@ class NewtonianConfig(CodecConfig):
         super().__post_init__()
         if self.transition not in ("diagonal", "full", "fixed"):
             raise ValueError(f"model.transition must be 'diagonal', 'full' or 'fixed', got {self.transition!r}")
-        if self.action_gain_per not in ("unit", "spread"):
-            raise ValueError(f"model.action_gain_per must be 'unit' or 'spread', got {self.action_gain_per!r}")
-        if self.transition_std_per not in ("unit", "spread"):
-            raise ValueError(f"model.transition_std_per must be 'unit' or 'spread', got {self.transition_std_per!r}")
-        if self.transition_std_per == "spread" and self.transition != "diagonal":
-            raise ValueError("model.transition_std_per 'spread' needs the diagonal transition")
-        if self.action_gain_min_spread < 0:
-            raise ValueError(f"model.action_gain_min_spread must not be negative, got {self.action_gain_min_spread}")
         if self.transition_warmup < 0:
             raise ValueError(f"model.transition_warmup must not be negative, got {self.transition_warmup}")
-        if not 0 <= self.spread_momentum < 1:
-            raise ValueError(f"model.spread_momentum must be in [0, 1), got {self.spread_momentum}")
-        if self.velocity_from not in ("samples", "means"):
-            raise ValueError(f"model.velocity_from must be 'samples' or 'means', got {self.velocity_from!r}")
         if self.horizon < 1:
             raise ValueError(f"model.horizon must be at least 1, got {self.horizon}")
         if self.action_gain_init < 0:
             raise ValueError(f"model.action_gain_init must not be negative, got {self.action_gain_init}")
         if self.action_gain_min < 0:
             raise ValueError(f"model.action_gain_min must not be negative, got {self.action_gain_min}")
-        if self.damping_max < 0:
-            raise ValueError(f"model.damping_max must not be negative, got {self.damping_max}")
         for name in ("transition_std", "dt"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"model.{name} must be positive, got {getattr(self, name)}")
@@ -132,16 +84,8 @@ class NewtonianVAE(PixelCodec):
         if self.config.transition == "diagonal":
             c_init = self.config.action_gain_init / self.config.dt**2
             c_min = self.config.action_gain_min / self.config.dt**2
-            b_max = self.config.damping_max / self.config.dt
-            relative = self.config.action_gain_per == "spread"
-            spread = dict(
-                relative=relative,
-                momentum=self.config.spread_momentum,
-                track_spread=self.config.transition_std_per == "spread",
-                constant_start=self.config.transition_warmup > 0,
-                c_min_spread=self.config.action_gain_min_spread / self.config.dt**2,
-            )
-            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, b_max, **spread)
+            warmup = self.config.transition_warmup > 0
+            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, constant_start=warmup)
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2
             self.transition = FixedTransition(action_dim, gain / self.config.dt**2)
@@ -150,23 +94,6 @@ class NewtonianVAE(PixelCodec):
             self.transition = FullTransition(
                 action_dim, self.config.transition_hidden, c_init, constant_start=self.config.transition_warmup > 0
             )
-
-    @torch.no_grad()
-    def prepare(self, frames: torch.Tensor, max_frames: int = 4096) -> None:
-        """The codec's input normalisation; with ``latent_scale_init``, also the encoder's scale
-        (frames ``(N, H, W, 3)`` in episode order: consecutive frames are consecutive steps)."""
-        super().prepare(frames, max_frames)
-        if not self.config.latent_scale_init or len(frames) < 2:
-            return
-        x = self.encode_mean(frames[: max_frames + 1])
-        # a robust RMS of the per-frame step: 1.4826 x the median |step|, which the few jumps at
-        # episode boundaries among the pairs do not move
-        step = (1.4826 * (x[1:] - x[:-1]).abs().median(0).values).clamp_min(1e-8)
-        factor = self.config.action_gain_init / step
-        out = self.encoder.head[-1]  # rows [mean, log std]: scale the mean's
-        d = self.latent_dim
-        out.weight[:d] *= factor[:, None]
-        out.bias[:d] *= factor
 
     def predict(self, x_prev: torch.Tensor, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """Prior mean of ``x_{t+1}`` from ``x_{t-1}, x_t, u_t`` (``v_t`` by finite difference)."""
@@ -223,17 +150,12 @@ class NewtonianVAE(PixelCodec):
         if length < 2 + c.horizon:
             raise ValueError(f"windows need at least {2 + c.horizon} frames, got {length}")
         mean, std, images = self.encode_windows(batch.frames)
-        if self.training and getattr(self.transition, "track_spread", False):
-            self.transition.observe(mean, std)
         x = mean + std * torch.randn_like(mean)
         sp = torch.full_like(mean[:, 0], c.transition_std)
-        if c.transition_std_per == "spread":
-            sp = sp * self.transition.spread
 
         recon, kl = [], []
         x_cur = x[:, 1 : length - c.horizon]
-        z = mean if c.velocity_from == "means" else x  # what the first v_t is a difference of
-        v = (z[:, 1 : length - c.horizon] - z[:, : length - 1 - c.horizon]) / c.dt
+        v = (x[:, 1 : length - c.horizon] - x[:, : length - 1 - c.horizon]) / c.dt
         for k in range(c.horizon):
             t_next = slice(2 + k, length - (c.horizon - 1) + k)  # indices of x_{t+1+k}
             u_k = u[:, 1 + k : length - c.horizon + k]

@@ -13,10 +13,7 @@ from torch import nn
 class Transition(nn.Module):
     """``f(x, v, u) -> (A, B, C)``, each ``(N, D)`` (the diagonals), with B < 0 < C.
 
-    ``f`` gives ``[A, log(-B), log(C - c_min)]``; with ``b_max > 0`` its second part is
-    ``logit(-B / b_max)`` instead, so that ``-b_max < B < 0``. With ``relative``, ``C`` and
-    ``c_min`` are per unit of the running spread ``s`` of each latent axis:
-    ``C = s (c_min + exp(f_C))`` (``observe`` updates ``s`` in training).
+    ``f`` gives ``[A, log(-B), log(C - c_min)]``.
     """
 
     def __init__(
@@ -25,20 +22,10 @@ class Transition(nn.Module):
         hidden: int = 16,
         c_init: float = 0.0,
         c_min: float = 0.0,
-        b_max: float = 0.0,
-        relative: bool = False,
-        momentum: float = 0.95,
-        track_spread: bool = False,
         constant_start: bool = False,
-        c_min_spread: float = 0.0,
     ):
         super().__init__()
-        self.c_min, self.b_max, self.relative, self.momentum = c_min, b_max, relative, momentum
-        self.c_min_spread = c_min_spread
-        self.track_spread = relative or track_spread or c_min_spread > 0
-        if self.track_spread:  # the running spread per axis, and whether it has seen a batch yet
-            self.register_buffer("spread", torch.ones(dim))
-            self.register_buffer("observed", torch.zeros((), dtype=torch.bool))
+        self.c_min = c_min
         self.f = nn.Sequential(
             nn.Linear(3 * dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 3 * dim)
         )
@@ -48,39 +35,14 @@ class Transition(nn.Module):
                 self.f[-1].bias[: 2 * dim] = 0.0
             if c_init > 0:  # start with C close to c_init on every axis
                 self.f[-1].bias[2 * dim :] = math.log(max(c_init - c_min, 1e-3 * c_init))
-            if b_max > 1:  # start with B close to -1, as the unbounded form does
-                self.f[-1].bias[dim : 2 * dim] = -math.log(b_max - 1)
 
     #: Bound on log(-B) and log(C), so the signs stay strict in floating point.
     LOG_LIMIT = 8.0
-    #: Smallest running spread (a latent of a constant still gets a positive gain).
-    MIN_SPREAD = 1e-4
-
-    @torch.no_grad()
-    def observe(self, mean: torch.Tensor, std: torch.Tensor | None = None) -> None:
-        """Update the running spread from the posterior ``N(mean, std^2)``, each ``(..., D)``, of a
-        training batch: the std of its samples, ``sqrt(var(mean) + E[std^2])`` (of the means alone
-        without ``std``), so that a posterior wider than its means' spread still sets the scale."""
-        var = mean.flatten(0, -2).var(0)
-        if std is not None:
-            var = var + std.flatten(0, -2).pow(2).mean(0)
-        s = var.sqrt().clamp_min(self.MIN_SPREAD)
-        if not bool(self.observed):
-            self.spread.copy_(s)
-            self.observed.fill_(True)
-        else:
-            self.spread.mul_(self.momentum).add_((1 - self.momentum) * s)
 
     def matrices(self, x, v, u) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         a, log_neg_b, log_c = self.f(torch.cat([x, v, u], -1)).chunk(3, dim=-1)
         lim = self.LOG_LIMIT
         c = self.c_min + log_c.clamp(-lim, lim).exp()
-        if self.relative:
-            c = self.spread * c
-        if self.c_min_spread > 0:  # a floor that follows each axis's scale
-            c = c + self.c_min_spread * self.spread
-        if self.b_max > 0:
-            return a, -self.b_max * torch.sigmoid(log_neg_b.clamp(-2 * lim, 2 * lim)), c
         return a, -log_neg_b.clamp(-lim, lim).exp(), c
 
     def forward(self, x, v, u, dt: float) -> tuple[torch.Tensor, torch.Tensor]:

@@ -15,6 +15,33 @@ from ..models.newtonian import NewtonianConfig
 
 RUN_MARKER = "newtonian_vae.run"
 
+#: NewtonianConfig switches removed after screening (docs/model.md, "What was tried"), each with the
+#: value this code behaves as: a saved run config that holds it loads without the key.
+REMOVED_NEWTONIAN = {
+    "action_gain_per": "unit",
+    "action_gain_min_spread": 0.0,
+    "transition_std_per": "unit",
+    "latent_scale_init": False,
+    "damping_max": 0.0,
+    "spread_momentum": 0.95,
+    "velocity_from": "samples",
+}
+#: The last commit whose code has the switches of :data:`REMOVED_NEWTONIAN`.
+REMOVED_AFTER = "a28bd6f"
+
+
+def drop_removed_settings(newtonian: dict) -> dict:
+    """A saved ``newtonian`` section without the removed switches (migration of configs saved before
+    their removal). A switch saved at another value than its default is refused: this code cannot
+    rebuild that run."""
+    for key, default in REMOVED_NEWTONIAN.items():
+        if key in newtonian and newtonian[key] != default:
+            raise UserError(
+                f"newtonian.{key} = {newtonian[key]!r}: a removed setting (docs/model.md, \"What was tried\"); "
+                f"only the code of commit {REMOVED_AFTER} or earlier rebuilds this run"
+            )
+    return {k: v for k, v in newtonian.items() if k not in REMOVED_NEWTONIAN}
+
 
 @dataclass
 class TrainConfig:
@@ -138,7 +165,7 @@ class RunConfig:
     @classmethod
     def from_dict(cls, d: dict) -> RunConfig:
         d = dict(d)
-        d["newtonian"] = NewtonianConfig(**d["newtonian"])
+        d["newtonian"] = NewtonianConfig(**drop_removed_settings(d["newtonian"]))
         d["e2c"] = E2CConfig(**d.get("e2c", {}))
         d["vae"] = VAEConfig(**d.get("vae", {}))
         d["train"] = TrainConfig(**d["train"])
@@ -163,5 +190,7 @@ def load_run_config(run: Path) -> RunConfig:
         raise UserError(f"{run}: not a run directory (no valid config.json)")
     try:
         return RunConfig.from_dict(json.loads((run / "config.json").read_text()))
+    except UserError as e:
+        raise UserError(f"{run}/config.json: {e}") from None
     except (TypeError, KeyError, ValueError) as e:
         raise UserError(f"{run}/config.json: invalid run config ({e})") from None
