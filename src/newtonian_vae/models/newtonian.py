@@ -85,7 +85,9 @@ class NewtonianVAE(PixelCodec):
             c_init = self.config.action_gain_init / self.config.dt**2
             c_min = self.config.action_gain_min / self.config.dt**2
             warmup = self.config.transition_warmup > 0
-            self.transition = Transition(action_dim, self.config.transition_hidden, c_init, c_min, constant_start=warmup)
+            self.transition = Transition(
+                action_dim, self.config.transition_hidden, c_init, c_min, constant_start=warmup
+            )
         elif self.config.transition == "fixed":
             gain = self.config.action_gain_init if self.config.action_gain_init > 0 else self.config.dt**2
             self.transition = FixedTransition(action_dim, gain / self.config.dt**2)

@@ -37,7 +37,7 @@ def drop_removed_settings(newtonian: dict) -> dict:
     for key, default in REMOVED_NEWTONIAN.items():
         if key in newtonian and newtonian[key] != default:
             raise UserError(
-                f"newtonian.{key} = {newtonian[key]!r}: a removed setting (docs/model.md, \"What was tried\"); "
+                f'newtonian.{key} = {newtonian[key]!r}: a removed setting (docs/model.md, "What was tried"); '
                 f"only the code of commit {REMOVED_AFTER} or earlier rebuilds this run"
             )
     return {k: v for k, v in newtonian.items() if k not in REMOVED_NEWTONIAN}
