@@ -202,7 +202,8 @@ def table(rows: list[dict]) -> str:
             f"  (all < 0 on {100 * r['share_symB_negative']:.0f}% of steps)",
             f"  eig dt B             {_fmt_eig(r['eig_dtB'])}",
             f"  eig A                {_fmt_eig(r['eig_A'])}",
-            f"  eig P loop gain      {_fmt_eig(r['eig_gain'])}  (Re > 0 on {100 * r['share_gain_stable']:.0f}% of steps)",
+            f"  eig P loop gain      {_fmt_eig(r['eig_gain'])}"
+            f"  (Re > 0 on {100 * r['share_gain_stable']:.0f}% of steps)",
             f"  floor dt^2 C         {f['action_gain_min']} (+{f['action_gain_min_spread']} x spread), "
             f"applied: {f['applied']} ({f['transition']})"
             + (f", on the floor: {100 * on:.0f}% of steps" if on is not None else ""),
