@@ -17,7 +17,7 @@ NewtonianVAE's diagonals (taken here as diagonal matrices). Per step, and then a
 - ``eig_gain``: eigenvalues of P-control's loop gain on the controlled axes, ``S C[axes] / h``
   (``S`` the control signs, ``h`` the half range of each axis that scales the error): real parts
   positive means the action drives each latent error towards zero;
-- the floor on ``dt^2 C`` (``newtonian.action_gain_min`` and ``action_gain_min_spread``): its
+- the floor on ``dt^2 C`` (``newtonian.action_gain_min``): its
   value from the run's settings, whether the model's transition applies it, and the ratio of
   ``dt^2 C``'s diagonal to it (the share of steps within 1% of it: "C on the floor").
 
@@ -88,11 +88,9 @@ def floor_of(model) -> dict:
 
     c = model.config
     t = model.transition
-    applied = isinstance(t, Transition) and (t.c_min > 0 or t.c_min_spread > 0)
+    applied = isinstance(t, Transition) and t.c_min > 0
     return {
         "action_gain_min": c.action_gain_min,
-        "action_gain_min_spread": c.action_gain_min_spread,
-        "action_gain_per": c.action_gain_per,
         "applied": bool(applied),
         "transition": type(t).__name__,
     }
@@ -132,8 +130,8 @@ def matrix_stats(model, x: np.ndarray, u: np.ndarray, dt: float, latent_stats: d
         "diag_dt2C": spread(np.diagonal(dt2c, axis1=-2, axis2=-1)),
         "floor": floor,
     }
-    value = floor["action_gain_min"]  # the floor in latent units (the spread-relative part varies)
-    if value > 0 and floor["action_gain_per"] == "unit":
+    value = floor["action_gain_min"]  # the floor in latent units
+    if value > 0:
         ratio = np.diagonal(dt2c, axis1=-2, axis2=-1) / value
         out["floor"]["diag_dt2C_over_floor"] = spread(ratio)
         out["floor"]["share_on_floor"] = float((ratio < ON_FLOOR).mean())
@@ -167,7 +165,6 @@ def analyse(run_path: Path, data: Path | None, episodes: int) -> dict:
             "transition_warmup": model_cfg.transition_warmup,
             "action_gain_init": model_cfg.action_gain_init,
             "floor_applied": out["floor"]["applied"],
-            "damping_max_applied": bool(getattr(run.model.transition, "b_max", 0) > 0),
         },
         **out,
         "settings": settings,
@@ -204,7 +201,7 @@ def table(rows: list[dict]) -> str:
             f"  eig A                {_fmt_eig(r['eig_A'])}",
             f"  eig P loop gain      {_fmt_eig(r['eig_gain'])}"
             f"  (Re > 0 on {100 * r['share_gain_stable']:.0f}% of steps)",
-            f"  floor dt^2 C         {f['action_gain_min']} (+{f['action_gain_min_spread']} x spread), "
+            f"  floor dt^2 C         {f['action_gain_min']}, "
             f"applied: {f['applied']} ({f['transition']})"
             + (f", on the floor: {100 * on:.0f}% of steps" if on is not None else ""),
         ]
