@@ -35,7 +35,7 @@ import torch
 
 #: Percentiles of the reported range.
 RANGE = (5, 95)
-#: ``dt^2 C_ii`` within this factor of the floor counts as on the floor.
+#: ``dt^2 C_ii`` within this factor of the floor (either side) counts as on the floor.
 ON_FLOOR = 1.01
 
 
@@ -136,7 +136,8 @@ def matrix_stats(model, x: np.ndarray, u: np.ndarray, dt: float, latent_stats: d
     if value > 0 and floor["action_gain_per"] == "unit":
         ratio = np.diagonal(dt2c, axis1=-2, axis2=-1) / value
         out["floor"]["diag_dt2C_over_floor"] = spread(ratio)
-        out["floor"]["share_on_floor"] = float((ratio < ON_FLOOR).mean())
+        out["floor"]["share_on_floor"] = float((np.abs(ratio - 1) < ON_FLOOR - 1).mean())
+        out["floor"]["share_below_floor"] = float((ratio <= 2 - ON_FLOOR).mean())  # only where it is not applied
     return out
 
 
@@ -206,7 +207,11 @@ def table(rows: list[dict]) -> str:
             f"  (Re > 0 on {100 * r['share_gain_stable']:.0f}% of steps)",
             f"  floor dt^2 C         {f['action_gain_min']} (+{f['action_gain_min_spread']} x spread), "
             f"applied: {f['applied']} ({f['transition']})"
-            + (f", on the floor: {100 * on:.0f}% of steps" if on is not None else ""),
+            + (
+                f", on / below it: {100 * on:.0f} / {100 * f['share_below_floor']:.0f}% of steps"
+                if on is not None
+                else ""
+            ),
         ]
     return "\n".join(lines)
 

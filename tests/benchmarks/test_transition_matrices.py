@@ -85,6 +85,7 @@ def test_the_floor_is_read_as_applied_on_the_diagonal_model_and_not_on_the_full_
     assert full["floor"]["applied"] is False and full["floor"]["action_gain_min"] == floor
     # dt^2 C's diagonal, 0.5 and 0.25, against the floor of 0.5 that it does not apply
     assert full["floor"]["diag_dt2C_over_floor"]["median"] == pytest.approx([1.0, 0.5])
+    assert full["floor"]["share_on_floor"] == 0.5 and full["floor"]["share_below_floor"] == 0.5  # axis 1 is below it
 
 
 def test_a_trained_run_is_read_through_the_library_and_its_steps_match_the_model(tiny_pm_run, tmp_path):
