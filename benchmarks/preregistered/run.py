@@ -15,7 +15,7 @@ from newtonian_vae.compare import run_compare
 from newtonian_vae.errors import UserError
 from newtonian_vae.io import write_json
 from newtonian_vae.provenance import stamped
-from newtonian_vae.reproduce.verdicts import FIG2_BAR, FIG4_BAR, env_verdict
+from newtonian_vae.reproduce.verdicts import FIG2_BAR, FIG4_BAR, min_corr, pid_success, report_verdict
 from newtonian_vae.settings import parse_overrides
 from newtonian_vae.sweep import run_sweep
 
@@ -39,18 +39,9 @@ def verdicts(report) -> dict:
     """Figs. 2 and 4 of one environment by the registered rule: the NewtonianVAE's mean against the
     best baseline's (min |corr| and PID success over the training seeds)."""
     out = {}
-    for name, bar, metric in (
-        ("fig2", FIG2_BAR, lambda a: a.min_abs_correlation),
-        ("fig4", FIG4_BAR, lambda a: a.success.get("PID")),
-    ):
-        values = {m: getattr(metric(r.aggregate), "mean", None) for m, r in report.models.items()}
-        own = values.pop("newtonian", None)
-        best = max((v for v in values.values() if v is not None), default=None)
-        out[name] = {
-            "newtonian": own,
-            "baselines": values,
-            "verdict": None if own is None else env_verdict(own, best, *bar),
-        }
+    for name, bar, metric in (("fig2", FIG2_BAR, min_corr), ("fig4", FIG4_BAR, pid_success)):
+        verdict, own, baselines = report_verdict(report, metric, *bar)
+        out[name] = {"newtonian": own, "baselines": baselines, "verdict": verdict}
     return out
 
 

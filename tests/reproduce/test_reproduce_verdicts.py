@@ -299,7 +299,7 @@ def test_the_rules_are_pure_functions_of_parsed_results():
     verdict, notes = reproduce.contrast_verdict(
         {"point_mass": CompareReport.model_validate(_compare("point_mass")), "reacher": None},
         models,
-        reproduce.sections._min_corr,
+        reproduce.verdicts.min_corr,
         "min |correlation|",
         0.95,
         0.03,

@@ -13,7 +13,7 @@ from ..protocol import (
     TEST_ROLLOUT_SEED,
     VALIDATION_DEMO_SEED,
 )
-from ..reports import Aggregate, CompareReport, DmpReport, ImitationReport, StandinReport
+from ..reports import CompareReport, DmpReport, ImitationReport, StandinReport
 from .parts import cell, cm, judge, missing_steps, new_section, not_run, read_result, stat
 from .steps import Budget, first_run, noise_step
 from .verdicts import (
@@ -26,6 +26,8 @@ from .verdicts import (
     contrast_verdict,
     dmp_verdict,
     goals_verdict,
+    min_corr,
+    pid_success,
     standin_verdict,
     table1_verdict,
 )
@@ -48,15 +50,6 @@ def _contrast_rows(result: CompareReport, env: str) -> list[list[str]]:
             ]
         )
     return rows
-
-
-def _min_corr(a: Aggregate) -> float | None:
-    return a.min_abs_correlation.mean if a.min_abs_correlation else None
-
-
-def _pid_success(a: Aggregate) -> float | None:
-    pid = a.success.get("PID")
-    return pid.mean if pid else None
 
 
 def _contrast_models(b: Budget) -> dict[str, tuple[str, ...]]:
@@ -91,7 +84,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         columns=columns[:4],
         rows=[r[:4] for r in rows],
     )
-    judge(fig2, records, contrast_verdict(contrast, wanted, _min_corr, "min |correlation|", *FIG2_BAR))
+    judge(fig2, records, contrast_verdict(contrast, wanted, min_corr, "min |correlation|", *FIG2_BAR))
     fig2["notes"] += unreadable
     fig2["figures"] = [str(out / env / "latent_spaces.png") for env in measured]
     if not_here:
@@ -108,7 +101,7 @@ def build_sections(out: Path, b: Budget, records: dict) -> list[dict]:
         columns=columns[:2] + columns[4:],
         rows=[r[:2] + r[4:] for r in rows],
     )
-    judge(fig4, records, contrast_verdict(contrast, wanted, _pid_success, "PID success", *FIG4_BAR))
+    judge(fig4, records, contrast_verdict(contrast, wanted, pid_success, "PID success", *FIG4_BAR))
     fig4["notes"] += unreadable
     for env, r in measured.items():
         fig4["figures"] += [str(out / env / "convergence_PID.png")]

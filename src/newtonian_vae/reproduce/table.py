@@ -22,10 +22,12 @@ from .verdicts import (
     FIG2_BAR,
     FIG4_BAR,
     INCOMPLETE,
-    contrast_verdict,
     dmp_verdict,
     env_verdict,
     goals_verdict,
+    min_corr,
+    pid_success,
+    report_verdict,
     standin_verdict,
     table1_verdict,
 )
@@ -72,18 +74,12 @@ def combined(verdicts: list[str]) -> str:
     return verdicts[0] if len(set(verdicts)) == 1 else "partly"
 
 
-def _contrast(metric, what: str, bar: tuple[float, float], controllers: tuple[str, ...]):
+def _contrast(metric, bar: tuple[float, float], controllers: tuple[str, ...]):
     """Figs. 2 / 4 from one ``nvae compare`` report: the rule on ``metric``, every model's numbers."""
 
     def read(paths: list[Path]) -> tuple[str, str]:
         report = load(paths[0], CompareReport)
-        verdict, _ = contrast_verdict(
-            {report.env: report}, {report.env: tuple(report.models)}, metric, what, bar=bar[0], margin=bar[1]
-        )
-        # contrast_verdict reads the paper's three environments; one report is judged as its environment alone
-        own = metric(report.models["newtonian"].aggregate)
-        best = max((metric(m.aggregate) for k, m in report.models.items() if k != "newtonian"), default=None)
-        verdict = env_verdict(own, best, *bar) if verdict != INCOMPLETE else verdict
+        verdict, _, _ = report_verdict(report, metric, *bar)
         seeds = "-".join(str(s) for s in (report.seeds[0], report.seeds[-1]))
         parts = []
         for name, m in report.models.items():
@@ -100,14 +96,6 @@ def _contrast(metric, what: str, bar: tuple[float, float], controllers: tuple[st
 
 def _mean(stat) -> float | None:
     return None if stat is None else stat.mean
-
-
-def _min_corr(aggregate) -> float | None:
-    return _mean(aggregate.min_abs_correlation)
-
-
-def _pid(aggregate) -> float | None:
-    return _mean(aggregate.success.get("PID"))
 
 
 def _sweep_runs(paths: list[Path]) -> list[dict]:
@@ -219,7 +207,7 @@ ROWS = (
         ("starts", "budget"),
         "only the NVAE correlates",
         "docs/compare_point_mass/report.md",
-        _contrast(_min_corr, "min |correlation|", FIG2_BAR, ()),
+        _contrast(min_corr, FIG2_BAR, ()),
     ),
     Row(
         "Fig. 4 P / PID / MPC",
@@ -229,7 +217,7 @@ ROWS = (
         ("starts", "budget"),
         "only the NVAE converges",
         "docs/compare_point_mass/report.md",
-        _contrast(_pid, "PID success", FIG4_BAR, ("P", "PID", "MPC")),
+        _contrast(pid_success, FIG4_BAR, ("P", "PID", "MPC")),
     ),
     Row(
         "Fig. 2 latent",
@@ -239,7 +227,7 @@ ROWS = (
         ("warmup", "sigma003", "gain-floor", "broadcast-decoder", "damped-reacher", "budget"),
         "only the NVAE correlates",
         "docs/compare_reacher_warmup/report.md",
-        _contrast(_min_corr, "min |correlation|", FIG2_BAR, ()),
+        _contrast(min_corr, FIG2_BAR, ()),
     ),
     Row(
         "Fig. 4 P / PID / MPC",
@@ -249,7 +237,7 @@ ROWS = (
         ("warmup", "sigma003", "gain-floor", "broadcast-decoder", "damped-reacher", "budget"),
         "only the NVAE converges",
         "docs/compare_reacher_warmup/report.md",
-        _contrast(_pid, "PID success", FIG4_BAR, ("P", "PID", "MPC")),
+        _contrast(pid_success, FIG4_BAR, ("P", "PID", "MPC")),
     ),
     Row(
         "Fig. 2 latent",

@@ -37,6 +37,27 @@ def env_verdict(own: float, best: float | None, bar: float, margin: float) -> st
     return "partly" if own > best else "not"
 
 
+def min_corr(aggregate) -> float | None:
+    """Fig. 2's number of one model: its min |correlation|, mean over the training seeds."""
+    return aggregate.min_abs_correlation.mean if aggregate.min_abs_correlation else None
+
+
+def pid_success(aggregate) -> float | None:
+    """Fig. 4's number of one model: its PID success, mean over the training seeds."""
+    pid = aggregate.success.get("PID")
+    return pid.mean if pid else None
+
+
+def report_verdict(report: CompareReport, metric, bar: float, margin: float):
+    """One ``nvae compare`` report judged as its environment alone: ``(verdict, the NewtonianVAE's
+    number, {baseline: number})`` by :func:`env_verdict`; incomplete where a number is missing."""
+    values = {m: metric(r.aggregate) for m, r in report.models.items()}
+    own = values.pop("newtonian", None)
+    if own is None or None in values.values():
+        return INCOMPLETE, own, values
+    return env_verdict(own, max(values.values(), default=None), bar, margin), own, values
+
+
 def contrast_verdict(
     results: dict[str, CompareReport | None],
     models: dict[str, tuple[str, ...]],
