@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import argparse
 import functools
+import importlib
 import sys
 
 from .. import __version__, progress
 from ..errors import UserError
 from ..io import check_output, check_result_file
-from . import data, evaluate, experiments, export, imitation, train
+from .commands import COMMANDS
 from .common import Defaults, FlagError, Parser
 
 _EXAMPLES = """examples:
@@ -26,30 +27,14 @@ _EXAMPLES = """examples:
   nvae reproduce --budget quick                          every figure and table of the paper, one report
 each command: nvae COMMAND --help"""
 
-# Each command's flags and its handler, in the order `nvae --help` lists them.
-_COMMANDS = (
-    data.add_collect,
-    train.add_train,
-    evaluate.add_eval,
-    evaluate.add_control,
-    evaluate.add_config,
-    experiments.add_demo,
-    experiments.add_compare,
-    experiments.add_sweep,
-    imitation.add_imitate,
-    experiments.add_reproduce,
-    export.add_export,
-    data.add_import,
-    imitation.add_dmp,
-    imitation.add_segment,
-)
-
 
 class _Examples(Defaults, argparse.RawDescriptionHelpFormatter):
     """Defaults as :class:`Defaults`, and the epilog's examples printed line by line."""
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(only: str | None = None) -> argparse.ArgumentParser:
+    """Every command's flags, or, given ``only``, that command's alone (the others listed by name and
+    help, which is all ``nvae --help`` shows): a run imports the modules of its own command only."""
     # no prefix matching anywhere: `nvae sweep ENV --seed 3` must not be read as `--seeds 3`
     p = Parser(
         prog="nvae",
@@ -65,8 +50,11 @@ def _parser() -> argparse.ArgumentParser:
         metavar="COMMAND",
         parser_class=functools.partial(Parser, allow_abbrev=False),
     )
-    for add in _COMMANDS:
-        add(sub)
+    for name, (module, help) in COMMANDS.items():
+        if only is None or name == only:
+            getattr(importlib.import_module(f".{module}", __name__), f"add_{name}")(sub)
+        else:
+            sub.add_parser(name, help=help)
     for command in sub.choices.values():  # every command: bars are drawn only on a terminal anyway
         command.add_argument("--no-progress", action="store_true", help="no progress bars (a log line per epoch stays)")
     return p
@@ -74,7 +62,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     try:  # a bad flag or value: one line naming it, before any work
-        args = _parser().parse_args(argv)
+        argv = sys.argv[1:] if argv is None else list(argv)
+        # top-level flags (-h, --version) take no value, so the first other word names the command
+        args = _parser(next((a for a in argv if not a.startswith("-")), "")).parse_args(argv)
     except FlagError as e:
         print(f"{e.prog}: error: {e}", file=sys.stderr)
         return 2

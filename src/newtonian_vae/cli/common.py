@@ -9,9 +9,8 @@ import math
 import re
 from pathlib import Path
 
-import torch
-
 from ..errors import UserError
+from .commands import COMMANDS
 
 
 class Defaults(argparse.ArgumentDefaultsHelpFormatter):
@@ -30,6 +29,11 @@ class FlagError(UserError):
     def __init__(self, prog: str, message: str):
         super().__init__(message)
         self.prog = prog
+
+
+def command(sub, name: str, **kwargs) -> argparse.ArgumentParser:
+    """The parser of command ``name``, with its line of ``nvae --help`` from :data:`COMMANDS`."""
+    return sub.add_parser(name, help=COMMANDS[name].help, formatter_class=Defaults, **kwargs)
 
 
 class Parser(argparse.ArgumentParser):
@@ -178,6 +182,8 @@ def data_target(args) -> Path:
 def check_device(name: str) -> str:
     if name not in ("cpu", "cuda") and not name.startswith("cuda:"):
         raise UserError(f"--device must be cpu or cuda, got {name!r}")
+    import torch
+
     if name.startswith("cuda") and not torch.cuda.is_available():
         raise UserError("--device cuda: no CUDA device is available")
     return name

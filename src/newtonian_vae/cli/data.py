@@ -14,11 +14,11 @@ from ..envs import names
 from ..errors import UserError
 from ..eval.plots import frame_grid
 from ..workflow import make_env
-from .common import Defaults, add_seed, data_target, image_size, nonneg_float, positive_int
+from .common import add_seed, command, data_target, image_size, nonneg_float, positive_int
 
 
 def add_collect(sub) -> None:
-    c = sub.add_parser("collect", help="record random-action rollouts", formatter_class=Defaults)
+    c = command(sub, "collect")
     c.add_argument("env", help=f"environment: {', '.join(names())}")
     c.add_argument("--episodes", type=positive_int, default=200, help="number of episodes")
     c.add_argument("--steps", type=positive_int, default=100, help="actions per episode (frames = steps + 1)")
@@ -85,9 +85,7 @@ def collect(args: argparse.Namespace) -> int:
 
 
 def add_import(sub) -> None:
-    im = sub.add_parser(
-        "import", help="recorded episodes (frames and actions, no true state) into DATA", formatter_class=Defaults
-    )
+    im = command(sub, "import")
     im.add_argument(
         "src",
         type=Path,

@@ -17,13 +17,11 @@ from ..protocol import DEFAULT_GAINS, EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_
 from ..provenance import stamped
 from ..settings import parse_overrides, resolve
 from ..workflow import control_run, evaluate_run
-from .common import Defaults, add_seed, check_device, gains, positive_int
+from .common import add_seed, check_device, command, gains, positive_int
 
 
 def add_eval(sub) -> None:
-    e = sub.add_parser(
-        "eval", help="latent-space figures and correlations on held-out rollouts", formatter_class=Defaults
-    )
+    e = command(sub, "eval")
     e.add_argument("run", type=Path, help="run directory")
     e.add_argument("--episodes", type=positive_int, default=20, help="held-out episodes to collect")
     e.add_argument("--steps", type=positive_int, default=100, help="steps per held-out episode")
@@ -61,7 +59,7 @@ def eval_(args: argparse.Namespace) -> int:
 
 
 def add_control(sub) -> None:
-    k = sub.add_parser("control", help="PID control from pixels to random goal images", formatter_class=Defaults)
+    k = command(sub, "control")
     k.add_argument("run", type=Path, help="run directory")
     k.add_argument("--episodes", type=positive_int, default=50, help="episodes")
     k.add_argument("--steps", type=positive_int, default=50, help="control steps per episode")
@@ -129,9 +127,7 @@ def control(args: argparse.Namespace) -> int:
 
 
 def add_config(sub) -> None:
-    g = sub.add_parser(
-        "config", help="the settings a run of ENV gets, and where each value comes from", formatter_class=Defaults
-    )
+    g = command(sub, "config")
     g.add_argument("env", help=f"environment: {', '.join(names())}")
     g.add_argument("--preset", default=None, help="default, tiny or small-data (default: none, as nvae train)")
     g.add_argument("--model", default=None, choices=ALL_MODELS, help="latent model (default: newtonian)")

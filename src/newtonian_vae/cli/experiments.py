@@ -16,11 +16,11 @@ from ..provenance import stamped
 from ..reproduce import run_reproduce
 from ..settings import parse_overrides
 from ..sweep import run_sweep
-from .common import Defaults, add_jobs, add_seed, check_device, check_seeds, positive_int
+from .common import add_jobs, add_seed, check_device, check_seeds, command, positive_int
 
 
 def add_demo(sub) -> None:
-    d = sub.add_parser("demo", help="collect -> train -> eval -> control on a CPU budget", formatter_class=Defaults)
+    d = command(sub, "demo")
     d.add_argument("env", help=f"environment: {', '.join(names())}")
     d.add_argument("--out", type=Path, default=None, help="demo directory (default: runs/demo_ENV)")
     d.add_argument("--preset", default="default", help="default or tiny (seconds-long, for tests)")
@@ -49,9 +49,7 @@ def add_goals_role(parser) -> None:
 
 
 def add_compare(sub) -> None:
-    m = sub.add_parser(
-        "compare", help="every model on the same data: the controllability contrast", formatter_class=Defaults
-    )
+    m = command(sub, "compare")
     m.add_argument("env", help=f"environment: {', '.join(names())}")
     m.add_argument("--out", type=Path, default=None, help="report directory (default: runs/compare_ENV)")
     m.add_argument("--preset", default="default", help="default or tiny")
@@ -104,9 +102,7 @@ def compare(args: argparse.Namespace) -> int:
 
 
 def add_sweep(sub) -> None:
-    w = sub.add_parser(
-        "sweep", help="train K seeds on the same data; table of quality per seed", formatter_class=Defaults
-    )
+    w = command(sub, "sweep")
     w.add_argument("env", help=f"environment: {', '.join(names())}")
     w.add_argument("--seeds", type=positive_int, default=5, help="number of training seeds")
     add_seed(w, 0, "--first-seed", "first training seed")
@@ -161,9 +157,7 @@ def sweep(args: argparse.Namespace) -> int:
 
 
 def add_reproduce(sub) -> None:
-    r = sub.add_parser(
-        "reproduce", help="every figure and table of the paper, run or reused, in one report", formatter_class=Defaults
-    )
+    r = command(sub, "reproduce")
     r.add_argument(
         "--budget",
         default="quick",

@@ -14,15 +14,14 @@ from ..io import write_result
 from ..protocol import PID_GAINS
 from ..provenance import stamped
 from ..train.run_files import load_model
-from .common import Defaults, add_seed, gains, positive_seconds
+from .common import add_seed, command, gains, positive_seconds
 
 
 def add_export(sub) -> None:
-    x = sub.add_parser(
+    x = command(
+        sub,
         "export",
-        help="the encoder as ONNX or TorchScript plus policy.json, for a robot stack",
         description="Runs on the CPU (no --device): the bundle is traced and checked on the CPU runtime it is for.",
-        formatter_class=Defaults,
     )
     x.add_argument("run", type=Path, help="a trained run directory")
     x.add_argument(

@@ -28,9 +28,9 @@ from ..train.config import load_run_config
 from ..train.run_files import load_model
 from ..workflow import check_env_revision, run_env
 from .common import (
-    Defaults,
     add_seed,
     check_device,
+    command,
     components,
     coordinates_list,
     counts_list,
@@ -43,11 +43,7 @@ from .common import (
 
 
 def add_imitate(sub) -> None:
-    i = sub.add_parser(
-        "imitate",
-        help="imitation from demonstrations: switching P-controllers, LSTM, GAIL (Table 1)",
-        formatter_class=Defaults,
-    )
+    i = command(sub, "imitate")
     i.add_argument("run", type=Path, help="a trained reacher run directory")
     i.add_argument("demos_dir", metavar="DEMOS", type=Path, help="folder written by 'nvae collect reacher --demos N'")
     i.add_argument("--demos", type=counts_list, default="1,10,100", help="demonstration counts, one table row each")
@@ -174,9 +170,7 @@ def imitate(args: argparse.Namespace) -> int:
 
 
 def add_dmp(sub) -> None:
-    m = sub.add_parser(
-        "dmp", help="path following with a DMP in the latent space, from pixels (Fig. 7)", formatter_class=Defaults
-    )
+    m = command(sub, "dmp")
     m.add_argument("run", type=Path, help="a trained point_mass or fetch run directory")
     m.add_argument(
         "--demo",
@@ -284,11 +278,7 @@ def dmp(args: argparse.Namespace) -> int:
 
 
 def add_segment(sub) -> None:
-    s = sub.add_parser(
-        "segment",
-        help="goals and a segmentation of recorded episodes by the mixture of P-controllers (Fig. 6)",
-        formatter_class=Defaults,
-    )
+    s = command(sub, "segment")
     s.add_argument("run", type=Path, help="a trained run (e.g. nvae train DATA --preset small-data)")
     s.add_argument("--data", type=Path, help="the episodes to segment (default: the run's training data)")
     s.add_argument("--components", type=positive_int, default=6, help="P-controllers of the mixture (goals)")

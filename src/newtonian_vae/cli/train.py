@@ -17,9 +17,9 @@ from ..settings import resolve
 from ..train.config import TrainConfig
 from ..workflow import run_training
 from .common import (
-    Defaults,
     add_seed,
     check_device,
+    command,
     int_at_least,
     nonneg_float,
     nonneg_int,
@@ -30,7 +30,7 @@ from .common import (
 
 
 def add_train(sub) -> None:
-    t = sub.add_parser("train", help="train (or resume) a model on collected episodes", formatter_class=Defaults)
+    t = command(sub, "train")
     t.add_argument("data", type=Path, help="episodes.npz, or a directory holding one")
     t.add_argument("--out", required=True, type=Path, help="run directory; an existing run is resumed")
     t.add_argument(
