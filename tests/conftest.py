@@ -12,6 +12,28 @@ from tests import fuzz  # noqa: E402, F401  (registers the profiles)
 torch.set_num_threads(2)
 settings.load_profile(os.environ.get("NVAE_FUZZ", "default"))
 
+# Fixtures that train a model: a test that takes one, directly or through another fixture, is in the
+# slow tier, so `pytest -m "not slow"` trains nothing.
+TRAINING_FIXTURES = {"tiny_pm_run", "trained", "reacher_run"}
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if TRAINING_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
+
+
+@pytest.fixture(autouse=True)
+def _the_fast_tier_trains_nothing(request, monkeypatch):
+    """Outside the slow tier an epoch of training fails the test, naming the mark it needs."""
+    if request.node.get_closest_marker("slow") is None:
+        from newtonian_vae.train import trainer
+
+        def refuse(*args, **kwargs):
+            raise AssertionError("this test trains a model: mark it @pytest.mark.slow")
+
+        monkeypatch.setattr(trainer, "_train_epoch", refuse)
+
 
 @pytest.fixture(scope="session")
 def point_mass():

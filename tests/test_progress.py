@@ -2,6 +2,8 @@
 
 import io
 
+import pytest
+
 from newtonian_vae import progress
 from newtonian_vae.cli import main
 
@@ -25,6 +27,7 @@ def test_a_bar_is_drawn_only_on_a_terminal_with_bars_on(monkeypatch):
         progress.set_enabled(True)
 
 
+@pytest.mark.slow
 def test_train_into_a_pipe_logs_one_line_per_epoch_and_no_bar(tmp_path, capsys):
     """Without --no-progress and with stderr not a terminal (pytest's capture), no carriage
     returns: the 55 KB log of two epochs was a bar redrawn into a file."""

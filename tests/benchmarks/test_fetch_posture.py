@@ -35,6 +35,7 @@ def _path(env, start, goal, steps=60):
     return np.array(positions)
 
 
+@pytest.mark.slow
 def test_a_path_to_a_high_corner_ends_in_another_posture_and_the_roll_spring_removes_it(fetch, tmp_path):
     corner = _path(fetch, [-0.15, 0.15, -0.10], [-0.13, -0.10, 0.14])
     near = _path(fetch, [0.02, 0.0, 0.0], [0.0, 0.02, 0.01], steps=20)

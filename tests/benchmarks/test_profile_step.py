@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from newtonian_vae.data.episodes import Episodes
@@ -29,6 +30,7 @@ def _episodes(n=3, steps=11, dim=2):
     )
 
 
+@pytest.mark.slow
 def test_a_round_times_every_part_of_both_versions_and_the_ref_is_its_own_package(tmp_path):
     torch.set_num_threads(1)
     data = _episodes()

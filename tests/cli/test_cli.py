@@ -140,6 +140,7 @@ def test_an_output_that_cannot_be_written_fails_before_the_work(tmp_path, capsys
     assert blocker.read_text() == "not a folder" and sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
 
 
+@pytest.mark.slow
 def test_very_little_data_trains_or_is_refused_up_front(tmp_path, capsys):
     """2 episodes x 5 steps crashed after epoch 1 (k nearest neighbours out of bounds); episodes
     shorter than one window are refused before anything is written, naming the minimum."""
@@ -378,6 +379,7 @@ def test_compare_over_training_seeds_reports_mean_and_spread_and_two_jobs_give_t
     assert nvae(*args, "--out", tmp_path / "bad", "--jobs", 0) == 2 and not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow
 def test_compare_keeps_one_run_layout_so_more_seeds_resume_the_first(tmp_path):
     out = tmp_path / "cmp"
     args = ["compare", "point_mass", "--preset", "tiny", "--models", "vae", "--control-seed", 4711, "--out", out]
@@ -502,6 +504,7 @@ def test_segment_refuses_a_bad_flag_in_one_line(tiny_pm_run, tmp_path, capsys):
     assert not (tmp_path / "s").exists()
 
 
+@pytest.mark.slow
 def test_a_run_on_32_pixel_frames_is_evaluated_and_controlled_at_its_own_size(tmp_path):
     data, run = tmp_path / "data", tmp_path / "run"
     collect = ["collect", "point_mass", "--episodes", "2", "--steps", "5", "--image-size", "32", "--out", str(data)]

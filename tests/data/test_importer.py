@@ -56,6 +56,7 @@ def test_length_cuts_episodes_into_pieces(tmp_path):
     assert ep.frames.shape[:2] == (2, 5) and ep.actions.shape[:2] == (2, 4)
 
 
+@pytest.mark.slow
 def test_training_works_on_recorded_data_and_state_commands_say_why_not(tmp_path, capsys):
     _recorded(tmp_path / "src", episodes=3, steps=10, size=(64, 64))
     assert nvae("import", tmp_path / "src", "--out", tmp_path / "data") == 0
@@ -114,6 +115,7 @@ def test_an_existing_data_set_is_not_overwritten(tmp_path, capsys):
     assert (tmp_path / "data" / "episodes.npz").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_the_small_data_preset_is_appendix_bs_pr2_setting(tmp_path):
     import torch
 

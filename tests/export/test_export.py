@@ -236,6 +236,7 @@ def test_export_refuses_what_it_did_not_write_and_bad_flags_before_writing(
     assert _tree(tmp_path) == before
 
 
+@pytest.mark.slow
 def test_export_refuses_a_run_whose_data_is_gone(tmp_path, capsys, tiny_episodes):
     data, run = tmp_path / "data", tmp_path / "run"
     tiny_episodes.save(data / "episodes.npz")

@@ -5,6 +5,7 @@ action bounds from the recorded actions) -> the runtime policy driven by the rec
 import json
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from newtonian_vae.cli import main
@@ -46,6 +47,7 @@ def _record(root, episodes=4, steps=11, seed=0):
     return np.concatenate(all_actions)
 
 
+@pytest.mark.slow
 def test_recorded_episodes_import_train_export_and_drive_the_runtime_policy(tmp_path, capsys):
     from newtonian_vae.control.evaluate import OnAxes, encode_frame, latent_half_range
     from newtonian_vae.control.pid import PID, PIDGains

@@ -158,6 +158,7 @@ def test_ordered_segments_finds_the_switches_of_a_sequential_demonstration(seed)
     assert np.array_equal(np.flatnonzero(np.diff(labels)), np.flatnonzero(np.diff(target)))
 
 
+@pytest.mark.slow
 def test_ordered_start_finds_the_goals_where_the_k_means_starts_do_not():
     """k-means++ starts placed among frames of the first transit (``speed`` says only those are
     slow) end in a wrong basin; the start from the time order reaches every goal."""

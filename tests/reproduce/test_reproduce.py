@@ -117,6 +117,7 @@ def test_report_has_every_section_and_a_second_call_reuses_everything(tmp_path, 
     assert listed["steps"]["table1"]["status"] == "not run yet" and listed["steps"]["dmp_visual"]["status"] == "ok"
 
 
+@pytest.mark.slow
 def test_a_failed_step_leaves_no_marker_and_its_dependents_are_skipped(tmp_path):
     out = tmp_path / "rep"
     bad = reproduce.Step("contrast_point_mass", ("compare", "nowhere", "--json", str(out / "x.json")), 0.1)

@@ -51,6 +51,7 @@ def test_windows_are_aligned_slices(tiny_episodes):
             assert torch.equal(actions[n, t : t + 4], b.actions[w])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "newtonian",
     [
@@ -77,6 +78,7 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path, tiny_episodes, newtonian
     assert all(-1.0 <= r[f"corr_{i}"] <= 1.0 for r in rows for i in (0, 1))
 
 
+@pytest.mark.slow
 def test_resumed_run_takes_the_learning_rate_of_its_config(tmp_path, tiny_episodes):
     run = tmp_path / "run"
     run.mkdir()
@@ -88,6 +90,7 @@ def test_resumed_run_takes_the_learning_rate_of_its_config(tmp_path, tiny_episod
     assert [g["lr"] for g in state["optimizer"]["param_groups"]] == [5e-5]
 
 
+@pytest.mark.slow
 def test_run_seconds_count_every_session_of_a_resumed_run(tmp_path, tiny_episodes):
     run = tmp_path / "run"
     run.mkdir()
@@ -97,6 +100,7 @@ def test_run_seconds_count_every_session_of_a_resumed_run(tmp_path, tiny_episode
     assert again["run_seconds"] == pytest.approx(first["run_seconds"]) and again["seconds"] < first["seconds"]
 
 
+@pytest.mark.slow
 def test_checkpoint_holds_model_optimizer_config_and_latent_range(tmp_path, tiny_episodes):
     run = tmp_path / "run"
     run.mkdir()
@@ -119,6 +123,7 @@ class _Payload:
         return (os.system, ("echo pwned > /dev/null",))
 
 
+@pytest.mark.slow
 def test_a_checkpoint_carrying_a_pickled_payload_is_refused_in_one_line(tmp_path, tiny_episodes, capsys):
     from newtonian_vae.cli import main
     from newtonian_vae.errors import UserError
@@ -192,6 +197,7 @@ def test_train_config_rejects_bad_values():
         TrainConfig(device="tpu")
 
 
+@pytest.mark.slow
 def test_resume_drops_metric_rows_past_the_checkpoint(tmp_path, tiny_episodes):
     run = tmp_path / "run"
     run.mkdir()
@@ -203,6 +209,7 @@ def test_resume_drops_metric_rows_past_the_checkpoint(tmp_path, tiny_episodes):
     assert [r["epoch"] for r in rows] == [1, 2] and rows[1]["loss"] != 123.0
 
 
+@pytest.mark.slow
 def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_path, tiny_episodes, monkeypatch):
     """Attempt 1 of seed 0 is exactly the run of seed 10000; the failed attempt's epochs stay on record."""
     from dataclasses import replace
@@ -238,6 +245,7 @@ def test_a_failed_early_check_restarts_as_the_run_of_the_next_attempt_seed(tmp_p
     assert torch.load(run / "checkpoint.pt", weights_only=True)["restarts"] == a["restarts"]
 
 
+@pytest.mark.slow
 def test_several_starts_continue_the_one_with_the_largest_recon_gain(tmp_path, tiny_episodes, monkeypatch):
     """Start 1 of 3 wins at the selection epoch: the run is exactly the run of its seed, the others'
     epochs stay on record, no start checkpoint is left and an interrupted run resumes to the same."""
@@ -304,6 +312,7 @@ def test_recon_gain_is_zero_for_a_decoder_that_ignores_the_latent_and_positive_w
     assert recon_gain(model, frames) > 0
 
 
+@pytest.mark.slow
 def test_the_early_check_mirrors_an_axis_that_the_action_moves_the_wrong_way(tmp_path, tiny_episodes, monkeypatch):
     from dataclasses import replace
 
@@ -326,6 +335,7 @@ def test_the_early_check_mirrors_an_axis_that_the_action_moves_the_wrong_way(tmp
     assert torch.allclose(x, x_ref * torch.tensor([1.0, -1.0]), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_a_run_out_of_restarts_goes_on_with_a_warning(tmp_path, tiny_episodes, monkeypatch):
     from dataclasses import replace
 
@@ -379,6 +389,7 @@ def _cli_train(data, run, epochs, *extra):
     )
 
 
+@pytest.mark.slow
 def test_a_resume_refuses_other_data_in_one_line_and_names_the_flags_it_ignores(
     tmp_path, tiny_episodes, tiny_data_file, capsys
 ):
@@ -408,6 +419,7 @@ def test_a_resume_refuses_other_data_in_one_line_and_names_the_flags_it_ignores(
     assert state["epoch"] == 2 and state["config"]["train"]["batch_size"] == 4 and state["config"]["train"]["seed"] == 0
 
 
+@pytest.mark.slow
 def test_train_refuses_to_resume_on_changed_data_and_a_run_without_a_digest_resumes(tmp_path, tiny_episodes):
     from newtonian_vae.errors import UserError
     from newtonian_vae.train.run_files import data_digest
@@ -430,6 +442,7 @@ def test_train_refuses_to_resume_on_changed_data_and_a_run_without_a_digest_resu
     assert json.loads((run / "config.json").read_text())["data_digest"] == data_digest(tiny_episodes)
 
 
+@pytest.mark.slow
 def test_a_non_finite_loss_stops_in_one_line_and_the_lower_lr_it_names_resumes(
     tmp_path, tiny_data_file, monkeypatch, capsys
 ):
@@ -461,6 +474,7 @@ def test_a_non_finite_loss_stops_in_one_line_and_the_lower_lr_it_names_resumes(
     assert "--lr" in capsys.readouterr().out  # said in one line: "--lr X in place of the run's 0.0003"
 
 
+@pytest.mark.slow
 def test_resume_repairs_a_torn_last_metrics_line(tmp_path, tiny_episodes):
     run = tmp_path / "run"
     run.mkdir()
@@ -474,6 +488,7 @@ def test_resume_repairs_a_torn_last_metrics_line(tmp_path, tiny_episodes):
     assert [x for x in logs if "dropped a torn last line" in x]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "select_epoch, restart_epoch", [(1, 2), (2, 1)], ids=["select-then-check", "check-then-select"]
 )
@@ -513,6 +528,7 @@ def test_every_restart_takes_a_seed_not_tried_before(tmp_path, tiny_episodes, mo
             assert torch.equal(a["model"][k], b["model"][k]), k
 
 
+@pytest.mark.slow
 def test_the_transition_stays_at_its_constant_start_through_its_warmup_epochs(tmp_path, tiny_episodes):
     """``transition_warmup``: A = 0, B = -1, dt^2 C = action_gain_init, whatever the input, for the
     first epochs; then ``f`` trains."""
