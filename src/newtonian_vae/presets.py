@@ -16,7 +16,7 @@ class Preset:
     episodes: int
     steps: int
     epochs: int
-    #: KL annealing window, in epochs (see :class:`TrainConfig`).
+    #: KL annealing window, in epochs (see :class:`~.train.config.TrainConfig`).
     kl_start: float
     kl_end: float
     #: Held-out episodes for ``eval`` (same length as training episodes).
@@ -27,9 +27,9 @@ class Preset:
     action_hold: int = 1
 
 
-#: Budgets: ``default`` fits a 2-core CPU (the point mass's demo in about 15 minutes; 200 x 100 random
-#: steps where the paper has 1000 x 100), ``tiny`` is for tests. The reacher's 60 epochs and Fetch's 70
-#: were measured against shorter runs (docs/reacher.md).
+#: Budgets: ``default`` fits a 2-core CPU (200 x 100 random steps where the paper has 1000 x 100;
+#: its wall time: docs/model.md, the ``budget`` departure), ``tiny`` is for tests. The reacher's
+#: 60 epochs and Fetch's 70 were measured against shorter runs (docs/reacher.md).
 PRESETS = {
     "point_mass": {
         "default": Preset(200, 100, 16, 3.0, 6.0, 20, 50, 50),

@@ -1,4 +1,4 @@
-"""The code version every result file and report carries (STYLE.md, convention 11).
+"""The code version every result file and report carries.
 
 :func:`code_version` is the one place that answers "which code made this": the git commit of the
 repository the package is imported from, with a ``-dirty`` mark when tracked files have uncommitted

@@ -47,9 +47,9 @@ from .train.run_files import load_model
 from .workflow import run_training
 
 #: The demonstrator is a P-law on the gripper position, ``u = KP (target - p)`` (``KV`` damps with the
-#: hidden speed of Fetch's target integrator). With ``KP 8, KV 2`` the first 2-3 actions of every
-#: segment were not a P-law in position (the hidden speed term), and the segmentation of seed 0
-#: put them in the previous segment (79%); ``KP 4, KV 0`` reaches each target in 12 steps.
+#: hidden speed of Fetch's target integrator). With ``KV > 0`` the first actions of every segment
+#: are not a P-law in position (the hidden speed term), and the segmentation put them in the
+#: previous segment (measured: docs/recorded.md, "Why the paper's fit misses, measured").
 RADIUS, FRAMES, KP, KV = 0.10, 836, 4.0, 0.0
 #: A target counts as reached within this distance; the arm then dwells there for DWELL steps.
 REACHED, DWELL, MAX_SEGMENT = 0.012, 3, 40

@@ -48,7 +48,7 @@ def _stderr(message: str) -> None:
 
 def check_env_revision(env: str, revision: int | None, source, log=_stderr) -> None:
     """Refuse data (or a run trained on data) that ``env`` rendered in another revision than
-    today's :attr:`Env.revision`: their frames are another simulator's. Data that predate the
+    today's :attr:`~.envs.base.Env.revision`: their frames are another simulator's. Data that predate the
     record (``revision`` ``None``) of an environment that has changed since get one warning line."""
     if env == RECORDED or env not in envs.names():
         return
@@ -276,7 +276,7 @@ def control_run(
     mpc=None,
 ) -> dict:
     """PID/P control for every gains in ``gains_list``, plus MPC when ``mpc`` (a
-    :class:`CEMConfig`) is given and the model has latent dynamics."""
+    :class:`~.control.cem.CEMConfig`) is given and the model has latent dynamics."""
     model, cfg, state = load_model(run, device)
     env = run_env(cfg, run)
     results = {}

@@ -2,7 +2,7 @@
 
 Every control step: sample ``population`` action sequences of ``horizon`` steps from a
 diagonal Gaussian, roll each out with the model's latent dynamics
-(:meth:`LatentModel.imagine`), keep the ``elites`` with the lowest goal-distance cost, refit
+(:meth:`~newtonian_vae.models.base.LatentModel.imagine`), keep the ``elites`` with the lowest goal-distance cost, refit
 the Gaussian to them, repeat ``iterations`` times, and apply the first action of the mean.
 """
 

@@ -73,8 +73,7 @@ def encode_frames(model: LatentModel, frames: np.ndarray) -> np.ndarray:
 
 def run_control(model: LatentModel, env: Env, cfg: ControlConfig, latent_stats: dict | None = None) -> dict:
     """See :func:`_run_control`. Runs on one thread: one frame and tiny MLPs per step gain
-    nothing from more, and an MPC step measured 841 ms on 2 threads beside a training run
-    against 16 ms on one thread."""
+    nothing from more, and more threads contend with the training runs beside it."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

@@ -20,7 +20,7 @@ demonstration  (N,)                    bool
 env_revision   ()                      int64
 =============  ======================  ========
 
-``env_revision`` is the simulator's :attr:`Env.revision` the frames were rendered with; files
+``env_revision`` is the simulator's :attr:`~newtonian_vae.envs.base.Env.revision` the frames were rendered with; files
 written before it was recorded, and recorded (imported) data, have none.
 """
 

@@ -21,8 +21,8 @@ PATHS = ("g",)
 #: ``(k_p, k_v)`` of the tracker ``u = k_p (p_ref_{t+1} - p_t) - k_v s_t`` (``s``: the state's
 #: velocity part). Fetch: the exact inverse of its damped target integrator (``envs/fetch.py``:
 #: ``s' = 0.6 s + 0.2 u`` per 0.1 s step) would be ``k_p = 50``, ``k_v = 3`` but saturates
-#: the first action; at 60% of it the G stays within 2.4 mm of its reference. Point mass: within
-#: 3.2 mm (both checked in ``tests/data/test_paths.py``).
+#: the first action, so 60% of it is used. How closely each follows its reference: docs/dmp.md,
+#: "What is built" (a bound checked in ``tests/data/test_paths.py``).
 PATH_SETTINGS = {
     "point_mass": {"dims": (0, 1), "radius": 0.12, "gains": (30.0, 3.0)},
     "fetch": {"dims": (0, 1), "radius": 0.06, "gains": (30.0, 2.0)},

@@ -15,21 +15,18 @@ gripper (no actuator); its opening here follows the same integrator and is set o
 finger joints directly, as the stock environment does when it holds them closed.
 
 **The torso is held.** The stock model starts the torso-lift joint below its lower limit and gives
-it no actuator, only a damping of 1e7, so the limit pushed it up by about 2.4 mm a second for as long as an episode ran:
-7 mm when a goal image was rendered, 15 mm after a 30-step training episode, 20 mm after a 60-step
-control episode, with the arm's posture changing around the welded gripper. A frame then depended
-on the time since the reset as well as on the gripper (one position reached from home or from 10
-cm away differed by a fifth to a third of the pixels a 2 cm move changes). The torso is now fixed at its
-start, as a real Fetch's position-controlled torso is (``tests/envs/test_fetch.py``).
+it no actuator, only a damping of 1e7, so the limit pushed it up for as long as an episode ran, with
+the arm's posture changing around the welded gripper: a frame depended on the time since the reset
+as well as on the gripper. The torso is now fixed at its start, as a real Fetch's position-controlled
+torso is (``tests/envs/test_fetch.py``; measured: docs/reliability.md, section 5).
 
 **The arm's posture is a function of the gripper position.** Seven joints hold a 3-D gripper
-position, so the upper arm's roll is free around it: reached along one path the arm ended with the
-roll up to 96 degrees from the posture ``set_state`` settles into at the same gripper position (how
-goal images are made), and the frame differed by up to 0.9 of a 2 cm move's pixels
-(``benchmarks/fetch_posture.py``). A spring on that joint toward its home angle
-(``ROLL_STIFFNESS``), as a robot's null-space posture task does, makes the posture the same from
-every path (within 2 degrees), at the cost of up to 2 mm between the target and the gripper at the
-workspace's far corners.
+position, so the upper arm's roll is free around it: reached along one path the arm could end far
+from the posture ``set_state`` settles into at the same gripper position (how goal images are
+made), in a visibly different frame (``benchmarks/fetch_posture.py``). A spring on that joint toward
+its home angle (``ROLL_STIFFNESS``), as a robot's null-space posture task does, makes the posture the
+same from every path, at the cost of a small offset between the target and the gripper at the
+workspace's far corners (measured: docs/reliability.md, section 5).
 
 **The stock arm** (``make("fetch_stock")``, :class:`StockFetch`): the same task, camera and actions
 on FetchReach-v4's own arm, the torso free (its limit pushes it up as above) and no roll spring, as
@@ -54,17 +51,19 @@ WORKSPACE_LOW = np.array([-0.15, -0.15, -0.10])
 WORKSPACE_HIGH = np.array([0.15, 0.15, 0.15])
 OPENING_RANGE = (0.0, 0.1)
 ACCEL = 2.0
-#: The torso-lift joint's damping (stock 1e7), with its limit off, holds it: it sinks 9 um in 6 s
-#: under the arm's weight (1e10 makes the simulation unstable). See the module's docstring.
+#: The torso-lift joint's damping (stock 1e7), with its limit off, holds it still under the arm's
+#: weight (docs/reliability.md, section 5); far stiffer makes the simulation unstable. See the
+#: module's docstring.
 TORSO_DAMPING = 1e8
-#: The upper arm's roll spring toward its home angle (N m / rad): 200 left one path 70 degrees off,
-#: 1000 pulls the gripper 3.3 mm off its target at the corners (module docstring).
+#: The upper arm's roll spring toward its home angle (N m / rad): softer leaves the posture
+#: path-dependent, stiffer pulls the gripper off its target at the corners (module docstring;
+#: measured: docs/reliability.md, section 5).
 ROLL_STIFFNESS = 500.0
 DAMPING = 4.0
 MAX_SPEED = 0.5
 #: A diagonal view: x and y move the gripper along different image diagonals and z moves it
 #: vertically. (An earlier view along x, azimuth 160, left x as depth only, and the model
-#: then learned x with |correlation| 0.36.)
+#: learned x poorly: docs/reacher.md, "The environment".)
 CAMERA_AZIMUTH, CAMERA_ELEVATION, CAMERA_DISTANCE, CAMERA_LOOKAT_DZ = 135.0, -30.0, 0.95, 0.05
 
 

@@ -6,8 +6,8 @@ Changes to the stock task:
   bends one way only and every end-effector position has one configuration, described by
   the two angles without a wrap-around;
 * one control step is ``dt = 0.1`` s (20 physics steps of 0.005 s), torques ``u`` in [-1, 1]^2;
-  the finer physics step and a stiffer limit (``solreflimit`` 0.01 s) keep the soft joint
-  limits within 1 degree under full torque (0.02 s steps overshot them by 10 degrees);
+  the finer physics step and a stiffer limit (``solreflimit`` 0.01 s) keep full torque from
+  overshooting the soft joint limits, as dm_control's 0.02 s steps did (docs/model.md, "Environments");
 * joint damping is raised from 0.01 to ``JOINT_DAMPING`` so that the arm settles under
   random torques instead of spinning against its limits, and the joints get a rotor
   inertia (``JOINT_ARMATURE``), as a geared arm has;
@@ -35,12 +35,12 @@ SHOULDER_RANGE = np.deg2rad([-160.0, 160.0])
 WRIST_RANGE = np.deg2rad([0.0, 160.0])
 JOINT_DAMPING = 0.05
 #: Rotor inertia of each joint (kg m^2), as a geared motor adds. Without it the links'
-#: inertia is so small that the damping stops the arm within 0.01-0.06 s (a first-order,
+#: inertia is so small that the damping stops the arm almost at once (a first-order,
 #: velocity-like response to torque), and the joints are strongly coupled through a
-#: configuration-dependent mass matrix (normalised off-diagonal of M^-1 up to 0.87). With 0.005 the
-#: velocity time constants are 0.11-0.23 s (1-2 control steps), the coupling at most 0.29: a
-#: system the NewtonianVAE's diagonal transition can describe. (0.02 with a 2.5x gear, coupling
-#: at most 0.11 and time constants of 4-5 steps, trained worse: docs/reacher.md, run r_w.)
+#: configuration-dependent mass matrix. With it the velocity responds over control steps and the
+#: coupling is weak: a system the NewtonianVAE's diagonal transition can describe. (A heavier
+#: armature with a stronger gear, less coupled and slower, trained worse.) Measured:
+#: docs/reacher.md, "The environment" and run r_w of "What was tried".
 JOINT_ARMATURE = 0.005
 #: The arm's joint physics: ``project`` (this project's reacher, as trained and reported) or ``stock``
 #: (dm_control's damping 0.01 and no rotor inertia; the same limits, balls, camera and dt), a named

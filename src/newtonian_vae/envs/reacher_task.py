@@ -107,7 +107,7 @@ class StockReacherTask(ReacherTask):
     )
 
     def demonstrator(self) -> ScriptedReacher:
-        """The PD law retuned for the lighter arm: with the project arm's gains (5, 0.05) it never
-        settles below the speed bound (reward 0 clean); (1, 0.2) scored 3.0 clean on 20 validation
-        starts (seed 100) in a grid of K_p 1-5, K_d 0.05-0.4 (benchmarks/reacher_physics.py reports test starts)."""
+        """The PD law retuned for the lighter arm, which the project arm's gains (5, 0.05) never settle
+        below the speed bound; chosen on validation starts in a grid of K_p 1-5, K_d 0.05-0.4
+        (docs/imitation.md, "The noisy column's ceiling"; test starts: benchmarks/reacher_physics.py)."""
         return ScriptedReacher(K_p=1.0, K_d=0.2)

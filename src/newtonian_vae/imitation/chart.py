@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Validation (docs/recorded.md): degree 2 and 3, horizon 1, 4 and 12, on stand-in seeds 1 and 2.
+#: Chosen among degree 2 and 3 and horizon 1, 4 and 12 on the stand-in's validation seeds
+#: (docs/recorded.md, "Why the paper's fit misses, measured"; the seeds' roles: docs/seeds.md).
 DEGREE, HORIZON, RIDGE = 3, 12, 1e-3
 
 

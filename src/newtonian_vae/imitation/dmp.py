@@ -37,8 +37,8 @@ class DMPConfig:
     #: Stiffness of the PD part as its natural frequency times the control step, ``omega dt``,
     #: critically damped (``beta = alpha / 4``, so ``omega = alpha / (2 tau)``, ``alpha = 2 omega_dt T``
     #: for ``T`` steps). ``movement_primitives``' default ``alpha = 25`` is ``omega dt = 0.125`` on 100
-    #: steps: too weak to correct the robot's lag, the point mass then cut the G's corners (RMS
-    #: 4.2 cm); 0.5 gave 0.4 cm and 1.0 saturated a third of the actions (docs/dmp.md).
+    #: steps: too weak to correct the robot's lag (the point mass cut the G's corners), while a much
+    #: stiffer one saturates the actions (measured: docs/dmp.md, "What was tried").
     omega_dt: float = 0.5
     #: Explicit gains of the PD part; ``None``: from ``omega_dt``.
     alpha: float | None = None
@@ -97,8 +97,8 @@ class LatentDMP:
     def _fit_forcing(self, x: np.ndarray) -> np.ndarray:
         """Weights ``(D, W)`` of the forcing term by ridge regression on the library's basis, with
         targets from the same discrete update the DMP runs with (``v_t = (x_t - x_{t-1}) / dt``,
-        ``v_{t+1} = v_t + dt a_t``) rather than ``imitate``'s central differences: on a 100-step
-        'G' of radius 1 this halves the open-loop error (0.025 against 0.053 with 50 weights)."""
+        ``v_{t+1} = v_t + dt a_t``) rather than ``imitate``'s central differences, which leave the
+        rollout's own update with twice the open-loop error (docs/dmp.md, "Departures (each a switch)")."""
         tau, dt = self.duration, self.dt
         v = np.zeros_like(x)
         v[1:] = np.diff(x, axis=0) / dt

@@ -10,8 +10,8 @@ the runs:
 * **termination conditions** of each non-final goal: the largest normalised latent distance to
   the goal and the largest latent speed over the last few frames before the demonstrations
   switched to the next component (the latent speed of a resting arm is not zero: encoding
-  jitters by about 0.05-0.2 normalised units per second on the reacher, so one frame's speed is
-  too strict a bound), and the number of consecutive frames within both before the switch
+  jitters, so one frame's speed is too strict a bound), and the number of consecutive frames
+  within both before the switch
   (the median dwell; rollouts count them since the goal became current, see
   :class:`~newtonian_vae.imitation.policies.SwitchingPPolicy`);
 * **initiation sets** of each state: the centre and radius of the latents where runs of its

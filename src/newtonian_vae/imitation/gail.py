@@ -38,8 +38,8 @@ class GAILConfig:
     lr: float = 3e-4
     gamma: float = 0.99
     #: Discriminator: hidden units (two layers), Adam rate, minibatch updates per rollout. With
-    #: 8 updates at 3e-4 it stayed near chance and the generator never approached a ball
-    #: (reward 0.00 over 100 test rollouts); with these, 0.90 on validation demonstrations.
+    #: fewer, slower updates it stayed near chance and the generator never approached a ball
+    #: (measured: docs/imitation.md, "Order of work, for the record").
     disc_hidden: int = 64
     disc_lr: float = 1e-3
     disc_updates: int = 32

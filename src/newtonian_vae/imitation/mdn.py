@@ -31,7 +31,7 @@ COUPLING_RIDGE = 1e-3
 class MDNConfig:
     """Settings of the mixture and its fit."""
 
-    #: Number of mixture components ``N`` (``0``: choose automatically, see :func:`choose_components`).
+    #: Number of mixture components ``N`` (``0``: choose automatically, see :func:`~.mdn_fit.choose_components`).
     components: int = 3
     #: ``linear``: ``pi(x) = softmax(W x + b)`` (paper); ``mlp``: two hidden layers of ``hidden`` units.
     gate: str = "linear"
@@ -39,10 +39,10 @@ class MDNConfig:
     #: ``coupled``: a diagonal of gains of at least ``min_gain`` plus off-diagonal couplings
     #: under a small ridge (needs ``du == D``); ``diagonal``: the diagonal alone, as the
     #: NewtonianVAE's diagonal ``C`` suggests; ``full``: an unconstrained ``du x D`` matrix.
-    #: On single reacher demonstrations (docs/imitation.md) a full ``K_n`` was near-singular
-    #: along directions the demonstration did not move in and put the first goal 21 cm off in
-    #: 4 of 5 fits; the diagonal alone could not follow a latent axis that moves with the other
-    #: joint (goals up to 14 cm off); coupled gains put all 18 goals of 6 fits within 1.2 cm.
+    #: On single reacher demonstrations a full ``K_n`` is near-singular along directions the
+    #: demonstration did not move in and puts goals far off; the diagonal alone cannot follow a
+    #: latent axis that moves with the other joint; coupled gains put every goal near its ball
+    #: (measured: docs/imitation.md, "Departures from the paper, each one setting away").
     gain: str = "coupled"
     #: Actions on the bounds (the demonstrator's saturated torques) as censored observations
     #: (a departure: the paper's Gaussian gives a constant-action component an unbounded density
@@ -52,8 +52,9 @@ class MDNConfig:
     min_sigma: float = 0.01
     #: Floor on diagonal gains, in actions per normalised latent unit (1: a full action at an
     #: error of half the latent's training range). Without it, an axis that moves while its
-    #: action stays small (the reacher's wrist axis while the shoulder turns) was fitted with a
-    #: gain near 0 and a goal 89 half-ranges away, in 3 of 6 single-demonstration fits.
+    #: action stays small (the reacher's wrist axis while the shoulder turns) can be fitted with a
+    #: gain near 0 and a goal far outside the latent (docs/imitation.md, "Departures from the
+    #: paper, each one setting away" and "What was tried on the FSM").
     min_gain: float = 1.0
     #: Unit of ``min_gain`` per action coordinate: ``bound``, the action bound for every coordinate;
     #: ``recorded``, the largest recorded |action| of that coordinate (at most the bound), so a
@@ -68,7 +69,7 @@ class MDNConfig:
     entropy_weight: float = 0.0
     #: Independent fits from different starts; the one with the best objective is kept.
     restarts: int = 8
-    #: Add one start from the demonstrations' time order (:func:`ordered_segments`: each
+    #: Add one start from the demonstrations' time order (:func:`~.mdn_fit.ordered_segments`: each
     #: demonstration cut into ``components`` contiguous runs, one P-law each, the ``k``-th run of
     #: every demonstration to component ``k``). On single reacher demonstrations the k-means++
     #: starts alone often missed a goal's basin (docs/imitation.md, "One demonstration, many

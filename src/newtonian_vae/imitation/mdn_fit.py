@@ -279,7 +279,7 @@ def _lengths(demos, index) -> list[int]:
 
 
 def fit_demos(demos, cfg: MDNConfig) -> FittedMDN:
-    """Fit to every step of every demonstration of a :class:`LatentDemos`."""
+    """Fit to every step of every demonstration of a :class:`~.demos.LatentDemos`."""
     z, u, speed = _demo_arrays(demos, slice(None))
     return fit_mdn(z, u, speed, cfg, demos.center, demos.scale, lengths=_lengths(demos, slice(None)))
 

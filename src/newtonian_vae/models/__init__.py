@@ -20,7 +20,7 @@ _TRANSITIONS = {"newtonian": "diagonal", "full-newtonian": "full", "fixed-newton
 
 
 def build_model(cfg) -> LatentModel:
-    """The model named by a :class:`RunConfig`, with ``dt`` and sizes from the data, its
+    """The model named by a :class:`~newtonian_vae.train.config.RunConfig`, with ``dt`` and sizes from the data, its
     convolutions in channels-last memory format with ``train.channels_last``."""
     if cfg.model in _TRANSITIONS:
         nc = replace(cfg.newtonian, dt=cfg.dt, transition=_TRANSITIONS[cfg.model])

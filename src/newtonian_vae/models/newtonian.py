@@ -43,9 +43,9 @@ class NewtonianConfig(CodecConfig):
     transition: str = "diagonal"
     #: Initial ``dt^2 C``: the latent displacement per unit action in one step at the start of
     #: training (set through the bias of ``log C``). With PyTorch's default init (``0`` here,
-    #: C about 1) 2 of 5 point-mass seeds learned a flipped or mixed axis whose C then decayed
-    #: to ~0.15; starting the action's effect at 1 latent unit per step orients the latent by
-    #: the action before reconstruction fixes it (``docs/reliability.md``).
+    #: C about 1) point-mass seeds learned flipped or mixed axes whose C then decayed; starting
+    #: the action's effect at 1 latent unit per step orients the latent by the action before
+    #: reconstruction fixes it (measured: ``docs/reliability.md``, section 2).
     action_gain_init: float = 1.0
     #: Floor on ``dt^2 C`` (``0``: none, the paper). C decaying towards 0 is how a run stops
     #: explaining the frames' motion by the action (``train/collapse.py``); with a floor the

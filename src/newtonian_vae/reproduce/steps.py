@@ -91,8 +91,8 @@ def noise_step(noise_std: float) -> str:
 
 
 def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: int = 1) -> Budget:
-    """The steps of budget ``quick`` (124 minutes from a fresh clone on a 2-core CPU at commit 2ecbbfe,
-    docs/reproduce.md; each quick step's estimate is its measured time), ``full``
+    """The steps of budget ``quick`` (its wall time from a fresh clone on a 2-core CPU: docs/reproduce.md,
+    "Result (quick budget, seed 0, from a fresh clone)"; each quick step's estimate is its time there), ``full``
     (the demo budgets on every environment and model, the paper's 1,000 sequences on the point mass
     and the reacher: many hours), or ``tiny`` (seconds, for tests). ``jobs``: runs at a time in each
     ``nvae compare`` step (``--jobs``)."""

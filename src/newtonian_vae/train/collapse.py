@@ -2,12 +2,12 @@
 
 Four failures are watched: the latent's spread across a batch shrinking towards a constant
 and two latent axes becoming the same coordinate (both seen in early point-mass runs);
-the action's gain ``C`` of one axis decaying while training goes on, the signature of every
-failed seed of the 5-seed point-mass sweep (``docs/reliability.md``: an axis whose orientation
-the action cannot explain, a flipped or mixed coordinate, has its ``C`` driven towards 0, from
-about 1 to 0.1-0.2, while in the good seeds ``C`` only grew); and an axis that the true action
-accelerates the other way (``response_i``, measured on training episodes; the model's ``C`` is
-positive, so P-control along it diverges: seed 1 of the reacher sweep).
+the action's gain ``C`` of one axis decaying while training goes on, the signature of the
+failed point-mass seeds (``docs/reliability.md``, section 2: an axis whose orientation the action
+cannot explain, a flipped or mixed coordinate, has its ``C`` driven towards 0, while in the good
+seeds ``C`` only grew); and an axis that the true action accelerates the other way
+(``response_i``, computed on training episodes; the model's ``C`` is positive, so P-control along
+it diverges, as on the reacher: ``docs/reliability.md``, section 4).
 """
 
 from __future__ import annotations
@@ -36,8 +36,8 @@ def collapse_warnings(x: np.ndarray, min_spread: float = 1e-2, max_corr: float =
     return out
 
 
-#: Posterior std below which ``q(x | I)`` is a point (its clamp is ``exp(-10)``, 4.5e-5; healthy
-#: reacher runs sit at 0.04-0.07 at the early check).
+#: Posterior std below which ``q(x | I)`` is a point (its clamp is ``exp(-10)``, 4.5e-5; a healthy
+#: run's posterior is far wider).
 POINT_POSTERIOR = 1e-3
 
 
@@ -46,17 +46,15 @@ def early_failures(
 ) -> list[str]:
     """Reasons to give up on a run after its first epochs (see ``TrainConfig.restarts``); empty
     when it may go on. Three dead ends are seen early in the reacher (``docs/reliability.md``,
-    ``docs/reacher.md``): an axis that the action does not accelerate its own way
-    (``response_i <= 0``: seed 1, from epoch 2), a decoder that draws the mean image whatever
-    the latent (``recon_gain``, in nats per frame, 0.0: seed 2, from epoch 1), and, with ``dt``
-    given (a NewtonianVAE), a point posterior (std at its clamp) together with a transition that
-    reverses the velocity every step (``dt |B_i| > 1``): seven runs fell into that pair by epoch
-    2 or 3 and none left it. A point posterior alone is no dead end (seeds 10001 and 20001).
-    With ``weak_ratio > 0`` (and ``flips``), an axis whose action response is positive but below
-    ``weak_ratio`` times the strongest axis's is a fourth: the action barely moves it, and on the
-    point mass such an axis ended mixed with the other coordinate (data seed 4242, training seed
-    100: responses 0.19 / 0.02 after epoch 3, corr 0.66 / 0.73 after 16 epochs; good runs had
-    0.42-0.59 on both axes).
+    sections 3 and 4, ``docs/reacher.md``): an axis that the action does not accelerate its own
+    way (``response_i <= 0``), a decoder that draws the mean image whatever the latent
+    (``recon_gain``, in nats per frame, near 0), and, with ``dt`` given (a NewtonianVAE), a point
+    posterior (std at its clamp) together with a transition that reverses the velocity every step
+    (``dt |B_i| > 1``): runs fell into that pair in their first epochs and none left it. A point
+    posterior alone is no dead end. With ``weak_ratio > 0`` (and ``flips``), an axis whose action
+    response is positive but below ``weak_ratio`` times the strongest axis's is a fourth: the
+    action barely moves it, and on the point mass such an axis ended mixed with the other
+    coordinate (``docs/reliability.md``, section 2, the early check).
     """
     out = []
     gain = row.get("recon_gain")
@@ -98,8 +96,8 @@ class CollapseMonitor:
     measured action response has been negative for ``flip_epochs`` epochs in a row. An axis
     folds or flattens when the action's local effect on it is weak or reversed on more than
     ``weak_max`` of the frames (``weak_response_i``) for ``weak_epochs`` epochs in a row after
-    epoch ``weak_after``: a reacher run that stayed folded read 0.41 at epoch 20, one that
-    unfolded 0.25 (docs/reacher.md).
+    epoch ``weak_after`` (a reacher run that stayed folded against one that unfolded:
+    docs/reacher.md, "What is known about the reacher's latent (measured)").
     """
 
     def __init__(

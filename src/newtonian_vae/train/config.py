@@ -151,7 +151,7 @@ class RunConfig:
     #: ``SECTION.NAME`` -> the layer that set it (:func:`newtonian_vae.settings.resolve`); the rest
     #: are the defaults. ``None`` in runs made before it was recorded.
     sources: dict | None = None
-    #: The data's ``env_revision`` (:attr:`Env.revision` when they were collected); ``None`` for
+    #: The data's ``env_revision`` (:attr:`~..envs.base.Env.revision` when they were collected); ``None`` for
     #: recorded data and runs on data that predate the record.
     env_revision: int | None = None
 

@@ -124,7 +124,7 @@ def _freeze_transition(model: LatentModel, epoch: int) -> None:
 def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, log=print) -> tuple[LatentModel, dict]:
     """Train (or resume) the run in ``run``; return the model and a summary dict.
 
-    ``cfg`` must already be the resolved config (see :func:`prepare_run`).
+    ``cfg`` must already be the resolved config (see :func:`~newtonian_vae.workflow.prepare_run`).
     """
     t_cfg = cfg.train
     device = torch.device(t_cfg.device)
