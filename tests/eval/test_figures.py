@@ -1,4 +1,4 @@
-"""Every figure the plotting modules write reads without the docs (STYLE.md, "Docs"): a title, axis
+"""Every figure the plotting modules write reads without the docs: a title, axis
 labels on every data axes, a legend wherever an axes has several labelled series (naming every
 marker it draws), a labelled colour bar for every colour-coded value, colour maps that colour-blind
 readers can read, units on the distance axis of convergence plots, and the model and environment in

@@ -46,7 +46,7 @@ from .mujoco_render import FrameRenderer, configure_fast_rendering
 
 CONTROL_TIMESTEP = 0.1
 #: Gripper workspace around its start: +-15 cm in x and y (the stock goal range) and
-#: -10 / +15 cm in z, since the table stops the gripper 11.5 cm below the start.
+#: -10 / +15 cm in z, since the table stops the gripper not far below -10 cm (docs/model.md, ``fetch-view``).
 WORKSPACE_LOW = np.array([-0.15, -0.15, -0.10])
 WORKSPACE_HIGH = np.array([0.15, 0.15, 0.15])
 OPENING_RANGE = (0.0, 0.1)

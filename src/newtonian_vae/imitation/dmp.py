@@ -97,8 +97,8 @@ class LatentDMP:
     def _fit_forcing(self, x: np.ndarray) -> np.ndarray:
         """Weights ``(D, W)`` of the forcing term by ridge regression on the library's basis, with
         targets from the same discrete update the DMP runs with (``v_t = (x_t - x_{t-1}) / dt``,
-        ``v_{t+1} = v_t + dt a_t``) rather than ``imitate``'s central differences, which leave the
-        rollout's own update with twice the open-loop error (docs/dmp.md, "Departures (each a switch)")."""
+        ``v_{t+1} = v_t + dt a_t``) rather than ``imitate``'s central differences: this halves the
+        open-loop error (measured: docs/dmp.md, "Departures (each a switch)")."""
         tau, dt = self.duration, self.dt
         v = np.zeros_like(x)
         v[1:] = np.diff(x, axis=0) / dt
