@@ -28,8 +28,9 @@ VALIDATION_DEMO_SEED, TEST_DEMO_SEED, TEST_ROLLOUT_SEED = 100, 2026, 7
 #: switching-P about what the paper's noise did: docs/imitation.md).
 NOISE_CURVE = (0.5, 1.0)
 #: The stand-in's settings were chosen on seeds 0-2 and a variant rejected on 3-5 (validation);
-#: 6-9 are its test seeds. ``nvae reproduce`` runs seed 3 (``STANDIN_TEST_SEED + --seed``).
-STANDIN_TEST_SEED = 3
+#: 6-9 are its test seeds. ``nvae reproduce`` runs seed 3 (``STANDIN_REPRODUCE_SEED + --seed``), a
+#: validation seed, and its report says so; the test figures are seeds 6-9's (docs/seeds.md).
+STANDIN_REPRODUCE_SEED = 3
 STANDIN_VALIDATION_SEEDS = range(0, 6)
 #: The data seed of ``nvae sweep`` unless given.
 SWEEP_DATA_SEED = 0

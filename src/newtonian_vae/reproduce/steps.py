@@ -9,7 +9,7 @@ from pathlib import Path
 from ..errors import UserError
 from ..protocol import (
     NOISE_CURVE,
-    STANDIN_TEST_SEED,
+    STANDIN_REPRODUCE_SEED,
     TEST_CONTROL_SEED,
     TEST_DEMO_SEED,
     TEST_ROLLOUT_SEED,
@@ -176,7 +176,7 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
             "standin",
             (
                 "--seed",
-                str(STANDIN_TEST_SEED + seed),
+                str(STANDIN_REPRODUCE_SEED + seed),
                 "--epochs",
                 str(standin_epochs),
                 "--out",
