@@ -324,7 +324,13 @@ def parser() -> argparse.ArgumentParser:
         default=DEFAULT_FIT["chart"],
         help="the MDN's coordinates: the latent (the paper), or its action-aligned chart (imitation.chart)",
     )
-    p.add_argument("--restarts", type=int, default=DEFAULT_FIT["restarts"], help="starts of the MDN fit (MDNConfig: 8)")
+    p.add_argument(
+        "--fit-starts",
+        dest="restarts",
+        type=int,
+        default=DEFAULT_FIT["restarts"],
+        help="starts of the MDN fit (MDNConfig: 8)",
+    )
     return p
 
 

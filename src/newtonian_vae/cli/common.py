@@ -41,7 +41,24 @@ class Parser(argparse.ArgumentParser):
     ``main`` to print with exit status 2; a validator's ``argument --seed: must ...`` reads ``--seed must ...``."""
 
     def error(self, message: str):
-        raise FlagError(self.prog, re.sub(r"^argument (\S+): must ", r"\1 must ", " ".join(message.split())))
+        message = re.sub(r"^argument (\S+): (must|is now) ", r"\1 \2 ", " ".join(message.split()))
+        raise FlagError(self.prog, message)
+
+
+class _Renamed(argparse.Action):
+    """A flag's old spelling: refused in one line naming the new one, whatever value follows."""
+
+    def __init__(self, option_strings, dest, new: str, **kwargs):
+        super().__init__(option_strings, argparse.SUPPRESS, nargs="*", help=argparse.SUPPRESS, default=None)
+        self.new = new
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        raise argparse.ArgumentError(self, f"is now {self.new} (renamed in 0.2: one meaning per flag name)")
+
+
+def renamed(p: argparse.ArgumentParser, old: str, new: str) -> None:
+    """Refuse ``old``, a flag of an earlier release that another command uses in another sense, naming ``new``."""
+    p.add_argument(old, action=_Renamed, new=new)
 
 
 SEED_LIMIT = 2**32  # numpy's legacy seeding, Gymnasium's resets and torch all take seeds in [0, 2^32)
@@ -150,7 +167,7 @@ def add_seed(p: argparse.ArgumentParser, default: int = 0, flag: str = "--seed",
 def check_seeds(flag: str, first: int, count: int) -> None:
     """Seeds ``first, ..., first + count - 1`` all below 2^32."""
     if first + count > SEED_LIMIT:
-        raise UserError(f"{flag} {first} with --seeds {count}: the last seed, {first + count - 1}, is past 2^32 - 1")
+        raise UserError(f"{flag} {first} with --seed-count {count}: the last seed, {first + count - 1}, is past 2^32 - 1")
 
 
 def add_jobs(p: argparse.ArgumentParser) -> None:

@@ -16,7 +16,7 @@ from ..provenance import stamped
 from ..reproduce import run_reproduce
 from ..settings import parse_overrides
 from ..sweep import run_sweep
-from .common import add_jobs, add_seed, check_device, check_seeds, command, positive_int
+from .common import add_jobs, add_seed, check_device, check_seeds, command, positive_int, renamed
 
 
 def add_demo(sub) -> None:
@@ -55,13 +55,22 @@ def add_compare(sub) -> None:
     m.add_argument("--preset", default="default", help="default or tiny")
     m.add_argument("--epochs", type=positive_int, default=None, help="training epochs in place of the preset's")
     m.add_argument(
-        "--episodes",
+        "--train-episodes",
+        dest="episodes",
         type=positive_int,
         default=None,
         help="random training episodes in place of the preset's (the paper: 1000)",
     )
+    renamed(m, "--episodes", "--train-episodes")
     m.add_argument("--models", nargs="+", default=list(MODELS), choices=ALL_MODELS, help="models to compare")
-    m.add_argument("--seeds", type=positive_int, default=1, help="training seeds per model: --seed, --seed + 1, ...")
+    m.add_argument(
+        "--seed-count",
+        dest="seeds",
+        type=positive_int,
+        default=1,
+        help="training seeds per model: --seed, --seed + 1, ...",
+    )
+    renamed(m, "--seeds", "--seed-count")
     add_seed(
         m,
         VALIDATION_CONTROL_SEED,
@@ -104,8 +113,12 @@ def compare(args: argparse.Namespace) -> int:
 def add_sweep(sub) -> None:
     w = command(sub, "sweep")
     w.add_argument("env", help=f"environment: {', '.join(names())}")
-    w.add_argument("--seeds", type=positive_int, default=5, help="number of training seeds")
-    add_seed(w, 0, "--first-seed", "first training seed")
+    w.add_argument(
+        "--seed-count", dest="seeds", type=positive_int, default=5, help="training seeds: --seed, --seed + 1, ..."
+    )
+    add_seed(w, 0, "--seed", "first training seed")
+    renamed(w, "--seeds", "--seed-count")
+    renamed(w, "--first-seed", "--seed")
     add_seed(w, SWEEP_DATA_SEED, "--data-seed", "seed of the shared training data")
     add_seed(w, VALIDATION_CONTROL_SEED, "--control-seed", "seed of the control starts and goals")
     add_goals_role(w)
@@ -132,7 +145,7 @@ def add_sweep(sub) -> None:
 
 
 def sweep(args: argparse.Namespace) -> int:
-    check_seeds("--first-seed", args.first_seed, args.seeds)
+    check_seeds("--seed", args.seed, args.seeds)
     overrides = parse_overrides(args.set)
     out = Path(args.out or f"runs/sweep_{args.env}")
     result = run_sweep(
@@ -142,7 +155,7 @@ def sweep(args: argparse.Namespace) -> int:
         args.preset,
         overrides,
         check_device(args.device),
-        args.first_seed,
+        args.seed,
         data_seed=args.data_seed,
         control_seed=args.control_seed,
         model=args.model,

@@ -39,6 +39,7 @@ from .common import (
     nonneg_float,
     positive_float,
     positive_int,
+    renamed,
 )
 
 
@@ -46,7 +47,14 @@ def add_imitate(sub) -> None:
     i = command(sub, "imitate")
     i.add_argument("run", type=Path, help="a trained reacher run directory")
     i.add_argument("demos_dir", metavar="DEMOS", type=Path, help="folder written by 'nvae collect reacher --demos N'")
-    i.add_argument("--demos", type=counts_list, default="1,10,100", help="demonstration counts, one table row each")
+    i.add_argument(
+        "--demo-counts",
+        dest="demos",
+        type=counts_list,
+        default="1,10,100",
+        help="demonstration counts, one table row each",
+    )
+    renamed(i, "--demos", "--demo-counts")
     i.add_argument("--methods", default="switching-p,lstm,gail", help="methods: switching-p, lstm, gail")
     i.add_argument("--rollouts", type=positive_int, default=100, help="rollouts per cell of the table")
     i.add_argument(
@@ -296,7 +304,14 @@ def add_segment(sub) -> None:
         help="unit of the gain floor: each coordinate's largest recorded |action|, or the action bound "
         "(the paper's fit)",
     )
-    s.add_argument("--restarts", type=positive_int, default=32, help="starts of the mixture's fit (the paper's fit: 8)")
+    s.add_argument(
+        "--fit-starts",
+        dest="restarts",
+        type=positive_int,
+        default=32,
+        help="starts of the mixture's fit (the paper's fit: 8)",
+    )
+    renamed(s, "--restarts", "--fit-starts")
     s.add_argument("--entropy-weight", type=nonneg_float, default=1.0, help="weight of Appendix B's entropy term")
     s.add_argument("--out", type=Path, default=Path("runs/segment"), help="output directory")
     s.add_argument("--device", default="cpu", help="cpu or cuda: where the run's encoder runs")

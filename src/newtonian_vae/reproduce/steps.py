@@ -46,10 +46,21 @@ class Step:
         return words
 
 
+# Flags a step's recorded command may spell as an earlier release did: (command, old) -> new.
+_RENAMED = {
+    ("compare", "--seeds"): "--seed-count",
+    ("compare", "--episodes"): "--train-episodes",
+    ("imitate", "--demos"): "--demo-counts",
+}
+
+
 def same_results(command: str) -> str:
     """A step's command less ``--jobs N``, which changes its wall time and its runs' thread count,
-    not its settings: a step finished with one number of jobs is reused with another."""
+    not its settings: a step finished with one number of jobs is reused with another. Flags renamed
+    since the step ran read as their new names."""
     words = command.split()
+    name = words[1] if len(words) > 1 else ""
+    words = [_RENAMED.get((name, w), w) for w in words]
     for i in range(len(words) - 1, -1, -1):
         if words[i] == "--jobs":
             del words[i : i + 2]
@@ -72,10 +83,10 @@ class Budget:
 def _compare(
     env: str, out: Path, seed: int, minutes: float, models=(), epochs=None, seeds=1, episodes=None, jobs: int = 1
 ) -> Step:
-    argv = ["compare", env, "--seed", str(seed), "--seeds", str(seeds), "--control-seed", str(TEST_CONTROL_SEED)]
+    argv = ["compare", env, "--seed", str(seed), "--seed-count", str(seeds), "--control-seed", str(TEST_CONTROL_SEED)]
     argv += ["--jobs", str(jobs)] if jobs > 1 else []
     argv += ["--epochs", str(epochs)] if epochs else []
-    argv += ["--episodes", str(episodes)] if episodes else []
+    argv += ["--train-episodes", str(episodes)] if episodes else []
     argv += ["--models", *models] if models else []
     argv += ["--out", str(out / env), "--json", str(out / "results" / f"contrast_{env}.json")]
     return Step(f"contrast_{env}", tuple(argv), minutes)
@@ -147,7 +158,7 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
             "imitate",
             str(reacher_run),
             str(out / "reacher_demos"),
-            "--demos",
+            "--demo-counts",
             counts,
             "--methods",
             methods if noise is None else methods.replace(",gail", ""),
