@@ -13,12 +13,12 @@ import numpy as np
 from ..data.episodes import load
 from ..data.paths import PATH_SETTINGS
 from ..errors import UserError
-from ..imitation.demos import latent_frame
+from ..eval.imitation_plots import goal_frames_figure
 from ..imitation.dmp import DMPConfig
 from ..imitation.lstm import LSTMConfig
 from ..imitation.mdn import MDNConfig
 from ..imitation.path_following import PathConfig, check_demo_episode, run_path_following
-from ..imitation.segment import CHARTS, fit_segmentation
+from ..imitation.segment import CHARTS, segment_episodes
 from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
 from ..io import claim_folder, recorded_in, write_json, write_text
 from ..presets import profile
@@ -307,8 +307,6 @@ def add_segment(sub) -> None:
 def segment(args: argparse.Namespace) -> int:
     """Fit on every episode's frames but its last ``test_frames`` (the run's held-out frames), label
     every step; write ``segmentation.json`` and a figure of each goal's nearest recorded frame."""
-    import torch
-
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
     out = Path(args.out)
@@ -328,12 +326,6 @@ def segment(args: argparse.Namespace) -> int:
         )
     model, run_cfg, state = load_model(Path(args.run), device)
     t0 = time.time()
-    with torch.no_grad():
-        x = [
-            model.encode_mean(torch.from_numpy(np.asarray(f)).to(device)).cpu().numpy().astype(np.float64)
-            for f in episodes.frames
-        ]
-    center, scale = latent_frame(state["latent_stats"])
     cfg = MDNConfig(
         components=args.components,
         entropy_weight=args.entropy_weight,
@@ -341,14 +333,12 @@ def segment(args: argparse.Namespace) -> int:
         min_gain_unit=args.min_gain_unit,
         restarts=args.restarts,
     )
-    u = [np.asarray(a, np.float64) for a in episodes.actions]
     try:
-        seg = fit_segmentation(x, u, [fit] * len(x), center, scale, cfg, args.chart)
+        seg, labels = segment_episodes(model, state["latent_stats"], episodes, fit, cfg, args.chart, device)
     except ValueError as e:
         raise UserError(str(e)) from None
-    labels = [seg.labels(i).tolist() for i in range(len(x))]
     counts = np.bincount(np.concatenate(labels), minlength=args.components)
-    figure = _goal_figure(out / "goals.png", episodes, seg.nearest)
+    figure = goal_frames_figure(out / "goals.png", episodes, seg.nearest)
     result = {
         "run": str(args.run),
         "data": str(data),
@@ -381,21 +371,3 @@ def segment(args: argparse.Namespace) -> int:
         )
     print(f"wrote {out / 'segmentation.json'} and {figure}")
     return 0
-
-
-def _goal_figure(path: Path, episodes, nearest) -> Path:
-    """Each component's goal as the recorded frame nearest to it."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(nearest), figsize=(2 * len(nearest), 2.4), squeeze=False)
-    for k, (e, t) in enumerate(nearest):
-        axes[0, k].imshow(episodes.frames[e][t])
-        axes[0, k].set_title(f"component {k}\nepisode {e}, frame {t}", fontsize=8)
-        axes[0, k].axis("off")
-    fig.suptitle("each goal's nearest recorded frame", fontsize=9)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path

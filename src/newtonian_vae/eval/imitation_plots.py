@@ -171,3 +171,17 @@ def segmentation_figure(path: Path, frames: np.ndarray, labels: np.ndarray, titl
     key = [Patch(facecolor="none", edgecolor=_color(c), lw=2, label=f"component {c} active") for c in active]
     fig.legend(handles=key, fontsize=6, loc="upper center", ncol=len(key), bbox_to_anchor=(0.5, -0.02))
     _save(fig, path)
+
+
+def goal_frames_figure(path: Path, episodes, nearest) -> Path:
+    """Each component's goal as the recorded frame nearest to it: ``nearest[k] = (episode, frame)``
+    of ``episodes.frames``."""
+    fig, axes = plt.subplots(1, len(nearest), figsize=(2 * len(nearest), 2.4), squeeze=False)
+    for k, (e, t) in enumerate(nearest):
+        axes[0, k].imshow(episodes.frames[e][t])
+        axes[0, k].set_title(f"component {k}\nepisode {e}, frame {t}", fontsize=8)
+        axes[0, k].axis("off")
+    fig.suptitle("each goal's nearest recorded frame", fontsize=9)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -8,8 +8,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from .chart import ActionChart, fit_action_chart
+from .demos import latent_frame
 from .mdn import FittedMDN, MDNConfig
 from .mdn_fit import fit_mdn
 
@@ -88,6 +90,24 @@ def fit_segmentation(
         i = int(np.argmin([di.min() for di in d]))
         nearest.append((i, int(np.argmin(d[i]))))
     return Segmentation(mdn, coords, u, phi, nearest, seconds, residual)
+
+
+def segment_episodes(
+    model, latent_stats: dict, episodes, fit: int, cfg: MDNConfig, chart: str = "action", device: str = "cpu"
+) -> tuple[Segmentation, list[list[int]]]:
+    """``nvae segment``'s fit: every episode of ``episodes`` (frames ``(T, H, W, 3)``, actions
+    ``(T - 1, du)``) encoded by ``model`` on ``device``, the mixture fitted on each one's first ``fit``
+    frames (:func:`fit_segmentation`, normalised by the run's ``latent_stats``), and the label of
+    every step of every episode."""
+    with torch.no_grad():
+        x = [
+            model.encode_mean(torch.from_numpy(np.asarray(f)).to(device)).cpu().numpy().astype(np.float64)
+            for f in episodes.frames
+        ]
+    center, scale = latent_frame(latent_stats)
+    u = [np.asarray(a, np.float64) for a in episodes.actions]
+    seg = fit_segmentation(x, u, [fit] * len(x), center, scale, cfg, chart)
+    return seg, [seg.labels(i).tolist() for i in range(len(x))]
 
 
 def _residuals(phi: ActionChart, z, u, fit_frames) -> dict:
