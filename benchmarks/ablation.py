@@ -52,7 +52,17 @@ def run_setting(name: str, seeds: int, threads: int) -> dict:
         data = json.loads(result.read_text())
         if data["seeds"] >= seeds:
             return data
-    cmd = [sys.executable, "-m", "newtonian_vae.cli", "sweep", "point_mass", "--seeds", str(seeds), "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "newtonian_vae.cli",
+        "sweep",
+        "point_mass",
+        "--seed-count",
+        str(seeds),
+        "--out",
+        str(out),
+    ]
     for key, value in SETTINGS[name][0].items():
         cmd += ["--set", f"{key}={value}"]
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), MKL_NUM_THREADS=str(threads))

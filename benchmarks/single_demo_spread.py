@@ -2,7 +2,7 @@
 which demonstration the switching P-controller is fitted to.
 
 For each demonstration seed, one scripted demonstration is collected (``nvae collect reacher
---demos 1 --seed S``) and ``nvae imitate RUN DEMOS --demos 1 --methods switching-p`` fits and scores
+--demos 1 --seed S``) and ``nvae imitate RUN DEMOS --demo-counts 1 --methods switching-p`` fits and scores
 it (clean and noisy rollouts from the same test starts); the report gives every seed's score and
 their mean, sample sd, min and max::
 
@@ -51,7 +51,7 @@ def one(run: Path, out: Path, seed: int, rollouts: int, extra: tuple[str, ...] =
             "imitate",
             str(run),
             str(demos),
-            "--demos",
+            "--demo-counts",
             "1",
             "--methods",
             "switching-p",

@@ -152,7 +152,7 @@ def run_compare(
         raise UserError(error)
     goals = goals_label(control_seed, env, goals_role)
     p = get_preset(env, preset, epochs, episodes)
-    budget = (f" --epochs {epochs}" if epochs else "") + (f" --episodes {episodes}" if episodes else "")
+    budget = (f" --epochs {epochs}" if epochs else "") + (f" --train-episodes {episodes}" if episodes else "")
     out = Path(out)
     # what the data and the trained runs depend on; other goals or held-out rollouts reuse the runs
     key = {"env": env, "preset": preset, "seed": seed, "epochs": epochs, "episodes": episodes}
@@ -204,7 +204,7 @@ def run_compare(
         threshold=threshold,
         models=rows,
         command=f"nvae compare {env} --preset {preset}{budget} --models {' '.join(models)} --seed {seed}"
-        f" --seeds {seeds} --control-seed {control_seed}"
+        f" --seed-count {seeds} --control-seed {control_seed}"
         + (f" --goals-role {goals_role}" if goals_role else "")
         + f" --out {out}",
         code_version=code_version(),

@@ -65,6 +65,6 @@ def goals_label(control_seed: int, env: str | None = None, role: str | None = No
 
 
 def run_dir(out: Path, model: str, seed: int) -> Path:
-    """Where ``nvae compare`` trains ``model`` on training seed ``seed``: one layout for any ``--seeds``,
-    so a run of ``--seeds 1`` is resumed (not retrained) by ``--seeds 3`` in the same ``--out``."""
+    """Where ``nvae compare`` trains ``model`` on training seed ``seed``: one layout for any ``--seed-count``,
+    so a run of ``--seed-count 1`` is resumed (not retrained) by ``--seed-count 3`` in the same ``--out``."""
     return Path(out) / model / f"seed_{seed}"

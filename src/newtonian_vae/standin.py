@@ -340,7 +340,7 @@ def main(argv=None) -> int:
         check_output(args.json, "--json", folder=False)
         check_result_file(args.json, "standin")
         if args.restarts < 1:
-            raise UserError(f"--restarts must be at least 1, got {args.restarts}")
+            raise UserError(f"--fit-starts must be at least 1, got {args.restarts}")
         result = run_standin(
             args.seed,
             args.out,

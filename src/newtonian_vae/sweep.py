@@ -1,4 +1,4 @@
-"""``nvae sweep ENV --seeds K``: K training runs that differ only in the training seed.
+"""``nvae sweep ENV --seed-count K``: K training runs that differ only in the training seed.
 
 All runs share one data set, one held-out evaluation set and one set of control episodes,
 so the spread of the table is the spread due to training alone.

@@ -241,7 +241,7 @@ def test_console_script_help():
 @pytest.mark.slow
 def test_sweep_tiny_preset_end_to_end(tmp_path):
     out = tmp_path / "sweep"
-    assert nvae("sweep", "point_mass", "--seeds", 2, "--preset", "tiny", "--out", out) == 0
+    assert nvae("sweep", "point_mass", "--seed-count", 2, "--preset", "tiny", "--out", out) == 0
     result = json.loads((out / "sweep.json").read_text())
     assert [r["seed"] for r in result["runs"]] == [0, 1]
     assert {"min_abs_correlation", "PID_success", "P_success"} <= set(result["spread"])
@@ -253,11 +253,11 @@ def test_sweep_tiny_preset_end_to_end(tmp_path):
     assert result["data_seed"] == 0 and "data seed 0" in table
     # run again: finished seeds are neither trained nor evaluated again, and give the same rows;
     # other control goals evaluate again
-    assert nvae("sweep", "point_mass", "--seeds", 2, "--preset", "tiny", "--out", out) == 0
+    assert nvae("sweep", "point_mass", "--seed-count", 2, "--preset", "tiny", "--out", out) == 0
     again = json.loads((out / "sweep.json").read_text())
     assert all(r["reused_row"] for r in again["runs"])
     assert [r["success"] for r in again["runs"]] == [r["success"] for r in result["runs"]]
-    assert nvae("sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--control-seed", 5) == 0
+    assert nvae("sweep", "point_mass", "--seed-count", 1, "--preset", "tiny", "--out", out, "--control-seed", 5) == 0
     assert not json.loads((out / "sweep.json").read_text())["runs"][0]["reused_row"]
 
 
@@ -268,7 +268,7 @@ def test_sweep_trains_the_model_named_and_refuses_a_transition_setting(tmp_path,
         capsys,
         "sweep",
         "point_mass",
-        "--seeds",
+        "--seed-count",
         1,
         "--preset",
         "tiny",
@@ -278,7 +278,7 @@ def test_sweep_trains_the_model_named_and_refuses_a_transition_setting(tmp_path,
         "newtonian.transition=fixed",
     )
     assert not out.exists()
-    args = ("sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--model", "fixed-newtonian")
+    args = ("sweep", "point_mass", "--seed-count", 1, "--preset", "tiny", "--out", out, "--model", "fixed-newtonian")
     assert nvae(*args) == 0
     result = json.loads((out / "sweep.json").read_text())
     assert result["model"] == "fixed-newtonian" and "`fixed-newtonian`" in (out / "sweep.md").read_text()
@@ -292,7 +292,18 @@ def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):
     out = tmp_path / "sweep"
     assert (
         nvae(
-            "sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--data-seed", 5, "--control-seed", 9
+            "sweep",
+            "point_mass",
+            "--seed-count",
+            1,
+            "--preset",
+            "tiny",
+            "--out",
+            out,
+            "--data-seed",
+            5,
+            "--control-seed",
+            9,
         )
         == 0
     )
@@ -301,7 +312,7 @@ def test_sweep_data_seed_is_used_and_checked(tmp_path, capsys):
     capsys.readouterr()
     # another data seed in the same folder: refused before any work, naming it
     assert "data_seed 5 (now 6)" in _error(
-        capsys, "sweep", "point_mass", "--seeds", 1, "--preset", "tiny", "--out", out, "--data-seed", 6
+        capsys, "sweep", "point_mass", "--seed-count", 1, "--preset", "tiny", "--out", out, "--data-seed", 6
     )
 
 
@@ -344,7 +355,7 @@ def test_compare_over_training_seeds_reports_mean_and_spread_and_two_jobs_give_t
         "--models",
         "newtonian",
         "vae",
-        "--seeds",
+        "--seed-count",
         2,
         "--control-seed",
         4711,
@@ -383,10 +394,10 @@ def test_compare_over_training_seeds_reports_mean_and_spread_and_two_jobs_give_t
 def test_compare_keeps_one_run_layout_so_more_seeds_resume_the_first(tmp_path):
     out = tmp_path / "cmp"
     args = ["compare", "point_mass", "--preset", "tiny", "--models", "vae", "--control-seed", 4711, "--out", out]
-    assert nvae(*args, "--seeds", 1) == 0
+    assert nvae(*args, "--seed-count", 1) == 0
     first = out / "vae" / "seed_0" / "checkpoint.pt"
     stamp = first.stat().st_mtime_ns
-    assert nvae(*args, "--seeds", 2) == 0
+    assert nvae(*args, "--seed-count", 2) == 0
     assert first.stat().st_mtime_ns == stamp and (out / "vae" / "seed_1" / "checkpoint.pt").exists()
     assert not (out / "vae" / "checkpoint.pt").exists()
 
@@ -440,8 +451,8 @@ def test_environment_settings_fill_unset_flags_and_yield_to_given_ones(tmp_path)
 
 def test_no_flag_is_read_from_a_prefix_and_the_version_is_printed(capsys, tmp_path):
     """argparse's prefix matching read `nvae sweep ENV --seed 3` as `--seeds 3` and started a sweep."""
-    assert "unrecognized arguments: --seed 3" in _error(
-        capsys, "sweep", "point_mass", "--seed", 3, "--out", tmp_path / "s"
+    assert "unrecognized arguments: --control 3" in _error(
+        capsys, "sweep", "point_mass", "--control", 3, "--out", tmp_path / "s"
     )
     assert not (tmp_path / "s").exists()
     assert "--epoch" in _error(capsys, "train", tmp_path, "--out", tmp_path / "run", "--epoch", 1)
@@ -485,8 +496,11 @@ def test_checkpoints_and_result_files_record_the_code_that_made_them(trained, tm
 
 def test_segment_labels_every_step_of_every_episode_and_writes_the_goals(tiny_pm_run, tmp_path, capsys):
     out = tmp_path / "seg"
-    assert main(["segment", str(tiny_pm_run), "--components", "2", "--restarts", "1", "--out", str(out)]) == 0
+    js = tmp_path / "seg.json"
+    argv = ["segment", str(tiny_pm_run), "--components", "2", "--fit-starts", "1", "--out", str(out), "--json", str(js)]
+    assert main(argv) == 0
     result = json.loads((out / "segmentation.json").read_text())
+    assert json.loads(js.read_text()) == {**result, "written_by": "nvae segment"}
     episodes = load(json.loads((tiny_pm_run / "config.json").read_text())["data"])
     assert len(result["labels"]) == episodes.num_episodes
     assert all(len(labels) == episodes.actions.shape[1] for labels in result["labels"])
@@ -495,6 +509,18 @@ def test_segment_labels_every_step_of_every_episode_and_writes_the_goals(tiny_pm
     assert result["chart"] == "action" and result["code_version"]["commit"]
     assert set(result["chart_step_residual"]) == {"fitted", "held_out"} and result["chart_step_residual"]["fitted"] > 0
     assert (out / "goals.png").exists()
+
+
+@pytest.mark.slow
+def test_train_json_is_the_summary_of_the_run_it_trained(tiny_data_file, tmp_path):
+    run, js = tmp_path / "run", tmp_path / "train.json"
+    argv = ["train", str(tiny_data_file), "--out", str(run), "--epochs", "1", "--batch-size", "4", "--window", "5"]
+    assert main([*argv, "--json", str(js), "--no-progress"]) == 0
+    summary = json.loads(js.read_text())
+    assert summary["run"] == str(run) and summary["epochs"] == 1 and summary["written_by"] == "nvae train"
+    assert summary["code_version"]["commit"] and summary["seconds"] > 0
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert summary["last"]["loss"] == rows[-1]["loss"]
 
 
 def test_segment_refuses_a_bad_flag_in_one_line(tiny_pm_run, tmp_path, capsys):

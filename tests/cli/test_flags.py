@@ -1,6 +1,8 @@
 """Issue 53's flag defects, each as the user met it: a one-line refusal naming the flag, exit status 2,
 before any work (the fuzzing of every flag: test_flags_fuzz.py)."""
 
+import argparse
+
 import pytest
 
 from newtonian_vae.cli import main
@@ -54,8 +56,11 @@ def test_config_changed_with_every_setting_at_its_default(capsys, monkeypatch):
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["compare", "point_mass", "--seed", str(2**32 - 2), "--seeds", "3"], "--seed 4294967294 with --seeds 3"),
-        (["sweep", "point_mass", "--first-seed", str(2**32 - 1), "--seeds", "2"], "--first-seed 4294967295 with"),
+        (
+            ["compare", "point_mass", "--seed", str(2**32 - 2), "--seed-count", "3"],
+            "--seed 4294967294 with --seed-count 3",
+        ),
+        (["sweep", "point_mass", "--seed", str(2**32 - 1), "--seed-count", "2"], "--seed 4294967295 with"),
         (["sweep", "point_mass", "--data-seed", "-5"], "--data-seed must be in [0, 2^32), got -5"),
         (["compare", "point_mass", "--control-seed", "1e3"], "--control-seed must be a whole number, got 1e3"),
     ],
@@ -92,3 +97,50 @@ def test_a_seed_given_with_set_is_checked_and_a_control_character_is_one_line(ca
     assert "holds a control character or line break" in _refusal(
         capsys, "config", "point_mass", "--set", "train.epochs=\x1e"
     )
+
+
+def _commands():
+    from newtonian_vae.cli import _parser
+
+    return next(a for a in _parser()._actions if a.dest == "command").choices
+
+
+def _is_list(action) -> bool:
+    return action.nargs in ("+", "*") or getattr(action.type, "__name__", "").endswith("_list")
+
+
+def test_one_meaning_per_flag_name_a_count_is_never_a_list_elsewhere():
+    kinds: dict[str, set[bool]] = {}
+    for parser in _commands().values():
+        for action in parser._actions:
+            if action.help is argparse.SUPPRESS:  # an earlier release's spelling, refused
+                continue
+            for option in action.option_strings:
+                kinds.setdefault(option, set()).add(_is_list(action))
+    assert {o for o, k in kinds.items() if len(k) > 1} == set()
+
+
+def test_seed_on_every_command_with_randomness_and_json_on_every_command_with_numbers():
+    options = {name: {o for a in p._actions for o in a.option_strings} for name, p in _commands().items()}
+    assert {name for name, o in options.items() if "--seed" not in o} == {"config"}  # config draws nothing
+    # collect and import write a data set, reproduce a report folder: their results are files in --out
+    assert {name for name, o in options.items() if "--json" not in o} == {"collect", "import", "reproduce"}
+
+
+@pytest.mark.parametrize(
+    "argv, new",
+    [
+        (["compare", "point_mass", "--episodes", "20"], "--train-episodes"),
+        (["compare", "point_mass", "--seeds", "3"], "--seed-count"),
+        (["sweep", "point_mass", "--seeds", "3"], "--seed-count"),
+        (["sweep", "point_mass", "--first-seed", "51"], "--seed"),
+        (["imitate", "RUN", "DEMOS", "--demos", "1,10"], "--demo-counts"),
+        (["segment", "RUN", "--restarts", "8"], "--fit-starts"),
+    ],
+)
+def test_an_earlier_releases_spelling_is_refused_in_one_line_naming_the_new_one(argv, new, tmp_path, capsys):
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    old = next(a for a in argv if a.startswith("--"))
+    assert err.count("\n") == 1 and f"{old} is now {new} " in err
+    assert not (tmp_path / "out").exists()

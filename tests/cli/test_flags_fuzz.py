@@ -178,8 +178,8 @@ COMMANDS = {
         ["no_such_env", "--out", "{place}/compare"],
         {
             "--epochs": POSITIVE,
-            "--episodes": POSITIVE,
-            "--seeds": _whole(1, SEED_LIMIT),  # --seed 0 + K seeds: K at most 2^32
+            "--train-episodes": POSITIVE,
+            "--seed-count": _whole(1, SEED_LIMIT),  # --seed 0 + K seeds: K at most 2^32
             "--control-seed": SEED,
             "--jobs": POSITIVE,
             "--seed": SEED,
@@ -188,8 +188,8 @@ COMMANDS = {
     "sweep": (
         ["no_such_env", "--out", "{place}/sweep"],
         {
-            "--seeds": _whole(1, SEED_LIMIT),
-            "--first-seed": _whole(0, SEED_LIMIT - 5),  # with the default 5 seeds
+            "--seed-count": _whole(1, SEED_LIMIT),
+            "--seed": _whole(0, SEED_LIMIT - 5),  # with the default 5 seeds
             "--data-seed": SEED,
             "--control-seed": SEED,
             "--jobs": POSITIVE,
@@ -198,7 +198,7 @@ COMMANDS = {
     "imitate": (
         [MISSING, MISSING, "--out", "{place}/imitate"],
         {
-            "--demos": COUNTS,
+            "--demo-counts": COUNTS,
             "--rollouts": POSITIVE,
             "--components": COMPONENTS,
             "--entropy-weight": NONNEG_REAL,
@@ -232,7 +232,7 @@ COMMANDS = {
     ),
     "segment": (
         [MISSING, "--out", "{place}/segment"],
-        {"--components": POSITIVE, "--restarts": POSITIVE, "--entropy-weight": NONNEG_REAL, "--seed": SEED},
+        {"--components": POSITIVE, "--fit-starts": POSITIVE, "--entropy-weight": NONNEG_REAL, "--seed": SEED},
     ),
 }
 
@@ -258,6 +258,12 @@ def _run(argv: list[str]) -> tuple[int, str]:
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         code = cli.main(argv)
     return code, err.getvalue()
+
+
+def _dest(command: str, flag: str) -> str:
+    """Where ``flag`` of ``command`` lands in the parsed arguments (``--seed-count``: ``seeds``)."""
+    sub = next(a for a in cli._parser()._actions if a.dest == "command").choices[command]
+    return next(a.dest for a in sub._actions if flag in a.option_strings)
 
 
 def _names(flag: str, line: str) -> bool:
@@ -306,7 +312,7 @@ def test_every_numeric_flag_is_refused_in_one_line_or_accepted(command, place):
             assert refused and not accepted, (given_as, err)
         if accepted and flags[flag] is not ANY:  # what the command got satisfies the flag's range
             parsed = cli._parser().parse_args([command, *base, *given_as])
-            assert flags[flag][2](getattr(parsed, flag[2:].replace("-", "_"))), (given_as, err)
+            assert flags[flag][2](getattr(parsed, _dest(command, flag))), (given_as, err)
         assert sorted(os.listdir(place)) == before
 
     check()

@@ -42,7 +42,7 @@ def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
         "imitate",
         reacher_run / "run",
         reacher_run / "demos",
-        "--demos",
+        "--demo-counts",
         "1,2",
         "--rollouts",
         2,
@@ -85,7 +85,7 @@ def test_tiny_imitate_runs_end_to_end(reacher_run, tmp_path):
 
 
 def test_no_ceiling_leaves_out_the_demonstrator_and_noise_std_sets_the_noisy_rows(reacher_run, tmp_path):
-    base = ["imitate", reacher_run / "run", reacher_run / "demos", "--demos", "1", "--methods", "switching-p"]
+    base = ["imitate", reacher_run / "run", reacher_run / "demos", "--demo-counts", "1", "--methods", "switching-p"]
     base += ["--rollouts", 2, "--preset", "tiny", "--no-progress", "--seed", 3]
     assert nvae(*base, "--out", tmp_path / "a", "--json", tmp_path / "a.json") == 0
     assert nvae(*base, "--no-ceiling", "--out", tmp_path / "b", "--json", tmp_path / "b.json") == 0
@@ -99,8 +99,8 @@ def test_no_ceiling_leaves_out_the_demonstrator_and_noise_std_sets_the_noisy_row
 @pytest.mark.parametrize(
     "change, message",
     [
-        ({"--demos": "0"}, "--demos must be positive"),
-        ({"--demos": "1,7"}, "asks for 7 demonstrations"),
+        ({"--demo-counts": "0"}, "--demo-counts must be positive"),
+        ({"--demo-counts": "1,7"}, "asks for 7 demonstrations"),
         ({"--methods": "switching-p,dagger"}, "--methods must be among"),
         ({"--components": "many"}, "--components must be a number or 'auto'"),
         ({"--rollouts": "0"}, "--rollouts must be at least 1"),
@@ -111,7 +111,7 @@ def test_no_ceiling_leaves_out_the_demonstrator_and_noise_std_sets_the_noisy_row
     ],
 )
 def test_bad_flags_fail_in_one_line_and_write_nothing(reacher_run, tmp_path, capsys, change, message):
-    flags = {"--demos": "1", "--methods": "switching-p", "--components": "3", "--rollouts": "2"}
+    flags = {"--demo-counts": "1", "--methods": "switching-p", "--components": "3", "--rollouts": "2"}
     flags.update(change)
     out = tmp_path / "out"
     args = [
@@ -131,7 +131,7 @@ def test_bad_flags_fail_in_one_line_and_write_nothing(reacher_run, tmp_path, cap
 
 
 def test_demos_folder_without_demonstrations_and_other_environments(reacher_run, tmp_path, capsys):
-    base = ["--demos", "1", "--preset", "tiny", "--out", tmp_path / "out"]
+    base = ["--demo-counts", "1", "--preset", "tiny", "--out", tmp_path / "out"]
     assert nvae("imitate", reacher_run / "run", reacher_run / "data", *base) == 2
     assert "holds no demonstrations" in capsys.readouterr().err
     assert nvae("imitate", reacher_run / "run", tmp_path / "missing", *base) == 2

@@ -35,7 +35,9 @@ def test_every_step_of_every_budget_is_a_valid_command(name, tmp_path):
     for std in NOISE_CURVE:  # the noise curve: Table 1's rollouts again with more action noise, no GAIL
         step = next(s for s in b.steps if s.name == f"table1_noise_{std:g}")
         assert step.flag("--noise-std") == [f"{std:g}"] and "gail" not in step.flag("--methods")[0]
-        assert step.flag("--seed") == table1.flag("--seed") and step.flag("--demos") == table1.flag("--demos")
+        assert step.flag("--seed") == table1.flag("--seed") and step.flag("--demo-counts") == table1.flag(
+            "--demo-counts"
+        )
     if name == "full":
         assert b.contrast == ("point_mass", "reacher", "fetch") and "dmp_latent" in names
         paper = next(s for s in b.steps if s.name == "dmp_latent_raw")  # Fig. 7 the paper's way

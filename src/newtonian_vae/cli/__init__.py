@@ -22,7 +22,7 @@ _EXAMPLES = """examples:
   nvae collect reacher --episodes 200 --steps 100 --seed 1 --out DATA
   nvae train DATA --out RUN --seed 1                     trains, or resumes RUN from its last checkpoint
   nvae eval RUN && nvae control RUN --episodes 50        the latent's figures; P / PID from pixels
-  nvae sweep reacher --seeds 3 --first-seed 51 --jobs 2  three training seeds on one data set
+  nvae sweep reacher --seed-count 3 --seed 51 --jobs 2   three training seeds on one data set
   nvae config reacher --preset default --changed        the settings a run gets, and where each comes from
   nvae reproduce --budget quick                          every figure and table of the paper, one report
 each command: nvae COMMAND --help"""
@@ -35,7 +35,7 @@ class _Examples(Defaults, argparse.RawDescriptionHelpFormatter):
 def _parser(only: str | None = None) -> argparse.ArgumentParser:
     """Every command's flags, or, given ``only``, that command's alone (the others listed by name and
     help, which is all ``nvae --help`` shows): a run imports the modules of its own command only."""
-    # no prefix matching anywhere: `nvae sweep ENV --seed 3` must not be read as `--seeds 3`
+    # no prefix matching anywhere: `nvae sweep ENV --control 3` must not be read as `--control-seed 3`
     p = Parser(
         prog="nvae",
         description=__doc__.splitlines()[0],

@@ -167,7 +167,8 @@ def add_seed(p: argparse.ArgumentParser, default: int = 0, flag: str = "--seed",
 def check_seeds(flag: str, first: int, count: int) -> None:
     """Seeds ``first, ..., first + count - 1`` all below 2^32."""
     if first + count > SEED_LIMIT:
-        raise UserError(f"{flag} {first} with --seed-count {count}: the last seed, {first + count - 1}, is past 2^32 - 1")
+        last = first + count - 1
+        raise UserError(f"{flag} {first} with --seed-count {count}: the last seed, {last}, is past 2^32 - 1")
 
 
 def add_jobs(p: argparse.ArgumentParser) -> None:

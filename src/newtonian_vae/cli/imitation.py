@@ -20,7 +20,7 @@ from ..imitation.mdn import MDNConfig
 from ..imitation.path_following import PathConfig, check_demo_episode, run_path_following
 from ..imitation.segment import CHARTS, segment_episodes
 from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
-from ..io import claim_folder, recorded_in, write_json, write_text
+from ..io import claim_folder, recorded_in, write_json, write_result, write_text
 from ..presets import profile
 from ..provenance import stamped
 from ..reports import DmpReport, ImitationReport
@@ -128,7 +128,7 @@ def imitate(args: argparse.Namespace) -> int:
         )
     if max(counts) > len(demo_index):
         raise UserError(
-            f"--demos {','.join(map(str, counts))}: asks for {max(counts)} demonstrations, "
+            f"--demo-counts {','.join(map(str, counts))}: asks for {max(counts)} demonstrations, "
             f"{args.demos_dir} holds {len(demo_index)}"
         )
     try:
@@ -315,6 +315,7 @@ def add_segment(sub) -> None:
     s.add_argument("--entropy-weight", type=nonneg_float, default=1.0, help="weight of Appendix B's entropy term")
     s.add_argument("--out", type=Path, default=Path("runs/segment"), help="output directory")
     s.add_argument("--device", default="cpu", help="cpu or cuda: where the run's encoder runs")
+    s.add_argument("--json", type=Path, help="also write segmentation.json's content here")
     add_seed(s)
     s.set_defaults(handler=segment)
 
@@ -374,7 +375,10 @@ def segment(args: argparse.Namespace) -> int:
         "seconds": time.time() - t0,
         "figure": str(figure),
     }
-    write_json(out / "segmentation.json", stamped(result))
+    result = stamped(result)
+    write_json(out / "segmentation.json", result)
+    if args.json:
+        write_result(args.json, args.command, result)
     for g in result["goals"]:
         print(f"component {g['component']}: goal nearest episode {g['episode']} frame {g['frame']}, {g['steps']} steps")
     if seg.chart_residual is not None:

@@ -10,9 +10,11 @@ from pathlib import Path
 import torch.distributed as dist
 
 from ..data.episodes import Episodes, load
+from ..io import write_result
 from ..models import ALL_MODELS
 from ..models.codec import CodecConfig
 from ..models.newtonian import NewtonianConfig
+from ..provenance import stamped
 from ..settings import resolve
 from ..train.config import TrainConfig
 from ..workflow import run_training
@@ -162,6 +164,7 @@ def add_train_args(t: argparse.ArgumentParser) -> None:
         f"only, not bit for bit (default: {tc.channels_last})",
     )
     t.add_argument("--device", default=tc.device, help="cpu or cuda")
+    t.add_argument("--json", type=Path, help="also write the training summary here (epochs, seconds, warnings)")
     add_seed(t)
     # A flag not given is None, so that settings.resolve can tell `--epochs 16` from no flag (a preset
     # or the environment's setting then applies); the help still shows the built-in default.
@@ -233,4 +236,6 @@ def train(args: argparse.Namespace) -> int:
     )
     for w in summary["warnings"]:
         print(f"warning: {w}")
+    if args.json:
+        write_result(args.json, args.command, stamped({"run": str(out), **summary}))
     return 0

@@ -91,7 +91,7 @@ class ImitateConfig:
 
     def __post_init__(self):
         if not self.demos or min(self.demos) < 1:
-            raise ValueError(f"--demos must be positive counts, got {self.demos}")
+            raise ValueError(f"--demo-counts must be positive counts, got {self.demos}")
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise ValueError(f"--methods must be among {','.join(METHODS)}, got {','.join(self.methods) or 'none'}")
