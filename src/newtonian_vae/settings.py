@@ -23,11 +23,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, fields, replace
 
+from .configs import CodecConfig, E2CConfig, NewtonianConfig, VAEConfig, grid_error
 from .errors import UserError
-from .models import E2CConfig, VAEConfig
-from .models.codec import CodecConfig
-from .models.nets import grid_error
-from .models.newtonian import NewtonianConfig
 from .presets import ENV_SETTINGS, PRESETS, Preset, profile
 from .train.config import RunConfig, TrainConfig
 

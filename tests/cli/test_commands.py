@@ -28,6 +28,13 @@ def test_top_level_help_imports_no_torch_nor_any_command(argv):
     assert not {f"newtonian_vae.cli.{c.module}" for c in COMMANDS.values()} & loaded
 
 
+def test_train_help_reads_the_settings_without_torch():
+    """``nvae train``'s flags and defaults come from configs.py's dataclasses, which import no PyTorch."""
+    loaded = _modules_after(["train", "--help"])
+    assert "newtonian_vae.cli.train" in loaded and "newtonian_vae.configs" in loaded
+    assert not {"torch", "matplotlib", "mujoco"} & loaded
+
+
 def test_a_command_builds_its_own_module_only():
     loaded = _modules_after(["config", "--help"])
     assert "newtonian_vae.cli.evaluate" in loaded

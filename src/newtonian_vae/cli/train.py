@@ -7,17 +7,11 @@ import os
 from dataclasses import fields, replace
 from pathlib import Path
 
-import torch.distributed as dist
-
+from ..configs import ALL_MODELS, CodecConfig, NewtonianConfig, TrainConfig
 from ..data.episodes import Episodes, load
 from ..io import write_result
-from ..models import ALL_MODELS
-from ..models.codec import CodecConfig
-from ..models.newtonian import NewtonianConfig
 from ..provenance import stamped
 from ..settings import resolve
-from ..train.config import TrainConfig
-from ..workflow import run_training
 from .common import (
     add_seed,
     check_device,
@@ -205,6 +199,8 @@ def config_from_args(args, episodes: Episodes):
 def _distributed(device: str) -> tuple[int, int]:
     """Join the process group that ``torchrun`` describes in the environment (gloo on CPU, NCCL on
     GPUs, one GPU per local rank); ``(rank, world size)``, ``(0, 1)`` without torchrun."""
+    import torch.distributed as dist
+
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world == 1 or dist.is_initialized():
         return (dist.get_rank(), dist.get_world_size()) if dist.is_initialized() else (0, 1)
@@ -213,6 +209,10 @@ def _distributed(device: str) -> tuple[int, int]:
 
 
 def train(args: argparse.Namespace) -> int:
+    import torch.distributed as dist
+
+    from ..workflow import run_training
+
     episodes = load(args.data, mmap=True)  # frames read in place: data sets larger than memory
     fresh = config_from_args(args, episodes)
     rank, world = _distributed(fresh.train.device)

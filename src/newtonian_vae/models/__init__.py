@@ -6,16 +6,12 @@ from dataclasses import replace
 
 import torch
 
+from ..configs import ALL_MODELS, MODELS
 from .base import Batch, LatentModel
 from .e2c import E2C, E2CConfig
 from .newtonian import NewtonianConfig, NewtonianVAE
 from .vae import VAE, VAEConfig
 
-#: The NewtonianVAE and the baselines of section 6 (what ``nvae compare`` trains by default).
-MODELS = ("newtonian", "full-newtonian", "e2c", "vae")
-#: Every ``--model`` name: also the NewtonianVAE with the fixed transition ``A = 0, B = 0, C``
-#: constant (Appendix B's small-data setting).
-ALL_MODELS = (*MODELS, "fixed-newtonian")
 _TRANSITIONS = {"newtonian": "diagonal", "full-newtonian": "full", "fixed-newtonian": "fixed"}
 
 

@@ -3,44 +3,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import torch
 
+from ..configs import CodecConfig
 from .base import LatentModel, to_float_images
 from .nets import ConvEncoder, DeconvDecoder, KeypointEncoder, SpatialBroadcastDecoder
-
-
-@dataclass
-class CodecConfig:
-    """Encoder/decoder settings shared by all models."""
-
-    #: Encoder/decoder width (channels of the first convolution).
-    channels: int = 32
-    #: ``conv`` (strided convolutions and a dense head) or ``keypoints`` (feature points by a
-    #: spatial soft-argmax, then a dense head).
-    encoder: str = "conv"
-    #: ``broadcast`` (spatial broadcast, as the paper for the point mass) or ``deconv``.
-    decoder: str = "broadcast"
-    #: Side of the spatial-broadcast grid before upsampling (64 = full-resolution original).
-    broadcast_grid: int = 8
-    #: Fixed standard deviation of the Gaussian decoder ``p(I | x)`` (pixels in [0, 1]).
-    decoder_std: float = 0.1
-    #: ``mean``: encoder input is ``(I - mean image) / scale`` of the training frames and the
-    #: decoder draws ``mean + decoder(x)``; ``none``: pixels in [0, 1] minus 0.5 (the paper).
-    input_norm: str = "mean"
-
-    def __post_init__(self):
-        if self.encoder not in ("conv", "keypoints"):
-            raise ValueError(f"model.encoder must be 'conv' or 'keypoints', got {self.encoder!r}")
-        if self.decoder not in ("broadcast", "deconv"):
-            raise ValueError(f"model.decoder must be 'broadcast' or 'deconv', got {self.decoder!r}")
-        if self.input_norm not in ("mean", "none"):
-            raise ValueError(f"model.input_norm must be 'mean' or 'none', got {self.input_norm!r}")
-        if not self.decoder_std > 0:
-            raise ValueError(f"model.decoder_std must be positive, got {self.decoder_std}")
-        if not 4 <= self.broadcast_grid <= 128:
-            raise ValueError(f"model.broadcast_grid must be in [4, 128], got {self.broadcast_grid}")
 
 
 class PixelCodec(LatentModel):

@@ -21,37 +21,12 @@ coordinates are chosen by their correlation with the true position (the paper's 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from torch import nn
 
+from ..configs import E2CConfig
 from .base import Batch
-from .codec import CodecConfig, PixelCodec, batch_health, gaussian_kl
-
-
-@dataclass
-class E2CConfig(CodecConfig):
-    latent_per_action: int = 2
-    #: Hidden units of the transition network ``h`` (Appendix B: two layers of 16 for every model).
-    transition_hidden: int = 16
-    #: Steps of prediction in the loss: 1 is Watter et al.'s; 2 is Appendix B's setting for every
-    #: temporal model (the second step starts from the first one's sample, its ``Q^`` covariance
-    #: propagated through both transitions).
-    horizon: int = 2
-    #: ``lambda``: weight of the transition KL.
-    transition_kl: float = 1.0
-    #: Transition noise ``sigma_w``.
-    transition_std: float = 0.05
-
-    def __post_init__(self):
-        super().__post_init__()
-        if self.latent_per_action < 1:
-            raise ValueError(f"model.latent_per_action must be at least 1, got {self.latent_per_action}")
-        if self.horizon < 1:
-            raise ValueError(f"model.horizon must be at least 1, got {self.horizon}")
-        if not self.transition_std > 0:
-            raise ValueError(f"model.transition_std must be positive, got {self.transition_std}")
+from .codec import PixelCodec, batch_health, gaussian_kl
 
 
 class LocallyLinear(nn.Module):

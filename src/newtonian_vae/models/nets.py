@@ -8,6 +8,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..configs import grid_error
+
 
 def _coords(h: int, w: int, device=None) -> torch.Tensor:
     """``(2, h, w)`` grid of pixel coordinates in [-1, 1] (columns, then rows)."""
@@ -82,17 +84,6 @@ class KeypointEncoder(nn.Module):
     def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         mean, log_std = self.head(self.feature_points(images).flatten(1)).chunk(2, dim=-1)
         return mean, log_std
-
-
-def grid_error(image_size: int, grid: int) -> str | None:
-    """Why a broadcast grid cannot be doubled up to ``image_size`` (``None`` if it can)."""
-    ratio = image_size // grid
-    if image_size % grid == 0 and ratio & (ratio - 1) == 0:
-        return None
-    return (
-        f"codec.broadcast_grid {grid}: {image_size} x {image_size} frames need a grid that is the image size "
-        f"over a power of 2 (e.g. --set codec.broadcast_grid={image_size // 8})"
-    )
 
 
 class SpatialBroadcastDecoder(nn.Module):

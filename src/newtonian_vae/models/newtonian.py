@@ -14,67 +14,12 @@ as in Appendix B it is extended to 2-step-ahead prediction.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
+from ..configs import NewtonianConfig
 from .base import Batch
-from .codec import CodecConfig, PixelCodec, batch_health, gaussian_kl
+from .codec import PixelCodec, batch_health, gaussian_kl
 from .transition import FixedTransition, FullTransition, Transition, diagonal
-
-
-@dataclass
-class NewtonianConfig(CodecConfig):
-    """Architecture and ELBO settings of the NewtonianVAE (and its Full- ablation)."""
-
-    #: Standard deviation ``sigma`` of the transition prior.
-    transition_std: float = 0.1
-    #: Steps of prediction in the ELBO: 1 is eq. (nvae_elbo), 2 is Appendix B. More steps
-    #: predict further open loop from the action (a departure; windows need ``2 + horizon`` frames).
-    horizon: int = 2
-    #: Weight of ``KL(q(x | I) || N(0, 1))``; 0 in the paper's simulated experiments.
-    standard_normal_kl: float = 0.0
-    #: Hidden units of the MLP ``f`` giving A, B, C.
-    transition_hidden: int = 16
-    #: ``diagonal``: the NewtonianVAE (diagonal A, B < 0 < C); ``full``: the Full-NewtonianVAE
-    #: ablation of section 6, with A, B, C unbounded full matrices; ``fixed``: ``A = 0, B = 0``
-    #: and a constant ``C`` (the paper's small-data setting for the PR2, Appendix B), with
-    #: ``dt^2 C = action_gain_init`` (the paper's ``C = 1``: ``--action-gain-init`` set to ``dt^2``).
-    transition: str = "diagonal"
-    #: Initial ``dt^2 C``: the latent displacement per unit action in one step at the start of
-    #: training (set through the bias of ``log C``). With PyTorch's default init (``0`` here,
-    #: C about 1) point-mass seeds learned flipped or mixed axes whose C then decayed; starting
-    #: the action's effect at 1 latent unit per step orients the latent by the action before
-    #: reconstruction fixes it (measured: ``docs/reliability.md``, section 2).
-    action_gain_init: float = 1.0
-    #: Floor on ``dt^2 C`` (``0``: none, the paper). C decaying towards 0 is how a run stops
-    #: explaining the frames' motion by the action (``train/collapse.py``); with a floor the
-    #: encoder has to scale and orient the latent so that the action moves it.
-    action_gain_min: float = 0.0
-    #: Epochs at the start of training during which ``f`` is frozen at a constant output, ``A = 0,
-    #: B = -1, dt^2 C = action_gain_init`` (its last layer starts at zero weights): the encoder has to
-    #: grow and orient the latent so that the action moves it before ``B`` can cancel the action's
-    #: step (``dt B -> -2``, ``eval/dynamics.py``). ``0``: none, the paper (a departure, docs/reliability.md §3).
-    #: The Full-NewtonianVAE's ``f`` is held at its start the same way (``A = 0, B = -I, C = c I``).
-    transition_warmup: int = 0
-    #: Known time step ``dt`` (set from the data, not by the user).
-    dt: float = 0.5
-
-    def __post_init__(self):
-        super().__post_init__()
-        if self.transition not in ("diagonal", "full", "fixed"):
-            raise ValueError(f"model.transition must be 'diagonal', 'full' or 'fixed', got {self.transition!r}")
-        if self.transition_warmup < 0:
-            raise ValueError(f"model.transition_warmup must not be negative, got {self.transition_warmup}")
-        if self.horizon < 1:
-            raise ValueError(f"model.horizon must be at least 1, got {self.horizon}")
-        if self.action_gain_init < 0:
-            raise ValueError(f"model.action_gain_init must not be negative, got {self.action_gain_init}")
-        if self.action_gain_min < 0:
-            raise ValueError(f"model.action_gain_min must not be negative, got {self.action_gain_min}")
-        for name in ("transition_std", "dt"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"model.{name} must be positive, got {getattr(self, name)}")
 
 
 class NewtonianVAE(PixelCodec):

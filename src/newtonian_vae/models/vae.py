@@ -2,25 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
+from ..configs import VAEConfig
 from .base import Batch
-from .codec import CodecConfig, PixelCodec, batch_health, gaussian_kl
-
-
-@dataclass
-class VAEConfig(CodecConfig):
-    """A latent of ``latent_per_action`` coordinates per action dimension (2: like E2C's 4-D
-    point-mass latent of position and velocity, section 4)."""
-
-    latent_per_action: int = 2
-
-    def __post_init__(self):
-        super().__post_init__()
-        if self.latent_per_action < 1:
-            raise ValueError(f"model.latent_per_action must be at least 1, got {self.latent_per_action}")
+from .codec import PixelCodec, batch_health, gaussian_kl
 
 
 class VAE(PixelCodec):

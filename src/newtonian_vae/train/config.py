@@ -7,11 +7,8 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import torch
-
+from ..configs import E2CConfig, NewtonianConfig, TrainConfig, VAEConfig
 from ..errors import UserError
-from ..models import E2CConfig, VAEConfig
-from ..models.newtonian import NewtonianConfig
 
 RUN_MARKER = "newtonian_vae.run"
 
@@ -41,92 +38,6 @@ def drop_removed_settings(newtonian: dict) -> dict:
                 f"only the code of commit {REMOVED_AFTER} or earlier rebuilds this run"
             )
     return {k: v for k, v in newtonian.items() if k not in REMOVED_NEWTONIAN}
-
-
-@dataclass
-class TrainConfig:
-    """Optimisation settings."""
-
-    #: Passes over the data set (an epoch cuts every episode into windows once).
-    epochs: int = 16
-    #: Wall-clock cap in minutes, checked after each epoch (``None``: no cap).
-    minutes: float | None = None
-    #: Sequences (windows) per batch. The paper's batch of 1 is far slower on CPU.
-    batch_size: int = 32
-    #: Frames per window: 2 conditioning frames plus the prediction horizon, plus extra steps.
-    window: int = 6
-    #: Adam learning rate (paper: 3e-4).
-    lr: float = 3e-4
-    #: KL weight held at ``kl_low`` until this epoch, then raised linearly ...
-    kl_start: float = 3.0
-    #: ... to ``kl_high`` by this epoch (paper: epochs 30 and 60 of 300).
-    kl_end: float = 6.0
-    kl_low: float = 0.001
-    kl_high: float = 1.0
-    #: Gradient-norm clip (``0``: none).
-    grad_clip: float = 100.0
-    #: Start again, at most this many times, when a run fails the early check
-    #: (:func:`~newtonian_vae.train.collapse.early_failures`) after epoch ``restart_epoch``.
-    #: Attempt ``k`` is the run of seed ``seed + 10000 k``; every attempt's epochs count
-    #: in the training time.
-    restarts: int = 0
-    restart_epoch: int = 3
-    #: At the early check, mirror each latent axis that the action moves the wrong way
-    #: (``NewtonianVAE.reflect_axis``: reconstructions unchanged, the action's direction
-    #: repaired) instead of counting it as a reason to restart.
-    reflect_flipped: bool = False
-    #: At the early check, also restart when the action moves an axis less than this fraction of
-    #: its strongest axis (``0``: off; see :func:`~newtonian_vae.train.collapse.early_failures`).
-    restart_weak_ratio: float = 0.0
-    #: Train this many starts (start ``j`` has seed ``seed + 1,000,000 j``, each with its own early
-    #: check) to epoch ``select_epoch``, then continue the one whose decoder uses its latent most
-    #: (``recon_gain``, read without the true state). ``1``: the paper's single run.
-    starts: int = 1
-    select_epoch: int = 6
-    #: Frames at the end of every episode held out from training: ``val_frames`` for a
-    #: validation ELBO logged each epoch (``val_loss``), then ``test_frames`` left for scoring
-    #: (the PR2 setting of Appendix B: 636 / 100 / 100 frames).
-    val_frames: int = 0
-    test_frames: int = 0
-    seed: int = 0
-    device: str = "cpu"
-    #: Keep the convolutions' weights and activations in channels-last memory format (oneDNN's
-    #: native layout on CPU: no reorders around each convolution; ``benchmarks/profile_step.py``).
-    #: The sums run in another order, so a run matches the default layout's to float rounding only:
-    #: off by default, so that fixed-seed runs stay bit-identical to the runs made before it.
-    channels_last: bool = False
-
-    def __post_init__(self):
-        if self.epochs < 1:
-            raise UserError(f"--epochs must be at least 1, got {self.epochs}")
-        if self.minutes is not None and not self.minutes > 0:
-            raise UserError(f"--minutes must be positive, got {self.minutes}")
-        if self.batch_size < 1:
-            raise UserError(f"--batch-size must be at least 1, got {self.batch_size}")
-        if self.window < 4:
-            raise UserError(f"--window must be at least 4 frames, got {self.window}")
-        if not self.lr > 0:
-            raise UserError(f"--lr must be positive, got {self.lr}")
-        if self.restarts < 0:
-            raise UserError(f"--restarts must not be negative, got {self.restarts}")
-        if not 0 <= self.restart_weak_ratio < 1:
-            raise UserError(f"--restart-weak-ratio must be in [0, 1), got {self.restart_weak_ratio}")
-        if self.val_frames < 0 or self.test_frames < 0:
-            raise UserError("--val-frames and --test-frames must not be negative")
-        if self.starts < 1:
-            raise UserError(f"--starts must be at least 1, got {self.starts}")
-        if self.select_epoch < 1:
-            raise UserError(f"--select-epoch must be at least 1, got {self.select_epoch}")
-        if self.restart_epoch < 1:
-            raise UserError(f"--restart-epoch must be at least 1, got {self.restart_epoch}")
-        if not 0 <= self.seed < 2**32:  # --set train.seed=...; the flag is checked when parsed
-            raise UserError(f"--seed must be a whole number in [0, 2^32), got {self.seed}")
-        if self.kl_end < self.kl_start:
-            raise UserError(f"--kl-end ({self.kl_end}) must not be before --kl-start ({self.kl_start})")
-        if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
-            raise UserError(f"--device must be cpu or cuda, got {self.device!r}")
-        if self.device.startswith("cuda") and not torch.cuda.is_available():
-            raise UserError("--device cuda: no CUDA device is available")
 
 
 @dataclass
