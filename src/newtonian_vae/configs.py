@@ -6,7 +6,7 @@ models and the trainer import them from here."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .errors import UserError
 
@@ -15,6 +15,14 @@ MODELS = ("newtonian", "full-newtonian", "e2c", "vae")
 #: Every ``--model`` name: also the NewtonianVAE with the fixed transition ``A = 0, B = 0, C``
 #: constant (Appendix B's small-data setting).
 ALL_MODELS = (*MODELS, "fixed-newtonian")
+
+
+def setting(default, help: str | None = None, *, bound: str | None = None, choices: tuple[str, ...] = ()):
+    """A settings field and its ``nvae train`` flag (``--NAME`` with dashes), declared in one place:
+    ``help`` (``None``: no flag, the setting is reached with ``--set SECTION.NAME=VALUE``), the
+    ``bound`` a flag's value is checked against when parsed (``positive``, ``nonneg``, ``at_least_N``,
+    ``fraction``: in [0, 1)) and the ``choices`` of a word."""
+    return field(default=default, metadata={"help": help, "bound": bound, "choices": choices})
 
 
 def grid_error(image_size: int, grid: int) -> str | None:
@@ -36,13 +44,13 @@ class CodecConfig:
     channels: int = 32
     #: ``conv`` (strided convolutions and a dense head) or ``keypoints`` (feature points by a
     #: spatial soft-argmax, then a dense head).
-    encoder: str = "conv"
+    encoder: str = setting("conv", "encoder network", choices=("conv", "keypoints"))
     #: ``broadcast`` (spatial broadcast, as the paper for the point mass) or ``deconv``.
-    decoder: str = "broadcast"
+    decoder: str = setting("broadcast", "decoder network", choices=("broadcast", "deconv"))
     #: Side of the spatial-broadcast grid before upsampling (64 = full-resolution original).
     broadcast_grid: int = 8
     #: Fixed standard deviation of the Gaussian decoder ``p(I | x)`` (pixels in [0, 1]).
-    decoder_std: float = 0.1
+    decoder_std: float = setting(0.1, "std of p(I | x)", bound="positive")
     #: ``mean``: encoder input is ``(I - mean image) / scale`` of the training frames and the
     #: decoder draws ``mean + decoder(x)``; ``none``: pixels in [0, 1] minus 0.5 (the paper).
     input_norm: str = "mean"
@@ -65,12 +73,14 @@ class NewtonianConfig(CodecConfig):
     """Architecture and ELBO settings of the NewtonianVAE (and its Full- ablation)."""
 
     #: Standard deviation ``sigma`` of the transition prior.
-    transition_std: float = 0.1
+    transition_std: float = setting(0.1, "std of the transition prior", bound="positive")
     #: Steps of prediction in the ELBO: 1 is eq. (nvae_elbo), 2 is Appendix B. More steps
     #: predict further open loop from the action (a departure; windows need ``2 + horizon`` frames).
-    horizon: int = 2
+    horizon: int = setting(
+        2, "prediction steps in the ELBO (Appendix B: 2; needs --window >= 2 + horizon)", bound="positive"
+    )
     #: Weight of ``KL(q(x | I) || N(0, 1))``; 0 in the paper's simulated experiments.
-    standard_normal_kl: float = 0.0
+    standard_normal_kl: float = setting(0.0, "weight of KL(q||N(0,1))", bound="nonneg")
     #: Hidden units of the MLP ``f`` giving A, B, C.
     transition_hidden: int = 16
     #: ``diagonal``: the NewtonianVAE (diagonal A, B < 0 < C); ``full``: the Full-NewtonianVAE
@@ -83,17 +93,23 @@ class NewtonianConfig(CodecConfig):
     #: C about 1) point-mass seeds learned flipped or mixed axes whose C then decayed; starting
     #: the action's effect at 1 latent unit per step orients the latent by the action before
     #: reconstruction fixes it (measured: ``docs/reliability.md``, section 2).
-    action_gain_init: float = 1.0
+    action_gain_init: float = setting(
+        1.0, "initial dt^2 C, latent units per unit action per step (0: PyTorch's default init)", bound="nonneg"
+    )
     #: Floor on ``dt^2 C`` (``0``: none, the paper). C decaying towards 0 is how a run stops
     #: explaining the frames' motion by the action (``train/collapse.py``); with a floor the
     #: encoder has to scale and orient the latent so that the action moves it.
-    action_gain_min: float = 0.0
+    action_gain_min: float = setting(0.0, "floor on dt^2 C (0: none)", bound="nonneg")
     #: Epochs at the start of training during which ``f`` is frozen at a constant output, ``A = 0,
     #: B = -1, dt^2 C = action_gain_init`` (its last layer starts at zero weights): the encoder has to
     #: grow and orient the latent so that the action moves it before ``B`` can cancel the action's
     #: step (``dt B -> -2``, ``eval/dynamics.py``). ``0``: none, the paper (a departure, docs/reliability.md §3).
     #: The Full-NewtonianVAE's ``f`` is held at its start the same way (``A = 0, B = -I, C = c I``).
-    transition_warmup: int = 0
+    transition_warmup: int = setting(
+        0,
+        "epochs at the start during which A, B, C stay at 0, -1 and --action-gain-init / dt^2 (0: none)",
+        bound="nonneg",
+    )
     #: Known time step ``dt`` (set from the data, not by the user).
     dt: float = 0.5
 
@@ -156,20 +172,20 @@ class TrainConfig:
     """Optimisation settings."""
 
     #: Passes over the data set (an epoch cuts every episode into windows once).
-    epochs: int = 16
+    epochs: int = setting(16, "passes over the data", bound="positive")
     #: Wall-clock cap in minutes, checked after each epoch (``None``: no cap).
-    minutes: float | None = None
+    minutes: float | None = setting(None, "wall-clock cap, checked after each epoch", bound="positive")
     #: Sequences (windows) per batch. The paper's batch of 1 is far slower on CPU.
-    batch_size: int = 32
+    batch_size: int = setting(32, "windows per batch", bound="positive")
     #: Frames per window: 2 conditioning frames plus the prediction horizon, plus extra steps.
-    window: int = 6
+    window: int = setting(6, "frames per window", bound="at_least_4")
     #: Adam learning rate (paper: 3e-4).
-    lr: float = 3e-4
+    lr: float = setting(3e-4, "Adam learning rate", bound="positive")
     #: KL weight held at ``kl_low`` until this epoch, then raised linearly ...
-    kl_start: float = 3.0
+    kl_start: float = setting(3.0, "epoch where KL annealing starts", bound="nonneg")
     #: ... to ``kl_high`` by this epoch (paper: epochs 30 and 60 of 300).
-    kl_end: float = 6.0
-    kl_low: float = 0.001
+    kl_end: float = setting(6.0, "epoch where the KL weight reaches 1", bound="nonneg")
+    kl_low: float = setting(0.001, "KL weight before --kl-start", bound="nonneg")
     kl_high: float = 1.0
     #: Gradient-norm clip (``0``: none).
     grad_clip: float = 100.0
@@ -177,32 +193,52 @@ class TrainConfig:
     #: (:func:`~newtonian_vae.train.collapse.early_failures`) after epoch ``restart_epoch``.
     #: Attempt ``k`` is the run of seed ``seed + 10000 k``; every attempt's epochs count
     #: in the training time.
-    restarts: int = 0
-    restart_epoch: int = 3
+    restarts: int = setting(
+        0, "start again with a new seed, at most this many times, when the run fails the early check", bound="nonneg"
+    )
+    restart_epoch: int = setting(3, "epoch after which the early check runs", bound="positive")
     #: At the early check, mirror each latent axis that the action moves the wrong way
     #: (``NewtonianVAE.reflect_axis``: reconstructions unchanged, the action's direction
     #: repaired) instead of counting it as a reason to restart.
-    reflect_flipped: bool = False
+    reflect_flipped: bool = setting(
+        False, "at the early check, mirror a latent axis that the action moves the wrong way"
+    )
     #: At the early check, also restart when the action moves an axis less than this fraction of
     #: its strongest axis (``0``: off; see :func:`~newtonian_vae.train.collapse.early_failures`).
-    restart_weak_ratio: float = 0.0
+    restart_weak_ratio: float = setting(
+        0.0,
+        "at the early check, restart when the action moves an axis less than this fraction of the strongest axis "
+        "(0: off)",
+        bound="fraction",
+    )
     #: Train this many starts (start ``j`` has seed ``seed + 1,000,000 j``, each with its own early
     #: check) to epoch ``select_epoch``, then continue the one whose decoder uses its latent most
     #: (``recon_gain``, read without the true state). ``1``: the paper's single run.
-    starts: int = 1
-    select_epoch: int = 6
+    starts: int = setting(
+        1,
+        "train this many starts to --select-epoch and continue the one whose decoder uses its latent most "
+        "(no true state needed; 1: one run)",
+        bound="positive",
+    )
+    select_epoch: int = setting(6, "epoch at which one of the --starts is chosen", bound="positive")
     #: Frames at the end of every episode held out from training: ``val_frames`` for a
     #: validation ELBO logged each epoch (``val_loss``), then ``test_frames`` left for scoring
     #: (the PR2 setting of Appendix B: 636 / 100 / 100 frames).
-    val_frames: int = 0
-    test_frames: int = 0
+    val_frames: int = setting(
+        0, "frames at the end of every episode held out for a validation ELBO each epoch", bound="nonneg"
+    )
+    test_frames: int = setting(0, "frames after the validation frames left out of training for scoring", bound="nonneg")
     seed: int = 0
     device: str = "cpu"
     #: Keep the convolutions' weights and activations in channels-last memory format (oneDNN's
     #: native layout on CPU: no reorders around each convolution; ``benchmarks/profile_step.py``).
     #: The sums run in another order, so a run matches the default layout's to float rounding only:
     #: off by default, so that fixed-seed runs stay bit-identical to the runs made before it.
-    channels_last: bool = False
+    channels_last: bool = setting(
+        False,
+        "run the convolutions in channels-last memory format: faster on CPU, the same run to float rounding only, "
+        "not bit for bit",
+    )
 
     def __post_init__(self):
         if self.epochs < 1:

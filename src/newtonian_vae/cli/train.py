@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 import os
-from dataclasses import fields, replace
+from dataclasses import fields, is_dataclass, replace
 from pathlib import Path
 
 from ..configs import ALL_MODELS, CodecConfig, NewtonianConfig, TrainConfig
 from ..data.episodes import Episodes, load
 from ..io import write_result
+from ..presets import ENV_SETTINGS
 from ..provenance import stamped
 from ..settings import resolve
 from .common import (
@@ -42,132 +43,57 @@ def add_train(sub) -> None:
 
 
 def add_train_args(t: argparse.ArgumentParser) -> None:
-    tc, nc = TrainConfig(), NewtonianConfig()
-
+    """``--model``, then a flag for each setting of the training, NewtonianVAE and codec sections that
+    declares one (:func:`configs.setting`), then ``--device``, ``--json`` and ``--seed``."""
     t.add_argument("--model", default="newtonian", choices=ALL_MODELS, help="latent model")
-    t.add_argument("--epochs", type=positive_int, default=tc.epochs, help="passes over the data")
-    t.add_argument("--minutes", type=positive_float, default=None, help="wall-clock cap, checked after each epoch")
-    t.add_argument("--batch-size", type=positive_int, default=tc.batch_size, help="windows per batch")
-    t.add_argument("--window", type=int_at_least(4), default=tc.window, help="frames per window")
-    t.add_argument("--lr", type=positive_float, default=tc.lr, help="Adam learning rate")
-    t.add_argument("--kl-start", type=nonneg_float, default=tc.kl_start, help="epoch where KL annealing starts")
-    t.add_argument("--kl-end", type=nonneg_float, default=tc.kl_end, help="epoch where the KL weight reaches 1")
-    t.add_argument(
-        "--kl-low",
-        type=nonneg_float,
-        default=None,
-        help=f"KL weight before --kl-start (default: the environment's setting, else {tc.kl_low})",
-    )
-    t.add_argument(
-        "--restarts",
-        type=nonneg_int,
-        default=None,
-        help=f"start again with a new seed, at most this many times, when the run fails the early check "
-        f"(default: the environment's setting, else {tc.restarts})",
-    )
-    t.add_argument(
-        "--reflect-flipped",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="at the early check, mirror a latent axis that the action moves the wrong way "
-        f"(default: the environment's setting, else {tc.reflect_flipped})",
-    )
-    t.add_argument(
-        "--restart-epoch", type=positive_int, default=tc.restart_epoch, help="epoch after which the early check runs"
-    )
-    t.add_argument(
-        "--starts",
-        type=positive_int,
-        default=None,
-        help="train this many starts to --select-epoch and continue the one whose decoder uses its latent most "
-        f"(no true state needed; default: the environment's setting, else {tc.starts}: one run)",
-    )
-    t.add_argument(
-        "--select-epoch",
-        type=positive_int,
-        default=tc.select_epoch,
-        help="epoch at which one of the --starts is chosen",
-    )
-    t.add_argument(
-        "--restart-weak-ratio",
-        type=unit_fraction,
-        default=None,
-        help="at the early check, restart when the action moves an axis less than this fraction of the strongest "
-        f"axis (default: the environment's setting, else {tc.restart_weak_ratio}: off)",
-    )
-    t.add_argument("--encoder", default=nc.encoder, choices=["conv", "keypoints"], help="encoder network")
-    t.add_argument("--decoder", default=nc.decoder, choices=["broadcast", "deconv"], help="decoder network")
-    t.add_argument(
-        "--decoder-std",
-        type=positive_float,
-        default=None,
-        help=f"std of p(I | x) (default: the environment's setting, else {nc.decoder_std})",
-    )
-    t.add_argument(
-        "--transition-std",
-        type=positive_float,
-        default=None,
-        help=f"std of the transition prior (default: the environment's setting, else {nc.transition_std})",
-    )
-    t.add_argument(
-        "--horizon",
-        type=positive_int,
-        default=nc.horizon,
-        help=f"prediction steps in the ELBO (default: {nc.horizon}, Appendix B; needs --window >= 2 + horizon)",
-    )
-    t.add_argument(
-        "--action-gain-init",
-        type=nonneg_float,
-        default=None,
-        help="initial dt^2 C, latent units per unit action per step (0: PyTorch's default init; "
-        f"default: the environment's setting, else {nc.action_gain_init})",
-    )
-    t.add_argument(
-        "--action-gain-min",
-        type=nonneg_float,
-        default=None,
-        help=f"floor on dt^2 C (default: the environment's setting, else {nc.action_gain_min}: none)",
-    )
-    t.add_argument(
-        "--transition-warmup",
-        type=nonneg_int,
-        default=None,
-        help="epochs at the start during which A, B, C stay at 0, -1 and --action-gain-init / dt^2 "
-        f"(default: the environment's setting, else {nc.transition_warmup}: none)",
-    )
-    t.add_argument(
-        "--standard-normal-kl", type=nonneg_float, default=nc.standard_normal_kl, help="weight of KL(q||N(0,1))"
-    )
-    t.add_argument(
-        "--val-frames",
-        type=nonneg_int,
-        default=tc.val_frames,
-        help="frames at the end of every episode held out for a validation ELBO each epoch",
-    )
-    t.add_argument(
-        "--test-frames",
-        type=nonneg_int,
-        default=tc.test_frames,
-        help="frames after the validation frames left out of training for scoring",
-    )
-    t.add_argument(
-        "--channels-last",
-        default=None,
-        action=argparse.BooleanOptionalAction,
-        help="run the convolutions in channels-last memory format: faster on CPU, the same run to float rounding "
-        f"only, not bit for bit (default: {tc.channels_last})",
-    )
-    t.add_argument("--device", default=tc.device, help="cpu or cuda")
+    for section, cls in _SECTIONS:
+        for f in _own_fields(cls):
+            if f.metadata.get("help") is not None:
+                _add_setting_flag(t, section, f)
+    t.add_argument("--device", default=TrainConfig().device, help="cpu or cuda")
     t.add_argument("--json", type=Path, help="also write the training summary here (epochs, seconds, warnings)")
     add_seed(t)
-    # A flag not given is None, so that settings.resolve can tell `--epochs 16` from no flag (a preset
-    # or the environment's setting then applies); the help still shows the built-in default.
-    for action in t._actions:
-        if action.dest in ("device", "seed", "help", "data", "out", "preset") or action.default is None:
-            continue
-        if "default" not in (action.help or ""):
-            action.help = f"{action.help} (default: {action.default})"
-        action.default = None
+
+
+# The sections whose settings `nvae train` has flags for; a later section's field wins a shared name
+# (the codec's fields, which every model gets, over NewtonianConfig's inherited copies).
+_SECTIONS = (("train", TrainConfig), ("newtonian", NewtonianConfig), ("codec", CodecConfig))
+
+_BOUNDS = {
+    ("int", "positive"): positive_int,
+    ("int", "nonneg"): nonneg_int,
+    ("float", "positive"): positive_float,
+    ("float", "nonneg"): nonneg_float,
+    ("float", "fraction"): unit_fraction,
+}
+
+
+def _own_fields(cls):
+    """``cls``'s fields less those it inherits from another section (NewtonianConfig's codec fields)."""
+    inherited = {f.name for base in cls.__mro__[1:] if is_dataclass(base) for f in fields(base)}
+    return [f for f in fields(cls) if f.name not in inherited]
+
+
+def _add_setting_flag(t: argparse.ArgumentParser, section: str, f) -> None:
+    """``--NAME`` for setting ``section.NAME``: its parser from the field's type and bound, its help
+    with the default it gets where no flag is given (the environment's, where one sets it)."""
+    kind = f.type.split("|")[0].strip()  # "float | None": a float, None meaning unset
+    key = f"{section}.{f.name}"
+    default = "none" if f.default is None else f.default
+    by_env = any(key in settings for settings in ENV_SETTINGS.values())
+    shown = f"the environment's setting, else {default}" if by_env else f"{default}"
+    kwargs: dict = {"help": f"{f.metadata['help']} (default: {shown})", "default": None}
+    if kind == "bool":
+        kwargs["action"] = argparse.BooleanOptionalAction
+    elif f.metadata["choices"]:
+        kwargs["choices"] = f.metadata["choices"]
+    else:
+        bound = f.metadata["bound"]
+        if bound is not None and bound.startswith("at_least_"):
+            kwargs["type"] = int_at_least(int(bound.removeprefix("at_least_")))
+        else:
+            kwargs["type"] = _BOUNDS[(kind, bound)]
+    t.add_argument("--" + f.name.replace("_", "-"), **kwargs)
 
 
 def _train_flag_keys() -> dict[str, str]:
