@@ -1,8 +1,8 @@
 """The typed settings of a run's sections: the encoder and decoder (:class:`CodecConfig`), each
-model's (:class:`NewtonianConfig`, :class:`E2CConfig`, :class:`VAEConfig`) and training's
-(:class:`TrainConfig`), with the model names. Plain dataclasses that import no PyTorch, so that
-reading or checking settings (``nvae train --help``, ``nvae config``) loads no network code; the
-models and the trainer import them from here."""
+model's (:class:`NewtonianConfig`, :class:`E2CConfig`, :class:`VAEConfig`), training's
+(:class:`TrainConfig`) and MPC's (:class:`CEMConfig`), with the model names. Plain dataclasses that
+import no PyTorch, so that reading or checking settings (``nvae COMMAND --help``, ``nvae config``)
+loads no network code; the models, the trainer and the controllers import them from here."""
 
 from __future__ import annotations
 
@@ -274,3 +274,22 @@ class TrainConfig:
 
             if not torch.cuda.is_available():
                 raise UserError("--device cuda: no CUDA device is available")
+
+
+@dataclass
+class CEMConfig:
+    """MPC with the cross-entropy method (control/cem.py): the plan's horizon and the search."""
+
+    horizon: int = 10
+    population: int = 500
+    elites: int = 50
+    iterations: int = 5
+    #: Initial standard deviation of the actions, relative to the half-range of the bounds.
+    init_std: float = 0.5
+
+    def __post_init__(self):
+        for name in ("horizon", "population", "elites", "iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"cem.{name} must be at least 1, got {getattr(self, name)}")
+        if self.elites > self.population:
+            raise ValueError("cem.elites must not exceed cem.population")

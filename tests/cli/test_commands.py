@@ -28,17 +28,29 @@ def test_top_level_help_imports_no_torch_nor_any_command(argv):
     assert not {f"newtonian_vae.cli.{c.module}" for c in COMMANDS.values()} & loaded
 
 
-def test_train_help_reads_the_settings_without_torch():
-    """``nvae train``'s flags and defaults come from configs.py's dataclasses, which import no PyTorch."""
-    loaded = _modules_after(["train", "--help"])
-    assert "newtonian_vae.cli.train" in loaded and "newtonian_vae.configs" in loaded
+# the imitation commands' flags read the MDN's, LSTM's, GAIL's and DMP's settings, not yet in configs.py
+LIGHT = [name for name, c in COMMANDS.items() if c.module != "imitation"]
+
+
+def test_a_commands_help_reads_the_settings_without_torch():
+    """Every command's flags and defaults but the imitation ones' come from modules that import no
+    PyTorch: its handler imports what the work needs."""
+    code = (
+        "import sys\nfrom newtonian_vae.cli import _parser\n"
+        f"for name in {LIGHT!r}:\n    _parser(name)\n"
+        "print(' '.join(sorted(sys.modules)))"
+    )
+    loaded = set(
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    )
+    assert "newtonian_vae.configs" in loaded and {f"newtonian_vae.cli.{COMMANDS[n].module}" for n in LIGHT} <= loaded
     assert not {"torch", "matplotlib", "mujoco"} & loaded
 
 
 def test_a_command_builds_its_own_module_only():
-    loaded = _modules_after(["config", "--help"])
-    assert "newtonian_vae.cli.evaluate" in loaded
-    assert not {"newtonian_vae.cli.imitation", "newtonian_vae.cli.export", "newtonian_vae.cli.train"} & loaded
+    loaded = _modules_after(["segment", "--help"])
+    assert "newtonian_vae.cli.imitation" in loaded
+    assert not {"newtonian_vae.cli.evaluate", "newtonian_vae.cli.export", "newtonian_vae.cli.train"} & loaded
 
 
 def test_every_command_of_the_table_is_built_with_its_line_and_a_handler():

@@ -7,13 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..data.collect import random_rollouts
-from ..data.demos import record_demonstrations
-from ..data.importer import import_folder, import_minari, parse_crop
 from ..envs import names
 from ..errors import UserError
-from ..eval.plots import frame_grid
-from ..workflow import make_env
 from .common import add_seed, command, data_target, image_size, nonneg_float, positive_int
 
 
@@ -58,6 +53,11 @@ def add_collect(sub) -> None:
 
 
 def collect(args: argparse.Namespace) -> int:
+    from ..data.collect import random_rollouts
+    from ..data.demos import record_demonstrations
+    from ..eval.plots import frame_grid
+    from ..workflow import make_env
+
     target = data_target(args)
     env = make_env(args.env, args.image_size)
     try:
@@ -113,6 +113,8 @@ def add_import(sub) -> None:
 
 
 def import_(args: argparse.Namespace) -> int:
+    from ..data.importer import import_folder, import_minari, parse_crop
+
     target = data_target(args)
     crop = parse_crop(args.crop)
     t0 = time.time()

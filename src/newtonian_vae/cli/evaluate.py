@@ -6,17 +6,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..control.cem import CEMConfig
+from ..configs import ALL_MODELS, CEMConfig
 from ..control.pid import PIDGains
 from ..envs import UnknownEnvironment, env_class, names
 from ..errors import UserError
 from ..io import write_result
-from ..models import ALL_MODELS
 from ..presets import profile
 from ..protocol import DEFAULT_GAINS, EVAL_SEED, P_GAINS, PID_GAINS, VALIDATION_CONTROL_SEED
 from ..provenance import stamped
-from ..settings import parse_overrides, resolve
-from ..workflow import control_run, evaluate_run
 from .common import add_seed, check_device, command, gains, positive_int
 
 
@@ -32,6 +29,8 @@ def add_eval(sub) -> None:
 
 
 def eval_(args: argparse.Namespace) -> int:
+    from ..workflow import evaluate_run
+
     result = evaluate_run(Path(args.run), args.episodes, args.steps, args.seed, check_device(args.device))
     for m in result["axes"]:
         print(f"latent axis {m['axis']} <-> true {m['coordinate']}: correlation {m['correlation']:+.4f}")
@@ -90,6 +89,8 @@ def add_control(sub) -> None:
 
 
 def control(args: argparse.Namespace) -> int:
+    from ..workflow import control_run
+
     gains = args.gains or [PIDGains.parse(g) for g in DEFAULT_GAINS]
     mpc = None
     if args.mpc:
@@ -141,6 +142,8 @@ def add_config(sub) -> None:
 
 def config(args: argparse.Namespace) -> int:
     """Print the resolved settings of a run of ``args.env`` with the source of each value."""
+    from ..settings import parse_overrides, resolve
+
     try:
         cls = env_class(args.env)
     except UnknownEnvironment as e:

@@ -5,17 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..compare import run_compare
-from ..demo import run_demo
+from ..configs import ALL_MODELS, MODELS
 from ..envs import names
 from ..errors import UserError
 from ..io import write_result
-from ..models import ALL_MODELS, MODELS
 from ..protocol import EVAL_SEED, GOALS_ROLES, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 from ..provenance import stamped
-from ..reproduce import run_reproduce
 from ..settings import parse_overrides
-from ..sweep import run_sweep
 from .common import add_jobs, add_seed, check_device, check_seeds, command, positive_int, renamed
 
 
@@ -32,6 +28,8 @@ def add_demo(sub) -> None:
 
 
 def demo(args: argparse.Namespace) -> int:
+    from ..demo import run_demo
+
     summary = run_demo(args.env, args.out, args.preset, args.seed, check_device(args.device), epochs=args.epochs)
     if args.json:
         write_result(args.json, args.command, stamped(summary))
@@ -87,6 +85,8 @@ def add_compare(sub) -> None:
 
 
 def compare(args: argparse.Namespace) -> int:
+    from ..compare import run_compare
+
     check_seeds("--seed", args.seed, args.seeds)
     out = Path(args.out or f"runs/compare_{args.env}")
     result = run_compare(
@@ -145,6 +145,8 @@ def add_sweep(sub) -> None:
 
 
 def sweep(args: argparse.Namespace) -> int:
+    from ..sweep import run_sweep
+
     check_seeds("--seed", args.seed, args.seeds)
     overrides = parse_overrides(args.set)
     out = Path(args.out or f"runs/sweep_{args.env}")
@@ -193,6 +195,8 @@ def add_reproduce(sub) -> None:
 
 
 def reproduce(args: argparse.Namespace) -> int:
+    from ..reproduce import run_reproduce
+
     report = run_reproduce(
         args.out, args.budget, args.seed, report_only=args.report_only, jobs=args.jobs, reuse_stale=args.reuse_stale
     )

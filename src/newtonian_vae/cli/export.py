@@ -5,15 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import torch
-
-from ..data.episodes import load
 from ..errors import UserError
-from ..export.write import benchmark, check_replaceable, export_policy, spread_frames
 from ..io import write_result
 from ..protocol import PID_GAINS
 from ..provenance import stamped
-from ..train.run_files import load_model
 from .common import add_seed, command, gains, positive_seconds
 
 
@@ -52,6 +47,12 @@ def add_export(sub) -> None:
 
 def export(args: argparse.Namespace) -> int:
     # Every flag (at parse time) and the target are checked before anything is written.
+    import torch
+
+    from ..data.episodes import load
+    from ..export.write import benchmark, check_replaceable, export_policy, spread_frames
+    from ..train.run_files import load_model
+
     gains = args.gains
     out = Path(args.out)
     if args.json is not None:

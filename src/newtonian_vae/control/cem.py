@@ -8,27 +8,10 @@ the Gaussian to them, repeat ``iterations`` times, and apply the first action of
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 
-
-@dataclass
-class CEMConfig:
-    horizon: int = 10
-    population: int = 500
-    elites: int = 50
-    iterations: int = 5
-    #: Initial standard deviation of the actions, relative to the half-range of the bounds.
-    init_std: float = 0.5
-
-    def __post_init__(self):
-        for name in ("horizon", "population", "elites", "iterations"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"cem.{name} must be at least 1, got {getattr(self, name)}")
-        if self.elites > self.population:
-            raise ValueError("cem.elites must not exceed cem.population")
+from ..configs import CEMConfig
 
 
 def cem_plan(cost_fn, low: np.ndarray, high: np.ndarray, cfg: CEMConfig, generator: torch.Generator) -> np.ndarray:
