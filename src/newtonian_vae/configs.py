@@ -221,6 +221,16 @@ class TrainConfig:
         bound="positive",
     )
     select_epoch: int = setting(6, "epoch at which one of the --starts is chosen", bound="positive")
+    #: Take the epoch's readings (the action response, the decoder's use of the latent, the latent's
+    #: statistics and its match to the true state) every this many epochs, and always at the early
+    #: check, at the start selection and at the last epoch: the readings decide nothing elsewhere,
+    #: and the trainer reseeds every epoch, so the weights are those of a run read every epoch.
+    measure_every: int = setting(
+        1,
+        "take the per-epoch readings (action response, decoder use, latent statistics) every this many epochs; "
+        "the early check's, the start selection's and the last epoch's are always taken",
+        bound="positive",
+    )
     #: Frames at the end of every episode held out from training: ``val_frames`` for a
     #: validation ELBO logged each epoch (``val_loss``), then ``test_frames`` left for scoring
     #: (the PR2 setting of Appendix B: 636 / 100 / 100 frames).
@@ -259,6 +269,8 @@ class TrainConfig:
             raise UserError("--val-frames and --test-frames must not be negative")
         if self.starts < 1:
             raise UserError(f"--starts must be at least 1, got {self.starts}")
+        if self.measure_every < 1:
+            raise UserError(f"--measure-every must be at least 1, got {self.measure_every}")
         if self.select_epoch < 1:
             raise UserError(f"--select-epoch must be at least 1, got {self.select_epoch}")
         if self.restart_epoch < 1:

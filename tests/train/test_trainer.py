@@ -622,3 +622,22 @@ def test_a_run_killed_before_any_file_step_resumes_to_the_files_of_one_never_sto
         assert set(got) == set(expected), (kill_at, killed.value)
         for name in expected:
             assert got[name] == expected[name], (kill_at, killed.value, name)
+
+
+@pytest.mark.slow
+def test_readings_every_k_epochs_leave_the_weights_and_the_last_statistics_of_a_run_read_every_epoch(
+    tmp_path, tiny_episodes
+):
+    from dataclasses import replace
+
+    every, sparse = _cfg(tiny_episodes, 5), _cfg(tiny_episodes, 5)
+    sparse = replace(sparse, train=replace(sparse.train, measure_every=4, restarts=1))
+    every = replace(every, train=replace(every.train, restarts=1))
+    train(tmp_path / "every", tiny_episodes, every, progress=False, log=lambda *_: None)
+    train(tmp_path / "sparse", tiny_episodes, sparse, progress=False, log=lambda *_: None)
+    a, b = (torch.load(tmp_path / r / "checkpoint.pt", weights_only=True) for r in ("every", "sparse"))
+    assert all(torch.equal(a["model"][k], b["model"][k]) for k in a["model"])
+    assert a["latent_stats"] == b["latent_stats"]
+    rows = [json.loads(x) for x in (tmp_path / "sparse" / "metrics.jsonl").read_text().splitlines()]
+    # read: the first epoch (no statistics yet), the early check's (3), every 4th, the last (5)
+    assert ["recon_gain" in r for r in rows] == [True, False, True, True, True]

@@ -150,21 +150,24 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
     step_loss = loss_fn(st.model, world)
     t0 = time.time()
     summary = {"epochs": st.epoch, "frames_per_s": None}
+    stats = None
     while st.epoch < t_cfg.epochs:
         epoch, seed = st.epoch, st.starts.seed(t_cfg, st.restarts)
         row, fps = _train_epoch(ctx, st, step_loss, sampler, seed, progress)
-        stats = _measure(ctx, st, row, seed)
+        measured = _reads(t_cfg, epoch)
+        if measured or stats is None:  # a run's first epoch here reads, so every checkpoint has statistics
+            stats, measured = _measure(ctx, st, row, seed), True
         _log_row(ctx, st, row, writer)
         if early_check(ctx, st, row, seed):
             step_loss = ctx.begin(st)  # its checkpoint records the restart: the commit
             if rank == 0:
                 files.move(run / "metrics.jsonl", run / f"metrics_attempt{len(st.restarts) - 1}.jsonl")
-            st.epoch = 0
+            st.epoch, stats = 0, None
             continue
         choice = select_start(ctx, st, row, stats, seed)
         if choice == "next":
             step_loss = ctx.begin(st)  # the commit: a resume truncates metrics.jsonl
-            st.epoch = 0
+            st.epoch, stats = 0, None
             if rank == 0:
                 files.remove(run / "metrics.jsonl")
             continue
@@ -181,6 +184,9 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         )
         out_of_time = t_cfg.minutes is not None and time.time() - t0 > 60 * t_cfg.minutes
         if broadcast(out_of_time) if world > 1 else out_of_time:
+            if not measured and rank == 0:  # the last checkpoint carries this epoch's latent statistics
+                st.model.eval()
+                st.save(ctx.ckpt, cfg, epoch + 1, latent_stats(st.model, ctx.all_frames, ctx.positions))
             log(f"stopping after epoch {epoch + 1}: the {t_cfg.minutes} minute budget is spent")
             break
         st.epoch += 1
@@ -279,6 +285,17 @@ def _train_epoch(ctx: Context, st: State, step_loss, sampler: WindowSampler, see
     row = {k: v / n_batches for k, v in sums.items()}
     row.update(epoch=epoch + 1, frames_per_s=fps, seconds=time.time() - t_epoch)
     return row, fps
+
+
+def _reads(t_cfg: TrainConfig, epoch: int) -> bool:
+    """Whether epoch ``epoch`` (from 0) takes its readings: every ``measure_every``-th epoch, and the
+    epochs whose readings decide (the early check's, the start selection's) and the last."""
+    e = epoch + 1
+    return e % t_cfg.measure_every == 0 or e in (
+        t_cfg.restart_epoch,
+        min(t_cfg.select_epoch, t_cfg.epochs),
+        t_cfg.epochs,
+    )
 
 
 def _measure(ctx: Context, st: State, row: dict, seed: int) -> dict:
