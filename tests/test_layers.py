@@ -161,3 +161,16 @@ def test_every_import_goes_up_the_layer_picture_of_the_architecture_doc():
         f"imports of a module on the same line or below: {wrong}"
     )
     assert all(d in graph[m] for m, d in DOWN), "an exception no module needs any more: remove it from DOWN"
+
+
+def test_training_reads_models_through_the_interface_only():
+    """train/ builds a model by name and reads it through models/base.py, never by its class."""
+    for path in (ROOT / "train").glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level and (node.module or "").startswith("models"):
+                assert node.module in ("models", "models.base"), f"{path.name} imports {node.module}"
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "isinstance":
+                assert "VAE" not in ast.unparse(node) and "E2C" not in ast.unparse(node), (
+                    f"{path.name}: {ast.unparse(node)}"
+                )

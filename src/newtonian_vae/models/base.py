@@ -3,7 +3,10 @@
 Every model maps frames to a configuration latent ``x`` (one coordinate per action
 dimension for the NewtonianVAE) and back, and scores a batch of windows with its loss.
 Controllers and evaluation only call :meth:`LatentModel.encode` and, for plots,
-:meth:`LatentModel.decode`; training only calls :meth:`LatentModel.loss`.
+:meth:`LatentModel.decode`; training calls :meth:`LatentModel.loss` and, for its decisions, reads
+what this interface exposes (:attr:`~LatentModel.signed_axes`, :attr:`~LatentModel.known_dt`,
+:meth:`~LatentModel.log_likelihood`, :meth:`~LatentModel.hold_transition`,
+:meth:`~LatentModel.reflect_axis`), never a model's class.
 """
 
 from __future__ import annotations
@@ -54,6 +57,29 @@ class LatentModel(nn.Module, abc.ABC):
 
     @abc.abstractmethod
     def loss(self, batch: Batch, kl_weight: float) -> tuple[torch.Tensor, dict[str, float]]: ...
+
+    @abc.abstractmethod
+    def log_likelihood(self, x: torch.Tensor, images: torch.Tensor) -> torch.Tensor:
+        """``log p(I | x)`` per frame, ``(N,)``, for latents ``(N, D)`` and float images ``(N, 3, H, W)``."""
+
+    @property
+    def signed_axes(self) -> bool:
+        """Whether action ``i`` must push latent axis ``i`` its own way (a positive diagonal gain),
+        so that an axis the action moves the wrong way is a fault to repair. Default: no."""
+        return False
+
+    @property
+    def known_dt(self) -> float | None:
+        """The time step the model's transition is built on, where it has one (``None``: none)."""
+        return None
+
+    def hold_transition(self, epoch: int) -> None:
+        """Before training epoch ``epoch`` (from 0): hold the transition fixed where the model's
+        settings ask for it. Default: nothing to hold."""
+
+    def reflect_axis(self, axis: int, optimizer: torch.optim.Optimizer | None = None) -> None:
+        """Mirror latent axis ``axis`` (models with :attr:`signed_axes`)."""
+        raise NotImplementedError(f"{type(self).__name__} has no signed axes to mirror")
 
     def prepare(self, frames: torch.Tensor) -> None:
         """Fit data-derived preprocessing on uint8 training frames ``(N, H, W, 3)`` before

@@ -54,6 +54,22 @@ class NewtonianVAE(PixelCodec):
             out.append(x)
         return torch.stack(out, 1)
 
+    @property
+    def signed_axes(self) -> bool:
+        """The diagonal and fixed transitions' ``C > 0``; the Full model's ``C`` may have any sign."""
+        return self.config.transition in ("diagonal", "fixed")
+
+    @property
+    def known_dt(self) -> float:
+        return self.config.dt
+
+    def hold_transition(self, epoch: int) -> None:
+        """Hold ``f`` (A, B, C) fixed during the ``transition_warmup`` epochs: its parameters get no
+        gradient, so Adam leaves them and their state untouched."""
+        if self.config.transition_warmup > 0:
+            for p in self.transition.parameters():
+                p.requires_grad_(epoch >= self.config.transition_warmup)
+
     @torch.no_grad()
     def reflect_axis(self, axis: int, optimizer: torch.optim.Optimizer | None = None) -> None:
         """Mirror latent axis ``axis`` (``x_i -> -x_i``): the encoder's output, the decoder's and the

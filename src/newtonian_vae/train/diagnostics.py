@@ -9,9 +9,7 @@ import torch
 
 from ..data.episodes import Episodes
 from ..eval.latent import action_response, local_action_response, weak_response_fraction
-from ..models.base import LatentModel
-from ..models.codec import to_float_images
-from ..models.newtonian import NewtonianVAE
+from ..models.base import LatentModel, to_float_images
 
 
 def response_row(model: LatentModel, episodes: Episodes, device, n: int = 8, n_local: int = 32) -> dict:
@@ -44,7 +42,7 @@ def signed_axes(model: LatentModel) -> bool:
     """Whether action ``i`` must push latent axis ``i`` its own way: the NewtonianVAE's positive
     diagonal ``C``. The unconstrained Full-NewtonianVAE (any ``C``) and the models without a
     designated position are only checked for a decoder that ignores the latent."""
-    return isinstance(model, NewtonianVAE) and model.config.transition in ("diagonal", "fixed")
+    return model.signed_axes
 
 
 @torch.no_grad()

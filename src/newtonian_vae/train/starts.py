@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 from dataclasses import asdict
 
-from ..models.newtonian import NewtonianVAE
 from . import run_files as files
 from .collapse import early_failures
 from .config import TrainConfig
@@ -29,7 +28,7 @@ def early_check(ctx: Context, st: State, row: dict, seed: int) -> bool:
     t_cfg, epoch = ctx.cfg.train, st.epoch
     if epoch + 1 != t_cfg.restart_epoch or t_cfg.restarts <= 0:
         return False
-    dt = st.model.config.dt if isinstance(st.model, NewtonianVAE) else None
+    dt = st.model.known_dt
     reasons = early_failures(row, flips=signed_axes(st.model), dt=dt, weak_ratio=t_cfg.restart_weak_ratio)
     if not reasons:
         return False

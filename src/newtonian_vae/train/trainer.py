@@ -31,7 +31,6 @@ from ..errors import UserError
 from ..eval.true_state import latent_stats
 from ..io import write_json
 from ..models.base import Batch, LatentModel
-from ..models.newtonian import NewtonianVAE
 from ..progress import bar as progress_bar
 from . import run_files as files
 from .collapse import flipped_axes
@@ -111,14 +110,6 @@ def validation_loss(model: LatentModel, episodes, t_cfg: TrainConfig, device) ->
 def _seed_epoch(seed: int, epoch: int) -> np.random.Generator:
     torch.manual_seed(seed * 100_003 + epoch)
     return np.random.default_rng([seed, epoch])
-
-
-def _freeze_transition(model: LatentModel, epoch: int) -> None:
-    """Hold the NewtonianVAE's ``f`` (A, B, C) fixed during its ``transition_warmup`` epochs:
-    its parameters get no gradient, so Adam leaves them and their state untouched."""
-    if isinstance(model, NewtonianVAE) and model.config.transition_warmup > 0:
-        for p in model.transition.parameters():
-            p.requires_grad_(epoch >= model.config.transition_warmup)
 
 
 def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, log=print) -> tuple[LatentModel, dict]:
@@ -259,7 +250,7 @@ def _train_epoch(ctx: Context, st: State, step_loss, sampler: WindowSampler, see
     frames, t_epoch = 0, time.time()
     bar = progress_bar(total=n_batches, desc=f"epoch {epoch + 1}/{t_cfg.epochs}", progress=progress, leave=False)
     st.model.train()
-    _freeze_transition(st.model, epoch)
+    st.model.hold_transition(epoch)
     for i, batch in enumerate(sampler.epoch(rng)):
         beta = kl_weight(epoch + i / n_batches, t_cfg.kl_start, t_cfg.kl_end, t_cfg.kl_low, t_cfg.kl_high)
         if world > 1:  # this rank's share of the batch: the averaged gradient is the whole batch's
