@@ -16,6 +16,6 @@ fi
 
 python3 -m venv .venv
 .venv/bin/pip install -q --upgrade pip
-.venv/bin/pip install -q -c constraints.txt -e ".[dev]"
+.venv/bin/pip install -q -c constraints.txt -e ".[dev,lerobot]"
 MUJOCO_GL=egl .venv/bin/python -c "import newtonian_vae.envs as e; env = e.make('point_mass'); env.close()"
 echo "set up: activate with '. .venv/bin/activate', then run 'nvae demo point_mass'"

@@ -96,9 +96,32 @@ def add_import(sub) -> None:
     im.add_argument(
         "--minari", action="store_true", help="SRC is a Minari dataset (local id or folder) of RGB image observations"
     )
+    im.add_argument(
+        "--lerobot",
+        action="store_true",
+        help="SRC is a local LeRobot dataset folder (codebase_version v2.0, v2.1 or v3.0: meta/info.json, data/, "
+        "videos/); dt = 1 / fps; row t's action is applied between frames t and t + 1, so each episode's last "
+        "action is dropped (needs pip install newtonian-vae[lerobot])",
+    )
+    im.add_argument("--camera", metavar="KEY", help="with --lerobot: the video feature to read (default: the only one)")
+    im.add_argument("--action-key", metavar="KEY", help="with --lerobot: the action feature (default: action)")
+    im.add_argument(
+        "--state-key",
+        metavar="KEY",
+        help="with --lerobot: the feature kept as the state the latent is scored against (default: "
+        "observation.state when present, else no state)",
+    )
     im.add_argument("--dt", type=float, help="with --minari: seconds between frames (Minari stores none)")
     im.add_argument("--out", type=Path, required=True, help="data directory to write episodes.npz into")
-    im.add_argument("--crop", help="x0,y0,x1,y1: crop every frame to this box (pixels) before the resize to 64x64")
+    im.add_argument(
+        "--crop", help="x0,y0,x1,y1: crop every frame to this box (pixels) before the resize to --image-size"
+    )
+    im.add_argument(
+        "--image-size",
+        type=image_size,
+        default=64,
+        help="square frames of this many pixels (area averaging), a multiple of 16 (default: 64)",
+    )
     im.add_argument("--length", type=positive_int, help="cut episodes into consecutive pieces of this many steps")
     im.add_argument(
         "--split-at-gaps",
@@ -115,24 +138,46 @@ def add_import(sub) -> None:
 def import_(args: argparse.Namespace) -> int:
     from ..data.importer import import_folder, import_minari, parse_crop
 
+    if args.minari and args.lerobot:
+        raise UserError("--minari and --lerobot: give one source format")
+    for flag in ("camera", "action_key", "state_key"):
+        if getattr(args, flag) is not None and not args.lerobot:
+            raise UserError(f"--{flag.replace('_', '-')} goes with --lerobot")
+    if args.split_at_gaps and (args.minari or args.lerobot):
+        raise UserError(
+            f"--split-at-gaps goes with a folder of frames, not {'--minari' if args.minari else '--lerobot'}"
+        )
+    if args.dt is not None and not args.minari:
+        where = "its meta/info.json's fps" if args.lerobot else "its meta.json"
+        raise UserError(
+            f"--dt goes with --minari (a {'LeRobot dataset' if args.lerobot else 'folder'} gives dt in {where})"
+        )
     target = data_target(args)
     crop = parse_crop(args.crop)
     t0 = time.time()
     notes: list[str] = []
+    state = "no true state"
     if args.minari:
-        if args.split_at_gaps:
-            raise UserError("--split-at-gaps goes with a folder of frames, not --minari")
-        episodes = import_minari(str(args.src), args.dt, crop, args.length)
+        episodes = import_minari(str(args.src), args.dt, crop, args.length, args.image_size)
+    elif args.lerobot:
+        from ..data.lerobot import import_lerobot
+
+        episodes, read = import_lerobot(
+            Path(args.src), args.camera, args.action_key or "action", args.state_key, crop, args.length, args.image_size
+        )
+        ds = episodes.states.shape[-1]
+        state = f"states from {read['state_key']} ({ds} numbers)" if read["state_key"] else state
+        notes.append(f"LeRobot {read['version']}: frames from {read['camera']}, actions from {read['action_key']}")
     else:
-        if args.dt is not None:
-            raise UserError("--dt goes with --minari (a folder gives dt in its meta.json)")
-        episodes = import_folder(Path(args.src), crop, args.length, split_at_gaps=args.split_at_gaps, notes=notes)
+        episodes = import_folder(
+            Path(args.src), crop, args.length, args.image_size, split_at_gaps=args.split_at_gaps, notes=notes
+        )
     for note in notes:
         print(f"nvae import: note: {note}", file=sys.stderr)
     episodes.save(target)
     n, t = episodes.frames.shape[:2]
     print(
         f"wrote {target}: {n} episodes x {t - 1} steps, {episodes.action_dim}-D actions, dt {episodes.dt:g} s, "
-        f"frames {episodes.image_size}x{episodes.image_size}, no true state ({time.time() - t0:.1f} s)"
+        f"frames {episodes.image_size}x{episodes.image_size}, {state} ({time.time() - t0:.1f} s)"
     )
     return 0

@@ -329,9 +329,10 @@ def import_folder(
 
 
 def _assemble(episodes: list, dt: float, length: int | None, src) -> Episodes:
-    """``[(frames (T + 1, H, W, 3), actions (T, du), label)]`` -> :class:`Episodes`; ``label`` names
-    the episode in errors."""
-    dims = [a.shape[1] for _, a, _ in episodes]
+    """``[(frames (T + 1, H, W, 3), actions (T, du), label[, states (T + 1, ds)])]`` -> :class:`Episodes`;
+    ``label`` names the episode in errors; without states (recorded data) ``states`` has zero columns."""
+    episodes = [e if len(e) == 4 else (*e, np.zeros((len(e[0]), 0))) for e in episodes]
+    dims = [a.shape[1] for _, a, _, _ in episodes]
     if len(set(dims)) > 1:
         k = next(k for k, d in enumerate(dims) if d != dims[0])
         raise UserError(
@@ -342,24 +343,30 @@ def _assemble(episodes: list, dt: float, length: int | None, src) -> Episodes:
         if length < 2:
             raise UserError(f"--length must be at least 2 steps, got {length}")
         pieces = []
-        for frames, actions, label in episodes:
+        for frames, actions, label, states in episodes:
             for k in range(len(actions) // length):
-                pieces.append(
-                    (frames[k * length : (k + 1) * length + 1], actions[k * length : (k + 1) * length], label)
-                )
+                window = slice(k * length, (k + 1) * length + 1)
+                pieces.append((frames[window], actions[k * length : (k + 1) * length], label, states[window]))
         if not pieces:
             raise UserError(f"--length {length}: longer than every episode")
         episodes = pieces
-    steps = [len(a) for _, a, _ in episodes]
+    steps = [len(a) for _, a, _, _ in episodes]
     if len(set(steps)) > 1:
         short, long = int(np.argmin(steps)), int(np.argmax(steps))
         raise UserError(
             f"{src}: episodes of different lengths ({episodes[short][2]}: {steps[short]} steps, "
             f"{episodes[long][2]}: {steps[long]}); pass --length L to cut them into pieces of L steps"
         )
-    frames = np.stack([f for f, _, _ in episodes])
-    actions = np.stack([a for _, a, _ in episodes])
-    states = np.zeros((*frames.shape[:2], 0))
+    sizes = [s.shape[1] for _, _, _, s in episodes]
+    if len(set(sizes)) > 1:
+        k = next(k for k, d in enumerate(sizes) if d != sizes[0])
+        raise UserError(
+            f"{episodes[k][2]}: states of {sizes[k]} numbers, but {episodes[0][2]} has {sizes[0]}; "
+            "all episodes need one state size"
+        )
+    frames = np.stack([f for f, _, _, _ in episodes])
+    actions = np.stack([a for _, a, _, _ in episodes])
+    states = np.stack([s for _, _, _, s in episodes]).astype(np.float64)
     return Episodes(frames, actions, states, dt, RECORDED, 0)
 
 
