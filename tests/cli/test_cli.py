@@ -121,13 +121,15 @@ def _error(capsys, *args) -> str:
 def test_an_output_that_cannot_be_written_fails_before_the_work(tmp_path, capsys, trained, monkeypatch):
     """--out or --json under a regular file, or --json naming a folder: one line, and the work
     (collection, the eval) never starts, so nothing is lost."""
-    from newtonian_vae.cli import data, evaluate
+    from newtonian_vae import workflow
+    from newtonian_vae.data import collect
 
     def started(*_, **__):
         raise AssertionError("the work started before the output was checked")
 
-    monkeypatch.setattr(data, "random_rollouts", started)
-    monkeypatch.setattr(evaluate, "evaluate_run", started)
+    # the handlers import the work's functions when they run: patched where they are defined
+    monkeypatch.setattr(collect, "random_rollouts", started)
+    monkeypatch.setattr(workflow, "evaluate_run", started)
     root, run = trained
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")

@@ -43,6 +43,14 @@ def _given(f) -> tuple[list[str], object]:
     return [flag, str(value)], value
 
 
+def test_no_train_flag_but_device_and_seed_has_a_default_that_would_hide_a_preset():
+    """A flag not given must be None: a preset's or the environment's value then applies (the
+    small-data preset's fixed-newtonian model was overridden by a --model default)."""
+    fixed = {"help", "device", "seed", "no_progress"}
+    defaults = {a.dest: a.default for a in _train_parser()._actions if a.dest not in fixed}
+    assert {d: v for d, v in defaults.items() if v is not None} == {}
+
+
 def test_a_flag_lands_in_its_section_of_the_run_config(tiny_episodes, tmp_path):
     for section, f in _flagged():
         given, value = _given(f)

@@ -45,7 +45,8 @@ def add_train(sub) -> None:
 def add_train_args(t: argparse.ArgumentParser) -> None:
     """``--model``, then a flag for each setting of the training, NewtonianVAE and codec sections that
     declares one (:func:`configs.setting`), then ``--device``, ``--json`` and ``--seed``."""
-    t.add_argument("--model", default="newtonian", choices=ALL_MODELS, help="latent model")
+    # None when not given, so that a preset's model (small-data: fixed-newtonian) is not overridden
+    t.add_argument("--model", default=None, choices=ALL_MODELS, help="latent model (default: newtonian)")
     for section, cls in _SECTIONS:
         for f in _own_fields(cls):
             if f.metadata.get("help") is not None:

@@ -58,9 +58,10 @@ class LatentModel(nn.Module, abc.ABC):
     @abc.abstractmethod
     def loss(self, batch: Batch, kl_weight: float) -> tuple[torch.Tensor, dict[str, float]]: ...
 
-    @abc.abstractmethod
     def log_likelihood(self, x: torch.Tensor, images: torch.Tensor) -> torch.Tensor:
-        """``log p(I | x)`` per frame, ``(N,)``, for latents ``(N, D)`` and float images ``(N, 3, H, W)``."""
+        """``log p(I | x)`` per frame, ``(N,)``, for latents ``(N, D)`` and float images ``(N, 3, H, W)``
+        (read by training's decoder-use check). Models without a decoder's likelihood raise."""
+        raise NotImplementedError(f"{type(self).__name__} has no image likelihood")
 
     @property
     def signed_axes(self) -> bool:
