@@ -21,13 +21,14 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.image as mpimg  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
 from . import workflow
 from .control.cem import CEMConfig
 from .control.pid import PIDGains
 from .errors import UserError  # noqa: E402
 from .eval import plots
-from .io import atomic_path, claim_folder, read_keyed, recorded_in, write_keyed, write_text  # noqa: E402
+from .io import claim_folder, read_keyed, recorded_in, write_keyed, write_text  # noqa: E402
 from .jobs import map_runs  # noqa: E402
 from .pipeline import collect_or_reuse, get_preset, run_config  # noqa: E402
 from .protocol import (  # noqa: E402
@@ -186,13 +187,24 @@ def run_compare(
             controls.setdefault(name, []).append(ctl)
         rows[name] = ModelResult.of(per_seed)
     threshold = rows[models[0]].per_seed[0].threshold
-    _convergence_figures(out, controls, threshold, env, _distance_unit(env), train_seeds, goals)
+    _convergence_figures(
+        out,
+        controls,
+        threshold,
+        env,
+        _distance_unit(env),
+        train_seeds,
+        goals,
+        data_seed=seed,
+        control_seed=control_seed,
+    )
     first_runs = [run_dir(out, m, seed) for m in models]
-    _tile(
-        [r / "eval" / "latent_space.png" for r in first_runs],
+    _latent_spaces(
+        first_runs,
         list(models),
         out / "latent_spaces.png",
-        title=f"{env}: every model's latent (training seed {seed}), coloured by the true position",
+        f"{env}: every model's latent ({plots.seed_text(training=seed, data=seed, held_out=eval_seed)}), "
+        "coloured by the true position",
     )
     result = CompareReport(
         env=env,
@@ -224,7 +236,16 @@ def _distance_unit(env: str) -> str:
 
 
 def _convergence_figures(
-    out: Path, controls: dict[str, list[dict]], threshold: float, env: str, unit: str, seeds: list[int], goals: str
+    out: Path,
+    controls: dict[str, list[dict]],
+    threshold: float,
+    env: str,
+    unit: str,
+    seeds: list[int],
+    goals: str,
+    *,
+    data_seed: int | None = None,
+    control_seed: int | None = None,
 ) -> None:
     """``convergence_PID.png`` (PID and, where run, MPC) and ``convergence_P.png``: one panel per
     model, over all training seeds; ``controls``: per model, one control result per seed."""
@@ -235,29 +256,46 @@ def _convergence_figures(
         }
         panels = {m: curves for m, curves in panels.items() if curves}
         if panels:
-            title = (
-                f"{env}: {' and '.join(shown)} control per model, training seeds {', '.join(map(str, seeds))}; {goals}"
-            )
+            named = plots.seed_text(training=list(seeds), data=data_seed, goals=control_seed)
+            title = f"{env}: {' and '.join(shown)} control per model ({named}); {goals}"
             plots.convergence_panels(
-                panels, threshold, out / f"convergence_{label}.png", f"true distance to goal ({unit})", title
+                panels,
+                threshold,
+                out / f"convergence_{label}.png",
+                f"true distance to goal ({unit})",
+                title,
+                seeds=seeds,
             )
+
+
+def _latent_spaces(runs: list[Path], labels: list[str], path: Path, title: str) -> None:
+    """Every run's latent on shared colour scales (:func:`plots.latent_grid`), from the points each
+    run's evaluation kept; runs evaluated before those were kept: their ``latent_space.png`` tiled."""
+    points = [r / "eval" / plots.LATENT_POINTS for r in runs]
+    if all(p.is_file() for p in points):
+        drawn = {}
+        for label, p in zip(labels, points, strict=True):
+            with np.load(p, allow_pickle=False) as z:
+                drawn[label] = {k: z[k] for k in ("x", "positions", "axes", "names")}
+        plots.latent_grid(drawn, path, title)
+    else:
+        _tile([r / "eval" / "latent_space.png" for r in runs], labels, path, title=title)
 
 
 def _tile(paths: list[Path], titles: list[str], path: Path, cols: int = 3, *, title: str | None = None) -> None:
     """The figures ``paths`` side by side (``cols`` a row), each under its title."""
     cols = min(cols, len(paths))
     rows = -(-len(paths) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 2.6 * rows + 0.5), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(plots.PAGE_IN, 2.2 * rows + 0.5), squeeze=False)
     for ax, p, t in zip(axes.flat, paths, titles, strict=False):
         ax.imshow(mpimg.imread(p))
         ax.set_title(t)
     for ax in axes.flat:
         ax.axis("off")
-    fig.suptitle(title or "latent spaces, coloured by the true position (colour bars in each)", fontsize=11)
+    text = title or "latent spaces, coloured by the true position (colour bars in each)"
+    fig.suptitle(plots.wrap(text, plots.PAGE_IN))
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png")
-    plt.close(fig)
+    plots.save_figure(fig, path)
 
 
 def _pm(stat: Stat | None, fmt: str = "{:.2f}", scale: float = 1.0) -> str:

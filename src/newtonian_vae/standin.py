@@ -177,6 +177,7 @@ def score(
         labels[test],
         episodes.frames[0][test],
         "goals decoded" if chart == "latent" else "goals (each one's nearest training frame, decoded)",
+        seed=seed,
     )
     return {
         "goal_errors_m": [goal_errors[r] for r in sorted(target_of, key=target_of.get)],
@@ -188,44 +189,57 @@ def score(
     }
 
 
-def _figure(path: Path, model, goals, target_of, predicted, true, frames, drawn: str = "goals decoded") -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def _figure(
+    path: Path,
+    model,
+    goals,
+    target_of,
+    predicted,
+    true,
+    frames,
+    drawn: str = "goals decoded",
+    *,
+    seed: int | None = None,
+) -> Path:
+    """The MDN's goals decoded and the held-out frames segmented; ``seed``: the stand-in's (targets,
+    training and fit), named in the title."""
     import torch
     from matplotlib.lines import Line2D
 
-    colors = ["#e69f00", "#56b4e9", "#009e73", "#cc79a7", "#0072b2", "#d55e00"]  # Okabe-Ito: colour-blind safe
+    from .eval.plots import OKABE_ITO, PAGE_IN, plt, save_figure, wrap
+
+    colors = OKABE_ITO[:6]
     with torch.no_grad():
         images = model.decode(torch.as_tensor(goals, dtype=torch.float32)).clamp(0, 1).movedim(1, -1).numpy()
-    fig = plt.figure(figsize=(12, 4.6))
+    fig = plt.figure(figsize=(PAGE_IN, 3.6))
     for n in range(6):
-        ax = fig.add_axes([0.02 + n * 0.16, 0.5, 0.14, 0.36])
+        ax = fig.add_axes([0.02 + n * 0.163, 0.5, 0.14, 0.3])
         t = target_of[n]
         ax.imshow(images[n])
-        ax.set_title(f"component {n}: goal of target {t}", fontsize=8, color=colors[t])
+        ax.set_title(f"component {n}:\ngoal of target {t}", fontsize=7, color=colors[t])
         ax.axis("off")
-    ax = fig.add_axes([0.05, 0.1, 0.76, 0.28])
-    ax.scatter(np.arange(len(true)), true, c=[colors[t] for t in true], s=30, marker="s")
-    ax.scatter(np.arange(len(true)), predicted + 0.25, c=[colors[t] for t in predicted], s=12)
-    ax.set_xlabel(f"held-out test frame ({len(true)} frames, in time order)")
-    ax.set_ylabel("target (0-5)")
+    ax = fig.add_axes([0.08, 0.12, 0.62, 0.26])
+    ax.scatter(np.arange(len(true)), true, c=[colors[t] for t in true], s=18, marker="s")
+    ax.scatter(np.arange(len(true)), predicted + 0.25, c=[colors[t] for t in predicted], s=8)
+    ax.set_xlabel(f"held-out test frame, {len(true)} in time order (frame index)")
+    ax.set_ylabel("target (index)")
     ax.set_yticks(range(6))
     keys = [  # grey keys: the points are coloured by target
         Line2D([], [], color="0.3", marker="s", ms=6, ls="", label="true target"),
         Line2D([], [], color="0.3", marker="o", ms=4, ls="", label="segmented (drawn +0.25)"),
     ]
-    ax.legend(handles=keys, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # clear of the points
-    ax.set_title(f"segmentation of the test frames: {100 * np.mean(predicted == true):.0f}% agree", fontsize=9)
+    ax.legend(handles=keys, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # clear of the points
+    ax.set_title(f"segmentation of the test frames: {100 * np.mean(predicted == true):.0f}% agree")
+    who = "Fetch stand-in" + (f" (seed {seed}: targets, training and MDN fit)" if seed is not None else "")
     fig.suptitle(
-        f"Fetch stand-in: the MDN's six {drawn} (top)\n"
-        "and the held-out frames segmented by the most likely component (bottom); colour: target",
-        fontsize=10,
+        wrap(
+            f"{who}: the MDN's six {drawn} (top) and the held-out frames segmented by the most likely component "
+            "(bottom); colour: target",
+            PAGE_IN,
+        ),
+        y=0.99,
     )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 

@@ -22,7 +22,7 @@ from .data.importer import RECORDED
 from .errors import UserError
 from .eval import latent as lat
 from .eval import plots
-from .io import LOCK_NAME, folder_lock, replace_outputs
+from .io import LOCK_NAME, atomic_path, folder_lock, replace_outputs
 from .train.config import TrainConfig, is_run, load_run_config
 from .train.run_files import check_same_data, data_digest, load_model
 from .train.trainer import check_data_size, train
@@ -175,8 +175,19 @@ def _position_grid(env: envs.Env, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
     return g0, g1, frames
 
 
+def data_seed(cfg) -> int | None:
+    """The seed the run's training data were collected with (``episodes.npz``'s ``seed``), for figure
+    titles; ``None`` when the data file is gone or unreadable."""
+    try:
+        with np.load(cfg.data, allow_pickle=False) as z:
+            return int(z["seed"])
+    except (OSError, KeyError, ValueError, TypeError):
+        return None
+
+
 def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = "cpu") -> dict:
     model, cfg, _ = load_model(run, device)
+    seeds = plots.seed_text(training=cfg.train.seed, data=data_seed(cfg), held_out=seed)
     env = run_env(cfg, run)
     try:
         held_out = random_rollouts(env, episodes, steps, seed, progress=False)
@@ -209,7 +220,7 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
             g1,
             names,
             out / "fold_map.png",
-            f"{cfg.model} on {cfg.env}: x[{pair[0]}], x[{pair[1]}] folded on "
+            f"{cfg.model} on {cfg.env} ({seeds}): x[{pair[0]}], x[{pair[1]}] folded on "
             f"{summary['fold']['folded_fraction']:.1%} of the grid",
         )
         figures.append("fold_map.png")
@@ -218,17 +229,19 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
         x,
         positions,
         out / "latent_space.png",
-        f"{cfg.model} on {cfg.env}: latent of {episodes} held-out episodes, coloured by the true position",
+        f"{cfg.model} on {cfg.env} ({seeds}): latent of {episodes} held-out episodes, coloured by the true position",
         shown,
         names=names,
     )
+    with atomic_path(out / plots.LATENT_POINTS, suffix=".npz") as tmp:  # for figures of several runs
+        np.savez(tmp, x=x, positions=positions, axes=np.array(shown), names=np.array(names))
     plots.latent_vs_true(
         x,
         positions,
         summary["axes"],
         names,
         out / "latent_vs_true.png",
-        title=f"{cfg.model} on {cfg.env}: each latent axis against its matched true coordinate",
+        title=f"{cfg.model} on {cfg.env} ({seeds})",
     )
     # Reconstructions and one-step predictions of held-out episode 0.
     ep_frames = frames.view(*held_out.frames.shape)[0]
@@ -248,10 +261,12 @@ def evaluate_run(run: Path, episodes: int, steps: int, seed: int, device: str = 
     plots.frame_rows(
         rows,
         out / "reconstructions.png",
-        title=f"{cfg.model} on {cfg.env}: held-out episode 0, frames t = {t[0]}..{t[-1]}",
+        title=f"{cfg.model} on {cfg.env} ({seeds}): held-out episode 0, frames t = {t[0]}..{t[-1]}",
     )
     replace_outputs(
-        out, figures, earlier=("latent_space.png", "latent_vs_true.png", "reconstructions.png", "fold_map.png")
+        out,
+        [*figures, *(Path(f).with_suffix(".pdf").name for f in figures), plots.LATENT_POINTS],
+        earlier=("latent_space.*", "latent_vs_true.*", "reconstructions.*", "fold_map.*", plots.LATENT_POINTS),
     )
     summary.update(
         run=str(run),
@@ -298,17 +313,20 @@ def control_run(
     finally:
         env.close()
     out = run / "control"
+    seeds = plots.seed_text(training=cfg.train.seed, data=data_seed(cfg), goals=seed)
     plots.convergence(
         results,
         threshold,
         out / "convergence.png",
         f"true distance to goal ({env.distance_unit})",
-        title=f"{cfg.model} on {cfg.env}, run {run.name}, training seed {cfg.train.seed}, goals seed {seed}",
+        title=f"{cfg.model} on {cfg.env}, run {run.name} ({seeds})",
     )
     figures = [str(out / "convergence.png")]
     for label, res in results.items():
         path = out / f"trajectories_{label.split()[0]}.png"
-        plots.latent_trajectories(res, path, model=cfg.model, env=cfg.env)
+        plots.latent_trajectories(res, path, model=cfg.model, env=cfg.env, seeds=seeds)
         figures.append(str(path))
-    replace_outputs(out, [Path(f).name for f in figures], earlier=("convergence.png", "trajectories_*.png"))
+    written = [Path(f).name for f in figures]
+    written += [Path(f).with_suffix(".pdf").name for f in written]
+    replace_outputs(out, written, earlier=("convergence.*", "trajectories_*.png", "trajectories_*.pdf"))
     return {"run": str(run), "env": cfg.env, "threshold": threshold, "controllers": results, "figures": figures}

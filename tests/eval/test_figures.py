@@ -51,7 +51,8 @@ def saved(monkeypatch) -> list[Figure]:
     figures = []
 
     def spy(fig, *args, **kwargs):  # read, not drawn: the machine's cores are for training
-        figures.append(fig)
+        if not any(f is fig for f in figures):  # once per figure: each is saved as a PNG and a PDF
+            figures.append(fig)
 
     monkeypatch.setattr(Figure, "savefig", spy)
     return figures
@@ -197,7 +198,7 @@ def test_latent_figures_read_without_the_docs(saved, tmp_path):
     g0 = g1 = np.linspace(-0.3, 0.3, 9)
     plots.fold_map(RNG.uniform(-1, 2, (9, 9)), g0, g1, ("x", "y"), tmp_path / "d.png", "vae: folded on 30%")
     assert_readable(saved, 4)
-    bars = [ax.get_ylabel() for ax in saved[0].axes if _is_colorbar(ax)]
+    bars = [ax.get_ylabel() or ax.get_xlabel() for ax in saved[0].axes if _is_colorbar(ax)]
     assert bars == ["true x (m)", "true y (m)"]  # values and units of what the colour shows
 
 
@@ -264,7 +265,7 @@ def test_compare_figures_read_without_the_docs(saved, tmp_path, seeds):
         assert "(m)" in fig.get_supylabel() and "point_mass" in fig.get_suptitle()
         assert f"{seeds} training seed(s)" in fig.get_suptitle()
         panels = _data_axes(fig)
-        assert [ax.get_title() for ax in panels] == models  # one panel per model: six models do not overlap
+        assert [ax.get_title().split("\n")[0] for ax in panels] == models  # one panel per model: six do not overlap
         assert len({ax.get_ylim() for ax in panels}) == 1  # on shared axes
     assert "newtonian MPC" not in str(saved[1].get_suptitle())
 

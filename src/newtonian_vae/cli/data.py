@@ -79,7 +79,12 @@ def collect(args: argparse.Namespace) -> int:
     kind = "demonstrations" if args.demos else "episodes"
     print(f"wrote {target}: {episodes.num_episodes} {kind} x {args.steps} steps ({n / seconds:.0f} steps+renders/s)")
     if args.demos:
-        frame_grid(episodes.frames[0], target.parent / "demonstration_0.png")
+        frame_grid(
+            episodes.frames[0],
+            target.parent / "demonstration_0.png",
+            title=f"{args.env}: demonstration 0 (data seed {args.seed}), {args.steps} steps, "
+            "left to right, top to bottom",
+        )
         print(f"first demonstration as a frame grid: {target.parent / 'demonstration_0.png'}")
     return 0
 

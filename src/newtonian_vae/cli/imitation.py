@@ -14,6 +14,7 @@ from ..data.episodes import load
 from ..data.paths import PATH_SETTINGS
 from ..errors import UserError
 from ..eval.imitation_plots import goal_frames_figure
+from ..eval.plots import seed_text
 from ..imitation.dmp import DMPConfig
 from ..imitation.lstm import LSTMConfig
 from ..imitation.mdn import MDNConfig
@@ -26,7 +27,7 @@ from ..provenance import stamped
 from ..reports import DmpReport, ImitationReport
 from ..train.config import load_run_config
 from ..train.run_files import load_model
-from ..workflow import check_env_revision, run_env
+from ..workflow import check_env_revision, data_seed, run_env
 from .common import (
     add_seed,
     check_device,
@@ -266,6 +267,7 @@ def dmp(args: argparse.Namespace) -> int:
             episodes,
             log=lambda line: print(line, flush=True),
             name=f"{run_cfg.model} on {run_cfg.env}",
+            seeds=seed_text(training=run_cfg.train.seed, data=data_seed(run_cfg)),
         )
     except ValueError as e:
         raise UserError(str(e)) from None
@@ -354,7 +356,10 @@ def segment(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise UserError(str(e)) from None
     counts = np.bincount(np.concatenate(labels), minlength=args.components)
-    figure = goal_frames_figure(out / "goals.png", episodes, seg.nearest)
+    seeds = seed_text(training=run_cfg.train.seed, data=data_seed(run_cfg), mdn=args.seed)
+    figure = goal_frames_figure(
+        out / "goals.png", episodes, seg.nearest, title=f"{run_cfg.model} on {run_cfg.env} ({seeds})"
+    )
     result = {
         "run": str(args.run),
         "data": str(data),

@@ -14,12 +14,13 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from .plots import _save, plt
+from .plots import COLUMN_IN, PAGE_IN, latent_label, plt, save_figure, wrap
 
-#: Orange, reddish purple, cyan, olive, grey, brown, violet, yellow: far from the balls' red,
-#: green and blue (``envs.reacher.BALL_COLORS``), and told apart by colour-blind readers mostly
-#: with the diamonds' numbers.
-_COLORS = ["#e69f00", "#cc79a7", "#17becf", "#bcbd22", "#7f7f7f", "#8c564b", "#9467bd", "#f0e442"]
+#: Okabe & Ito's orange, reddish purple, sky blue and yellow, then grey and a dark brown: told apart
+#: by colour-blind readers, far from the balls' red, green and blue (``envs.reacher.BALL_COLORS``;
+#: Okabe & Ito's bluish green, blue and vermillion are left out as too near them), and numbered on
+#: the diamonds besides.
+_COLORS = ["#E69F00", "#CC79A7", "#56B4E9", "#F0E442", "#999999", "#7F4F24"]
 
 
 def _color(n: int) -> str:
@@ -56,7 +57,7 @@ def _goals(ax, goals: np.ndarray, ms: float, label: bool) -> None:
             zorder=5,
             label=f"goal {k} (x_goal[{k}]); shaded: where it is active" if label else None,
         )
-        ax.annotate(str(k), (g[0], g[1]), fontsize=ms * 0.6, ha="center", va="center", zorder=6)
+        ax.annotate(str(k), (g[0], g[1]), fontsize=7, ha="center", va="center", zorder=6)
 
 
 def _background_key() -> Patch:
@@ -78,8 +79,10 @@ def goals_figure(
     over the background of ``argmax pi(x)`` on a grid, goals as numbered diamonds. Right: each
     goal decoded into an image ``(N, H, W, 3)`` with its caption, framed in its colour."""
     n = len(goals)
-    fig = plt.figure(figsize=(4.6 + 1.5 * n, 4.2))
-    ax = fig.add_axes([0.07, 0.12, 4.0 / (4.6 + 1.5 * n), 0.78])
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig = plt.figure(figsize=(PAGE_IN, 4.4))
+    ax = fig.add_axes([0.08, 0.36, 0.42, 0.52])
     _background(ax, grid_labels, extent, n)
     for x, lab in zip(demos, labels, strict=True):
         ax.plot(x[:, 0], x[:, 1], "-", color="0.4", lw=0.6, alpha=0.6)
@@ -88,8 +91,8 @@ def goals_figure(
     _goals(ax, goals, 10, label=True)
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
-    ax.set_xlabel("latent x[0]")
-    ax.set_ylabel("latent x[1]")
+    ax.set_xlabel(latent_label(0))
+    ax.set_ylabel(latent_label(1))
     handles, _ = ax.get_legend_handles_labels()
     handles += [
         Line2D([], [], color="0.4", lw=0.6, label=f"demonstration path ({len(demos)} shown)"),
@@ -97,10 +100,12 @@ def goals_figure(
         Line2D([], [], color="k", marker="o", ms=4, ls="", label="start of a demonstration"),
         _background_key(),
     ]
-    ax.legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=2)
-    ax.set_title(title, fontsize=9)
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(-0.1, -0.14), ncol=2)
+    fig.suptitle(wrap(title, PAGE_IN), y=0.99)
+    side = 0.42 / cols
     for k in range(n):
-        a = fig.add_axes([(4.6 + 1.5 * k) / (4.6 + 1.5 * n), 0.35, 1.35 / (4.6 + 1.5 * n), 0.4])
+        r, c = divmod(k, cols)
+        a = fig.add_axes([0.56 + c * side, 0.76 - (r + 1) * 0.36 / max(rows, 1) * 1.1, side * 0.85, 0.3 / rows])
         a.imshow(goal_images[k])
         a.set_xticks([])
         a.set_yticks([])
@@ -108,8 +113,8 @@ def goals_figure(
             s.set_color(_color(k))
             s.set_linewidth(3)
         a.set_title(captions[k], fontsize=7)
-    fig.text(4.7 / (4.6 + 1.5 * n), 0.82, "each goal decoded into an image (frame: its colour)", fontsize=8)
-    _save(fig, path)
+    fig.text(0.56, 0.84, "each goal decoded into an image (frame: its colour)", fontsize=8)
+    save_figure(fig, path)
 
 
 def rollouts_figure(
@@ -124,7 +129,10 @@ def rollouts_figure(
     """One panel per (title, latent trajectories ``(T, 2)``): start (o), end (x), goals (numbered
     diamonds) over the most likely component; ``title`` (the figure's) names the model and the
     environment."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 4.2), squeeze=False, sharex=True, sharey=True)
+    width = COLUMN_IN if len(panels) == 1 else PAGE_IN
+    fig, axes = plt.subplots(
+        1, len(panels), figsize=(width, 2.4 + 1.0), squeeze=False, sharex=True, sharey=True, layout="constrained"
+    )
     for ax, (panel, trajectories) in zip(axes[0], panels, strict=True):
         _background(ax, grid_labels, extent, len(goals))
         for x in trajectories:
@@ -134,9 +142,9 @@ def rollouts_figure(
         _goals(ax, goals, 8, label=False)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])
-        ax.set_xlabel("latent x[0]")
-        ax.set_ylabel("latent x[1]")
-        ax.set_title(panel, fontsize=8)
+        ax.set_xlabel(latent_label(0))
+        ax.set_ylabel(latent_label(1))
+        ax.set_title(panel)
     handles = [
         Line2D([], [], color="k", lw=0.8, alpha=0.6, label="rollout in latent space"),
         Line2D([], [], color="k", marker="o", ms=4, ls="", label="start"),
@@ -147,41 +155,46 @@ def rollouts_figure(
         ],
         _background_key(),
     ]
-    fig.legend(handles=handles, fontsize=7, loc="lower center", ncol=min(len(handles), 4), bbox_to_anchor=(0.5, -0.02))
-    fig.suptitle(title or "rollouts in latent space", fontsize=9)
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
-    _save(fig, path)
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 4))
+    fig.suptitle(wrap(title or "rollouts in latent space", width))
+    save_figure(fig, path)
 
 
 def segmentation_figure(path: Path, frames: np.ndarray, labels: np.ndarray, title: str, shown: int = 20) -> None:
     """``shown`` equally spaced frames ``(T, H, W, 3)`` of one demonstration, each framed in the
     colour of its active component ``labels (T,)``."""
     idx = np.linspace(0, len(labels) - 1, min(shown, len(labels))).round().astype(int)
-    fig, axes = plt.subplots(1, len(idx), figsize=(0.8 * len(idx), 1.2), squeeze=False)
-    for ax, t in zip(axes[0], idx, strict=True):
+    cols = min(len(idx), 10)
+    rows = -(-len(idx) // cols)
+    side = PAGE_IN / cols
+    fig, axes = plt.subplots(rows, cols, figsize=(PAGE_IN, rows * (side + 0.2) + 0.9), squeeze=False)
+    for ax in axes.flat[len(idx) :]:
+        ax.axis("off")
+    for ax, t in zip(axes.flat, idx, strict=False):
         ax.imshow(frames[t])
         ax.set_xticks([])
         ax.set_yticks([])
         for s in ax.spines.values():
             s.set_color(_color(int(labels[t])))
             s.set_linewidth(3)
-        ax.set_title(f"t={t}", fontsize=6)
-    fig.suptitle(f"{title} ({len(idx)} of {len(labels)} frames)", fontsize=8, y=1.08)
+        ax.set_title(f"step {t}", fontsize=7)
+    fig.suptitle(wrap(f"{title} ({len(idx)} of {len(labels)} frames)", PAGE_IN))
     active = sorted({int(c) for c in labels})
     key = [Patch(facecolor="none", edgecolor=_color(c), lw=2, label=f"component {c} active") for c in active]
-    fig.legend(handles=key, fontsize=6, loc="upper center", ncol=len(key), bbox_to_anchor=(0.5, -0.02))
-    _save(fig, path)
+    fig.legend(handles=key, loc="upper center", ncol=min(len(key), 6), bbox_to_anchor=(0.5, 0.0))
+    save_figure(fig, path)
 
 
-def goal_frames_figure(path: Path, episodes, nearest) -> Path:
+def goal_frames_figure(path: Path, episodes, nearest, *, title: str | None = None) -> Path:
     """Each component's goal as the recorded frame nearest to it: ``nearest[k] = (episode, frame)``
-    of ``episodes.frames``."""
-    fig, axes = plt.subplots(1, len(nearest), figsize=(2 * len(nearest), 2.4), squeeze=False)
+    of ``episodes.frames``; ``title`` names the run and its seeds."""
+    width = min(PAGE_IN, 1.2 * len(nearest))
+    fig, axes = plt.subplots(1, len(nearest), figsize=(width, width / len(nearest) + 0.9), squeeze=False)
     for k, (e, t) in enumerate(nearest):
         axes[0, k].imshow(episodes.frames[e][t])
-        axes[0, k].set_title(f"component {k}\nepisode {e}, frame {t}", fontsize=8)
+        axes[0, k].set_title(f"component {k}\nepisode {e}, frame {t}", fontsize=7)
         axes[0, k].axis("off")
-    fig.suptitle("each goal's nearest recorded frame", fontsize=9)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    what = "each goal's nearest recorded frame"
+    fig.suptitle(wrap(f"{title}: {what}" if title else what, max(width, 2.5)))
+    save_figure(fig, path)
     return path

@@ -30,6 +30,7 @@ import torch
 from ..control.evaluate import encode_frame, encode_frames
 from ..data.paths import default_start, path_demonstration, path_settings, reference_path, unit_path
 from ..eval.dmp_plots import frame_strip, path_figure
+from ..eval.plots import seed_text
 from .demos import latent_frame
 from .dmp import DMPConfig, DMPPolicy, LatentDMP
 
@@ -163,13 +164,22 @@ def check_demo_episode(episodes, env_name: str, source: str) -> None:
 
 
 def run_path_following(
-    model, env, latent_stats: dict, cfg: PathConfig, out: Path, demo_episodes=None, log=print, name: str | None = None
+    model,
+    env,
+    latent_stats: dict,
+    cfg: PathConfig,
+    out: Path,
+    demo_episodes=None,
+    log=print,
+    name: str | None = None,
+    seeds: str | None = None,
 ) -> dict:
     """Fit the DMP to the demonstration, run every rollout, score them and draw Fig. 7; ``name``
     (e.g. "newtonian on point_mass") titles the figures."""
     t_start = time.time()
     torch.set_num_threads(1)
     name = name or f"{type(model).__name__} on {env.name}"
+    seeds = ", ".join(s for s in (seeds, seed_text(dmp=cfg.seed)) if s)  # the run's, then the rollouts' starts
     dims = path_settings(env.name)["dims"]
     center, scale = latent_frame(latent_stats)
     base = default_start(env, cfg.path, cfg.steps)
@@ -243,8 +253,10 @@ def run_path_following(
         )
     out.mkdir(parents=True, exist_ok=True)
     figures = [
-        path_figure(out / f"dmp_{cfg.demo}_paths.png", env, demo_latent, demo_true, executed, rows, dims, name),
-        frame_strip(out / f"dmp_{cfg.demo}_frames.png", executed[0]["frames"], env.dt, name=name),
+        path_figure(
+            out / f"dmp_{cfg.demo}_paths.png", env, demo_latent, demo_true, executed, rows, dims, name, seeds=seeds
+        ),
+        frame_strip(out / f"dmp_{cfg.demo}_frames.png", executed[0]["frames"], env.dt, name=name, seeds=seeds),
     ]
     return {
         "env": env.name,

@@ -12,9 +12,10 @@ import torch
 
 from ..envs.reacher import BALL_POSITIONS, forward_kinematics
 from ..envs.reacher_task import CLEAN_HORIZON, NOISE_STD, NOISY_HORIZON
+from ..eval.plots import seed_text
 from ..progress import bar as progress_bar
 from ..train.run_files import load_model
-from ..workflow import run_env
+from ..workflow import data_seed, run_env
 from .demos import LatentDemos, encode_demos
 from .fsm import drop_transits, from_segmentation, runs
 from .gail import GAILConfig, train_gail
@@ -212,7 +213,10 @@ def run_imitation(
     model, run_cfg, state = load_model(run, device)
     torch.set_num_threads(1)
     env = run_env(run_cfg, run)
-    names = f"{run_cfg.model} on {run_cfg.env}"  # what the figures' titles name
+    seeds = seed_text(
+        training=run_cfg.train.seed, data=data_seed(run_cfg), demos=int(demo_episodes.seed), imitation=cfg.seed
+    )
+    names = f"{run_cfg.model} on {run_cfg.env} ({seeds})"  # what the figures' titles name
     figures: list[str] = []
     try:
         t0 = time.time()
