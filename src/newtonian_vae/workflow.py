@@ -179,7 +179,8 @@ def data_seed(cfg) -> int | None:
     """The seed the run's training data were collected with (``episodes.npz``'s ``seed``), for figure
     titles; ``None`` when the data file is gone or unreadable."""
     try:
-        with np.load(cfg.data, allow_pickle=False) as z:
+        path = Path(cfg.data)
+        with np.load(path / "episodes.npz" if path.is_dir() else path, allow_pickle=False) as z:
             return int(z["seed"])
     except (OSError, KeyError, ValueError, TypeError):
         return None

@@ -55,6 +55,16 @@ def _colorbar(ax) -> bool:
     return getattr(ax, "_colorbar", None) is not None
 
 
+def _label(ax, which: str) -> str:
+    """``ax``'s label on axis ``which``, else that of a panel sharing the axis (small multiples
+    label a shared axis once, beside its tick labels)."""
+    shared = ax.get_shared_x_axes() if which == "x" else ax.get_shared_y_axes()
+    for other in [ax, *shared.get_siblings(ax)]:
+        if label := (other.get_xlabel() if which == "x" else other.get_ylabel()):
+            return label
+    return ""
+
+
 def label_problems(fig: Figure) -> list[str]:
     """Axes whose labels give no unit, and a title that names no seed."""
     found = []
@@ -67,7 +77,7 @@ def label_problems(fig: Figure) -> list[str]:
         else:
             if not ax.has_data():
                 continue
-            labels = {"x": ax.get_xlabel() or fig.get_supxlabel(), "y": ax.get_ylabel() or fig.get_supylabel()}
+            labels = {"x": _label(ax, "x") or fig.get_supxlabel(), "y": _label(ax, "y") or fig.get_supylabel()}
         for which, label in labels.items():
             if not UNIT.search(label or ""):
                 found.append(f"{ax.get_title()!r}: {which} label {label!r} has no unit")
@@ -235,3 +245,21 @@ def test_imitation_and_standin_figures(saved, tmp_path):
     )
     check(saved, 5)
     pdfs_beside_pngs(tmp_path)
+
+
+@pytest.mark.slow
+def test_figures_of_a_run_name_its_seeds(saved, tiny_pm_run):
+    """Through the callers that build the titles from the run's config: evaluation and control."""
+    from newtonian_vae import workflow
+    from newtonian_vae.control.pid import PIDGains
+
+    workflow.evaluate_run(tiny_pm_run, episodes=2, steps=10, seed=5, device="cpu")
+    workflow.control_run(tiny_pm_run, [PIDGains()], episodes=2, steps=3, seed=7)
+    check(saved, len(saved))
+    assert len(saved) >= 5  # latent, latent vs true, reconstructions, convergence, trajectories
+    for fig, _ in saved:
+        title = " ".join([fig.get_suptitle(), *(ax.get_title() for ax in fig.axes)])
+        assert "data seed" in title and "training seed" in title, title
+    pdfs_beside_pngs(tiny_pm_run / "eval")
+    pdfs_beside_pngs(tiny_pm_run / "control")
+    assert (tiny_pm_run / "eval" / plots.LATENT_POINTS).is_file()

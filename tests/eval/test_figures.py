@@ -93,6 +93,13 @@ def _marker(artist):
     return None
 
 
+def _shared_label(ax, which: str) -> str:
+    """``ax``'s label on axis ``which``, else that of a panel sharing the axis (labelled once)."""
+    shared = ax.get_shared_x_axes() if which == "x" else ax.get_shared_y_axes()
+    labels = [a.get_xlabel() if which == "x" else a.get_ylabel() for a in [ax, *shared.get_siblings(ax)]]
+    return next((label for label in labels if label), "")
+
+
 def problems(fig) -> list[str]:
     """What a reader of ``fig`` would have to look up elsewhere."""
     found = []
@@ -100,9 +107,9 @@ def problems(fig) -> list[str]:
         found.append("no figure title, and an axes without a title")
     for ax in _data_axes(fig):
         name = ax.get_title() or fig.get_suptitle() or "an axes"
-        if not (ax.get_xlabel() or fig.get_supxlabel()):
+        if not (_shared_label(ax, "x") or fig.get_supxlabel()):
             found.append(f"{name!r}: no x label")
-        if not (ax.get_ylabel() or fig.get_supylabel()):
+        if not (_shared_label(ax, "y") or fig.get_supylabel()):
             found.append(f"{name!r}: no y label")
         labelled, legends = _labelled(ax), _legends(ax, fig)
         if len(labelled) > 1 and not legends:

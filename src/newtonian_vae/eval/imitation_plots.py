@@ -79,7 +79,7 @@ def goals_figure(
     over the background of ``argmax pi(x)`` on a grid, goals as numbered diamonds. Right: each
     goal decoded into an image ``(N, H, W, 3)`` with its caption, framed in its colour."""
     n = len(goals)
-    cols = min(n, 3)
+    cols = min(n, 2)  # two captions of 7 pt fit side by side
     rows = -(-n // cols)
     fig = plt.figure(figsize=(PAGE_IN, 4.4))
     ax = fig.add_axes([0.08, 0.36, 0.42, 0.52])
@@ -102,10 +102,10 @@ def goals_figure(
     ]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(-0.1, -0.14), ncol=2)
     fig.suptitle(wrap(title, PAGE_IN), y=0.99)
-    side = 0.42 / cols
+    cw, ch = 0.42 / cols, 0.5 / rows  # a cell of the goals' grid: the image, its caption above
     for k in range(n):
         r, c = divmod(k, cols)
-        a = fig.add_axes([0.56 + c * side, 0.76 - (r + 1) * 0.36 / max(rows, 1) * 1.1, side * 0.85, 0.3 / rows])
+        a = fig.add_axes([0.56 + (c + 0.15) * cw, 0.80 - (r + 1) * ch, 0.7 * cw, 0.62 * ch])
         a.imshow(goal_images[k])
         a.set_xticks([])
         a.set_yticks([])
@@ -167,7 +167,7 @@ def segmentation_figure(path: Path, frames: np.ndarray, labels: np.ndarray, titl
     cols = min(len(idx), 10)
     rows = -(-len(idx) // cols)
     side = PAGE_IN / cols
-    fig, axes = plt.subplots(rows, cols, figsize=(PAGE_IN, rows * (side + 0.2) + 0.9), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(PAGE_IN, rows * side + 0.75), squeeze=False, layout="constrained")
     for ax in axes.flat[len(idx) :]:
         ax.axis("off")
     for ax, t in zip(axes.flat, idx, strict=False):
@@ -181,7 +181,7 @@ def segmentation_figure(path: Path, frames: np.ndarray, labels: np.ndarray, titl
     fig.suptitle(wrap(f"{title} ({len(idx)} of {len(labels)} frames)", PAGE_IN))
     active = sorted({int(c) for c in labels})
     key = [Patch(facecolor="none", edgecolor=_color(c), lw=2, label=f"component {c} active") for c in active]
-    fig.legend(handles=key, loc="upper center", ncol=min(len(key), 6), bbox_to_anchor=(0.5, 0.0))
+    fig.legend(handles=key, loc="outside lower center", ncol=min(len(key), 6))
     save_figure(fig, path)
 
 

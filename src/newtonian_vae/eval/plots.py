@@ -65,7 +65,10 @@ def save_figure(fig, path: Path) -> list[Path]:
     written = []
     for target, fmt in ((path, "png"), (path.with_suffix(".pdf"), "pdf")):
         with atomic_path(target, suffix=f".{fmt}") as tmp:
-            fig.savefig(tmp, dpi=DPI, bbox_inches="tight", format=fmt)
+            # no creation date in the PDF: the same figure gives the same bytes
+            fig.savefig(
+                tmp, dpi=DPI, bbox_inches="tight", format=fmt, metadata={"CreationDate": None} if fmt == "pdf" else None
+            )
         written.append(target)
     plt.close(fig)
     return written
@@ -80,6 +83,7 @@ def seed_text(training=None, data=None, goals=None, **others) -> str:
     gives ``"rollout seed 3"``)."""
     parts = []
     for name, s in (("training", training), ("data", data), ("goals", goals), *others.items()):
+        name = name.replace("_", "-")
         if s is None:
             continue
         if isinstance(s, list | tuple):
@@ -143,6 +147,8 @@ def latent_scatter(
         sc = _latent_points(ax, x, axes, c=positions[:, j], cmap=_CMAPS[j % len(_CMAPS)], s=3)
         fig.colorbar(sc, ax=ax, location="bottom", label=f"true {names[j]} ({units[j]})", aspect=15)
         ax.set_title(f"colour: true {names[j]}")
+        if j:  # the panels share the latent's axes: labelled on the first
+            ax.set_ylabel("")
     fig.suptitle(wrap(f"{title}; {len(x)} frames", COLUMN_IN))
     save_figure(fig, path)
 
@@ -306,6 +312,10 @@ def convergence_panels(
         ax.set_title(f"{model}\n{', '.join(rates)} succeed")
     for ax in axes.flat[n:]:
         ax.set_visible(False)
+    for i, ax in enumerate(axes.flat[:n]):  # a time axis under every column's lowest panel
+        if i + cols >= n:
+            ax.xaxis.set_tick_params(labelbottom=True)
+            ax.set_xlabel("time (control steps)")
     many = counts != {1}
     who = (
         f"mean over training seeds {', '.join(map(str, seeds))}"
@@ -319,12 +329,12 @@ def convergence_panels(
         Line2D([], [], ls=_STYLES[j % len(_STYLES)], color=OKABE_ITO[j], lw=1.2, label=f"{c} ({who})")
         for j, c in enumerate(controllers)
     ]
-    handles.append(Line2D([], [], color="k", ls=":", lw=0.8, label=f"success threshold {threshold:g}"))
+    threshold_text = f"success threshold {threshold:g} {_unit_of(ylabel)}".rstrip()
+    handles.append(Line2D([], [], color="k", ls=":", lw=0.8, label=threshold_text))
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 2))
     s, e = "/".join(map(str, sorted(counts))), "/".join(map(str, sorted(episodes)))
     what = f"{s} training seed(s) x {e} episodes per model (line: mean, band: {band}); success: mean ± sd over seeds"
     fig.suptitle(wrap(f"{title}\n{what}", width))
-    fig.supxlabel("time (control steps)")
     fig.supylabel(ylabel)
     save_figure(fig, path)
 
@@ -384,7 +394,7 @@ def fold_map(rel: np.ndarray, g0: np.ndarray, g1: np.ndarray, names, path: Path,
     if (rel < 0).any() and (rel >= 0).any():
         ax.contour(rel.T, levels=[0.0], colors="k", linewidths=0.8, origin="lower", extent=extent)
         ax.legend(handles=[Line2D([], [], color="k", lw=0.8, label="fold: det = 0")], loc="upper right")
-    fig.colorbar(im, ax=ax, label="det(dx/dp) / median |det|, < 0: folded (no unit)")
+    fig.colorbar(im, ax=ax, label="det(dx/dp) / median |det| (no unit)")
     ax.set_xlabel(f"true {names[0]} ({units[0]})")
     ax.set_ylabel(f"true {names[1]} ({units[1]})")
     ax.set_title(wrap(title, 0.85 * COLUMN_IN))
@@ -405,7 +415,9 @@ def latent_grid(runs: dict[str, dict], path: Path, title: str) -> None:
     k = min(2, len(names), first["positions"].shape[1])
     units = [position_unit(n) for n in names]
     cols = len(runs)
-    fig, axes = plt.subplots(k, cols, figsize=(PAGE_IN, 1.45 * k + 0.9), squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(  # a column is one run's latent: its panels share both axes
+        k, cols, figsize=(PAGE_IN, 1.45 * k + 0.9), squeeze=False, sharex="col", sharey="col", layout="constrained"
+    )
     for j in range(k):
         lo = min(float(r["positions"][:, j].min()) for r in runs.values())
         hi = max(float(r["positions"][:, j].max()) for r in runs.values())
@@ -418,6 +430,8 @@ def latent_grid(runs: dict[str, dict], path: Path, title: str) -> None:
             )
             if j == 0:
                 ax.set_title(label)
+            if j < k - 1:
+                ax.set_xlabel("")
         fig.colorbar(sc, ax=list(axes[j]), label=f"true {names[j]} ({units[j]})", aspect=12, pad=0.01)
     fig.suptitle(wrap(f"{title}\nrow: colour by one true coordinate, on one scale for every model", PAGE_IN))
     save_figure(fig, path)
