@@ -40,6 +40,7 @@ def saved(monkeypatch) -> list[tuple[Figure, str]]:
         return real(fig, fname, *args, **kwargs)
 
     monkeypatch.setattr(Figure, "savefig", spy)
+    monkeypatch.setattr(plots, "DPI", 60)  # the layout in inches is the same; fewer pixels to draw
     return figures
 
 
