@@ -51,7 +51,8 @@ def saved(monkeypatch) -> list[Figure]:
     figures = []
 
     def spy(fig, *args, **kwargs):  # read, not drawn: the machine's cores are for training
-        figures.append(fig)
+        if not any(f is fig for f in figures):  # once per figure: each is saved as a PNG and a PDF
+            figures.append(fig)
 
     monkeypatch.setattr(Figure, "savefig", spy)
     return figures
@@ -92,6 +93,13 @@ def _marker(artist):
     return None
 
 
+def _shared_label(ax, which: str) -> str:
+    """``ax``'s label on axis ``which``, else that of a panel sharing the axis (labelled once)."""
+    shared = ax.get_shared_x_axes() if which == "x" else ax.get_shared_y_axes()
+    labels = [a.get_xlabel() if which == "x" else a.get_ylabel() for a in [ax, *shared.get_siblings(ax)]]
+    return next((label for label in labels if label), "")
+
+
 def problems(fig) -> list[str]:
     """What a reader of ``fig`` would have to look up elsewhere."""
     found = []
@@ -99,9 +107,9 @@ def problems(fig) -> list[str]:
         found.append("no figure title, and an axes without a title")
     for ax in _data_axes(fig):
         name = ax.get_title() or fig.get_suptitle() or "an axes"
-        if not (ax.get_xlabel() or fig.get_supxlabel()):
+        if not (_shared_label(ax, "x") or fig.get_supxlabel()):
             found.append(f"{name!r}: no x label")
-        if not (ax.get_ylabel() or fig.get_supylabel()):
+        if not (_shared_label(ax, "y") or fig.get_supylabel()):
             found.append(f"{name!r}: no y label")
         labelled, legends = _labelled(ax), _legends(ax, fig)
         if len(labelled) > 1 and not legends:
@@ -197,7 +205,7 @@ def test_latent_figures_read_without_the_docs(saved, tmp_path):
     g0 = g1 = np.linspace(-0.3, 0.3, 9)
     plots.fold_map(RNG.uniform(-1, 2, (9, 9)), g0, g1, ("x", "y"), tmp_path / "d.png", "vae: folded on 30%")
     assert_readable(saved, 4)
-    bars = [ax.get_ylabel() for ax in saved[0].axes if _is_colorbar(ax)]
+    bars = [ax.get_ylabel() or ax.get_xlabel() for ax in saved[0].axes if _is_colorbar(ax)]
     assert bars == ["true x (m)", "true y (m)"]  # values and units of what the colour shows
 
 
@@ -264,7 +272,7 @@ def test_compare_figures_read_without_the_docs(saved, tmp_path, seeds):
         assert "(m)" in fig.get_supylabel() and "point_mass" in fig.get_suptitle()
         assert f"{seeds} training seed(s)" in fig.get_suptitle()
         panels = _data_axes(fig)
-        assert [ax.get_title() for ax in panels] == models  # one panel per model: six models do not overlap
+        assert [ax.get_title().split("\n")[0] for ax in panels] == models  # one panel per model: six do not overlap
         assert len({ax.get_ylim() for ax in panels}) == 1  # on shared axes
     assert "newtonian MPC" not in str(saved[1].get_suptitle())
 
