@@ -28,7 +28,7 @@ from .control.pid import PIDGains
 from .errors import UserError  # noqa: E402
 from .eval import plots
 from .io import atomic_path, claim_folder, read_keyed, recorded_in, write_keyed, write_text  # noqa: E402
-from .jobs import map_runs  # noqa: E402
+from .jobs import Launcher, map_runs  # noqa: E402
 from .pipeline import collect_or_reuse, get_preset, run_config  # noqa: E402
 from .protocol import (  # noqa: E402
     EVAL_SEED,
@@ -142,10 +142,12 @@ def run_compare(
     jobs: int = 1,
     eval_seed: int = EVAL_SEED,
     goals_role: str | None = None,
+    launcher: Launcher | None = None,
 ) -> CompareReport:
     """Every model in ``models`` trained on seeds ``seed .. seed + seeds - 1`` on the same data
     (collected with ``seed``), with the same budget and codec, scored on the same held-out rollouts
-    (``eval_seed``) and goals (``control_seed``); ``jobs`` runs at a time (``jobs.map_runs``).
+    (``eval_seed``) and goals (``control_seed``); ``jobs`` runs at a time (``jobs.map_runs``), or one job
+    each through ``launcher``'s engine (its folder by default ``out/jobs``).
     ``goals_role`` (validation or test) labels the goals in the report; without it the report states
     the recorded role or none."""
     if error := goals_role_error(control_seed, env, goals_role):
@@ -176,7 +178,7 @@ def run_compare(
         for name in models
         for s in train_seeds
     ]
-    results = iter(map_runs(_train_and_score, tasks, episodes, data_path, jobs, log))
+    results = iter(map_runs(_train_and_score, tasks, episodes, data_path, jobs, log, launcher and launcher.under(out)))
     rows, controls = {}, {}
     for name in models:
         per_seed = []

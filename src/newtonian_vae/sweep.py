@@ -13,7 +13,7 @@ import numpy as np
 
 from .errors import UserError
 from .io import claim_folder, recorded_in, write_json, write_text
-from .jobs import map_runs
+from .jobs import Launcher, map_runs
 from .pipeline import (
     check_overrides,
     collect_or_reuse,
@@ -45,9 +45,11 @@ def run_sweep(
     jobs: int = 1,
     eval_seed: int = EVAL_SEED,
     goals_role: str | None = None,
+    launcher: Launcher | None = None,
 ) -> dict:
-    """Seeds ``first_seed ..`` trained on one data set, ``jobs`` at a time (``jobs.map_runs``);
-    ``goals_role`` (validation or test) labels the goals in the table."""
+    """Seeds ``first_seed ..`` trained on one data set, ``jobs`` at a time (``jobs.map_runs``) or one
+    job each through ``launcher``'s engine (its folder by default ``out/jobs``); ``goals_role``
+    (validation or test) labels the goals in the table."""
     if error := goals_role_error(control_seed, env, goals_role):
         raise UserError(error)
     p = get_preset(env, preset)
@@ -74,7 +76,7 @@ def run_sweep(
         )
         for seed in range(first_seed, first_seed + seeds)
     ]
-    rows = map_runs(_seed_run, tasks, episodes, data_path, jobs, log)
+    rows = map_runs(_seed_run, tasks, episodes, data_path, jobs, log, launcher and launcher.under(out))
     result = {
         "env": env,
         "preset": preset,

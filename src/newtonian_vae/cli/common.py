@@ -177,6 +177,75 @@ def add_jobs(p: argparse.ArgumentParser) -> None:
     )
 
 
+#: A Slurm partition, or a comma-separated list of them (sbatch --partition).
+partition_name = _validator(
+    "partition_name",
+    str,
+    lambda v: re.fullmatch(r"[\w.-]+(,[\w.-]+)*", v) is not None,
+    "must be a Slurm partition name (letters, digits, _ . -; several separated by commas)",
+    "a name",
+)
+#: The flags of ``--launcher slurm`` (flag, dest).
+SLURM_FLAGS = (
+    ("--partition", "partition"),
+    ("--gpus-per-run", "gpus_per_run"),
+    ("--time-limit", "time_limit"),
+    ("--slurm-folder", "slurm_folder"),
+)
+
+
+def add_launcher(p: argparse.ArgumentParser) -> None:
+    """``--launcher`` and the Slurm flags it takes (read by :func:`launcher_of`)."""
+    from ..jobs import LAUNCHERS, MAX_TIMEOUTS
+
+    p.add_argument(
+        "--launcher",
+        choices=LAUNCHERS,
+        default="local",
+        help="where the runs go: local (this process, or --jobs workers), slurm (one Slurm job per run, "
+        "requeued from its checkpoint when preempted), submitit-local (one job per run as a process here)",
+    )
+    p.add_argument("--partition", type=partition_name, default=None, help="--launcher slurm: the partition "
+                   "(default: the cluster's)")  # fmt: skip
+    p.add_argument("--gpus-per-run", type=nonneg_int, default=None, help="--launcher slurm: GPUs per job (default: 0)")
+    p.add_argument(
+        "--time-limit",
+        type=positive_int,
+        default=None,
+        metavar="MINUTES",
+        help=f"--launcher slurm: minutes per job (default: 60); a run still training then goes on from its "
+        f"checkpoint in a requeued job, up to {MAX_TIMEOUTS} times",
+    )
+    p.add_argument(
+        "--slurm-folder", type=Path, default=None, help="--launcher slurm: the jobs' logs (default: OUT/jobs)"
+    )
+
+
+def launcher_of(args):
+    """The :class:`~newtonian_vae.jobs.Launcher` of ``--launcher`` and its flags (``None``: local), refusing
+    in one line, before any work, the Slurm flags without ``--launcher slurm``, ``--jobs`` with a job engine,
+    ``--device cuda`` on Slurm without ``--gpus-per-run``, and ``--launcher slurm`` where sbatch is absent."""
+    import shutil
+
+    from ..jobs import Launcher
+
+    given = [flag for flag, dest in SLURM_FLAGS if getattr(args, dest) is not None]
+    if given and args.launcher != "slurm":
+        raise UserError(f"{given[0]} is for --launcher slurm (this is --launcher {args.launcher})")
+    if args.launcher == "local":
+        return None
+    if args.jobs != 1:
+        raise UserError(f"--jobs is for --launcher local; --launcher {args.launcher} runs every run as a job at once")
+    if args.launcher == "submitit-local":
+        return Launcher("submitit-local")
+    gpus = args.gpus_per_run or 0
+    if args.device.startswith("cuda") and gpus == 0:
+        raise UserError(f"--device {args.device} with --launcher slurm needs --gpus-per-run 1 (or more)")
+    if shutil.which("sbatch") is None:
+        raise UserError("--launcher slurm: no sbatch on this machine's PATH; run from a Slurm login node")
+    return Launcher("slurm", args.slurm_folder, args.partition, gpus, args.time_limit or 60)
+
+
 def data_target(args) -> Path:
     """``--out DIR``'s ``episodes.npz``, refusing a non-directory and, without ``--overwrite``, existing data."""
     out = Path(args.out)
@@ -197,9 +266,12 @@ def data_target(args) -> Path:
     return target
 
 
-def check_device(name: str) -> str:
+def check_device(name: str, here: bool = True) -> str:
+    """``name`` if it is cpu or cuda[:N], and (``here``: the runs are made on this machine) one that is present."""
     if name not in ("cpu", "cuda") and not name.startswith("cuda:"):
         raise UserError(f"--device must be cpu or cuda, got {name!r}")
+    if not here:
+        return name
     import torch
 
     if name.startswith("cuda") and not torch.cuda.is_available():

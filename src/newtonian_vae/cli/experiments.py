@@ -12,7 +12,17 @@ from ..io import write_result
 from ..protocol import EVAL_SEED, GOALS_ROLES, SWEEP_DATA_SEED, VALIDATION_CONTROL_SEED
 from ..provenance import stamped
 from ..settings import parse_overrides
-from .common import add_jobs, add_seed, check_device, check_seeds, command, positive_int, renamed
+from .common import (
+    add_jobs,
+    add_launcher,
+    add_seed,
+    check_device,
+    check_seeds,
+    command,
+    launcher_of,
+    positive_int,
+    renamed,
+)
 
 
 def add_demo(sub) -> None:
@@ -80,6 +90,7 @@ def add_compare(sub) -> None:
     m.add_argument("--json", type=Path, help="also write the report's data here")
     m.add_argument("--device", default="cpu", help="cpu or cuda")
     add_jobs(m)
+    add_launcher(m)
     add_seed(m)
     m.set_defaults(handler=compare)
 
@@ -88,6 +99,7 @@ def compare(args: argparse.Namespace) -> int:
     from ..compare import run_compare
 
     check_seeds("--seed", args.seed, args.seeds)
+    launcher = launcher_of(args)
     out = Path(args.out or f"runs/compare_{args.env}")
     result = run_compare(
         args.env,
@@ -95,7 +107,7 @@ def compare(args: argparse.Namespace) -> int:
         args.preset,
         args.seed,
         args.models,
-        check_device(args.device),
+        check_device(args.device, here=args.launcher != "slurm"),
         seeds=args.seeds,
         control_seed=args.control_seed,
         epochs=args.epochs,
@@ -103,6 +115,7 @@ def compare(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         eval_seed=args.eval_seed,
         goals_role=args.goals_role,
+        launcher=launcher,
     )
     print((out / "report.md").read_text())
     if args.json:
@@ -141,6 +154,7 @@ def add_sweep(sub) -> None:
     w.add_argument("--json", type=Path, help="also write the table's data here")
     w.add_argument("--device", default="cpu", help="cpu or cuda")
     add_jobs(w)
+    add_launcher(w)
     w.set_defaults(handler=sweep)
 
 
@@ -148,6 +162,7 @@ def sweep(args: argparse.Namespace) -> int:
     from ..sweep import run_sweep
 
     check_seeds("--seed", args.seed, args.seeds)
+    launcher = launcher_of(args)
     overrides = parse_overrides(args.set)
     out = Path(args.out or f"runs/sweep_{args.env}")
     result = run_sweep(
@@ -156,7 +171,7 @@ def sweep(args: argparse.Namespace) -> int:
         out,
         args.preset,
         overrides,
-        check_device(args.device),
+        check_device(args.device, here=args.launcher != "slurm"),
         args.seed,
         data_seed=args.data_seed,
         control_seed=args.control_seed,
@@ -164,6 +179,7 @@ def sweep(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         eval_seed=args.eval_seed,
         goals_role=args.goals_role,
+        launcher=launcher,
     )
     print((out / "sweep.md").read_text())
     if args.json:
