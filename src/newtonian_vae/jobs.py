@@ -177,9 +177,14 @@ def _collectable(job, kind: str, key: str) -> bool:
 
 
 def _failure(error: BaseException) -> str:
-    """The last line of a failed job's traceback (the run's own one-line error, where it raised one)."""
+    """One line of a job's failure: the last line of its traceback (the run's own one-line error, where it
+    raised one), or, for a job that ended without a result, the first lines of submitit's message."""
     lines = [line.strip() for line in str(error).splitlines() if line.strip()]
-    return lines[-1].removeprefix("newtonian_vae.errors.UserError: ") if lines else type(error).__name__
+    if "with trace:" in str(error):  # submitit's FailedJobError: the traceback between two dashed lines
+        dashes = [i for i, line in enumerate(lines) if set(line) == {"-"}]
+        if len(dashes) >= 2 and dashes[1] > dashes[0] + 1:
+            return lines[dashes[1] - 1].removeprefix("newtonian_vae.errors.UserError: ")
+    return " ".join(lines[:2]) if lines else type(error).__name__
 
 
 def submit_runs(fn: Callable, tasks: Sequence[tuple[str, tuple, dict]], data_path: Path, launcher: Launcher, log=print):

@@ -1,0 +1,45 @@
+"""``--launcher`` and its Slurm flags on nvae sweep and compare: each bad value or combination refused in
+one line naming the flag, exit status 2, before any work (no folder made)."""
+
+import shutil
+
+import pytest
+
+from newtonian_vae.cli import main
+
+
+def _refusal(capsys, tmp_path, *args) -> str:
+    out = tmp_path / "out"
+    assert main([*map(str, args), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert not out.exists()
+    return err.strip()
+
+
+@pytest.mark.parametrize("command", [["sweep", "point_mass"], ["compare", "point_mass"]])
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--partition", "gpu"], "--partition is for --launcher slurm (this is --launcher local)"),
+        (["--gpus-per-run", "1"], "--gpus-per-run is for --launcher slurm"),
+        (["--launcher", "submitit-local", "--time-limit", "5"], "--time-limit is for --launcher slurm"),
+        (["--slurm-folder", "logs"], "--slurm-folder is for --launcher slurm"),
+        (["--launcher", "submitit-local", "--jobs", "2"], "--jobs is for --launcher local"),
+        (["--launcher", "pbs"], "--launcher: invalid choice: 'pbs'"),
+        (["--launcher", "slurm", "--gpus-per-run", "-1"], "--gpus-per-run must not be negative, got -1"),
+        (["--launcher", "slurm", "--time-limit", "0"], "--time-limit must be at least 1, got 0"),
+        (["--launcher", "slurm", "--time-limit", "1.5"], "--time-limit must be a whole number, got 1.5"),
+        (["--launcher", "slurm", "--partition", "a b"], "--partition must be a Slurm partition name"),
+        (["--launcher", "slurm", "--partition", ""], "--partition must be a Slurm partition name"),
+        (["--launcher", "slurm", "--device", "cuda"], "--device cuda with --launcher slurm needs --gpus-per-run 1"),
+    ],
+)
+def test_launcher_flags_are_refused_in_one_line(command, flags, message, tmp_path, capsys):
+    assert message in _refusal(capsys, tmp_path, *command, *flags)
+
+
+@pytest.mark.skipif(shutil.which("sbatch") is not None, reason="a Slurm machine")
+def test_slurm_without_sbatch_is_refused_before_any_work(tmp_path, capsys):
+    err = _refusal(capsys, tmp_path, "sweep", "point_mass", "--launcher", "slurm", "--partition", "gpu")
+    assert "--launcher slurm: no sbatch on this machine's PATH" in err
