@@ -141,21 +141,26 @@ def _record(path: Path) -> dict:
     return record if isinstance(record, dict) else {}
 
 
+def slurm_parameters(launcher: Launcher, tag: str) -> dict:
+    """The ``SlurmExecutor`` parameters of run ``tag``'s job: one task on one CPU, the GPUs and time limit
+    asked for, the partition where one was given."""
+    return {
+        "job_name": "nvae-" + "-".join(tag.split()),
+        "time": launcher.time_limit,
+        "gpus_per_node": launcher.gpus_per_run or None,
+        "cpus_per_task": 1,
+        "ntasks_per_node": 1,
+        "nodes": 1,
+        **({"partition": launcher.partition} if launcher.partition else {}),
+    }
+
+
 def _executor(launcher: Launcher):
     import submitit
 
     folder = Path(launcher.folder)  # one folder: submitit names each job's files by its id
     if launcher.kind == "slurm":
-        ex = submitit.SlurmExecutor(folder, max_num_timeout=MAX_TIMEOUTS)
-        ex.update_parameters(
-            time=launcher.time_limit,
-            gpus_per_node=launcher.gpus_per_run or None,
-            cpus_per_task=1,
-            ntasks_per_node=1,
-            nodes=1,
-            **({"partition": launcher.partition} if launcher.partition else {}),
-        )
-        return ex, submitit.SlurmJob
+        return submitit.SlurmExecutor(folder, max_num_timeout=MAX_TIMEOUTS), submitit.SlurmJob
     ex = submitit.LocalExecutor(folder, max_num_timeout=MAX_TIMEOUTS)
     ex.update_parameters(timeout_min=_NO_LIMIT_MIN)
     return ex, submitit.LocalJob
@@ -208,7 +213,7 @@ def submit_runs(fn: Callable, tasks: Sequence[tuple[str, tuple, dict]], data_pat
                 job = None
         if job is None:
             if launcher.kind == "slurm":
-                executor.update_parameters(job_name="nvae-" + "-".join(tag.split()))
+                executor.update_parameters(**slurm_parameters(launcher, tag))
             try:
                 job = executor.submit(RunJob(fn, data_path, tag, args, kwargs))
             except Exception as e:  # sbatch refused it (a partition, a limit): the jobs already submitted go on

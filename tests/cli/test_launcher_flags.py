@@ -43,3 +43,18 @@ def test_launcher_flags_are_refused_in_one_line(command, flags, message, tmp_pat
 def test_slurm_without_sbatch_is_refused_before_any_work(tmp_path, capsys):
     err = _refusal(capsys, tmp_path, "sweep", "point_mass", "--launcher", "slurm", "--partition", "gpu")
     assert "--launcher slurm: no sbatch on this machine's PATH" in err
+
+
+def test_a_slurm_job_asks_for_one_cpu_the_gpus_the_time_and_the_partition(tmp_path):
+    """The sbatch script submitit writes for a run's job (its own function, given the parameters of ours)."""
+    from submitit.slurm.slurm import _make_sbatch_string
+
+    from newtonian_vae.jobs import Launcher, slurm_parameters
+
+    launcher = Launcher("slurm", tmp_path, "gpu", 1, 120)
+    script = _make_sbatch_string(command="python -m x", folder=tmp_path, **slurm_parameters(launcher, "e2c seed 3"))
+    for line in ("--job-name=nvae-e2c-seed-3", "--partition=gpu", "--time=120", "--gpus-per-node=1",
+                 "--cpus-per-task=1", "--ntasks-per-node=1", "--nodes=1", "--signal=USR2@90"):  # fmt: skip
+        assert f"#SBATCH {line}\n" in script, line
+    cpu = _make_sbatch_string(command="x", folder=tmp_path, **slurm_parameters(Launcher("slurm", tmp_path), "s"))
+    assert "--partition" not in cpu and "gpus" not in cpu and "#SBATCH --time=60\n" in cpu

@@ -224,7 +224,7 @@ def add_launcher(p: argparse.ArgumentParser) -> None:
 def launcher_of(args):
     """The :class:`~newtonian_vae.jobs.Launcher` of ``--launcher`` and its flags (``None``: local), refusing
     in one line, before any work, the Slurm flags without ``--launcher slurm``, ``--jobs`` with a job engine,
-    ``--device cuda`` on Slurm without ``--gpus-per-run``, and ``--launcher slurm`` where sbatch is absent."""
+    ``--device cuda`` on Slurm without ``--gpus-per-run``, and ``--launcher slurm`` where sbatch or srun is absent."""
     import shutil
 
     from ..jobs import Launcher
@@ -241,8 +241,9 @@ def launcher_of(args):
     gpus = args.gpus_per_run or 0
     if args.device.startswith("cuda") and gpus == 0:
         raise UserError(f"--device {args.device} with --launcher slurm needs --gpus-per-run 1 (or more)")
-    if shutil.which("sbatch") is None:
-        raise UserError("--launcher slurm: no sbatch on this machine's PATH; run from a Slurm login node")
+    missing = [tool for tool in ("sbatch", "srun") if shutil.which(tool) is None]
+    if missing:
+        raise UserError(f"--launcher slurm: no {missing[0]} on this machine's PATH; run from a Slurm login node")
     return Launcher("slurm", args.slurm_folder, args.partition, gpus, args.time_limit or 60)
 
 
