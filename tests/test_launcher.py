@@ -62,12 +62,13 @@ def test_submitit_jobs_give_the_local_numbers_and_a_second_call_collects_them(tm
     for k in range(2):
         assert ident.digest(tmp_path / "jobs" / f"seed_{k}") == ident.digest(tmp_path / "local" / f"seed_{k}")
     record = json.loads((tmp_path / "jobs" / "jobs" / JOBS_RECORD).read_text())
-    assert sorted(record) == ["seed 0", "seed 1"] and len({r["job_id"] for r in record.values()}) == 2
+    ids = {r["tag"]: r["job_id"] for r in record.values()}
+    assert sorted(ids) == ["seed 0", "seed 1"] and len(set(ids.values())) == 2
     pickles = sorted(p.name for p in (tmp_path / "jobs" / "jobs").glob("*_submitted.pkl"))
     capsys.readouterr()
     again = sweep(tmp_path / "jobs", 2, "--launcher", "submitit-local")
     out = capsys.readouterr().out
-    assert all(f"[seed {k}] collecting job {record[f'seed {k}']['job_id']}" in out for k in range(2)), out
+    assert all(f"[seed {k}] collecting job {ids[f'seed {k}']}" in out for k in range(2)), out
     assert "submitted job" not in out
     assert sorted(p.name for p in (tmp_path / "jobs" / "jobs").glob("*_submitted.pkl")) == pickles
     assert json.loads((tmp_path / "jobs" / "jobs" / JOBS_RECORD).read_text()) == record

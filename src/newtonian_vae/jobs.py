@@ -80,7 +80,8 @@ def map_runs(
 LAUNCHERS = ("local", "slurm", "submitit-local")
 #: How many times a job that ran out of its time limit is requeued (a preempted job always is).
 MAX_TIMEOUTS = 5
-#: The jobs an experiment submitted, by run: ``{tag: {"job_id", "key"}}``, in the launcher's folder.
+#: The jobs submitted from the launcher's folder, by the call each makes (:func:`task_key`):
+#: ``{key: {"job_id", "tag"}}`` (experiments that share the folder do not collide).
 JOBS_RECORD = "nvae_jobs.json"
 #: A job engine's run that asks for no time limit: submitit-local's (a week).
 _NO_LIMIT_MIN = 7 * 24 * 60
@@ -203,9 +204,9 @@ def submit_runs(fn: Callable, tasks: Sequence[tuple[str, tuple, dict]], data_pat
     record = _record(folder / JOBS_RECORD)
     jobs = []
     for tag, args, kwargs in tasks:
-        key, earlier = task_key(fn, data_path, args, kwargs), record.get(tag)
-        job = None
-        if isinstance(earlier, dict) and earlier.get("key") == key:
+        key = task_key(fn, data_path, args, kwargs)
+        earlier, job = record.get(key), None
+        if isinstance(earlier, dict) and "job_id" in earlier:
             job = job_class(folder, str(earlier["job_id"]))
             if _collectable(job, launcher.kind, key):
                 log(f"[{tag}] collecting job {job.job_id}")
@@ -219,7 +220,7 @@ def submit_runs(fn: Callable, tasks: Sequence[tuple[str, tuple, dict]], data_pat
             except Exception as e:  # sbatch refused it (a partition, a limit): the jobs already submitted go on
                 raise UserError(f"--launcher {launcher.kind}: submitting {tag} failed: {_failure(e)}") from None
             log(f"[{tag}] submitted job {job.job_id} ({launcher.kind}; log {job.paths.stdout})")
-            record[tag] = {"job_id": job.job_id, "key": key}
+            record[key] = {"job_id": job.job_id, "tag": tag}
             write_json(folder / JOBS_RECORD, record)
         jobs.append(job)
     results, failed = [], []

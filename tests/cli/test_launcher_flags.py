@@ -17,7 +17,7 @@ def _refusal(capsys, tmp_path, *args) -> str:
     return err.strip()
 
 
-@pytest.mark.parametrize("command", [["sweep", "point_mass"], ["compare", "point_mass"]])
+@pytest.mark.parametrize("command", [["sweep", "point_mass"], ["compare", "point_mass"], ["reproduce"]])
 @pytest.mark.parametrize(
     "flags, message",
     [
@@ -32,11 +32,16 @@ def _refusal(capsys, tmp_path, *args) -> str:
         (["--launcher", "slurm", "--time-limit", "1.5"], "--time-limit must be a whole number, got 1.5"),
         (["--launcher", "slurm", "--partition", "a b"], "--partition must be a Slurm partition name"),
         (["--launcher", "slurm", "--partition", ""], "--partition must be a Slurm partition name"),
-        (["--launcher", "slurm", "--device", "cuda"], "--device cuda with --launcher slurm needs --gpus-per-run 1"),
     ],
 )
 def test_launcher_flags_are_refused_in_one_line(command, flags, message, tmp_path, capsys):
     assert message in _refusal(capsys, tmp_path, *command, *flags)
+
+
+@pytest.mark.parametrize("command", [["sweep", "point_mass"], ["compare", "point_mass"]])
+def test_cuda_on_slurm_needs_a_gpu_per_run(command, tmp_path, capsys):
+    err = _refusal(capsys, tmp_path, *command, "--launcher", "slurm", "--device", "cuda")
+    assert "--device cuda with --launcher slurm needs --gpus-per-run 1" in err
 
 
 @pytest.mark.skipif(shutil.which("sbatch") is not None, reason="a Slurm machine")

@@ -63,6 +63,18 @@ def test_jobs_reach_every_compare_step_and_do_not_stop_a_finished_step_being_reu
     assert reproduce.runner._finished(tmp_path, other, reproduce.step_key(other, CODE)) == (None, False)
 
 
+def test_the_launcher_reaches_every_compare_step_and_does_not_stop_a_finished_step_being_reused(tmp_path):
+    flags = ("--launcher", "slurm", "--partition", "gpu", "--gpus-per-run", "1", "--time-limit", "120")
+    one, two = reproduce.budget("quick", tmp_path), reproduce.budget("quick", tmp_path, launcher=flags)
+    for a, b in zip(one.steps, two.steps, strict=True):
+        if a.name.startswith("contrast_"):
+            assert "--launcher" not in a.argv and tuple(b.argv[b.argv.index("--launcher") :][:8]) == flags
+            assert _parser().parse_args(list(b.argv)).launcher == "slurm"
+            assert reproduce.step_key(a, CODE) == reproduce.step_key(b, CODE)
+        else:
+            assert a == b
+
+
 def test_unknown_budget_is_a_user_error(tmp_path):
     with pytest.raises(UserError, match="--budget"):
         reproduce.budget("huge", tmp_path)

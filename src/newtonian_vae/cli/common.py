@@ -217,7 +217,10 @@ def add_launcher(p: argparse.ArgumentParser) -> None:
         f"checkpoint in a requeued job, up to {MAX_TIMEOUTS} times",
     )
     p.add_argument(
-        "--slurm-folder", type=Path, default=None, help="--launcher slurm: the jobs' logs (default: OUT/jobs)"
+        "--slurm-folder",
+        type=Path,
+        default=None,
+        help="--launcher slurm: the jobs' logs (default: jobs/ in the experiment's --out)",
     )
 
 
@@ -238,9 +241,9 @@ def launcher_of(args):
         raise UserError(f"--jobs is for --launcher local; --launcher {args.launcher} runs every run as a job at once")
     if args.launcher == "submitit-local":
         return Launcher("submitit-local")
-    gpus = args.gpus_per_run or 0
-    if args.device.startswith("cuda") and gpus == 0:
-        raise UserError(f"--device {args.device} with --launcher slurm needs --gpus-per-run 1 (or more)")
+    gpus, device = args.gpus_per_run or 0, getattr(args, "device", "cpu")
+    if device.startswith("cuda") and gpus == 0:
+        raise UserError(f"--device {device} with --launcher slurm needs --gpus-per-run 1 (or more)")
     missing = [tool for tool in ("sbatch", "srun") if shutil.which(tool) is None]
     if missing:
         raise UserError(f"--launcher slurm: no {missing[0]} on this machine's PATH; run from a Slurm login node")
@@ -265,6 +268,14 @@ def data_target(args) -> Path:
                 f"--out {out}: its episodes.npz is not a data set nvae wrote; not replacing it, even with --overwrite"
             ) from None
     return target
+
+
+def launcher_argv(args) -> tuple[str, ...]:
+    """``--launcher`` and its flags as given (for a child ``nvae compare``; none for ``local``)."""
+    if args.launcher == "local":
+        return ()
+    flags = [(flag, getattr(args, dest)) for flag, dest in SLURM_FLAGS if getattr(args, dest) is not None]
+    return ("--launcher", args.launcher, *(w for flag, value in flags for w in (flag, str(value))))
 
 
 def check_device(name: str, here: bool = True) -> str:

@@ -19,6 +19,7 @@ from .common import (
     check_device,
     check_seeds,
     command,
+    launcher_argv,
     launcher_of,
     positive_int,
     renamed,
@@ -206,6 +207,7 @@ def add_reproduce(sub) -> None:
         action="store_true",
         help="reuse a step finished by other code (the report marks it stale), not rerun it",
     )
+    add_launcher(r)
     add_seed(r)
     r.set_defaults(handler=reproduce)
 
@@ -213,8 +215,15 @@ def add_reproduce(sub) -> None:
 def reproduce(args: argparse.Namespace) -> int:
     from ..reproduce import run_reproduce
 
+    launcher_of(args)  # the nvae compare steps take these flags: refused now, not in a step
     report = run_reproduce(
-        args.out, args.budget, args.seed, report_only=args.report_only, jobs=args.jobs, reuse_stale=args.reuse_stale
+        args.out,
+        args.budget,
+        args.seed,
+        report_only=args.report_only,
+        jobs=args.jobs,
+        reuse_stale=args.reuse_stale,
+        launcher=launcher_argv(args),
     )
     failed = [name for name, r in report["steps"].items() if r["status"] == "failed"]
     if failed:

@@ -137,12 +137,14 @@ def run_reproduce(
     report_only: bool = False,
     jobs: int = 1,
     reuse_stale: bool = False,
+    launcher: tuple[str, ...] = (),
 ) -> dict:
     """Run or reuse the steps of budget ``budget_name`` (or ``steps``) and write the report; with
     ``report_only``, write it from the steps finished so far and run none; with ``reuse_stale``, reuse a
-    finished step made by other code (the report marks it) instead of running it again."""
+    finished step made by other code (the report marks it) instead of running it again; ``launcher``: the
+    ``--launcher`` flags of each ``nvae compare`` step."""
     out = Path(out)
-    b = steps or budget(budget_name, out, seed, jobs=jobs)
+    b = steps or budget(budget_name, out, seed, jobs=jobs, launcher=launcher)
     budget_name = b.name
     key = {"budget": budget_name, "seed": seed}
     claim_folder(out, "reproduce", key, legacy=recorded_in("report.json", *key))
@@ -153,6 +155,7 @@ def run_reproduce(
     sections = build_sections(out, b, records)
     command = f"nvae reproduce --budget {budget_name} --seed {seed} --out {out}"
     command += f" --jobs {jobs}" if jobs > 1 else ""
+    command += "".join(f" {w}" for w in launcher)
     command += " --reuse-stale" if reuse_stale else ""
     report = {
         "budget": budget_name,

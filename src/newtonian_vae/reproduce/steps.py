@@ -54,15 +54,20 @@ _RENAMED = {
 }
 
 
+#: Flags (each with one value) that say where a step's runs are made, not what they are: ``--jobs`` and
+#: ``--launcher`` with its Slurm flags (``nvae compare``).
+WHERE_FLAGS = ("--jobs", "--launcher", "--partition", "--gpus-per-run", "--time-limit", "--slurm-folder")
+
+
 def same_results(command: str) -> str:
-    """A step's command less ``--jobs N``, which changes its wall time and its runs' thread count,
-    not its settings: a step finished with one number of jobs is reused with another. Flags renamed
-    since the step ran read as their new names."""
+    """A step's command less :data:`WHERE_FLAGS` (``--jobs N``, ``--launcher slurm ...``), which change its
+    wall time and where its runs are made, not its settings: a step finished with one number of jobs or
+    one launcher is reused with another. Flags renamed since the step ran read as their new names."""
     words = command.split()
     name = words[1] if len(words) > 1 else ""
     words = [_RENAMED.get((name, w), w) for w in words]
     for i in range(len(words) - 1, -1, -1):
-        if words[i] == "--jobs":
+        if words[i] in WHERE_FLAGS:
             del words[i : i + 2]
     return " ".join(words)
 
@@ -81,10 +86,20 @@ class Budget:
 
 
 def _compare(
-    env: str, out: Path, seed: int, minutes: float, models=(), epochs=None, seeds=1, episodes=None, jobs: int = 1
+    env: str,
+    out: Path,
+    seed: int,
+    minutes: float,
+    models=(),
+    epochs=None,
+    seeds=1,
+    episodes=None,
+    jobs: int = 1,
+    launcher: tuple[str, ...] = (),
 ) -> Step:
     argv = ["compare", env, "--seed", str(seed), "--seed-count", str(seeds), "--control-seed", str(TEST_CONTROL_SEED)]
     argv += ["--jobs", str(jobs)] if jobs > 1 else []
+    argv += list(launcher)
     argv += ["--epochs", str(epochs)] if epochs else []
     argv += ["--train-episodes", str(episodes)] if episodes else []
     argv += ["--models", *models] if models else []
@@ -101,12 +116,14 @@ def noise_step(noise_std: float) -> str:
     return f"table1_noise_{noise_std:g}"
 
 
-def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: int = 1) -> Budget:
+def budget(
+    name: str, out: Path, seed: int = 0, preset: str = "default", jobs: int = 1, launcher: tuple[str, ...] = ()
+) -> Budget:
     """The steps of budget ``quick`` (its wall time from a fresh clone on a 2-core CPU: docs/reproduce.md,
     "Result (quick budget, seed 0, from a fresh clone)"; each quick step's estimate is its time there), ``full``
     (the demo budgets on every environment and model, the paper's 1,000 sequences on the point mass
     and the reacher: many hours), or ``tiny`` (seconds, for tests). ``jobs``: runs at a time in each
-    ``nvae compare`` step (``--jobs``)."""
+    ``nvae compare`` step (``--jobs``); ``launcher``: the ``--launcher`` flags of each (its runs as jobs)."""
     out = Path(out)
     if name not in ("quick", "full", "tiny"):
         raise UserError(f"--budget must be quick or full, got {name!r}")
@@ -115,17 +132,17 @@ def budget(name: str, out: Path, seed: int = 0, preset: str = "default", jobs: i
     all_models = ("newtonian", "full-newtonian", "e2c", "vae")
     if name == "full":
         contrast = [
-            _compare("point_mass", out, seed, 600, all_models, seeds=3, episodes=1000, jobs=jobs),
-            _compare("reacher", out, seed, 900, all_models, episodes=1000, jobs=jobs),
-            _compare("fetch", out, seed, 360, all_models, jobs=jobs),
+            _compare("point_mass", out, seed, 600, all_models, seeds=3, episodes=1000, jobs=jobs, launcher=launcher),
+            _compare("reacher", out, seed, 900, all_models, episodes=1000, jobs=jobs, launcher=launcher),
+            _compare("fetch", out, seed, 360, all_models, jobs=jobs, launcher=launcher),
         ]
         demos, counts, methods, rollouts, standin_epochs = 100, "1,10,100", "switching-p,lstm,gail", 100, 300
         b.dmp_env = "fetch"
     else:
         epochs_pm, epochs_reacher = (1, 1) if tiny else (10, 20)
         contrast = [
-            _compare("point_mass", out, seed, 94, all_models, epochs=epochs_pm, jobs=jobs),
-            _compare("reacher", out, seed, 20, ("newtonian",), epochs=epochs_reacher, jobs=jobs),
+            _compare("point_mass", out, seed, 94, all_models, epochs=epochs_pm, jobs=jobs, launcher=launcher),
+            _compare("reacher", out, seed, 20, ("newtonian",), epochs=epochs_reacher, jobs=jobs, launcher=launcher),
         ]
         demos, counts, methods, rollouts, standin_epochs = 10, "1,10", "switching-p,lstm", 20, 100
         if tiny:
