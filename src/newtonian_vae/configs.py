@@ -15,6 +15,9 @@ MODELS = ("newtonian", "full-newtonian", "e2c", "vae")
 #: Every ``--model`` name: also the NewtonianVAE with the fixed transition ``A = 0, B = 0, C``
 #: constant (Appendix B's small-data setting).
 ALL_MODELS = (*MODELS, "fixed-newtonian")
+#: Where ``nvae segment`` fits its P-laws: ``latent``, the latent itself (the paper); ``action``, the
+#: latent's action-aligned chart (imitation/chart.py).
+CHARTS = ("latent", "action")
 
 
 def setting(default, help: str | None = None, *, bound: str | None = None, choices: tuple[str, ...] = ()):

@@ -28,13 +28,12 @@ def test_top_level_help_imports_no_torch_nor_any_command(argv):
     assert not {f"newtonian_vae.cli.{c.module}" for c in COMMANDS.values()} & loaded
 
 
-# the imitation commands' flags read the MDN's, LSTM's, GAIL's and DMP's settings, not yet in configs.py
-LIGHT = [name for name, c in COMMANDS.items() if c.module != "imitation"]
+LIGHT = list(COMMANDS)
 
 
 def test_a_commands_help_reads_the_settings_without_torch():
-    """Every command's flags and defaults but the imitation ones' come from modules that import no
-    PyTorch: its handler imports what the work needs."""
+    """Every command's flags and defaults come from modules that import no PyTorch: its handler
+    imports what the work needs."""
     code = (
         "import sys\nfrom newtonian_vae.cli import _parser\n"
         f"for name in {LIGHT!r}:\n    _parser(name)\n"

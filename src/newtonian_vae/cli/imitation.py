@@ -8,26 +8,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
-from ..data.episodes import load
-from ..data.paths import PATH_SETTINGS
+from ..configs import CHARTS
 from ..errors import UserError
-from ..eval.imitation_plots import goal_frames_figure
-from ..eval.plots import seed_text
-from ..imitation.dmp import DMPConfig
-from ..imitation.lstm import LSTMConfig
-from ..imitation.mdn import MDNConfig
-from ..imitation.path_following import PathConfig, check_demo_episode, run_path_following
-from ..imitation.segment import CHARTS, segment_episodes
-from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
 from ..io import claim_folder, recorded_in, write_json, write_result, write_text
 from ..presets import profile
-from ..provenance import stamped
-from ..reports import DmpReport, ImitationReport
-from ..train.config import load_run_config
-from ..train.run_files import load_model
-from ..workflow import check_env_revision, data_seed, run_env
 from .common import (
     add_seed,
     check_device,
@@ -111,6 +95,17 @@ def add_imitate(sub) -> None:
 
 
 def imitate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ..data.episodes import load
+    from ..imitation.lstm import LSTMConfig
+    from ..imitation.mdn import MDNConfig
+    from ..imitation.table import ImitateConfig, markdown, preset, run_imitation
+    from ..provenance import stamped
+    from ..reports import ImitationReport
+    from ..train.config import load_run_config
+    from ..workflow import check_env_revision
+
     counts = args.demos
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     device = check_device(args.device)
@@ -223,6 +218,17 @@ def add_dmp(sub) -> None:
 
 
 def dmp(args: argparse.Namespace) -> int:
+    from ..data.episodes import load
+    from ..data.paths import PATH_SETTINGS
+    from ..eval.plots import seed_text
+    from ..imitation.dmp import DMPConfig
+    from ..imitation.path_following import PathConfig, check_demo_episode, run_path_following
+    from ..provenance import stamped
+    from ..reports import DmpReport
+    from ..train.config import load_run_config
+    from ..train.run_files import load_model
+    from ..workflow import check_env_revision, data_seed, run_env
+
     offsets, dims = args.start_offsets, args.dims
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
@@ -325,6 +331,18 @@ def add_segment(sub) -> None:
 def segment(args: argparse.Namespace) -> int:
     """Fit on every episode's frames but its last ``test_frames`` (the run's held-out frames), label
     every step; write ``segmentation.json`` and a figure of each goal's nearest recorded frame."""
+    import numpy as np
+
+    from ..data.episodes import load
+    from ..eval.imitation_plots import goal_frames_figure
+    from ..eval.plots import seed_text
+    from ..imitation.mdn import MDNConfig
+    from ..imitation.segment import segment_episodes
+    from ..provenance import stamped
+    from ..train.config import load_run_config
+    from ..train.run_files import load_model
+    from ..workflow import data_seed
+
     device = check_device(args.device)
     run_cfg = load_run_config(Path(args.run))
     out = Path(args.out)

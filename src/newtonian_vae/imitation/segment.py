@@ -10,13 +10,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from ..configs import CHARTS
 from .chart import ActionChart, fit_action_chart
 from .demos import latent_frame
 from .mdn import FittedMDN, MDNConfig
 from .mdn_fit import fit_mdn
-
-#: ``latent``: P-laws in the latent itself (the paper); ``action``: in the action-aligned chart.
-CHARTS = ("latent", "action")
 
 
 @dataclass
