@@ -6,7 +6,9 @@ latent most (``recon_gain``)."""
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
+from enum import Enum
+from pathlib import Path
 
 from . import run_files as files
 from .collapse import early_failures
@@ -15,6 +17,45 @@ from .diagnostics import signed_axes
 from .distributed import barrier
 from .run_files import read_checkpoint
 from .state import Context, Starts, State, attempts
+
+
+class After(Enum):
+    """What a run does after an epoch's readings."""
+
+    GO_ON = "go on"  # this attempt's next epoch
+    RESTART = "restart"  # the early check failed: the next attempt, from epoch 0
+    NEXT_START = "next start"  # this start is kept aside: the next start, from epoch 0
+    SELECTED = "selected"  # every start has run: the selected one goes on (its row and statistics)
+
+
+@dataclass
+class Decision:
+    """The decision after an epoch (:func:`decide`) and the epoch's row and latent statistics to go
+    on with (the selected start's, where a start other than this one was selected)."""
+
+    after: After
+    row: dict
+    stats: dict
+
+    @property
+    def begins_again(self) -> bool:
+        return self.after in (After.RESTART, After.NEXT_START)
+
+    def set_aside(self, run: Path, restarts: list) -> None:
+        """The metric rows of the attempt or start that ends here: kept beside the run for a restart
+        (``metrics_attemptK.jsonl``), dropped for a start kept aside (its copy was made when it was)."""
+        if self.after is After.RESTART:
+            files.move(run / "metrics.jsonl", run / f"metrics_attempt{len(restarts) - 1}.jsonl")
+        elif self.after is After.NEXT_START:
+            files.remove(run / "metrics.jsonl")
+
+
+def decide(ctx: Context, st: State, row: dict, stats: dict, seed: int) -> Decision:
+    """After an epoch: the early check (:func:`early_check`), then the start selection
+    (:func:`select_start`)."""
+    if early_check(ctx, st, row, seed):
+        return Decision(After.RESTART, row, stats)
+    return select_start(ctx, st, row, stats, seed) or Decision(After.GO_ON, row, stats)
 
 
 def start_tag(t_cfg: TrainConfig, starts: Starts) -> str:
@@ -47,10 +88,10 @@ def early_check(ctx: Context, st: State, row: dict, seed: int) -> bool:
     return True
 
 
-def select_start(ctx: Context, st: State, row: dict, stats: dict, seed: int):
-    """At ``select_epoch`` of a run with several starts: ``"next"`` when this start is kept aside
-    for the next one, ``(row, stats)`` of the start selected once all have run (the best decoder
-    use of its latent, ``recon_gain``), else ``None``."""
+def select_start(ctx: Context, st: State, row: dict, stats: dict, seed: int) -> Decision | None:
+    """At ``select_epoch`` of a run with several starts: :attr:`After.NEXT_START` when this start is
+    kept aside for the next one, :attr:`After.SELECTED` with the row and statistics of the start
+    selected once all have run (the best decoder use of its latent, ``recon_gain``); else ``None``."""
     t_cfg, run, epoch = ctx.cfg.train, ctx.run, st.epoch
     starts = st.starts
     if not (t_cfg.starts > 1 and starts.selected is None and epoch + 1 == min(t_cfg.select_epoch, t_cfg.epochs)):
@@ -65,7 +106,7 @@ def select_start(ctx: Context, st: State, row: dict, stats: dict, seed: int):
             st.save(run / f"start{starts.start}.pt", ctx.cfg, epoch + 1, stats)
             files.copy_text(run / "metrics.jsonl", run / f"metrics_start{starts.start}.jsonl")
         starts.start += 1
-        return "next"
+        return Decision(After.NEXT_START, row, stats)
     best = max(starts.candidates, key=lambda c: c["recon_gain"])
     starts.selected = best["start"]
     ctx.log(f"selected start {best['start'] + 1} (seed {best['seed']}, recon gain {best['recon_gain']:.1f})")
@@ -83,4 +124,4 @@ def select_start(ctx: Context, st: State, row: dict, stats: dict, seed: int):
     if ctx.rank == 0:  # the checkpoint records the selection: the commit; the steps after it repeat on resume
         st.save(ctx.ckpt, ctx.cfg, epoch + 1, stats)
         files.finish_file_steps(run, {"starts": asdict(starts)}, log=lambda *_: None)
-    return row, stats
+    return Decision(After.SELECTED, row, stats)

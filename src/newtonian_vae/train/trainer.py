@@ -39,7 +39,7 @@ from .diagnostics import recon_gain, response_row, signed_axes
 from .distributed import barrier, broadcast, finite_on_every_rank, loss_fn, mean_over_ranks, rank_and_world
 from .run_files import check_same_data, data_digest, read_checkpoint, run_train_seconds
 from .schedule import kl_weight
-from .starts import early_check, select_start, start_tag
+from .starts import decide, start_tag
 from .state import Context, Starts, State, fresh
 from .windows import WindowSampler
 
@@ -149,21 +149,14 @@ def train(run: Path, episodes: Episodes, cfg: RunConfig, progress: bool = True, 
         if measured or stats is None:  # a run's first epoch here reads, so every checkpoint has statistics
             stats, measured = _measure(ctx, st, row, seed), True
         _log_row(ctx, st, row, writer)
-        if early_check(ctx, st, row, seed):
-            step_loss = ctx.begin(st)  # its checkpoint records the restart: the commit
+        decision = decide(ctx, st, row, stats, seed)
+        if decision.begins_again:  # another attempt, or the next start: from epoch 0
+            step_loss = ctx.begin(st)  # its checkpoint records the restart or the start: the commit
             if rank == 0:
-                files.move(run / "metrics.jsonl", run / f"metrics_attempt{len(st.restarts) - 1}.jsonl")
+                decision.set_aside(run, st.restarts)
             st.epoch, stats = 0, None
             continue
-        choice = select_start(ctx, st, row, stats, seed)
-        if choice == "next":
-            step_loss = ctx.begin(st)  # the commit: a resume truncates metrics.jsonl
-            st.epoch, stats = 0, None
-            if rank == 0:
-                files.remove(run / "metrics.jsonl")
-            continue
-        if choice is not None:
-            row, stats = choice
+        row, stats = decision.row, decision.stats
         if rank == 0:
             st.save(ctx.ckpt, cfg, epoch + 1, stats)
         summary.update(epochs=epoch + 1, frames_per_s=fps, last=row)
