@@ -14,7 +14,14 @@ from .train.run_files import read_checkpoint
 
 
 def run_demo(
-    env: str, out: Path | None, preset: str, seed: int, device: str = "cpu", log=print, epochs: int | None = None
+    env: str,
+    out: Path | None,
+    preset: str,
+    seed: int,
+    device: str = "cpu",
+    log=print,
+    epochs: int | None = None,
+    measure_every: int = 1,
 ) -> dict:
     p = get_preset(env, preset, epochs)
     out = Path(out or f"runs/demo_{env}")
@@ -26,7 +33,7 @@ def run_demo(
     t_collect = time.time() - t0
     if not _finished(out / "run", p.epochs):
         log(f"training a NewtonianVAE for {p.epochs} epochs")
-    cfg = run_config(episodes, data_path, p, seed, device)
+    cfg = run_config(episodes, data_path, p, seed, device, measure_every=measure_every)
     result = train_eval_control(out / "run", episodes, cfg, p, seed + EVAL_SEED, seed + VALIDATION_CONTROL_SEED, log)
     wall = time.time() - t0
     summary = {"env": env, "preset": preset, "seed": seed, "wall_seconds": wall, "collect_seconds": t_collect, **result}

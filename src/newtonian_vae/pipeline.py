@@ -72,9 +72,14 @@ def run_config(
     device: str,
     overrides: dict | None = None,
     model: str = "newtonian",
+    measure_every: int = 1,
 ):
     """The run config of a pipeline run: the environment's settings, the budget ``preset``,
-    ``model``, ``seed`` and ``device``, then ``overrides`` (``--set``), through :func:`settings.resolve`."""
+    ``model``, ``seed``, ``device`` and ``measure_every`` (the readings every so many epochs: the
+    same weights), then ``overrides`` (``--set``), through :func:`settings.resolve`."""
+    flags = {"model": model, "train.seed": seed, "train.device": device}
+    if measure_every != 1:
+        flags["train.measure_every"] = measure_every
     return resolve(
         env=episodes.env,
         dt=episodes.dt,
@@ -82,7 +87,7 @@ def run_config(
         image_size=episodes.image_size,
         data=str(data_path.resolve()),
         preset=preset,
-        flags={"model": model, "train.seed": seed, "train.device": device},
+        flags=flags,
         overrides=overrides,
     ).config
 

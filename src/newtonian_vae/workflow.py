@@ -89,8 +89,8 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
     ``episodes``. An existing run resumes only on its own data (the same environment, action and
     image size, and the same digest where it recorded one) and keeps its own settings except the
     budget (``epochs``, ``minutes``) and a learning rate other than the default (the way past a
-    non-finite loss); one line names the other settings of ``fresh_cfg`` that differ from the
-    run's, which it ignores. Returns (config, is_new)."""
+    non-finite loss), and how often it reads (``measure_every``: the same weights); one line names
+    the other settings of ``fresh_cfg`` that differ from the run's, which it ignores. Returns (config, is_new)."""
     check_run_folder(out)
     check_env_revision(episodes.env, episodes.env_revision, fresh_cfg.data or "the data", log)
     digest = data_digest(episodes)
@@ -103,6 +103,7 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
     check_same_data(out, cfg.data, cfg.data_digest, fresh_cfg.data, digest)
     cfg.data_digest = digest  # a run made before digests were recorded records the data it goes on with
     cfg.train.epochs, cfg.train.minutes = fresh_cfg.train.epochs, fresh_cfg.train.minutes
+    cfg.train.measure_every = fresh_cfg.train.measure_every
     lr = fresh_cfg.train.lr
     if lr != TrainConfig.lr and lr != cfg.train.lr:
         log(f"--out {out}: --lr {lr:g} in place of the run's {cfg.train.lr:g}")
@@ -111,7 +112,7 @@ def prepare_run(out: Path, episodes: Episodes, fresh_cfg, log=print) -> tuple[ob
     if ignored:
         log(
             f"--out {out}: the run keeps its own settings, so these are ignored: {', '.join(ignored)} (a resume "
-            "takes only --epochs, --minutes and a --lr other than the default)"
+            "takes only --epochs, --minutes, --measure-every and a --lr other than the default)"
         )
     return cfg, False
 

@@ -93,6 +93,8 @@ def test_demo_tiny_preset(tmp_path, capsys):
     demo = tmp_path / "demo"
     assert json.loads((demo / "summary.json").read_text())["success"] == summary["success"]
     assert (demo / "summary.md").read_text().startswith("# NewtonianVAE demo on point_mass")
+    saved = json.loads((demo / "run" / "config.json").read_text())
+    assert saved["train"]["measure_every"] == 5 and saved["sources"]["train.measure_every"] == "flag"
     # Again on the finished run: reused as it is, every phase counted.
     config = (demo / "run" / "config.json").read_bytes()
     logs = sorted((demo / "run" / "tensorboard").iterdir())

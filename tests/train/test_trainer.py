@@ -641,3 +641,14 @@ def test_readings_every_k_epochs_leave_the_weights_and_the_last_statistics_of_a_
     rows = [json.loads(x) for x in (tmp_path / "sparse" / "metrics.jsonl").read_text().splitlines()]
     # read: the first epoch (no statistics yet), the early check's (3), every 4th, the last (5)
     assert ["recon_gain" in r for r in rows] == [True, False, True, True, True]
+
+
+@pytest.mark.slow
+def test_a_resume_takes_the_new_measure_every_and_names_no_ignored_setting(tmp_path, tiny_data_file, capsys):
+    """How often a run reads changes no weight, so a resume takes the new value, as it takes --epochs."""
+    run = tmp_path / "run"
+    assert _cli_train(tiny_data_file, run, 1) == 0
+    capsys.readouterr()
+    assert _cli_train(tiny_data_file, run, 2, "--measure-every", "3") == 0
+    assert json.loads((run / "config.json").read_text())["train"]["measure_every"] == 3
+    assert "ignored" not in capsys.readouterr().out

@@ -32,6 +32,13 @@ def add_demo(sub) -> None:
     d.add_argument("--out", type=Path, default=None, help="demo directory (default: runs/demo_ENV)")
     d.add_argument("--preset", default="default", help="default or tiny (seconds-long, for tests)")
     d.add_argument("--epochs", type=positive_int, default=None, help="training epochs in place of the preset's")
+    d.add_argument(
+        "--measure-every",
+        type=positive_int,
+        default=5,
+        help="take the per-epoch readings every this many epochs and where they decide (the same weights as 1: "
+        "nvae train --measure-every)",
+    )
     d.add_argument("--json", type=Path, help="write the summary here")
     d.add_argument("--device", default="cpu", help="cpu or cuda")
     add_seed(d)
@@ -41,7 +48,10 @@ def add_demo(sub) -> None:
 def demo(args: argparse.Namespace) -> int:
     from ..demo import run_demo
 
-    summary = run_demo(args.env, args.out, args.preset, args.seed, check_device(args.device), epochs=args.epochs)
+    device = check_device(args.device)
+    summary = run_demo(
+        args.env, args.out, args.preset, args.seed, device, epochs=args.epochs, measure_every=args.measure_every
+    )
     if args.json:
         write_result(args.json, args.command, stamped(summary))
     return 0
