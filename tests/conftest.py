@@ -24,6 +24,16 @@ def pytest_collection_modifyitems(items):
 
 
 @pytest.fixture(autouse=True)
+def _progress_bars_as_they_were():
+    """``nvae --no-progress`` turns the bars off for the process: each test starts with them on."""
+    from newtonian_vae import progress
+
+    progress.set_enabled(True)
+    yield
+    progress.set_enabled(True)
+
+
+@pytest.fixture(autouse=True)
 def _the_fast_tier_trains_nothing(request, monkeypatch):
     """Outside the slow tier an epoch of training fails the test, naming the mark it needs."""
     if request.node.get_closest_marker("slow") is None:
