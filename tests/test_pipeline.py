@@ -8,7 +8,17 @@ def test_presets_draw_a_new_random_action_every_step():
 
 
 def test_collect_uses_the_presets_action_hold(tmp_path):
-    preset = Preset(2, 7, 1, 0.0, 1.0, 1, 1, 1, action_hold=3)
+    preset = Preset(
+        episodes=2,
+        steps=7,
+        epochs=1,
+        kl_start=0.0,
+        kl_end=1.0,
+        eval_episodes=1,
+        control_episodes=1,
+        control_steps=1,
+        action_hold=3,
+    )
     ep = collect_or_reuse("point_mass", tmp_path / "episodes.npz", preset, seed=0, log=lambda *_: None)
     u = ep.actions
     assert u.shape == (2, 7, 2)

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Preset:
     """Budget of one pipeline run."""
 
@@ -30,18 +30,47 @@ class Preset:
 #: Budgets: ``default`` fits a 2-core CPU (200 x 100 random steps where the paper has 1000 x 100;
 #: its wall time: docs/model.md, the ``budget`` departure), ``tiny`` is for tests. The reacher's
 #: 60 epochs and Fetch's 70 were measured against shorter runs (docs/reacher.md).
+_TINY = Preset(episodes=6, steps=12, epochs=1, kl_start=0.0, kl_end=1.0, eval_episodes=2, control_episodes=2,
+               control_steps=4)  # fmt: skip
 PRESETS = {
     "point_mass": {
-        "default": Preset(200, 100, 16, 3.0, 6.0, 20, 50, 50),
-        "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
+        "default": Preset(
+            episodes=200,
+            steps=100,
+            epochs=16,
+            kl_start=3.0,
+            kl_end=6.0,
+            eval_episodes=20,
+            control_episodes=50,
+            control_steps=50,
+        ),  # fmt: skip
+        "tiny": _TINY,
     },
     "reacher": {
-        "default": Preset(200, 100, 60, 3.0, 6.0, 20, 50, 100),
-        "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
+        "default": Preset(
+            episodes=200,
+            steps=100,
+            epochs=60,
+            kl_start=3.0,
+            kl_end=6.0,
+            eval_episodes=20,
+            control_episodes=50,
+            control_steps=100,
+        ),  # fmt: skip
+        "tiny": _TINY,
     },
     "fetch": {
-        "default": Preset(660, 30, 70, 3.0, 6.0, 60, 50, 60),
-        "tiny": Preset(6, 12, 1, 0.0, 1.0, 2, 2, 4),
+        "default": Preset(
+            episodes=660,
+            steps=30,
+            epochs=70,
+            kl_start=3.0,
+            kl_end=6.0,
+            eval_episodes=60,
+            control_episodes=50,
+            control_steps=60,
+        ),  # fmt: skip
+        "tiny": _TINY,
     },
 }
 
