@@ -75,6 +75,22 @@ PRESETS = {
 }
 
 
+def small_data(dt: float) -> dict[str, object]:
+    """Appendix B's settings for the PR2's recorded episodes: the fixed transition (A = 0, B = 0,
+    C = 1, so dt^2 C = dt^2), KL(q || N(0, 1)) at weight 1, batches of 5 windows x 4 frames (the
+    paper's 20 frames), the last 100 + 100 frames of every episode held out, 300 epochs."""
+    return {
+        "model": "fixed-newtonian",
+        "newtonian.standard_normal_kl": 1.0,
+        "newtonian.action_gain_init": dt**2,
+        "train.batch_size": 5,
+        "train.window": 4,
+        "train.epochs": 300,
+        "train.val_frames": 100,
+        "train.test_frames": 100,
+    }
+
+
 #: Each environment's settings where it differs from the defaults, as ``SECTION.NAME`` overrides
 #: (``codec.*`` reaches every model's encoder and decoder, so compared models share a codec). Why
 #: each: docs/model.md's table of departures, by key (``decoder-std``, ``gain-floor``, ``kl-schedule``,

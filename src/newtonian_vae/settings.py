@@ -7,7 +7,7 @@ Layers, merged in this order (a later one wins):
 2. ``environment ENV``: the environment's profile (:data:`ENV_SETTINGS`);
 3. ``preset NAME``: a named profile, the same names for every command: ``default`` and ``tiny``
    (a budget: epochs and the KL schedule, with the data and control budget of :data:`PRESETS`)
-   or ``small-data`` (Appendix B's settings for recorded robot data, :func:`small_data`);
+   or ``small-data`` (Appendix B's settings for recorded robot data, :func:`~.presets.small_data`);
 4. ``flag``: the command's flags that were given (``--epochs``, ``--seed``, ...);
 5. ``--set``: ``SECTION.NAME=VALUE`` overrides.
 
@@ -25,28 +25,12 @@ from dataclasses import dataclass, fields, replace
 
 from .configs import CodecConfig, E2CConfig, NewtonianConfig, VAEConfig, grid_error
 from .errors import UserError
-from .presets import ENV_SETTINGS, PRESETS, Preset, profile
+from .presets import ENV_SETTINGS, PRESETS, Preset, profile, small_data
 from .train.config import RunConfig, TrainConfig
 
 __all__ = ["Resolved", "resolve", "profile_layers", "preset_names", "small_data", "parse_overrides"]
 
 SECTIONS = ("newtonian", "e2c", "vae", "train")
-
-
-def small_data(dt: float) -> dict[str, object]:
-    """Appendix B's settings for the PR2's recorded episodes: the fixed transition (A = 0, B = 0,
-    C = 1, so dt^2 C = dt^2), KL(q || N(0, 1)) at weight 1, batches of 5 windows x 4 frames (the
-    paper's 20 frames), the last 100 + 100 frames of every episode held out, 300 epochs."""
-    return {
-        "model": "fixed-newtonian",
-        "newtonian.standard_normal_kl": 1.0,
-        "newtonian.action_gain_init": dt**2,
-        "train.batch_size": 5,
-        "train.window": 4,
-        "train.epochs": 300,
-        "train.val_frames": 100,
-        "train.test_frames": 100,
-    }
 
 
 def preset_names(env: str) -> list[str]:
