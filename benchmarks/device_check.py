@@ -56,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     from newtonian_vae import load_run
+    from newtonian_vae.io import write_json
     from newtonian_vae.provenance import stamped
 
     if a.device.startswith("cuda") and not torch.cuda.is_available():
@@ -96,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         result["full_budget"] = _train(full, out / "run_full", a.device, 300, out / "train_full.json")
     print(json.dumps({k: v for k, v in result.items() if k != "machine"}, indent=1))
     if a.json:
-        a.json.write_text(json.dumps(stamped(result), indent=1) + "\n")
+        write_json(a.json, stamped(result))
     return 0
 
 

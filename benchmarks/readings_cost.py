@@ -33,14 +33,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     torch.set_num_threads(a.threads)
+    from newtonian_vae.io import write_json
     from newtonian_vae.provenance import stamped
 
     results = [_one(run, a.repeats, a.threads) for run in a.runs]
     if a.json:
         command = " ".join(["python", "benchmarks/readings_cost.py", *(argv or sys.argv[1:])])
-        a.json.write_text(
-            json.dumps(stamped({"machine": machine(), "command": command, "runs": results}), indent=1) + "\n"
-        )
+        write_json(a.json, stamped({"machine": machine(), "command": command, "runs": results}))
     return 0
 
 

@@ -101,7 +101,7 @@ def _train_flag_keys() -> dict[str, str]:
     """Each ``nvae train`` flag's setting: ``model``, ``codec.NAME`` (an encoder / decoder field,
     which every model gets), else ``newtonian.NAME`` or ``train.NAME``."""
     keys = {"model": "model"}
-    for section, cls in (("train", TrainConfig), ("newtonian", NewtonianConfig), ("codec", CodecConfig)):
+    for section, cls in _SECTIONS:
         keys |= {f.name: f"{section}.{f.name}" for f in fields(cls)}  # later sections win: codec over newtonian
     return keys
 
